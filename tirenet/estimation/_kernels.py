@@ -1,0 +1,202 @@
+"""Compiled (numba) kernels of the brush-model estimators.
+
+Parameters are estimated in log space, ``p = (log mu, log C)``, which keeps both
+positive (the reparameterisation asked for by scipy's bound-less ``lm``), and
+the model is the one of :mod:`tirenet.tire.brush` (its scalar kernels are reused,
+not rewritten). ``kind`` selects the model:
+
+- ``KIND_FORCE`` (0): ``y = F(s)`` with ``s`` the theoretical slip; the caller
+  maps Fx (``s = lam/(1+lam)``, ``y = Fx``) and Fy (``s = tan(alpha)``, ``y = -Fy``);
+- ``KIND_MOMENT`` (1): ``y = Mz(u)`` with ``u = tan(alpha)`` and the half contact
+  length ``a`` per point.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from tirenet.tire.brush import _force, _moment
+
+KIND_FORCE = 0
+KIND_MOMENT = 1
+
+
+@numba.njit(cache=True)
+def model_and_jacobian(kind, s, fz, a, p, f_out, j_out):
+    """Evaluate the model and its Jacobian w.r.t. ``(log mu, log C)`` in place.
+
+    ``s, fz, a, f_out`` have shape (n,); ``j_out`` (n, 2).
+    """
+    mu = math.exp(p[0])
+    c = math.exp(p[1])
+    for i in range(s.shape[0]):
+        m = mu * fz[i]
+        if kind == KIND_FORCE:
+            f, dfdc, dfdm = _force(s[i], c, m)
+        else:
+            f, dfdc, dfdm = _moment(s[i], c, m, a[i])
+        f_out[i] = f
+        j_out[i, 0] = dfdm * m  # dF/dlog(mu) = dF/dm * mu*Fz
+        j_out[i, 1] = dfdc * c  # dF/dlog(C)
+
+
+@numba.njit(cache=True)
+def _cost(kind, s, y, fz, a, sw, p):
+    mu = math.exp(p[0])
+    c = math.exp(p[1])
+    acc = 0.0
+    for i in range(s.shape[0]):
+        m = mu * fz[i]
+        if kind == KIND_FORCE:
+            f = _force(s[i], c, m)[0]
+        else:
+            f = _moment(s[i], c, m, a[i])[0]
+        r = sw[i] * (y[i] - f)
+        acc += r * r
+    return 0.5 * acc
+
+
+@numba.njit(cache=True)
+def _normal_equations(kind, s, y, fz, a, sw, p, jtj, jtr):
+    """Fill ``J^T J`` (2x2) and ``J^T r`` (2,) of the weighted problem; return the cost."""
+    mu = math.exp(p[0])
+    c = math.exp(p[1])
+    j00 = j01 = j11 = g0 = g1 = acc = 0.0
+    for i in range(s.shape[0]):
+        m = mu * fz[i]
+        if kind == KIND_FORCE:
+            f, dfdc, dfdm = _force(s[i], c, m)
+        else:
+            f, dfdc, dfdm = _moment(s[i], c, m, a[i])
+        w = sw[i]
+        r = w * (y[i] - f)
+        d0 = w * dfdm * m
+        d1 = w * dfdc * c
+        j00 += d0 * d0
+        j01 += d0 * d1
+        j11 += d1 * d1
+        g0 += d0 * r
+        g1 += d1 * r
+        acc += r * r
+    jtj[0, 0] = j00
+    jtj[0, 1] = j01
+    jtj[1, 0] = j01
+    jtj[1, 1] = j11
+    jtr[0] = g0
+    jtr[1] = g1
+    return 0.5 * acc
+
+
+@numba.njit(cache=True)
+def lm_solve(kind, s, y, fz, a, sw, p, lo, hi, max_iter, xtol, lam0, jtj_out):
+    """Bounded Levenberg-Marquardt (Marquardt's diagonal scaling) on two parameters.
+
+    ``p`` (2,) is the start and is overwritten with the solution; steps are
+    projected onto the box ``[lo, hi]`` (log space). ``sw`` are the square roots
+    of the weights. Returns ``(cost, n_iter, converged)`` and leaves ``J^T J`` at
+    the solution in ``jtj_out`` (for the covariance).
+    """
+    jtj = np.empty((2, 2))
+    jtr = np.empty(2)
+    pn = np.empty(2)
+    cost = _normal_equations(kind, s, y, fz, a, sw, p, jtj, jtr)
+    lam = lam0
+    converged = False
+    it = 0
+    while it < max_iter:
+        it += 1
+        d0 = max(jtj[0, 0], 1e-12 * (jtj[1, 1] + 1e-300))
+        d1 = max(jtj[1, 1], 1e-12 * (jtj[0, 0] + 1e-300))
+        a00 = jtj[0, 0] + lam * d0
+        a11 = jtj[1, 1] + lam * d1
+        a01 = jtj[0, 1]
+        det = a00 * a11 - a01 * a01
+        if not (det > 0.0) or not math.isfinite(det):
+            lam *= 10.0
+            if lam > 1e12:
+                break
+            continue
+        st0 = (a11 * jtr[0] - a01 * jtr[1]) / det
+        st1 = (a00 * jtr[1] - a01 * jtr[0]) / det
+        pn[0] = min(max(p[0] + st0, lo[0]), hi[0])
+        pn[1] = min(max(p[1] + st1, lo[1]), hi[1])
+        cn = _cost(kind, s, y, fz, a, sw, pn)
+        if cn <= cost:
+            step = abs(pn[0] - p[0]) + abs(pn[1] - p[1])
+            rel = (cost - cn) / (cost + 1e-300)
+            p[0] = pn[0]
+            p[1] = pn[1]
+            cost = _normal_equations(kind, s, y, fz, a, sw, p, jtj, jtr)
+            lam = max(lam * 0.3, 1e-9)
+            if step < xtol or rel < 1e-14:
+                converged = True
+                break
+        else:
+            lam *= 4.0
+            if lam > 1e12:
+                converged = True  # no descent direction left: at a (bounded) minimum
+                break
+    jtj_out[:, :] = jtj
+    return cost, it, converged
+
+
+# Layout of the real-time buffers (rows of ``buf``) and of the ``state`` vector.
+ROW_S, ROW_Y, ROW_FZ, ROW_A, ROW_SW = 0, 1, 2, 3, 4
+ST_P0, ST_P1, ST_LO0, ST_LO1, ST_HI0, ST_HI1, ST_J00, ST_J01, ST_J11 = range(9)
+
+
+@numba.njit(cache=True)
+def realtime_step(kind, buf, n, weight_power, state, max_iter):
+    """One real-time estimator step on the first ``n`` window points.
+
+    ``buf`` (5, N) holds the rows ``s, y, fz, a, sw`` (see ``ROW_*``); ``state``
+    (9,) the parameters, their box and ``J^T J`` (see ``ST_*``), updated in place.
+    Computes the square-root weights ``(|s|/max|s|)**(weight_power/2)`` into the
+    ``sw`` row, the weighted least-squares line through the origin ``y = k*s``
+    and its mean squared error, then the warm-started bounded LM fit and its
+    mean squared error. Returns ``(mse_line, mse_fit, k_line, sum_of_weights)``.
+    """
+    s = buf[ROW_S, :n]
+    y = buf[ROW_Y, :n]
+    sw = buf[ROW_SW, :n]
+    smax = 0.0
+    for i in range(n):
+        v = abs(s[i])
+        if v > smax:
+            smax = v
+    if smax <= 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    half = 0.5 * weight_power
+    inv = 1.0 / smax
+    sxx = sxy = wsum = 0.0
+    for i in range(n):
+        if half == 0.0:
+            w = 1.0
+        elif half == 1.0:  # the default weight_power = 2: skip pow()
+            w = abs(s[i]) * inv
+        else:
+            w = (abs(s[i]) * inv) ** half
+        sw[i] = w
+        ww = w * w
+        sxx += ww * s[i] * s[i]
+        sxy += ww * s[i] * y[i]
+        wsum += ww
+    k = sxy / sxx
+    acc = 0.0
+    for i in range(n):
+        r = sw[i] * (y[i] - k * s[i])
+        acc += r * r
+    mse_line = acc / wsum
+    p = state[ST_P0:ST_P1 + 1]
+    jtj = np.empty((2, 2))
+    cost, _it, _conv = lm_solve(
+        kind, s, y, buf[ROW_FZ, :n], buf[ROW_A, :n], sw, p,
+        state[ST_LO0:ST_LO1 + 1], state[ST_HI0:ST_HI1 + 1], max_iter, 1e-7, 1e-3, jtj,
+    )
+    state[ST_J00] = jtj[0, 0]
+    state[ST_J01] = jtj[0, 1]
+    state[ST_J11] = jtj[1, 1]
+    return mse_line, 2.0 * cost / wsum, k, wsum

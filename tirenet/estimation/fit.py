@@ -1,0 +1,261 @@
+"""Batch Levenberg-Marquardt fit of the brush model (paper sections 4-6).
+
+``fit_brush`` fits ``(mu, C)`` of :mod:`tirenet.tire.brush` to force-slip or
+moment-slip data with scipy's MINPACK Levenberg-Marquardt (``least_squares(
+method="lm")``) and an analytic Jacobian. Positivity comes from the
+reparameterisation ``mu = exp(p0)``, ``C = exp(p1)`` (``lm`` takes no bounds).
+
+Pitfall: on data that do not yet bend (low friction utilisation) the peak is
+not observable and an unbounded fit lets ``mu`` run away (to 1e9 and beyond);
+``mu_std`` then is huge, which is the honest answer. Use
+:class:`~tirenet.estimation.RealtimeEstimator` for streaming data: it tests for
+nonlinearity and holds its estimate until the data carry information.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.optimize import least_squares
+
+from tirenet.estimation import _kernels as K
+from tirenet.tire.brush import longitudinal_theoretical_slip
+
+__all__ = ["BrushFit", "fit_brush", "MODES", "prepare_brush_data"]
+
+Mode = Literal["fx", "fy", "mz"]
+MODES: tuple[str, ...] = ("fx", "fy", "mz")
+
+
+@dataclass(frozen=True)
+class BrushFit:
+    """Result of :func:`fit_brush`.
+
+    Attributes
+    ----------
+    mode : str
+        ``"fx"``, ``"fy"`` or ``"mz"``.
+    mu : float
+        Estimated friction coefficient [-].
+    stiffness : float
+        Estimated slip stiffness: ``Cx`` [N] for ``fx``, ``Cy`` [N/rad] otherwise.
+    mu_std, stiffness_std : float
+        One-sigma uncertainties from the Jacobian at the solution,
+        ``cov = s^2 (J^T J)^-1`` in log space mapped by the delta method
+        (``inf`` where the problem is singular).
+    converged : bool
+        The solver reported convergence (MINPACK ``status > 0``).
+    rmse : float
+        Root mean squared (weighted) residual [N or N*m].
+    n_points : int
+        Number of data points.
+    nfev : int
+        Model evaluations used.
+    message : str
+        Solver message.
+    """
+
+    mode: str
+    mu: float
+    stiffness: float
+    mu_std: float
+    stiffness_std: float
+    converged: bool
+    rmse: float
+    n_points: int
+    nfev: int
+    message: str
+
+
+def _as_1d(name: str, value: ArrayLike) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be 1-D (or a scalar), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.count_nonzero(~np.isfinite(arr)))
+        raise ValueError(f"{name} contains {bad} NaN/inf value(s)")
+    return arr
+
+
+def prepare_brush_data(
+    mode: str, slip: ArrayLike, measured: ArrayLike, fz: ArrayLike, a: ArrayLike | None
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Validate inputs and map them to the kernels' form.
+
+    Returns ``(kind, s, y, fz, a)`` as float arrays of one length ``n``: ``s`` the
+    theoretical slip (``lam/(1+lam)`` or ``tan(alpha)``), ``y`` the measurement in
+    the model's sign (``-Fy`` for ``fy``).
+    """
+    if mode not in MODES:
+        raise ValueError(f"unknown mode {mode!r}; expected one of {MODES}")
+    slip_a = _as_1d("slip", slip)
+    y = _as_1d("measured", measured)
+    if slip_a.size == 0:
+        raise ValueError("no data: slip is empty")
+    if y.size != slip_a.size:
+        raise ValueError(
+            f"slip and measured differ in length ({slip_a.size} vs {y.size})"
+        )
+    n = slip_a.size
+    fz_a = _as_1d("fz", fz)
+    if fz_a.size == 1:
+        fz_a = np.full(n, fz_a[0])
+    elif fz_a.size != n:
+        raise ValueError(f"fz must be a scalar or have {n} values, got {fz_a.size}")
+    if np.any(fz_a <= 0):
+        raise ValueError(f"fz must be > 0 N; got min {fz_a.min():g}")
+    if mode == "mz":
+        if a is None:
+            raise ValueError(
+                "mode 'mz' needs the half contact length a [m] (e.g. "
+                "MagicFormula.contact_half_length or 3 * pneumatic trail at zero slip)"
+            )
+        a_a = _as_1d("a", a)
+        if a_a.size == 1:
+            a_a = np.full(n, a_a[0])
+        elif a_a.size != n:
+            raise ValueError(f"a must be a scalar or have {n} values, got {a_a.size}")
+        if np.any(a_a <= 0):
+            raise ValueError(f"a must be > 0 m; got min {a_a.min():g}")
+    else:
+        a_a = np.ones(n)
+    if mode == "fx":
+        s = longitudinal_theoretical_slip(slip_a)
+        if np.any(~np.isfinite(s)):
+            raise ValueError("fx data contain a locked wheel (slip ratio -1): s = -inf")
+        return K.KIND_FORCE, s, y, fz_a, a_a
+    if np.any(np.abs(slip_a) >= np.pi / 2):
+        raise ValueError("slip angles must lie in (-pi/2, pi/2) rad")
+    u = np.tan(slip_a)
+    if mode == "fy":
+        return K.KIND_FORCE, u, -y, fz_a, a_a
+    return K.KIND_MOMENT, u, y, fz_a, a_a
+
+
+def covariance_std(
+    j00: float, j01: float, j11: float, cost: float, n: int, mu: float, c: float
+) -> tuple[float, float]:
+    """One-sigma ``(mu_std, C_std)`` from the 2x2 ``J^T J`` in log space (delta method).
+
+    ``cov = s^2 (J^T J)^-1`` with ``s^2 = 2*cost/(n-2)``. Where the stiffness is
+    not identifiable (every point in full sliding, ``dF/dC = 0``) the friction is
+    still determined: its conditional variance ``s^2/J00`` is returned and the
+    stiffness std is ``inf``.
+    """
+    s2 = 2.0 * cost / max(n - 2, 1)
+    det = j00 * j11 - j01 * j01
+    if det > 1e-10 * j00 * j11 and det > 0.0:
+        return mu * math.sqrt(s2 * j11 / det), c * math.sqrt(s2 * j00 / det)
+    if j00 > 0.0:
+        return mu * math.sqrt(s2 / j00), math.inf
+    return math.inf, math.inf
+
+
+def fit_brush(
+    mode: Mode,
+    slip: ArrayLike,
+    measured: ArrayLike,
+    fz: ArrayLike,
+    *,
+    a: ArrayLike | None = None,
+    mu0: float = 0.8,
+    c0: float = 110000.0,
+    weights: ArrayLike | None = None,
+    jac: Literal["analytic", "2-point"] = "analytic",
+    max_nfev: int | None = None,
+) -> BrushFit:
+    """Fit brush friction ``mu`` and slip stiffness to force- or moment-slip data.
+
+    Parameters
+    ----------
+    mode : {"fx", "fy", "mz"}
+        ``fx``: ``slip`` is the slip ratio [-] and ``measured`` Fx [N] (eq. 1);
+        ``fy``: ``slip`` is the slip angle [rad], ``measured`` Fy [N] (eq. 2);
+        ``mz``: ``slip`` is the slip angle [rad], ``measured`` Mz [N*m] (eq. 3).
+    slip, measured : array_like, shape (n,)
+        Data points (paper sign convention, see :mod:`tirenet`).
+    fz : float or array_like, shape (n,)
+        Normal load [N], > 0.
+    a : float or array_like, shape (n,), optional
+        Half contact length [m]; required for ``mz``.
+    mu0, c0 : float
+        Start values (the paper's 0.8 and 110000).
+    weights : array_like, shape (n,), optional
+        Non-negative residual weights (e.g. ``(|s|/max|s|)**2`` to favour the
+        bending part of the curve).
+    jac : {"analytic", "2-point"}
+        Analytic Jacobian (default) or scipy finite differences (the benchmark
+        baseline).
+    max_nfev : int, optional
+        Evaluation budget passed to scipy.
+
+    Returns
+    -------
+    BrushFit
+
+    Raises
+    ------
+    ValueError
+        Unknown mode, empty or mismatched inputs, NaN/inf, non-positive load,
+        missing ``a`` for ``mz``, bad weights or start values.
+    """
+    kind, s, y, fz_a, a_a = prepare_brush_data(mode, slip, measured, fz, a)
+    n = s.size
+    if n < 2:
+        raise ValueError(f"need at least 2 points to fit 2 parameters, got {n}")
+    if not (mu0 > 0 and c0 > 0 and math.isfinite(mu0) and math.isfinite(c0)):
+        raise ValueError(f"mu0 and c0 must be finite and > 0, got {mu0!r}, {c0!r}")
+    if weights is None:
+        sw = np.ones(n)
+    else:
+        w = _as_1d("weights", weights)
+        if w.size != n:
+            raise ValueError(f"weights must have {n} values, got {w.size}")
+        if np.any(w < 0) or not np.any(w > 0):
+            raise ValueError("weights must be >= 0 and not all zero")
+        sw = np.sqrt(w)
+    if jac not in ("analytic", "2-point"):
+        raise ValueError(f"jac must be 'analytic' or '2-point', got {jac!r}")
+
+    f_buf = np.empty(n)
+    j_buf = np.empty((n, 2))
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        K.model_and_jacobian(kind, s, fz_a, a_a, p, f_buf, j_buf)
+        return sw * (f_buf - y)
+
+    def jacobian(p: np.ndarray) -> np.ndarray:
+        K.model_and_jacobian(kind, s, fz_a, a_a, p, f_buf, j_buf)
+        return sw[:, None] * j_buf
+
+    p0 = np.array([math.log(mu0), math.log(c0)])
+    with np.errstate(over="ignore", invalid="ignore"):
+        res = least_squares(
+            residual,
+            p0,
+            jac=jacobian if jac == "analytic" else "2-point",
+            method="lm",
+            max_nfev=max_nfev,
+        )
+    p = res.x
+    jtj = jacobian(p).T @ jacobian(p) if jac == "analytic" else res.jac.T @ res.jac
+    mu_std, c_std = covariance_std(
+        jtj[0, 0], jtj[0, 1], jtj[1, 1], float(res.cost), n, math.exp(p[0]), math.exp(p[1])
+    )
+    wsum = float(np.sum(sw * sw))
+    return BrushFit(
+        mode=mode,
+        mu=float(np.exp(p[0])),
+        stiffness=float(np.exp(p[1])),
+        mu_std=mu_std,
+        stiffness_std=c_std,
+        converged=bool(res.status > 0),
+        rmse=math.sqrt(2.0 * res.cost / wsum),
+        n_points=n,
+        nfev=int(res.nfev),
+        message=str(res.message),
+    )

@@ -1,0 +1,262 @@
+"""The paper's real-time friction estimation scheme (section 5), fed one point at a time.
+
+At each new (slip, measurement, load) point the estimator
+
+1. appends it to a window of the latest ``window`` points (ring buffer);
+2. (paper scheme only) waits until the slip exceeds ``slip_threshold``;
+3. fits a line through the origin, ``y = k*s``, and the brush model by a
+   warm-started, bounded Levenberg-Marquardt, both with the residual weights
+   ``(|s|/max|s|)**weight_power``;
+4. compares the mean squared errors of the two fits over the window: if the
+   line's error exceeds the brush fit's by the factor ``nonlinearity_ratio``,
+   the data bend enough to carry friction information and ``mu`` is updated;
+   otherwise the previous ``mu`` is held.
+
+Everything numeric runs in one compiled call (:func:`._kernels.realtime_step`).
+
+Differences from the paper, each measured in ``tirenet bench table3``
+(see BENCHMARKS.md):
+
+- the default has no fixed slip threshold (``slip_threshold=None``): the paper's
+  thresholds (0.1 slip ratio, 2 deg, 0.5 deg) suit the paper's tire but start
+  after the low-friction force peak of the sample ``.tir`` tires; the
+  nonlinearity test alone decides. ``RealtimeEstimator.paper(mode)`` gives the
+  paper's settings;
+- residuals are weighted towards high slip (``weight_power=2``), where the
+  friction information is; ``weight_power=0`` is the paper's unweighted fit;
+- ``mu`` and ``C`` are bounded (``mu_bounds``, ``c_bounds``): a warm-started
+  unbounded fit diverges on near-linear data.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from tirenet.estimation import _kernels as K
+from tirenet.estimation.fit import MODES, covariance_std
+
+__all__ = ["Estimate", "RealtimeEstimator", "PAPER_SLIP_THRESHOLDS"]
+
+PAPER_SLIP_THRESHOLDS = {"fx": 0.1, "fy": math.radians(2.0), "mz": math.radians(0.5)}
+"""The paper's start thresholds (section 5): slip ratio 0.1, slip angle 2 deg and 0.5 deg."""
+
+
+class Estimate(NamedTuple):
+    """Current output of a :class:`RealtimeEstimator`.
+
+    Attributes
+    ----------
+    mu : float
+        Friction estimate [-] (``mu0`` until the first valid update, then the
+        latest accepted value, held while the data are too linear).
+    mu_std : float
+        One-sigma uncertainty of ``mu`` at its last update (``inf`` before).
+    valid : bool
+        ``mu`` comes from data that passed the nonlinearity test.
+    updated : bool
+        ``mu`` was updated at this point (False: held).
+    stiffness : float
+        Slip stiffness of the last accepted fit [N or N/rad] (``c0`` before).
+    nonlinearity : float
+        Ratio of the line's to the brush fit's mean squared error on the
+        window at this point (1 = perfectly linear data; 0 before any fit).
+    n_points : int
+        Points in the window.
+    """
+
+    mu: float
+    mu_std: float
+    valid: bool
+    updated: bool
+    stiffness: float
+    nonlinearity: float
+    n_points: int
+
+
+class RealtimeEstimator:
+    """Streaming brush-model friction estimator (the paper's real-time scheme).
+
+    Parameters
+    ----------
+    mode : {"fx", "fy", "mz"}
+        Which measurement is used (see :func:`~tirenet.estimation.fit_brush`).
+    window : int
+        Number of latest points kept and fitted (N), >= 5.
+    mu0, c0 : float
+        Start values of friction [-] and stiffness [N or N/rad].
+    a : float, optional
+        Half contact length [m] for ``mz`` (may also be passed per update).
+    slip_threshold : float, optional
+        Do nothing until ``max |slip|`` in the window exceeds this (slip ratio
+        or slip angle in rad). None (default): no threshold.
+    nonlinearity_ratio : float
+        Update ``mu`` only when ``mse_line > nonlinearity_ratio * mse_fit``.
+    min_points : int
+        Points needed before the first fit.
+    weight_power : float
+        Residual weights ``(|s|/max|s|)**weight_power``; 0 for unweighted.
+    mu_bounds, c_bounds : tuple of float
+        Box for the fit (friction [-], stiffness).
+    max_iter : int
+        LM iterations per update (warm-started).
+
+    Examples
+    --------
+    >>> est = RealtimeEstimator("fx")
+    >>> for lam, f in zip(slip_ratio, fx_measured):      # doctest: +SKIP
+    ...     e = est.update(lam, f, fz)
+    >>> e.mu, e.mu_std, e.valid                           # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        mode: str,
+        *,
+        window: int = 200,
+        mu0: float = 0.8,
+        c0: float = 110000.0,
+        a: float | None = None,
+        slip_threshold: float | None = None,
+        nonlinearity_ratio: float = 1.5,
+        min_points: int = 10,
+        weight_power: float = 2.0,
+        mu_bounds: tuple[float, float] = (0.05, 2.5),
+        c_bounds: tuple[float, float] = (1.0e3, 1.0e7),
+        max_iter: int = 10,
+    ) -> None:
+        if mode not in MODES:
+            raise ValueError(f"unknown mode {mode!r}; expected one of {MODES}")
+        if int(window) < 5:
+            raise ValueError(f"window must be >= 5 points, got {window}")
+        if not (0 < mu0 and 0 < c0):
+            raise ValueError("mu0 and c0 must be > 0")
+        if not (0 < mu_bounds[0] < mu_bounds[1]) or not (0 < c_bounds[0] < c_bounds[1]):
+            raise ValueError("bounds must be 0 < low < high")
+        if not (mu_bounds[0] <= mu0 <= mu_bounds[1]):
+            raise ValueError(f"mu0={mu0} outside mu_bounds={mu_bounds}")
+        if nonlinearity_ratio < 1.0:
+            raise ValueError("nonlinearity_ratio must be >= 1")
+        if weight_power < 0:
+            raise ValueError("weight_power must be >= 0")
+        if a is not None and not (a > 0):
+            raise ValueError("a must be > 0 m")
+        if min_points < 3:
+            raise ValueError("min_points must be >= 3")
+        self.mode = mode
+        self.window = int(window)
+        self.mu0 = float(mu0)
+        self.c0 = float(c0)
+        self.a = None if a is None else float(a)
+        self.slip_threshold = slip_threshold
+        self.nonlinearity_ratio = float(nonlinearity_ratio)
+        self.min_points = int(min_points)
+        self.weight_power = float(weight_power)
+        self.max_iter = int(max_iter)
+        self._kind = K.KIND_MOMENT if mode == "mz" else K.KIND_FORCE
+        self._sign = -1.0 if mode == "fy" else 1.0
+        # rows s, y, fz, a, sw (see _kernels.ROW_*); raw slip kept for the threshold
+        self._buf = np.ones((5, self.window))
+        self._slip = np.zeros(self.window)
+        self._state = np.zeros(9)
+        self._state[K.ST_LO0:K.ST_LO1 + 1] = np.log([mu_bounds[0], c_bounds[0]])
+        self._state[K.ST_HI0:K.ST_HI1 + 1] = np.log([mu_bounds[1], c_bounds[1]])
+        self._lo_mu = float(self._state[K.ST_LO0])
+        self._hi_mu = float(self._state[K.ST_HI0])
+        self.reset()
+
+    @classmethod
+    def paper(cls, mode: str, **kwargs) -> "RealtimeEstimator":
+        """The paper's settings: fixed slip thresholds, unweighted fit."""
+        kwargs.setdefault("slip_threshold", PAPER_SLIP_THRESHOLDS[mode] if mode in MODES else None)
+        kwargs.setdefault("weight_power", 0.0)
+        return cls(mode, **kwargs)
+
+    def reset(self) -> None:
+        """Forget all data; back to ``mu0``."""
+        self._count = 0
+        self._head = 0
+        self._buf[:] = 1.0
+        self._state[K.ST_P0] = math.log(self.mu0)
+        self._state[K.ST_P1] = math.log(self.c0)
+        self._estimate = Estimate(self.mu0, math.inf, False, False, self.c0, 0.0, 0)
+
+    @property
+    def estimate(self) -> Estimate:
+        """The latest :class:`Estimate`."""
+        return self._estimate
+
+    def update(self, slip: float, measured: float, fz: float, a: float | None = None) -> Estimate:
+        """Add one point and return the current estimate.
+
+        Parameters
+        ----------
+        slip : float
+            Slip ratio [-] (``fx``) or slip angle [rad] (``fy``, ``mz``).
+        measured : float
+            Fx or Fy [N], or Mz [N*m] (paper sign convention).
+        fz : float
+            Normal load [N], > 0.
+        a : float, optional
+            Half contact length [m] (``mz``; default: the constructor's ``a``).
+        """
+        if not (math.isfinite(slip) and math.isfinite(measured)):
+            raise ValueError(f"non-finite input: slip={slip!r}, measured={measured!r}")
+        if not fz > 0:
+            raise ValueError(f"fz must be > 0 N, got {fz!r}")
+        if self._kind == K.KIND_FORCE:
+            if self.mode == "fx":
+                if slip <= -1.0:
+                    raise ValueError("slip ratio must be > -1 (a locked wheel has s = -inf)")
+                s = slip / (1.0 + slip)
+            else:
+                s = math.tan(slip)
+            av = 1.0
+        else:
+            s = math.tan(slip)
+            av = self.a if a is None else a
+            if av is None or not av > 0:
+                raise ValueError("mode 'mz' needs a half contact length a > 0 m")
+        i = self._head
+        buf = self._buf
+        buf[0, i] = s
+        buf[1, i] = self._sign * measured
+        buf[2, i] = fz
+        buf[3, i] = av
+        self._slip[i] = slip
+        self._head = (i + 1) % self.window
+        if self._count < self.window:
+            self._count += 1
+        n = self._count
+        prev = self._estimate
+        if n < self.min_points or (
+            self.slip_threshold is not None
+            and np.max(np.abs(self._slip[:n])) < self.slip_threshold
+        ):
+            self._estimate = Estimate(
+                prev.mu, prev.mu_std, prev.valid, False, prev.stiffness, 0.0, n
+            )
+            return self._estimate
+        st = self._state
+        lo, hi = self._lo_mu, self._hi_mu
+        if st[0] <= lo or st[0] >= hi:
+            # the last fit stuck on a bound (linear data): restart from the held mu
+            st[0] = math.log(prev.mu)
+        mse_line, mse_fit, _k, wsum = K.realtime_step(
+            self._kind, buf, n, self.weight_power, st, self.max_iter
+        )
+        ratio = mse_line / mse_fit if mse_fit > 0 else math.inf
+        p0 = st[0]
+        if ratio > self.nonlinearity_ratio and lo + 1e-9 < p0 < hi - 1e-9:
+            mu, c = math.exp(p0), math.exp(st[1])
+            mu_std, _ = covariance_std(
+                st[K.ST_J00], st[K.ST_J01], st[K.ST_J11], 0.5 * mse_fit * wsum, n, mu, c
+            )
+            self._estimate = Estimate(mu, mu_std, True, True, c, ratio, n)
+        else:
+            self._estimate = Estimate(
+                prev.mu, prev.mu_std, prev.valid, False, prev.stiffness, ratio, n
+            )
+        return self._estimate
