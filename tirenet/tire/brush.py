@@ -113,8 +113,8 @@ def _positive(name: str, arr: np.ndarray, unit: str) -> None:
         raise ValueError(f"{name} must be > 0 {unit}; got min {arr.min():g}")
 
 
-def _check_common(fz, c, mu, c_name):
-    v = _arrays(fz=fz, **{c_name: c}, mu=mu)
+def _check_common(fz, c, mu, c_name, **more):
+    v = _arrays(fz=fz, **{c_name: c}, mu=mu, **more)
     _positive("fz", v["fz"], "N")
     _positive(c_name, v[c_name], "N" if c_name == "cx" else "N/rad")
     _positive("mu", v["mu"], "(dimensionless)")
@@ -163,8 +163,8 @@ def fx(slip_ratio: ArrayLike, fz: ArrayLike, cx: ArrayLike, mu: ArrayLike) -> np
     ndarray
         ``Fx`` [N], broadcast shape of the inputs; sign of ``slip_ratio``.
     """
-    v = _check_common(fz, cx, mu, "cx")
-    s = longitudinal_theoretical_slip(slip_ratio)
+    v = _check_common(fz, cx, mu, "cx", slip_ratio=slip_ratio)
+    s = longitudinal_theoretical_slip(v["slip_ratio"])
     return _force_ufunc(s, v["cx"], v["mu"] * v["fz"])
 
 
@@ -187,8 +187,8 @@ def fy(slip_angle: ArrayLike, fz: ArrayLike, cy: ArrayLike, mu: ArrayLike) -> np
     ndarray
         ``Fy`` [N]; opposite sign to ``slip_angle``.
     """
-    v = _check_common(fz, cy, mu, "cy")
-    alpha = _arrays(slip_angle=slip_angle)["slip_angle"]
+    v = _check_common(fz, cy, mu, "cy", slip_angle=slip_angle)
+    alpha = v["slip_angle"]
     _check_slip_angle(alpha)
     return -_force_ufunc(np.tan(alpha), v["cy"], v["mu"] * v["fz"])
 
@@ -212,11 +212,10 @@ def mz(
     ndarray
         ``Mz`` [N*m]; sign of ``slip_angle``; zero at full sliding.
     """
-    v = _check_common(fz, cy, mu, "cy")
-    w = _arrays(slip_angle=slip_angle, a=a)
-    _check_slip_angle(w["slip_angle"])
-    _positive("a", w["a"], "m")
-    return _moment_ufunc(np.tan(w["slip_angle"]), v["cy"], v["mu"] * v["fz"], w["a"])
+    v = _check_common(fz, cy, mu, "cy", slip_angle=slip_angle, a=a)
+    _check_slip_angle(v["slip_angle"])
+    _positive("a", v["a"], "m")
+    return _moment_ufunc(np.tan(v["slip_angle"]), v["cy"], v["mu"] * v["fz"], v["a"])
 
 
 def pneumatic_trail(phi: ArrayLike, a: ArrayLike) -> np.ndarray:
@@ -263,8 +262,8 @@ def combined(
     fx, fy, mz : ndarray
         Forces [N] and aligning moment [N*m].
     """
-    v = _check_common(fz, cx, mu, "cx")
-    w = _arrays(cy=cy, a=a, slip_angle=slip_angle, slip_ratio=slip_ratio)
+    w = v = _check_common(fz, cx, mu, "cx", cy=cy, a=a, slip_angle=slip_angle,
+                          slip_ratio=slip_ratio)
     _positive("cy", w["cy"], "N/rad")
     _positive("a", w["a"], "m")
     _check_slip_angle(w["slip_angle"])

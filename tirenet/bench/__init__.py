@@ -1,0 +1,1 @@
+"""Benchmarks behind ``tirenet bench ...`` (results recorded in BENCHMARKS.md)."""
