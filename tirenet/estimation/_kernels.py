@@ -44,22 +44,6 @@ def model_and_jacobian(kind, s, fz, a, p, f_out, j_out):
 
 
 @numba.njit(cache=True)
-def _cost(kind, s, y, fz, a, sw, p):
-    mu = math.exp(p[0])
-    c = math.exp(p[1])
-    acc = 0.0
-    for i in range(s.shape[0]):
-        m = mu * fz[i]
-        if kind == KIND_FORCE:
-            f = _force(s[i], c, m)[0]
-        else:
-            f = _moment(s[i], c, m, a[i])[0]
-        r = sw[i] * (y[i] - f)
-        acc += r * r
-    return 0.5 * acc
-
-
-@numba.njit(cache=True)
 def _normal_equations(kind, s, y, fz, a, sw, p, jtj, jtr):
     """Fill ``J^T J`` (2x2) and ``J^T r`` (2,) of the weighted problem; return the cost."""
     mu = math.exp(p[0])
@@ -101,6 +85,8 @@ def lm_solve(kind, s, y, fz, a, sw, p, lo, hi, max_iter, xtol, lam0, jtj_out):
     """
     jtj = np.empty((2, 2))
     jtr = np.empty(2)
+    jtj_n = np.empty((2, 2))
+    jtr_n = np.empty(2)
     pn = np.empty(2)
     cost = _normal_equations(kind, s, y, fz, a, sw, p, jtj, jtr)
     lam = lam0
@@ -123,15 +109,18 @@ def lm_solve(kind, s, y, fz, a, sw, p, lo, hi, max_iter, xtol, lam0, jtj_out):
         st1 = (a00 * jtr[1] - a01 * jtr[0]) / det
         pn[0] = min(max(p[0] + st0, lo[0]), hi[0])
         pn[1] = min(max(p[1] + st1, lo[1]), hi[1])
-        cn = _cost(kind, s, y, fz, a, sw, pn)
+        # one pass gives the trial cost and, if accepted, the next normal equations
+        cn = _normal_equations(kind, s, y, fz, a, sw, pn, jtj_n, jtr_n)
         if cn <= cost:
             step = abs(pn[0] - p[0]) + abs(pn[1] - p[1])
             rel = (cost - cn) / (cost + 1e-300)
             p[0] = pn[0]
             p[1] = pn[1]
-            cost = _normal_equations(kind, s, y, fz, a, sw, p, jtj, jtr)
+            cost = cn
+            jtj[:, :] = jtj_n
+            jtr[:] = jtr_n
             lam = max(lam * 0.3, 1e-9)
-            if step < xtol or rel < 1e-14:
+            if step < xtol or rel < 1e-12:
                 converged = True
                 break
         else:
@@ -145,6 +134,7 @@ def lm_solve(kind, s, y, fz, a, sw, p, lo, hi, max_iter, xtol, lam0, jtj_out):
 
 # Layout of the real-time buffers (rows of ``buf``) and of the ``state`` vector.
 ROW_S, ROW_Y, ROW_FZ, ROW_A, ROW_SW = 0, 1, 2, 3, 4
+XTOL_REALTIME = 1e-5  # step in log(mu), log(C): 1e-5 relative, far below the noise
 ST_P0, ST_P1, ST_LO0, ST_LO1, ST_HI0, ST_HI1, ST_J00, ST_J01, ST_J11 = range(9)
 
 
@@ -194,7 +184,7 @@ def realtime_step(kind, buf, n, weight_power, state, max_iter):
     jtj = np.empty((2, 2))
     cost, _it, _conv = lm_solve(
         kind, s, y, buf[ROW_FZ, :n], buf[ROW_A, :n], sw, p,
-        state[ST_LO0:ST_LO1 + 1], state[ST_HI0:ST_HI1 + 1], max_iter, 1e-7, 1e-3, jtj,
+        state[ST_LO0:ST_LO1 + 1], state[ST_HI0:ST_HI1 + 1], max_iter, XTOL_REALTIME, 1e-3, jtj,
     )
     state[ST_J00] = jtj[0, 0]
     state[ST_J01] = jtj[0, 1]
