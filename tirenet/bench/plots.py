@@ -1,0 +1,87 @@
+"""Figures of the Table 3 benchmark (matplotlib, Agg backend, PNG files)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from tirenet.bench.table3 import Table3Config, make_sweep  # noqa: E402
+from tirenet.estimation import fit_brush  # noqa: E402
+from tirenet.tire import brush  # noqa: E402
+from tirenet.tire.magic_formula import MagicFormula  # noqa: E402
+from tirenet.tire.surfaces import get_surface  # noqa: E402
+
+__all__ = ["plot_fits", "plot_convergence"]
+
+_SIG_LABEL = {"fx": ("slip ratio [-]", "Fx [N]"), "fy": ("slip angle [deg]", "Fy [N]"),
+              "mz": ("slip angle [deg]", "Mz [N m]")}
+
+
+def plot_fits(cfg: Table3Config, path: Path, seed: int = 0) -> Path:
+    """Figure-4-style plot: noisy MF data and the batch brush fit, per signal and friction level."""
+    mf = MagicFormula.from_tir(cfg.tir_path)
+    fz = float(cfg.fz_n or mf.fnomin_n)
+    a = mf.contact_half_length(fz)
+    a = float(a) if a is not None else 3.0 * float(mf.pneumatic_trail(1e-4, fz))
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7))
+    for row, surf in enumerate((cfg.high_surface, cfg.low_surface)):
+        scale = get_surface(surf).mf_mu_scale
+        for col, sig in enumerate(("fx", "fy", "mz")):
+            ax = axes[row, col]
+            d = make_sweep(mf, sig, scale, fz, np.random.default_rng(seed), cfg)
+            r = fit_brush(sig, d.slip, d.measured, fz, a=a if sig == "mz" else None,
+                          weights=(d.slip / np.max(np.abs(d.slip))) ** 2)
+            x = d.slip if sig == "fx" else np.degrees(d.slip)
+            if sig == "fx":
+                model = brush.fx(d.slip, fz, r.stiffness, r.mu)
+            elif sig == "fy":
+                model = brush.fy(d.slip, fz, r.stiffness, r.mu)
+            else:
+                model = brush.mz(d.slip, fz, r.stiffness, r.mu, a)
+            ax.plot(x, d.measured, ".", ms=2, color="0.6", label="MF data + noise")
+            ax.plot(x, d.clean, "-", color="k", lw=1, label="Magic Formula")
+            ax.plot(x, model, "--", color="C3", lw=1.5,
+                    label=f"brush fit: mu={r.mu:.2f} (true {d.mu_true:.2f})")
+            ax.set_xlabel(_SIG_LABEL[sig][0])
+            ax.set_ylabel(_SIG_LABEL[sig][1])
+            ax.set_title(f"{sig}, {get_surface(surf).label}")
+            ax.legend(fontsize=7)
+            ax.grid(alpha=0.3)
+    fig.suptitle(f"Brush fits (weighted LM, whole sweep) to {Path(cfg.tir_path).name} at Fz = {fz:.0f} N")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_convergence(result: dict, path: Path) -> Path:
+    """Figures-6-8-style plot: real-time estimate / true friction against utilisation (seed 0)."""
+    band = result["config"]["band"]
+    fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), sharey=True)
+    for col, sig in enumerate(("fx", "fy", "mz")):
+        for row, lvl in enumerate(("high", "low")):
+            ax = axes[row, col]
+            ax.axhspan(1 - band, 1 + band, color="C2", alpha=0.15, label=f"+/-{band:.0%}")
+            paper = result["paper"][sig][row]
+            ax.axvline(paper, color="k", ls=":", lw=1, label=f"paper: {paper:.0f} %")
+            for k, r in enumerate(x for x in result["results"] if x["signal"] == sig and x["level"] == lvl):
+                u = 100 * np.maximum.accumulate(np.asarray(r["trace_util"]))
+                ax.plot(u, np.asarray(r["trace_mu"]) / r["mu_true"], lw=1.2, color=f"C{k}",
+                        label=r["method"])
+            ax.set_ylim(0.4, 1.6)
+            ax.set_xlim(0, 101)
+            ax.set_title(f"{sig}, {lvl} friction")
+            ax.set_xlabel("utilisation reached so far [%]")
+            ax.set_ylabel("mu_hat / mu_true")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=6, loc="lower right")
+    fig.suptitle(f"Real-time estimates on {Path(result['tire']['path']).name} (seed 0)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
