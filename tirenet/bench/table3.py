@@ -44,6 +44,9 @@ __all__ = [
     "score_utilization",
     "run_table3",
     "MFScaleEstimator",
+    "summarize",
+    "format_table",
+    "save_json",
 ]
 
 PAPER_TABLE3 = {"fx": (70.0, 85.0), "fy": (85.0, 90.0), "mz": (35.0, 40.0)}
@@ -108,6 +111,7 @@ class SweepData:
     utilization: np.ndarray  # |F|/F_peak of the force in the slip direction, shape (n,)
     fz_n: float
     mu_true: float  # peak friction of the force in the slip direction [-]
+    aux_fy: np.ndarray | None = None  # noisy Fy beside an Mz sweep [N], shape (n,)
 
 
 def _peak_slip(curve: Callable[[np.ndarray], np.ndarray], s_max: float) -> tuple[float, float]:
@@ -150,7 +154,10 @@ def make_sweep(
         else:
             clean, sigma = tire.pure_mz(slip, fz_n, mu_scale=mu_scale), cfg.noise_mz_nm
     measured = clean + rng.normal(0.0, sigma, clean.shape)
-    return SweepData(signal, slip, measured, clean, util, fz_n, f_peak / fz_n)
+    aux = None
+    if signal == "mz":  # the lateral force is measured beside the moment
+        aux = fyc + rng.normal(0.0, cfg.noise_force_frac * fz_n, fyc.shape)
+    return SweepData(signal, slip, measured, clean, util, fz_n, f_peak / fz_n, aux)
 
 
 def score_utilization(
@@ -170,15 +177,24 @@ def score_utilization(
 
 
 class MFScaleEstimator:
-    """Streaming Magic Formula friction-scale fit on aligning-moment data.
+    """Streaming Magic Formula scaling-factor fit on aligning-moment data.
 
-    Fits the friction scaling ``lmuy`` and a cornering-stiffness scaling ``lky``
-    of the tire's own ``.tir`` model to the window of (slip angle, Mz) points and
-    reports ``mu = lmuy * mu_y,file``; it uses the paper's hold logic (update
-    only when a line through the origin fits worse than the model by
-    ``nonlinearity_ratio``). scipy ``least_squares`` per update: about 1-3 ms,
-    far slower than :class:`~tirenet.estimation.RealtimeEstimator`; it is a
-    benchmark method, not a real-time one.
+    Fits scaling factors of the tire's own ``.tir`` model to the window of
+    (slip angle, Mz[, Fy]) points and reports ``mu = LMUY * mu_y(file)``:
+
+    - ``fit=("LMUY", "LKY")`` on Mz alone: friction and a cornering-stiffness
+      scaling (at small slip Mz ~ t0*K*alpha, so LKY absorbs a stiffness error);
+    - ``fit=("LMUY", "LKY", "LTR")`` with ``use_fy=True``: Fy and Mz together,
+      so that the stiffness (from Fy) and the trail length (from Mz) are both
+      nuisance parameters; friction information comes from the trail's fall-off
+      (the trail slope Bt is divided by LMUY, Pacejka 2012 eq. 4.E40 / MFeval A58).
+
+    The paper's hold logic: update only when a line through the origin fits the
+    Mz window worse than the model by ``nonlinearity_ratio``. Residuals are
+    weighted by ``|alpha|/max|alpha|`` and divided by the noise levels. scipy
+    ``least_squares`` (trf, bounds 0.05-3 on every factor) per update: a few ms,
+    so ``every`` updates only every k-th point; a benchmark method, far slower
+    than :class:`~tirenet.estimation.RealtimeEstimator`.
     """
 
     def __init__(
@@ -187,51 +203,71 @@ class MFScaleEstimator:
         fz_n: float,
         *,
         window: int = 200,
-        fit_stiffness: bool = True,
+        fit: tuple[str, ...] = ("LMUY", "LKY"),
+        use_fy: bool = False,
+        sigma_mz: float = 1.0,
+        sigma_fy: float = 1.0,
         nonlinearity_ratio: float = 1.5,
         min_points: int = 10,
-        every: int = 1,
+        every: int = 4,
     ) -> None:
+        if not fit or fit[0] != "LMUY":
+            raise ValueError("fit must start with 'LMUY'")
         self.mf, self.fz_n, self.window = mf, fz_n, window
-        self.fit_stiffness = fit_stiffness
+        self.fit, self.use_fy = tuple(fit), use_fy
+        self.sigma_mz, self.sigma_fy = sigma_mz, sigma_fy
         self.nonlinearity_ratio = nonlinearity_ratio
         self.min_points = min_points
         self.every = every
         self.mu_file = float(mf.peak_friction(fz_n, direction="y"))
         self._x: list[float] = []
         self._y: list[float] = []
-        self._p = np.array([0.0, 0.0])  # log lmuy, log lky
+        self._f: list[float] = []
+        self._p = np.zeros(len(self.fit))  # log of the scaling factors
+        self._lo, self._hi = math.log(0.05), math.log(3.0)
         self.mu = 0.8
         self.valid = False
         self._k = 0
 
-    def _model(self, p: np.ndarray, alpha: np.ndarray) -> np.ndarray:
-        lmuy = math.exp(p[0])
-        lky = math.exp(p[1]) if self.fit_stiffness else 1.0
-        return self.mf.with_scaling(LKY=lky).pure_mz(alpha, self.fz_n, lmuy=lmuy)
+    def _tire(self, p: np.ndarray) -> MagicFormula:
+        return self.mf.with_scaling(**{k: math.exp(v) for k, v in zip(self.fit[1:], p[1:])})
 
-    def update(self, slip_angle: float, mz: float) -> tuple[float, bool]:
+    def _residual(self, p: np.ndarray, x: np.ndarray, y: np.ndarray, f: np.ndarray,
+                  w: np.ndarray) -> np.ndarray:
+        tire = self._tire(p)
+        lmuy = math.exp(p[0])
+        r = w * (tire.pure_mz(x, self.fz_n, lmuy=lmuy) - y) / self.sigma_mz
+        if not self.use_fy:
+            return r
+        rf = w * (tire.pure_fy(x, self.fz_n, lmuy=lmuy) - f) / self.sigma_fy
+        return np.concatenate([r, rf])
+
+    def update(self, slip_angle: float, mz: float, fy: float | None = None) -> tuple[float, bool]:
+        """Add a point; returns ``(mu, valid)``."""
+        if self.use_fy and fy is None:
+            raise ValueError("this estimator fits Fy and Mz together: pass fy")
         self._x.append(slip_angle)
         self._y.append(mz)
-        self._x, self._y = self._x[-self.window :], self._y[-self.window :]
+        self._f.append(0.0 if fy is None else fy)
+        del self._x[: -self.window], self._y[: -self.window], self._f[: -self.window]
         self._k += 1
         if len(self._x) < self.min_points or self._k % self.every:
             return self.mu, self.valid
-        x, y = np.asarray(self._x), np.asarray(self._y)
+        x, y, f = np.asarray(self._x), np.asarray(self._y), np.asarray(self._f)
         w = np.abs(x) / np.max(np.abs(x))  # sqrt of the (|s|/max|s|)^2 weights
         k_line = np.sum(w * w * x * y) / np.sum(w * w * x * x)
         mse_line = np.mean((w * (y - k_line * x)) ** 2)
-        p0 = self._p if self.fit_stiffness else self._p[:1]
+        p0 = self._p.copy()
+        if np.any(p0 <= self._lo + 1e-6) or np.any(p0 >= self._hi - 1e-6):
+            p0[:] = 0.0  # stuck on a bound (linear data): restart from the file's values
         res = least_squares(
-            lambda p: w * (self._model(p, x) - y),
-            p0,
-            method="trf",
-            bounds=(np.log(0.05), np.log(3.0)),
-            max_nfev=30,
+            self._residual, p0, args=(x, y, f, w), method="trf",
+            bounds=(self._lo, self._hi), max_nfev=40,
         )
-        self._p[: res.x.size] = res.x
-        mse_fit = np.mean(res.fun**2)
-        if mse_line > self.nonlinearity_ratio * mse_fit:
+        self._p = res.x
+        mse_fit = np.mean(res.fun[: x.size] ** 2) * self.sigma_mz**2
+        on_bound = res.x[0] <= self._lo + 1e-6 or res.x[0] >= self._hi - 1e-6
+        if mse_line > self.nonlinearity_ratio * mse_fit and not on_bound:
             self.mu = math.exp(res.x[0]) * self.mu_file
             self.valid = True
         return self.mu, self.valid
@@ -255,7 +291,8 @@ def _stream(est_factory, data: SweepData, a: float | None) -> tuple[np.ndarray, 
     valid = np.zeros(data.slip.size, dtype=bool)
     for i, (s, y) in enumerate(zip(data.slip.tolist(), data.measured.tolist())):
         if isinstance(est, MFScaleEstimator):
-            mu[i], valid[i] = est.update(s, y)
+            fy = None if data.aux_fy is None else float(data.aux_fy[i])
+            mu[i], valid[i] = est.update(s, y, fy)
         else:
             e = est.update(s, y, data.fz_n, a)
             mu[i], valid[i] = e.mu, e.valid
@@ -282,9 +319,14 @@ def _methods(mf: MagicFormula, fz: float, cfg: Table3Config):
                     lambda: RealtimeEstimator("mz", window=w), a_g, None))
     out.append(("mz brush (a = 3 t0)", "mz", lambda: RealtimeEstimator("mz", window=w), a_trail, None))
     mismatch = mf.with_scaling(LKY=cfg.mismatch_lky, LTR=cfg.mismatch_ltr)
-    out.append(("mz MF-scale (same tire)", "mz", lambda: MFScaleEstimator(mf, fz, window=w), None, None))
-    out.append((f"mz MF-scale (LKY {cfg.mismatch_lky:g}, LTR {cfg.mismatch_ltr:g} tire)", "mz",
-                lambda: MFScaleEstimator(mf, fz, window=w), None, mismatch))
+    mis = f"LKY {cfg.mismatch_lky:g}, LTR {cfg.mismatch_ltr:g} tire"
+    sm, sf = cfg.noise_mz_nm, cfg.noise_force_frac * fz
+    mz2 = lambda: MFScaleEstimator(mf, fz, window=w, sigma_mz=sm)  # noqa: E731
+    joint = lambda: MFScaleEstimator(  # noqa: E731
+        mf, fz, window=w, fit=("LMUY", "LKY", "LTR"), use_fy=True, sigma_mz=sm, sigma_fy=sf)
+    out.append(("mz MF-scale LMUY+LKY (same tire)", "mz", mz2, None, None))
+    out.append((f"mz MF-scale LMUY+LKY ({mis})", "mz", mz2, None, mismatch))
+    out.append((f"fy+mz MF-scale LMUY+LKY+LTR ({mis})", "mz", joint, None, mismatch))
     return out
 
 

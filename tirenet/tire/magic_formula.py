@@ -1,0 +1,1091 @@
+"""Steady-state Magic Formula tyre model (MF 5.2, MF 6.1, MF 6.2) from ``.tir`` files.
+
+Equations
+---------
+Pacejka, H. B. (2012). *Tire and Vehicle Dynamics*, 3rd ed., Butterworth-Heinemann,
+ch. 4, eqs. 4.E1-4.E78; with the departures of the reference evaluator MFeval
+(M. Furlan, BSD-3-Clause), which were chosen to match TNO's MF-Tyre solver.
+Numeric reference: MFeval's ``+mfeval/Solver.m`` as vendored in the public repository
+``LHRIC/Vogel_SIM`` (path ``+mfeval/Solver.m``, commit 183525f; MFeval version that
+treats FITTYP 6 and 21 as MF 5.2) and cross-read against its Julia port
+``matheusft/MFeval_julia`` (``src/solver/*.jl``). Every equation below is commented with
+its number: ``4.Exx`` (book), ``Axx`` (Besselink, Schmeitz & Pacejka 2010, "An improved
+Magic Formula/Swift tyre model that can handle inflation pressure changes", VSD 48:S1,
+appendix), ``MF52`` (MF-Tyre 5.2 equation manual, as coded in MFeval).
+
+Departures from the book, as in MFeval
+--------------------------------------
+- ``A_mu = 1`` in the degressive friction scaling 4.E8,
+  ``LMUX' = A_mu*LMUX*/(1 + (A_mu - 1)*LMUX*)``, so ``LMUX' = LMUX*`` (the book suggests
+  ``A_mu = 10``; MFeval found ``A_mu = 1`` to match TNO). ``A_mu`` is the ``a_mu``
+  keyword of :class:`MagicFormula`.
+- The slip angle is used directly, ``alpha* = alpha`` and ``gamma* = gamma`` (MFeval's
+  default ``useAlphaStar = false``; the book's 4.E3/4.E4 use ``tan(alpha)`` and
+  ``sin(gamma)``).
+- Trail slope ``Bt`` from A58 (the book's 4.E40 uses a ``QBZ6`` that no file has) and peak
+  trail ``Dt`` from A60 (``QDZ3*gamma``, not ``QDZ3*|gamma|`` as in 4.E43).
+- Combined slip aligning moment: equivalent slip angles from A54/A55
+  (``atan(sqrt(tan(a)^2 + (Kxk/Kya')^2*kappa^2))*sign(a)``) instead of 4.E77/4.E78; Fx
+  moment arm ``s`` from A56 (``Fy/Fz0`` with the unscaled ``FNOMIN``, ``gamma``); the
+  residual moment 4.E75 without the ``cos(alpha')`` factor; the combined trail ``t``
+  multiplied by ``LFZO``; ``Fy'`` of 4.E74 is ``Gyk*Fy0`` with ``Fy0`` evaluated at
+  ``gamma = 0`` while ``Gyk`` keeps the camber. MF 5.2 uses the MF-Tyre 5.2 form
+  ``Mz = -t*(Fy - SVyk) + Mzr + s*Fx``.
+- MF 5.2: no pressure terms (``dpi = 0``); MF 5.2 camber shift ``PHY3`` in ``SHy``; the
+  MF 5.2 sine form of the cornering stiffness, i.e. 4.E25 with ``PKY4 = 2`` (``PKY4``
+  defaults to 2 when a file does not give it). The MF 5.2 camber scale factors
+  ``LGAX``, ``LGAY``, ``LGAZ`` are not applied (as in MFeval); a warning is issued when
+  a file sets one to a value other than 1.
+- Curvature factors are capped at 1 (``Ex, Ey, Et, Exa, Eyk <= 1``), as the book states
+  for 4.E14, 4.E24, 4.E44, 4.E56, 4.E64 and MFeval does.
+
+Simplifications (stated, not hidden)
+------------------------------------
+- Turn slip is ignored: all zeta factors of 4.E77-4.E105 are 1 (``phi = 0``).
+- No low-speed model, no input saturation: slip ratio, slip angle, camber, load and
+  pressure are used exactly as given. The file's ranges (KPUMIN/KPUMAX, ALPMIN/ALPMAX,
+  CAMMIN/CAMMAX, FZMIN/FZMAX, PRESMIN/PRESMAX) are reported in
+  :attr:`MagicFormula.valid_ranges`; evaluating outside them is extrapolation (MFeval
+  would clip the inputs there, and use ``max(Fz, FZMIN)`` in the moment equations).
+- Forward rolling only (``Vx > 0``); ``cos(alpha')`` of 4.E6 is ``cos(alpha)`` unless a
+  speed is given, then ``Vcx/(Vc + eps)`` exactly as MFeval computes it.
+- Speed-dependent friction (4.E7, ``LMUV``): used when the file has a non-zero ``LMUV``;
+  then ``speed_mps`` is required. Files without ``LMUV`` behave as ``LMUV = 0`` (MFeval
+  always uses ``LMUV = 0``; standard MF 6.1 files have no ``LMUV``).
+- A coefficient absent from the file is 0 (scale factors: 1; ``PKY4``: 2), i.e. its term
+  has no effect; a few core coefficients (``_REQUIRED``) must be present. For the two
+  sample files this equals MFeval's defaults; for other files MFeval would substitute
+  its own sample values for a missing combined-slip coefficient (e.g. ``RBX1 = 20``).
+
+Sign convention
+---------------
+The ``.tir`` coefficients and MFeval are in ISO-W. tirenet's convention (slip ratio
+``(Omega*Re - Vx)/Vx``, negative when braking; ``Fx`` with the sign of the slip ratio;
+``Fy`` opposing the slip angle; ``Mz`` with the sign of the slip angle at small angles)
+coincides with ISO-W for a tyre evaluated as measured; the conversion is made explicit in
+:func:`_package_to_iso_w` (inputs) and :func:`_iso_w_to_package` (outputs), which also
+apply the TYRESIDE mirroring when the tyre is mounted on the other side than the one it
+was measured on. ``camber`` is the ISO-W inclination angle ``gamma`` of the file.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Final, Literal
+
+import numpy as np
+
+from tirenet.tire.tir import TirFile, TirFormatError, read_tir
+
+__all__ = ["MagicFormula", "TireForces"]
+
+#: Small number of 4.E6a (protects divisions by Kxk, Kya, Dx, Dy, Vc).
+_EPS: Final = 1e-6
+
+#: Scale factors (default 1 when absent from the file).
+_SCALE_FACTORS: Final = frozenset({
+    "LFZO", "LCX", "LMUX", "LEX", "LKX", "LHX", "LVX", "LCY", "LMUY", "LEY", "LKY", "LHY",
+    "LVY", "LTR", "LRES", "LXAL", "LYKA", "LVYKA", "LS", "LKYC", "LKZC",
+})
+#: Coefficients the model cannot do without.
+_REQUIRED: Final = (
+    "FNOMIN", "UNLOADED_RADIUS", "PCX1", "PDX1", "PKX1", "PCY1", "PDY1", "PKY1", "PKY2",
+    "QBZ1", "QCZ1", "QDZ1",
+)
+#: Coefficients used by the equations below (absent ones default to 0).
+_USED: Final = (
+    # longitudinal, pure and combined
+    "PCX1", "PDX1", "PDX2", "PDX3", "PEX1", "PEX2", "PEX3", "PEX4", "PKX1", "PKX2", "PKX3",
+    "PHX1", "PHX2", "PVX1", "PVX2", "PPX1", "PPX2", "PPX3", "PPX4",
+    "RBX1", "RBX2", "RBX3", "RCX1", "REX1", "REX2", "RHX1",
+    # lateral, pure and combined
+    "PCY1", "PDY1", "PDY2", "PDY3", "PEY1", "PEY2", "PEY3", "PEY4", "PEY5",
+    "PKY1", "PKY2", "PKY3", "PKY4", "PKY5", "PKY6", "PKY7", "PHY1", "PHY2", "PHY3",
+    "PVY1", "PVY2", "PVY3", "PVY4", "PPY1", "PPY2", "PPY3", "PPY4", "PPY5",
+    "RBY1", "RBY2", "RBY3", "RBY4", "RCY1", "REY1", "REY2", "RHY1", "RHY2",
+    "RVY1", "RVY2", "RVY3", "RVY4", "RVY5", "RVY6",
+    # aligning
+    "QBZ1", "QBZ2", "QBZ3", "QBZ4", "QBZ5", "QBZ9", "QBZ10", "QCZ1",
+    "QDZ1", "QDZ2", "QDZ3", "QDZ4", "QDZ6", "QDZ7", "QDZ8", "QDZ9", "QDZ10", "QDZ11",
+    "QEZ1", "QEZ2", "QEZ3", "QEZ4", "QEZ5", "QHZ1", "QHZ2", "QHZ3", "QHZ4",
+    "PPZ1", "PPZ2", "SSZ1", "SSZ2", "SSZ3", "SSZ4",
+    # speed-dependent friction (4.E7)
+    "LMUV",
+    # contact patch (MF 6.x)
+    "PFZ1",
+)
+_DEFAULTS: Final[Mapping[str, float]] = {"PKY4": 2.0, "LMUV": 0.0}
+
+
+@dataclass(frozen=True)
+class TireForces:
+    """Tyre forces and aligning moment in tirenet's sign convention.
+
+    Attributes
+    ----------
+    fx : numpy.ndarray
+        Longitudinal force [N], sign of the slip ratio. Shape: the broadcast shape of
+        the inputs.
+    fy : numpy.ndarray
+        Lateral force [N], opposing the slip angle. Same shape.
+    mz : numpy.ndarray
+        Aligning moment [N*m], sign of the slip angle at small angles. Same shape.
+    """
+
+    fx: np.ndarray
+    fy: np.ndarray
+    mz: np.ndarray
+
+
+# ---------------------------------------------------------------------------------------
+# Sign-convention edge
+# ---------------------------------------------------------------------------------------
+
+def _package_to_iso_w(
+    slip_ratio: np.ndarray, slip_angle: np.ndarray, camber: np.ndarray, *, mirror: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Convert tirenet inputs to the ISO-W inputs ``(kappa, alpha, gamma)`` of the file.
+
+    Slip ratio: ISO-W ``kappa = -Vsx/|Vcx| = (Omega*Re - Vx)/Vx`` (Pacejka 2012 eq. 2.5,
+    MFeval ``Vsx = -kappa*|Vcx|``) is tirenet's slip ratio, unchanged (negative when
+    braking). Slip angle: ISO-W ``tan(alpha) = Vsy/|Vcx|`` (MFeval ``Vsy = tan(alpha)*|Vcx|``,
+    "due to the ISO sign convention, eq. 2.12 does not need a negative sign"); a positive
+    alpha gives a negative ``Fy`` (``Kya ~ PKY1 < 0`` in every file) and a positive ``Mz``
+    (``Mz0 = -t*Fy0`` with trail ``t > 0``). That is tirenet's convention ("Fy opposes the
+    slip angle, Mz has the sign of the slip angle"), so the slip angle is unchanged too.
+    Camber is passed in the file's ISO-W inclination-angle sense.
+
+    Mirroring (``mirror=True``, tyre mounted on the other vehicle side than the file's
+    TYRESIDE): the tyre is reflected in its wheel-centre x-z plane, which reverses the
+    lateral quantities: ``alpha -> -alpha``, ``gamma -> -gamma`` (and ``Fy -> -Fy``,
+    ``Mz -> -Mz`` at the output, see :func:`_iso_w_to_package`); ``kappa`` and ``Fx`` are
+    unchanged. This is the MF-Tyre mirroring of TYRESIDE; MFeval reads TYRESIDE but never
+    mirrors (it evaluates every file as measured, which is the default here).
+
+    Parameters
+    ----------
+    slip_ratio, slip_angle, camber : numpy.ndarray
+        tirenet slip ratio [-], slip angle [rad], inclination angle [rad]; same shape.
+    mirror : bool
+        Whether to mirror the tyre.
+
+    Returns
+    -------
+    kappa, alpha, gamma : numpy.ndarray
+        ISO-W inputs of the Magic Formula, same shape.
+    """
+    if mirror:
+        return slip_ratio, -slip_angle, -camber
+    return slip_ratio, slip_angle, camber
+
+
+def _iso_w_to_package(
+    fx: np.ndarray | None, fy: np.ndarray | None, mz: np.ndarray | None, *, mirror: bool
+) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+    """Convert ISO-W Magic Formula outputs to tirenet's convention.
+
+    The derivation is in :func:`_package_to_iso_w`: for a tyre evaluated as measured the
+    mapping is the identity (ISO-W ``Fx`` has the sign of ``kappa``, ISO-W ``Fy`` is
+    negative for positive ``alpha``, ISO-W ``Mz`` is positive for small positive
+    ``alpha``, which is tirenet's convention). With ``mirror=True`` the lateral outputs
+    change sign: the mirrored tyre gives ``Fy_m(alpha, gamma) = -Fy(-alpha, -gamma)`` and
+    ``Mz_m(alpha, gamma) = -Mz(-alpha, -gamma)``, ``Fx_m(alpha, gamma) = Fx(-alpha, -gamma)``,
+    so the sign convention is kept while the file's asymmetries (ply-steer, conicity,
+    camber) are reflected.
+
+    Parameters
+    ----------
+    fx, fy, mz : numpy.ndarray or None
+        ISO-W ``Fx`` [N], ``Fy`` [N], ``Mz`` [N*m] evaluated at the inputs returned by
+        :func:`_package_to_iso_w`; ``None`` passes through.
+    mirror : bool
+        Whether the tyre is mirrored.
+
+    Returns
+    -------
+    fx, fy, mz : numpy.ndarray or None
+        The same quantities in tirenet's convention.
+    """
+    if mirror:
+        return fx, (None if fy is None else -fy), (None if mz is None else -mz)
+    return fx, fy, mz
+
+
+# ---------------------------------------------------------------------------------------
+# Shared Magic Formula kernels
+# ---------------------------------------------------------------------------------------
+
+def _sign_nonzero(x: np.ndarray) -> np.ndarray:
+    """``sign(x)`` with ``sign(0) = 1`` (MFeval's guard against 0/0; -0.0 counts as 0)."""
+    return np.copysign(1.0, x + 0.0)
+
+
+def _cos_arctan(x: np.ndarray) -> np.ndarray:
+    """``cos(arctan(x))`` computed as ``1/sqrt(1 + x^2)`` (exact identity, cheaper)."""
+    return 1.0 / np.sqrt(1.0 + x * x)
+
+
+def _mf_sine(b: np.ndarray, c: np.ndarray, d: np.ndarray, e: np.ndarray,
+             x: np.ndarray) -> np.ndarray:
+    """``D*sin[C*arctan{B*x - E*(B*x - arctan(B*x))}]``: the sine Magic Formula."""
+    bx = b * x
+    return d * np.sin(c * np.arctan(bx - e * (bx - np.arctan(bx))))
+
+
+def _mf_cosine(b: np.ndarray, c: np.ndarray, e: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``cos[C*arctan{B*x - E*(B*x - arctan(B*x))}]``: the cosine Magic Formula."""
+    bx = b * x
+    return np.cos(c * np.arctan(bx - e * (bx - np.arctan(bx))))
+
+
+@dataclass(frozen=True, slots=True)
+class _Conditions:
+    """Operating point in ISO-W and the basic quantities 4.E1-4.E8 (all broadcast)."""
+
+    kappa: np.ndarray
+    alpha: np.ndarray       # alpha* = alpha (MFeval useAlphaStar = false)
+    gamma: np.ndarray       # gamma* = gamma
+    fz: np.ndarray
+    cos_alpha: np.ndarray
+    dfz: np.ndarray
+    dpi: np.ndarray
+    lmux_star: np.ndarray
+    lmuy_star: np.ndarray
+    lmux_prime: np.ndarray
+    lmuy_prime: np.ndarray
+    cos_alpha_prime: np.ndarray
+    shape: tuple[int, ...]  # broadcast shape of all inputs (the arrays above keep theirs)
+
+
+@dataclass(frozen=True, slots=True)
+class _Longitudinal:
+    fx0: np.ndarray
+    kxk: np.ndarray
+    mux: np.ndarray
+    svx: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class _Lateral:
+    fy0: np.ndarray
+    kya: np.ndarray
+    muy: np.ndarray
+    by: np.ndarray
+    cy: np.ndarray
+    shy: np.ndarray
+    svy: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class _Aligning:
+    alpha_t: np.ndarray
+    alpha_r: np.ndarray
+    bt: np.ndarray
+    ct: float
+    dt: np.ndarray
+    et: np.ndarray
+    br: np.ndarray
+    cr: float
+    dr: np.ndarray
+    kya_prime: np.ndarray
+
+
+_Side = Literal["left", "right"]
+
+
+class MagicFormula:
+    """Steady-state Magic Formula evaluator for one ``.tir`` file.
+
+    Create it with :meth:`from_tir` (a path) or :meth:`from_tirfile` (a parsed
+    :class:`~tirenet.tire.tir.TirFile`). All evaluation methods are vectorised: array
+    arguments broadcast against each other and the results are float arrays of the
+    broadcast shape (0-d arrays for scalar inputs). Inputs and outputs are SI and in
+    tirenet's sign convention (see the module docstring).
+
+    Parameters
+    ----------
+    tir : TirFile
+        The parsed property file.
+    a_mu : float, default 1.0
+        ``A_mu`` of the degressive friction scaling 4.E8. 1 (MFeval, TNO) makes
+        ``LMUX' = LMUX*``; the book suggests 10.
+    side : {"left", "right"} or None, default None
+        Vehicle side the tyre is mounted on. ``None`` evaluates the file as measured
+        (MFeval's behaviour). If given and different from the file's ``TYRESIDE``, the
+        tyre is mirrored (see :func:`_package_to_iso_w`); the file must then state
+        ``TYRESIDE``.
+
+    Attributes
+    ----------
+    tir : TirFile
+    version : str
+        ``"5.2"``, ``"6.1"`` or ``"6.2"``.
+    fnomin_n : float
+        Nominal load ``FNOMIN`` [N] (``Fz0``; the model uses ``Fz0' = LFZO*Fz0``).
+    r0_m : float
+        Unloaded radius ``UNLOADED_RADIUS`` [m].
+    nompres_pa : float
+        Nominal pressure ``NOMPRES`` [Pa]; ``nan`` for an MF 5.2 file without it.
+    valid_ranges : Mapping[str, tuple[float, float] | None]
+        The file's validity ranges: ``kappa`` (KPUMIN, KPUMAX), ``alpha`` [rad]
+        (ALPMIN, ALPMAX), ``gamma`` [rad] (CAMMIN, CAMMAX), ``fz`` [N] (FZMIN, FZMAX),
+        ``pressure`` [Pa] (PRESMIN, PRESMAX); ``None`` where the file gives none.
+        Evaluation outside them is extrapolation; nothing is clipped.
+    mirrored : bool
+        Whether the tyre characteristics are mirrored (``side`` differs from TYRESIDE).
+    a_mu : float
+    coefficients : Mapping[str, float]
+        The coefficients used, with defaults filled in (read-only).
+    """
+
+    def __init__(self, tir: TirFile, *, a_mu: float = 1.0, side: _Side | None = None) -> None:
+        if not (isinstance(a_mu, int | float) and math.isfinite(a_mu) and a_mu > 0):
+            raise ValueError(f"a_mu must be a finite number > 0, got {a_mu!r}")
+        merged = tir.coefficients()
+        missing = [name for name in _REQUIRED if name not in merged]
+        if missing:
+            raise TirFormatError(
+                tir.path,
+                "missing Magic Formula coefficient(s) " + ", ".join(missing)
+                + " (needed to evaluate the model)",
+            )
+        coeffs: dict[str, float] = {}
+        for name in _USED:
+            default = _DEFAULTS.get(name, 1.0 if name in _SCALE_FACTORS else 0.0)
+            coeffs[name] = float(merged.get(name, default))
+        for name in ("FNOMIN", "UNLOADED_RADIUS", "LONGVL", "NOMPRES", "INFLPRES",
+                     "VERTICAL_STIFFNESS", "Q_RA1", "Q_RA2"):
+            if name in merged:
+                coeffs[name] = float(merged[name])
+        for name in sorted(_SCALE_FACTORS):
+            coeffs[name] = float(merged.get(name, 1.0))
+
+        version = tir.version
+        if coeffs["FNOMIN"] <= 0 or coeffs["UNLOADED_RADIUS"] <= 0:
+            raise TirFormatError(tir.path, "FNOMIN and UNLOADED_RADIUS must be > 0")
+        if coeffs["LFZO"] <= 0:
+            raise TirFormatError(tir.path, f"LFZO must be > 0, got {coeffs['LFZO']}")
+        if version != "5.2" and "NOMPRES" not in coeffs:
+            raise TirFormatError(
+                tir.path, f"MF {version} file lacks NOMPRES in [OPERATING_CONDITIONS] "
+                "(needed for the pressure terms)"
+            )
+        if coeffs["LMUV"] != 0.0 and coeffs.get("LONGVL", 0.0) <= 0.0:
+            raise TirFormatError(tir.path, "LMUV is non-zero but LONGVL (> 0) is missing")
+        if version == "5.2":
+            ignored = {k: merged[k] for k in ("LGAX", "LGAY", "LGAZ")
+                       if k in merged and merged[k] != 1.0}
+            if ignored:
+                warnings.warn(
+                    f"{tir.path}: MF 5.2 camber scale factors {ignored} are not applied "
+                    "(as in MFeval); camber terms are scaled by LKYC/LKZC (default 1) instead",
+                    stacklevel=3,
+                )
+
+        mirrored = False
+        if side is not None:
+            if side not in ("left", "right"):
+                raise ValueError(f"side must be 'left', 'right' or None, got {side!r}")
+            measured = tir.tyreside
+            if measured not in ("LEFT", "RIGHT"):
+                raise TirFormatError(
+                    tir.path, f"TYRESIDE is {measured!r}; it must be 'LEFT' or 'RIGHT' to "
+                    "decide whether to mirror the tyre for side=" + repr(side)
+                )
+            mirrored = measured != side.upper()
+
+        def _range(section: str, lo: str, hi: str) -> tuple[float, float] | None:
+            a, b = tir.get(section, lo, None), tir.get(section, hi, None)
+            if isinstance(a, float) and isinstance(b, float):
+                return (a, b)
+            return None
+
+        self._tir = tir
+        self._version = version
+        self._c: Mapping[str, float] = MappingProxyType(coeffs)
+        self._a_mu = float(a_mu)
+        self._mirrored = mirrored
+        self._valid_ranges = MappingProxyType({
+            "kappa": _range("LONG_SLIP_RANGE", "KPUMIN", "KPUMAX"),
+            "alpha": _range("SLIP_ANGLE_RANGE", "ALPMIN", "ALPMAX"),
+            "gamma": _range("INCLINATION_ANGLE_RANGE", "CAMMIN", "CAMMAX"),
+            "fz": _range("VERTICAL_FORCE_RANGE", "FZMIN", "FZMAX"),
+            "pressure": _range("INFLATION_PRESSURE_RANGE", "PRESMIN", "PRESMAX"),
+        })
+
+    # ---- construction ------------------------------------------------------------------
+
+    @classmethod
+    def from_tir(cls, path: str | Path, *, a_mu: float = 1.0,
+                 side: _Side | None = None) -> MagicFormula:
+        """Read ``path`` with :func:`~tirenet.tire.tir.read_tir` and build the model.
+
+        Parameters
+        ----------
+        path : str or Path
+            ``.tir`` file.
+        a_mu, side
+            See :class:`MagicFormula`.
+
+        Returns
+        -------
+        MagicFormula
+        """
+        return cls(read_tir(path), a_mu=a_mu, side=side)
+
+    @classmethod
+    def from_tirfile(cls, tir: TirFile, *, a_mu: float = 1.0,
+                     side: _Side | None = None) -> MagicFormula:
+        """Build the model from an already parsed :class:`~tirenet.tire.tir.TirFile`."""
+        return cls(tir, a_mu=a_mu, side=side)
+
+    # ---- read-only attributes ----------------------------------------------------------
+
+    @property
+    def tir(self) -> TirFile:
+        return self._tir
+
+    @property
+    def version(self) -> str:
+        return self._version
+
+    @property
+    def fnomin_n(self) -> float:
+        return self._c["FNOMIN"]
+
+    @property
+    def r0_m(self) -> float:
+        return self._c["UNLOADED_RADIUS"]
+
+    @property
+    def nompres_pa(self) -> float:
+        return self._c.get("NOMPRES", math.nan)
+
+    @property
+    def valid_ranges(self) -> Mapping[str, tuple[float, float] | None]:
+        return self._valid_ranges
+
+    @property
+    def mirrored(self) -> bool:
+        return self._mirrored
+
+    @property
+    def a_mu(self) -> float:
+        return self._a_mu
+
+    @property
+    def coefficients(self) -> Mapping[str, float]:
+        return self._c
+
+    def with_scaling(self, **factors: float) -> MagicFormula:
+        """A copy of the model with some of the file's scale factors multiplied.
+
+        Parameters
+        ----------
+        **factors : float
+            ``NAME=factor`` for scale factors of ``[SCALING_COEFFICIENTS]`` (``LKY``,
+            ``LTR``, ``LMUX``, ...); each multiplies the file's value (like ``lmux`` /
+            ``lmuy`` of :meth:`forces`). Finite and > 0.
+
+        Returns
+        -------
+        MagicFormula
+            A new model (same file, side and ``a_mu``); cheap, nothing is re-read.
+
+        Raises
+        ------
+        ValueError
+            For an unknown name or a non-positive / non-finite factor.
+        """
+        coeffs = dict(self._c)
+        for name, factor in factors.items():
+            if name not in _SCALE_FACTORS:
+                raise ValueError(f"{name} is not a scale factor; use one of "
+                                 + ", ".join(sorted(_SCALE_FACTORS)))
+            if not (isinstance(factor, int | float) and math.isfinite(factor) and factor > 0):
+                raise ValueError(f"scale factor {name} must be a finite number > 0, "
+                                 f"got {factor!r}")
+            coeffs[name] *= float(factor)
+        scaled = object.__new__(MagicFormula)
+        scaled.__dict__.update(self.__dict__)
+        scaled._c = MappingProxyType(coeffs)
+        return scaled
+
+    def __repr__(self) -> str:
+        return (f"MagicFormula(version={self._version!r}, file={self._tir.path.name!r}, "
+                f"fnomin_n={self.fnomin_n}, r0_m={self.r0_m}, mirrored={self._mirrored})")
+
+    # ---- input handling ----------------------------------------------------------------
+
+    def _conditions(self, slip_ratio: object, slip_angle: object, fz: object, *,
+                    camber: object = 0.0, pressure_pa: object = None,
+                    mu_scale: object = None, lmux: object = None, lmuy: object = None,
+                    speed_mps: object = None) -> _Conditions:
+        """Validate the inputs, convert them to ISO-W and compute 4.E1-4.E8.
+
+        The arrays keep their own shapes (scalars stay 0-d, so constant terms cost
+        nothing); the public methods broadcast the results to ``shape`` (:func:`_full`).
+        """
+        if mu_scale is not None and (lmux is not None or lmuy is not None):
+            raise ValueError("pass either mu_scale (sets LMUX and LMUY) or lmux/lmuy, not both")
+        arrays: dict[str, np.ndarray] = {
+            "slip_ratio": _as_finite_array("slip_ratio", slip_ratio),
+            "slip_angle": _as_finite_array("slip_angle", slip_angle),
+            "fz": _as_finite_array("fz", fz),
+            "camber": _as_finite_array("camber", camber),
+        }
+        optional = {"pressure_pa": pressure_pa, "mu_scale": mu_scale, "lmux": lmux,
+                    "lmuy": lmuy, "speed_mps": speed_mps}
+        for name, value in optional.items():
+            if value is not None:
+                arrays[name] = _as_finite_array(name, value)
+        try:
+            shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
+        except ValueError:
+            shapes = ", ".join(f"{n} {a.shape}" for n, a in arrays.items())
+            raise ValueError(f"input shapes do not broadcast together: {shapes}") from None
+
+        if np.any(arrays["fz"] <= 0.0):
+            raise ValueError("fz must be > 0 N (vertical load, compression positive)")
+        if np.any(np.abs(arrays["slip_angle"]) >= 0.5 * math.pi):
+            raise ValueError("slip_angle must lie in (-pi/2, pi/2) rad")
+        for name, unit in (("pressure_pa", " Pa"), ("mu_scale", ""), ("lmux", ""),
+                           ("lmuy", ""), ("speed_mps", " m/s")):
+            if name in arrays and np.any(arrays[name] <= 0.0):
+                raise ValueError(f"{name} must be > 0{unit}")
+
+        c = self._c
+        kappa, alpha, gamma = _package_to_iso_w(
+            arrays["slip_ratio"], arrays["slip_angle"], arrays["camber"], mirror=self._mirrored
+        )
+        fz_n = arrays["fz"]
+        speed = arrays.get("speed_mps")
+
+        # 4.E1   Fz0' = lFz0*Fz0
+        fz0p = c["LFZO"] * c["FNOMIN"]
+        # 4.E2a  dfz = (Fz - Fz0')/Fz0'
+        dfz = (fz_n - fz0p) / fz0p
+        if self._version == "5.2":
+            if "pressure_pa" in arrays:
+                warnings.warn("MF 5.2 has no pressure terms: pressure_pa is ignored",
+                              stacklevel=4)
+            dpi = np.zeros(())
+        else:
+            p0 = c["NOMPRES"]
+            pressure = arrays.get("pressure_pa", np.asarray(c.get("INFLPRES", p0)))
+            # 4.E2b  dpi = (p - pi0)/pi0
+            dpi = (pressure - p0) / p0
+
+        # user friction scaling multiplies the file's lmux, lmuy
+        if mu_scale is not None:
+            scale_x = scale_y = arrays["mu_scale"]
+        else:
+            scale_x, scale_y = arrays.get("lmux", 1.0), arrays.get("lmuy", 1.0)
+        if c["LMUV"] != 0.0:
+            if speed is None:
+                raise ValueError(
+                    f"this file has LMUV = {c['LMUV']} (speed-dependent friction, 4.E7): "
+                    "pass speed_mps"
+                )
+            # 4.E5, 2.12, 3.39  Vs = sqrt(Vsx^2 + Vsy^2), Vsx = -kappa*|Vcx|,
+            #                   Vsy = tan(alpha)*|Vcx|
+            slip_speed = speed * np.sqrt(kappa**2 + np.tan(alpha) ** 2)
+            decay = 1.0 + c["LMUV"] * slip_speed / c["LONGVL"]
+        else:
+            decay = 1.0
+        # 4.E7   lmux* = lmux/(1 + lmuV*Vs/V0), lmuy* likewise
+        lmux_star = np.asarray(c["LMUX"] * scale_x / decay)
+        lmuy_star = np.asarray(c["LMUY"] * scale_y / decay)
+        # 4.E8   lmux' = A_mu*lmux*/(1 + (A_mu - 1)*lmux*)  (A_mu = 1 -> lmux' = lmux*)
+        a_mu = self._a_mu
+        lmux_prime = a_mu * lmux_star / (1.0 + (a_mu - 1.0) * lmux_star)
+        lmuy_prime = a_mu * lmuy_star / (1.0 + (a_mu - 1.0) * lmuy_star)
+
+        cos_alpha = np.cos(alpha)
+        if speed is None:
+            # 4.E6   cos(alpha') = Vcx/Vc' -> cos(alpha) when eps/Vc -> 0
+            cos_alpha_prime = cos_alpha
+        else:
+            # 4.E6, 4.E6a  cos(alpha') = Vcx/(Vc + eps), Vc = sqrt(Vcx^2 + Vcy^2), Vcy = Vsy
+            vc = np.sqrt(speed**2 + (np.tan(alpha) * speed) ** 2)
+            cos_alpha_prime = speed / (vc + _EPS)
+
+        return _Conditions(
+            kappa=kappa, alpha=alpha, gamma=gamma, fz=fz_n, cos_alpha=cos_alpha, dfz=dfz,
+            dpi=dpi, lmux_star=lmux_star, lmuy_star=lmuy_star, lmux_prime=lmux_prime,
+            lmuy_prime=lmuy_prime, cos_alpha_prime=cos_alpha_prime, shape=shape,
+        )
+
+    # ---- equation blocks (ISO-W) -------------------------------------------------------
+
+    def _longitudinal(self, s: _Conditions) -> _Longitudinal:
+        """Pure longitudinal force, 4.E9-4.E18."""
+        c = self._c
+        dfz, dpi, fz = s.dfz, s.dpi, s.fz
+        # 4.E11  Cx = pCx1*lCx
+        cx = c["PCX1"] * c["LCX"]
+        # 4.E13  mux = (pDx1 + pDx2*dfz)*(1 + ppx3*dpi + ppx4*dpi^2)*(1 - pDx3*gamma^2)*lmux*
+        mux = ((c["PDX1"] + c["PDX2"] * dfz)
+               * (1.0 + c["PPX3"] * dpi + c["PPX4"] * dpi**2)
+               * (1.0 - c["PDX3"] * s.gamma**2) * s.lmux_star)
+        # 4.E12  Dx = mux*Fz*zeta1  (zeta1 = 1)
+        dx = mux * fz
+        # 4.E15  Kxk = Fz*(pKx1 + pKx2*dfz)*exp(pKx3*dfz)*(1 + ppx1*dpi + ppx2*dpi^2)*lKx
+        kxk = (fz * (c["PKX1"] + c["PKX2"] * dfz) * np.exp(c["PKX3"] * dfz)
+               * (1.0 + c["PPX1"] * dpi + c["PPX2"] * dpi**2) * c["LKX"])
+        # 4.E16  Bx = Kxk/(Cx*Dx + eps*sgn(Dx))
+        bx = kxk / (cx * dx + _EPS * _sign_nonzero(dx))
+        # 4.E17  SHx = (pHx1 + pHx2*dfz)*lHx
+        shx = (c["PHX1"] + c["PHX2"] * dfz) * c["LHX"]
+        # 4.E18  SVx = Fz*(pVx1 + pVx2*dfz)*lVx*lmux'*zeta1
+        svx = fz * (c["PVX1"] + c["PVX2"] * dfz) * c["LVX"] * s.lmux_prime
+        # 4.E10  kappa_x = kappa + SHx
+        kappa_x = s.kappa + shx
+        # 4.E14  Ex = (pEx1 + pEx2*dfz + pEx3*dfz^2)*(1 - pEx4*sgn(kappa_x))*lEx  (<= 1)
+        ex = np.minimum((c["PEX1"] + c["PEX2"] * dfz + c["PEX3"] * dfz**2)
+                        * (1.0 - c["PEX4"] * np.sign(kappa_x)) * c["LEX"], 1.0)
+        # 4.E9   Fx0 = Dx*sin[Cx*arctan{Bx*kappa_x - Ex*(Bx*kappa_x - arctan(Bx*kappa_x))}] + SVx
+        fx0 = _mf_sine(bx, cx, dx, ex, kappa_x) + svx
+        return _Longitudinal(fx0=fx0, kxk=kxk, mux=mux, svx=svx)
+
+    def _lateral(self, s: _Conditions, gamma: np.ndarray) -> _Lateral:
+        """Pure lateral force, 4.E19-4.E30, at inclination ``gamma`` (gamma* = gamma).
+
+        ``gamma`` is ``s.gamma`` for the force and zeros for the ``gamma = 0``
+        sub-evaluation the aligning moment needs (4.E32, 4.E74).
+        """
+        c = self._c
+        dfz, dpi, fz = s.dfz, s.dpi, s.fz
+        # 4.E1   Fz0' = lFz0*Fz0
+        fz0p = c["LFZO"] * c["FNOMIN"]
+        # 4.E25  Kya = pKy1*Fz0'*(1 + ppy1*dpi)*(1 - pKy3*|gamma|)
+        #              *sin[pKy4*arctan{(Fz/Fz0')/((pKy2 + pKy5*gamma^2)*(1 + ppy2*dpi))}]*lKy
+        #        (zeta3 = 1; MF 5.2: pKy4 = 2, no pressure terms)
+        load = (fz / fz0p) / ((c["PKY2"] + c["PKY5"] * gamma**2) * (1.0 + c["PPY2"] * dpi))
+        kya = (c["PKY1"] * fz0p * (1.0 + c["PPY1"] * dpi) * (1.0 - c["PKY3"] * np.abs(gamma))
+               * np.sin(c["PKY4"] * np.arctan(load)) * c["LKY"])
+        # 4.E28  SVyg = Fz*(pVy3 + pVy4*dfz)*gamma*lKyg*lmuy'*zeta2
+        svyg = fz * (c["PVY3"] + c["PVY4"] * dfz) * gamma * c["LKYC"] * s.lmuy_prime
+        if self._version == "5.2":
+            # MF52   SHy = (pHy1 + pHy2*dfz)*lHy + pHy3*gamma*lKyg
+            shy = (c["PHY1"] + c["PHY2"] * dfz) * c["LHY"] + c["PHY3"] * gamma * c["LKYC"]
+        else:
+            # 4.E30  Kyg0 = Fz*(pKy6 + pKy7*dfz)*(1 + ppy5*dpi)*lKyg
+            kyg0 = fz * (c["PKY6"] + c["PKY7"] * dfz) * (1.0 + c["PPY5"] * dpi) * c["LKYC"]
+            # 4.E27  SHy = (pHy1 + pHy2*dfz)*lHy + (Kyg0*gamma - SVyg)/(Kya + eps*sgn(Kya))
+            #        (zeta0 = zeta4 = 1)
+            shy = ((c["PHY1"] + c["PHY2"] * dfz) * c["LHY"]
+                   + (kyg0 * gamma - svyg) / (kya + _EPS * _sign_nonzero(kya)))
+        # 4.E29  SVy = Fz*(pVy1 + pVy2*dfz)*lVy*lmuy'*zeta2 + SVyg
+        svy = fz * (c["PVY1"] + c["PVY2"] * dfz) * c["LVY"] * s.lmuy_prime + svyg
+        # 4.E20  alpha_y = alpha* + SHy
+        alpha_y = s.alpha + shy
+        # 4.E21  Cy = pCy1*lCy
+        cy = c["PCY1"] * c["LCY"]
+        # 4.E23  muy = (pDy1 + pDy2*dfz)*(1 + ppy3*dpi + ppy4*dpi^2)*(1 - pDy3*gamma^2)*lmuy*
+        muy = ((c["PDY1"] + c["PDY2"] * dfz)
+               * (1.0 + c["PPY3"] * dpi + c["PPY4"] * dpi**2)
+               * (1.0 - c["PDY3"] * gamma**2) * s.lmuy_star)
+        # 4.E22  Dy = muy*Fz*zeta2
+        dy = muy * fz
+        # 4.E24  Ey = (pEy1 + pEy2*dfz)*{1 + pEy5*gamma^2 - (pEy3 + pEy4*gamma)*sgn(alpha_y)}*lEy
+        #        (<= 1)
+        ey = np.minimum((c["PEY1"] + c["PEY2"] * dfz)
+                        * (1.0 + c["PEY5"] * gamma**2
+                           - (c["PEY3"] + c["PEY4"] * gamma) * _sign_nonzero(alpha_y))
+                        * c["LEY"], 1.0)
+        # 4.E26  By = Kya/(Cy*Dy + eps*sgn(Dy))
+        by = kya / (cy * dy + _EPS * _sign_nonzero(dy))
+        # 4.E19  Fy0 = Dy*sin[Cy*arctan{By*alpha_y - Ey*(By*alpha_y - arctan(By*alpha_y))}] + SVy
+        fy0 = _mf_sine(by, cy, dy, ey, alpha_y) + svy
+        return _Lateral(fy0=fy0, kya=kya, muy=muy, by=by, cy=cy, shy=shy, svy=svy)
+
+    def _aligning(self, s: _Conditions, lat: _Lateral) -> _Aligning:
+        """Pneumatic trail and residual moment coefficients, 4.E34-4.E47 (A58, A60)."""
+        c = self._c
+        dfz, dpi, fz, gamma = s.dfz, s.dpi, s.fz, s.gamma
+        r0 = c["UNLOADED_RADIUS"]
+        # 4.E1   Fz0' = lFz0*Fz0
+        fz0p = c["LFZO"] * c["FNOMIN"]
+        # 4.E35  SHt = qHz1 + qHz2*dfz + (qHz3 + qHz4*dfz)*gamma*
+        sht = c["QHZ1"] + c["QHZ2"] * dfz + (c["QHZ3"] + c["QHZ4"] * dfz) * gamma
+        # 4.E39  Kya' = Kya + eps*sgn(Kya)
+        kya_prime = lat.kya + _EPS * _sign_nonzero(lat.kya)
+        # 4.E38  SHf = SHy + SVy/Kya';  4.E37  alpha_r = alpha* + SHf
+        alpha_r = s.alpha + lat.shy + lat.svy / kya_prime
+        # 4.E34  alpha_t = alpha* + SHt
+        alpha_t = s.alpha + sht
+        # A60    Dt = (qDz1 + qDz2*dfz)*(1 - ppz1*dpi)*(1 + qDz3*gamma + qDz4*gamma^2)
+        #             *Fz*(R0/Fz0')*lt*zeta5  (zeta5 = 1)
+        dt = ((c["QDZ1"] + c["QDZ2"] * dfz) * (1.0 - c["PPZ1"] * dpi)
+              * (1.0 + c["QDZ3"] * gamma + c["QDZ4"] * gamma**2) * fz * (r0 / fz0p) * c["LTR"])
+        # A58    Bt = (qBz1 + qBz2*dfz + qBz3*dfz^2)*(1 + qBz4*gamma + qBz5*|gamma|)*lKy/lmuy*
+        bt = ((c["QBZ1"] + c["QBZ2"] * dfz + c["QBZ3"] * dfz**2)
+              * (1.0 + c["QBZ4"] * gamma + c["QBZ5"] * np.abs(gamma)) * c["LKY"] / s.lmuy_star)
+        # 4.E41  Ct = qCz1
+        ct = c["QCZ1"]
+        # 4.E44  Et = (qEz1 + qEz2*dfz + qEz3*dfz^2)
+        #             *{1 + (qEz4 + qEz5*gamma*)*(2/pi)*arctan(Bt*Ct*alpha_t)}  (<= 1)
+        bend = 1.0 + ((c["QEZ4"] + c["QEZ5"] * gamma) * (2.0 / math.pi)
+                      * np.arctan(bt * ct * alpha_t))
+        et = np.minimum((c["QEZ1"] + c["QEZ2"] * dfz + c["QEZ3"] * dfz**2) * bend, 1.0)
+        # 4.E47  Dr = Fz*R0*[(qDz6 + qDz7*dfz)*lr*zeta2 + {(qDz8 + qDz9*dfz)*(1 + ppz2*dpi)
+        #             + (qDz10 + qDz11*dfz)*|gamma*|}*gamma*lKzg*zeta0]*lmuy*sgn(Vcx)*cos(alpha*)
+        #             + zeta8 - 1  (zeta = 1, Vcx > 0)
+        camber_part = ((c["QDZ8"] + c["QDZ9"] * dfz) * (1.0 + c["PPZ2"] * dpi)
+                       + (c["QDZ10"] + c["QDZ11"] * dfz) * np.abs(gamma)) * gamma * c["LKZC"]
+        dr = (fz * r0 * ((c["QDZ6"] + c["QDZ7"] * dfz) * c["LRES"] + camber_part)
+              * s.lmuy_star * s.cos_alpha)
+        # 4.E45  Br = (qBz9*lKy/lmuy* + qBz10*By*Cy)*zeta6  (zeta6 = 1)
+        br = c["QBZ9"] * c["LKY"] / s.lmuy_star + c["QBZ10"] * lat.by * lat.cy
+        # 4.E46  Cr = zeta7 = 1
+        cr = 1.0
+        return _Aligning(alpha_t=alpha_t, alpha_r=alpha_r, bt=bt, ct=ct, dt=dt, et=et,
+                         br=br, cr=cr, dr=dr, kya_prime=kya_prime)
+
+    @staticmethod
+    def _trail(s: _Conditions, al: _Aligning, alpha_t: np.ndarray) -> np.ndarray:
+        """Pneumatic trail ``t(alpha_t)``, 4.E33 (pure) / 4.E73 (combined, alpha_t,eq)."""
+        # 4.E33  t = Dt*cos[Ct*arctan{Bt*alpha_t - Et*(Bt*alpha_t - arctan(Bt*alpha_t))}]
+        #            *cos(alpha')
+        return al.dt * _mf_cosine(al.bt, al.ct, al.et, alpha_t) * s.cos_alpha_prime
+
+    @staticmethod
+    def _residual(al: _Aligning, alpha_r: np.ndarray) -> np.ndarray:
+        """Residual moment ``Dr*cos[Cr*arctan(Br*alpha_r)]`` of 4.E36 / 4.E75."""
+        return al.dr * np.cos(al.cr * np.arctan(al.br * alpha_r))
+
+    def _gxa(self, s: _Conditions) -> np.ndarray:
+        """Combined-slip weighting of Fx, 4.E51-4.E57."""
+        c = self._c
+        # 4.E55  Cxa = rCx1
+        cxa = c["RCX1"]
+        # 4.E56  Exa = rEx1 + rEx2*dfz  (<= 1)
+        exa = np.minimum(c["REX1"] + c["REX2"] * s.dfz, 1.0)
+        # 4.E57  SHxa = rHx1
+        shxa = c["RHX1"]
+        # 4.E54  Bxa = (rBx1 + rBx3*gamma*^2)*cos[arctan(rBx2*kappa)]*lxal
+        bxa = (c["RBX1"] + c["RBX3"] * s.gamma**2) * _cos_arctan(c["RBX2"] * s.kappa) * c["LXAL"]
+        # 4.E53  alpha_s = alpha* + SHxa
+        alpha_s = s.alpha + shxa
+        # 4.E51, 4.E52  Gxa = cos[Cxa*arctan{Bxa*alpha_s - Exa*(...)}]/Gxa0, Gxa0 = same at SHxa
+        return _mf_cosine(bxa, cxa, exa, alpha_s) / _mf_cosine(bxa, cxa, exa, shxa)
+
+    def _gyk(self, s: _Conditions, muy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Combined-slip weighting ``Gyk`` of Fy and the kappa-induced side force ``SVyk``.
+
+        4.E59-4.E67. ``Gyk`` does not depend on ``muy``; ``SVyk`` does.
+        """
+        c = self._c
+        dfz = s.dfz
+        # 4.E67  DVyk = muy*Fz*(rVy1 + rVy2*dfz + rVy3*gamma*)*cos[arctan(rVy4*alpha*)]*zeta2
+        dvyk = (muy * s.fz * (c["RVY1"] + c["RVY2"] * dfz + c["RVY3"] * s.gamma)
+                * _cos_arctan(c["RVY4"] * s.alpha))
+        # 4.E66  SVyk = DVyk*sin[rVy5*arctan(rVy6*kappa)]*lVyk
+        svyk = dvyk * np.sin(c["RVY5"] * np.arctan(c["RVY6"] * s.kappa)) * c["LVYKA"]
+        # 4.E65  SHyk = rHy1 + rHy2*dfz
+        shyk = c["RHY1"] + c["RHY2"] * dfz
+        # 4.E64  Eyk = rEy1 + rEy2*dfz  (<= 1)
+        eyk = np.minimum(c["REY1"] + c["REY2"] * dfz, 1.0)
+        # 4.E63  Cyk = rCy1
+        cyk = c["RCY1"]
+        # 4.E62  Byk = (rBy1 + rBy4*gamma*^2)*cos[arctan{rBy2*(alpha* - rBy3)}]*lyk
+        byk = ((c["RBY1"] + c["RBY4"] * s.gamma**2)
+               * _cos_arctan(c["RBY2"] * (s.alpha - c["RBY3"])) * c["LYKA"])
+        # 4.E61  kappa_s = kappa + SHyk
+        kappa_s = s.kappa + shyk
+        # 4.E59, 4.E60  Gyk = cos[Cyk*arctan{Byk*kappa_s - Eyk*(...)}]/Gyk0, Gyk0 = same at SHyk
+        gyk = _mf_cosine(byk, cyk, eyk, kappa_s) / _mf_cosine(byk, cyk, eyk, shyk)
+        return gyk, svyk
+
+    def _lateral_gamma0(self, s: _Conditions, lat: _Lateral) -> _Lateral:
+        """Pure lateral force at ``gamma = 0`` (reuses ``lat`` when camber is zero)."""
+        if not np.any(s.gamma):
+            return lat
+        return self._lateral(s, np.zeros_like(s.gamma))
+
+    def _mz_pure(self, s: _Conditions, lat: _Lateral, al: _Aligning) -> np.ndarray:
+        """Pure-slip aligning moment, 4.E31-4.E36 (as MFeval's calculateMz0)."""
+        # 4.E33  t0 = t(alpha_t)
+        t0 = self._trail(s, al, al.alpha_t)
+        # 4.E32  Mz0' = -t0*Fy0(gamma = 0, phi = 0)
+        mz0_prime = -t0 * self._lateral_gamma0(s, lat).fy0
+        # 4.E36  Mzr0 = Dr*cos[Cr*arctan(Br*alpha_r)]*cos(alpha')
+        mzr0 = self._residual(al, al.alpha_r) * s.cos_alpha_prime
+        # 4.E31  Mz0 = Mz0' + Mzr0
+        return mz0_prime + mzr0
+
+    def _evaluate(self, s: _Conditions,
+                  combined: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(Fx, Fy, Mz)`` in ISO-W, pure (4.E9, 4.E19, 4.E31) or combined (4.E50-4.E78)."""
+        c = self._c
+        lon = self._longitudinal(s)
+        lat = self._lateral(s, s.gamma)
+        al = self._aligning(s, lat)
+        if not combined:
+            return lon.fx0, lat.fy0, self._mz_pure(s, lat, al)
+
+        # 4.E50  Fx = Gxa*Fx0
+        fx = self._gxa(s) * lon.fx0
+        # 4.E58  Fy = Gyk*Fy0 + SVyk
+        gyk, svyk = self._gyk(s, lat.muy)
+        fy = gyk * lat.fy0 + svyk
+
+        # A55, A54  alpha_{t,r},eq = arctan{sqrt(tan(alpha_{t,r})^2 + (Kxk/Kya')^2*kappa^2)}
+        #           *sgn(alpha_{t,r})  (instead of 4.E77, 4.E78)
+        ratio2 = (lon.kxk / al.kya_prime) ** 2 * s.kappa**2
+        alpha_t_eq = np.arctan(np.sqrt(np.tan(al.alpha_t) ** 2 + ratio2)) * np.sign(al.alpha_t)
+        alpha_r_eq = np.arctan(np.sqrt(np.tan(al.alpha_r) ** 2 + ratio2)) * np.sign(al.alpha_r)
+        # A56    s = R0*{sSz1 + sSz2*(Fy/Fz0) + (sSz3 + sSz4*dfz)*gamma}*ls  (instead of 4.E76)
+        arm = (c["UNLOADED_RADIUS"] * c["LS"]
+               * (c["SSZ1"] + c["SSZ2"] * (fy / c["FNOMIN"])
+                  + (c["SSZ3"] + c["SSZ4"] * s.dfz) * s.gamma))
+        # 4.E75  Mzr = Dr*cos[Cr*arctan(Br*alpha_r,eq)]  (no cos(alpha'), as MFeval)
+        mzr = self._residual(al, alpha_r_eq)
+        # 4.E73  t = t(alpha_t,eq), times lFz0 (MFeval, after TNO's solver)
+        t = self._trail(s, al, alpha_t_eq) * c["LFZO"]
+        if self._version == "5.2":
+            # MF52   Mz = -t*(Fy - SVyk) + Mzr + s*Fx
+            mz = -t * (fy - svyk) + mzr + arm * fx
+        else:
+            # 4.E74  Fy' = Gyk*Fy0(gamma = 0): MFeval keeps gamma* in Gyk (closer to TNO),
+            #        so it is the Gyk of Fy above
+            fy_prime = gyk * self._lateral_gamma0(s, lat).fy0
+            # 4.E72  Mz' = -t*Fy';  4.E71  Mz = Mz' + Mzr + s*Fx
+            mz = -t * fy_prime + mzr + arm * fx
+        return fx, fy, mz
+
+    # ---- public evaluation -------------------------------------------------------------
+
+    def forces(self, slip_ratio: object, slip_angle: object, fz: object, *,
+               camber: object = 0.0, pressure_pa: object = None, mu_scale: object = None,
+               lmux: object = None, lmuy: object = None, speed_mps: object = None,
+               combined: bool = True) -> TireForces:
+        """Forces and aligning moment at the given slips and load.
+
+        Parameters
+        ----------
+        slip_ratio : array_like
+            Slip ratio ``(Omega*Re - Vx)/Vx`` [-], negative when braking.
+        slip_angle : array_like
+            Slip angle [rad], in (-pi/2, pi/2).
+        fz : array_like
+            Vertical load [N], > 0.
+        camber : array_like, default 0
+            Inclination angle [rad] (the file's ISO-W sense).
+        pressure_pa : array_like, optional
+            Inflation pressure [Pa], > 0; default the file's INFLPRES (else NOMPRES).
+            Ignored (with a warning) for MF 5.2.
+        mu_scale : array_like, optional
+            Multiplies both LMUX and LMUY of the file (> 0). Not with ``lmux``/``lmuy``.
+        lmux, lmuy : array_like, optional
+            Multiply the file's LMUX / LMUY individually (> 0).
+        speed_mps : array_like, optional
+            Forward speed ``Vx`` [m/s], > 0. Needed when the file has ``LMUV != 0``;
+            otherwise only ``cos(alpha')`` of 4.E6 depends on it (to ~1e-7).
+        combined : bool, default True
+            Combined-slip forces (4.E50-4.E78). ``False`` gives the pure-slip
+            ``Fx0(kappa)``, ``Fy0(alpha)`` and ``Mz0(alpha)`` at the same point.
+
+        Returns
+        -------
+        TireForces
+            ``fx`` [N], ``fy`` [N], ``mz`` [N*m], each of the broadcast input shape.
+
+        Raises
+        ------
+        ValueError
+            Non-finite or non-numeric inputs (naming the argument), ``fz <= 0``,
+            ``pressure_pa <= 0``, non-positive friction scales or speed, shapes that do
+            not broadcast, ``mu_scale`` together with ``lmux``/``lmuy``.
+        """
+        s = self._conditions(slip_ratio, slip_angle, fz, camber=camber,
+                             pressure_pa=pressure_pa, mu_scale=mu_scale, lmux=lmux,
+                             lmuy=lmuy, speed_mps=speed_mps)
+        fx, fy, mz = _iso_w_to_package(*self._evaluate(s, combined), mirror=self._mirrored)
+        return TireForces(fx=_full(fx, s.shape), fy=_full(fy, s.shape), mz=_full(mz, s.shape))
+
+    def pure_fx(self, slip_ratio: object, fz: object, **kwargs: object) -> np.ndarray:
+        """Pure longitudinal force ``Fx0`` [N] (4.E9) at zero slip angle.
+
+        Parameters
+        ----------
+        slip_ratio, fz : array_like
+            As in :meth:`forces`.
+        **kwargs
+            ``camber``, ``pressure_pa``, ``mu_scale``, ``lmux``, ``lmuy``, ``speed_mps``
+            as in :meth:`forces`.
+
+        Returns
+        -------
+        numpy.ndarray
+            Broadcast shape of the inputs.
+        """
+        s = self._conditions(slip_ratio, 0.0, fz, **kwargs)
+        fx, _, _ = _iso_w_to_package(self._longitudinal(s).fx0, None, None, mirror=self._mirrored)
+        return _full(fx, s.shape)
+
+    def pure_fy(self, slip_angle: object, fz: object, **kwargs: object) -> np.ndarray:
+        """Pure lateral force ``Fy0`` [N] (4.E19) at zero slip ratio; kwargs as :meth:`pure_fx`."""
+        s = self._conditions(0.0, slip_angle, fz, **kwargs)
+        _, fy, _ = _iso_w_to_package(None, self._lateral(s, s.gamma).fy0, None,
+                                     mirror=self._mirrored)
+        return _full(fy, s.shape)
+
+    def pure_mz(self, slip_angle: object, fz: object, **kwargs: object) -> np.ndarray:
+        """Pure-slip aligning moment ``Mz0`` [N*m] (4.E31) at zero slip ratio.
+
+        This is the pure-slip chain 4.E31-4.E47 (MFeval's ``calculateMz0``). It differs
+        slightly from ``forces(0, alpha, fz).mz``: the combined chain adds ``s*Fx`` with
+        the small ``Fx`` left at zero slip ratio (``SSZ*`` terms), drops ``cos(alpha')``
+        from the residual moment and scales the trail with ``LFZO`` (MFeval's match to
+        TNO). kwargs as :meth:`pure_fx`.
+        """
+        s = self._conditions(0.0, slip_angle, fz, **kwargs)
+        lat = self._lateral(s, s.gamma)
+        mz = self._mz_pure(s, lat, self._aligning(s, lat))
+        _, _, mz = _iso_w_to_package(None, None, mz, mirror=self._mirrored)
+        return _full(mz, s.shape)
+
+    def pneumatic_trail(self, slip_angle: object, fz: object, **kwargs: object) -> np.ndarray:
+        """Pure-slip pneumatic trail ``t0 = t(alpha_t)`` [m] (4.E33) at zero slip ratio.
+
+        ``Mz0' = -t0*Fy0`` (4.E32), so the trail is positive behind the contact centre in
+        both conventions. kwargs as :meth:`pure_fx`.
+        """
+        s = self._conditions(0.0, slip_angle, fz, **kwargs)
+        al = self._aligning(s, self._lateral(s, s.gamma))
+        return _full(self._trail(s, al, al.alpha_t), s.shape)
+
+    def slip_stiffness(self, fz: object, *, pressure_pa: object = None) -> np.ndarray:
+        """Longitudinal slip stiffness ``Kxk`` [N per unit slip ratio] (4.E15).
+
+        ``Kxk = dFx0/dkappa`` at ``kappa = -SHx``; it does not depend on LMUX.
+
+        Parameters
+        ----------
+        fz : array_like
+            Vertical load [N], > 0.
+        pressure_pa : array_like, optional
+            Inflation pressure [Pa] (MF 6.x).
+
+        Returns
+        -------
+        numpy.ndarray
+            Positive for a physical file; broadcast shape of the inputs.
+        """
+        s = self._conditions(0.0, 0.0, fz, pressure_pa=pressure_pa)
+        return _full(self._longitudinal(s).kxk, s.shape)
+
+    def cornering_stiffness(self, fz: object, *, camber: object = 0.0,
+                            pressure_pa: object = None) -> np.ndarray:
+        """Cornering stiffness magnitude ``|Kya|`` [N/rad] (4.E25).
+
+        ``Kya = dFy0/dalpha`` at ``alpha = -SHy`` (negative in ISO-W; the magnitude is
+        returned). It does not depend on LMUY.
+
+        Parameters
+        ----------
+        fz : array_like
+            Vertical load [N], > 0.
+        camber : array_like, default 0
+            Inclination angle [rad].
+        pressure_pa : array_like, optional
+            Inflation pressure [Pa] (MF 6.x).
+
+        Returns
+        -------
+        numpy.ndarray
+            Broadcast shape of the inputs.
+        """
+        s = self._conditions(0.0, 0.0, fz, camber=camber, pressure_pa=pressure_pa)
+        return _full(np.abs(self._lateral(s, s.gamma).kya), s.shape)
+
+    def peak_friction(self, fz: object, *, direction: str = "x", camber: object = 0.0,
+                      pressure_pa: object = None, mu_scale: object = None,
+                      lmux: object = None, lmuy: object = None) -> np.ndarray:
+        """Peak friction coefficient ``Dx/Fz = mux`` (4.E13) or ``Dy/Fz = muy`` (4.E23).
+
+        Includes the friction scaling (file LMUX/LMUY times the arguments) at zero slip
+        speed (LMUV has no effect here). The peak of the force curve is ``D + SV``: the
+        vertical shifts ``SVx``/``SVy`` (4.E18, 4.E29) add to it on one side and subtract
+        on the other.
+
+        Parameters
+        ----------
+        fz : array_like
+            Vertical load [N], > 0.
+        direction : {"x", "y"}, default "x"
+            Longitudinal or lateral.
+        camber, pressure_pa, mu_scale, lmux, lmuy
+            As in :meth:`forces`.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``|mu|`` [-], broadcast shape of the inputs.
+        """
+        if direction not in ("x", "y"):
+            raise ValueError(f"direction must be 'x' or 'y', got {direction!r}")
+        s = self._conditions(0.0, 0.0, fz, camber=camber, pressure_pa=pressure_pa,
+                             mu_scale=mu_scale, lmux=lmux, lmuy=lmuy)
+        if direction == "x":
+            return _full(np.abs(self._longitudinal(s).mux), s.shape)
+        return _full(np.abs(self._lateral(s, s.gamma).muy), s.shape)
+
+    def contact_half_length(self, fz: object, *, pressure_pa: object = None) -> np.ndarray | None:
+        """Contact-patch half-length ``a`` [m] of MF 6.1/6.2 (MFeval, Besselink 2010 eq. 9).
+
+        ``a = R0*(Q_RA2*Fz/(Cz*R0) + Q_RA1*sqrt(Fz/(Cz*R0)))`` with the vertical stiffness
+        ``Cz = VERTICAL_STIFFNESS*(1 + PFZ1*dpi)``. MFeval's bottoming cap is not applied.
+
+        Parameters
+        ----------
+        fz : array_like
+            Vertical load [N], > 0.
+        pressure_pa : array_like, optional
+            Inflation pressure [Pa].
+
+        Returns
+        -------
+        numpy.ndarray or None
+            Broadcast shape of the inputs; ``None`` for MF 5.2 or a file without
+            Q_RA1/Q_RA2/VERTICAL_STIFFNESS.
+        """
+        c = self._c
+        s = self._conditions(0.0, 0.0, fz, pressure_pa=pressure_pa)
+        needed = ("Q_RA1", "Q_RA2", "VERTICAL_STIFFNESS")
+        if self._version == "5.2" or not all(k in c for k in needed):
+            return None
+        r0 = c["UNLOADED_RADIUS"]
+        cz = c["VERTICAL_STIFFNESS"] * (1.0 + c["PFZ1"] * s.dpi)            # Besselink eq. 5 Cz(p)
+        rel = s.fz / (cz * r0)
+        # Besselink eq. 9 a
+        return _full(r0 * (c["Q_RA2"] * rel + c["Q_RA1"] * np.sqrt(rel)), s.shape)
+
+
+def _full(x: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """``x`` as a float array of the broadcast input ``shape`` (a copy only when needed)."""
+    x = np.asarray(x, dtype=float)
+    if x.shape == shape:
+        return x
+    return np.array(np.broadcast_to(x, shape), dtype=float)
+
+
+def _as_finite_array(name: str, value: object) -> np.ndarray:
+    """``value`` as a float array; raise ``ValueError`` naming ``name`` if not finite."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{name} must be a real number or an array of real numbers, "
+            f"got {type(value).__name__}"
+        ) from None
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} contains NaN or infinite values; all inputs must be finite")
+    return array
