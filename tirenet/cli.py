@@ -131,7 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t3.add_argument("--tir", help="Magic Formula .tir file (default: shipped MF 6.1 sample)")
     t3.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
-    t3.add_argument("--seeds", type=int, nargs="+", help="noise seeds (default: 0 1 2)")
+    t3.add_argument("--seeds", type=int, nargs="+", help="noise seeds (default: 0 1 2 3 4)")
     t3.add_argument("--noise-force-frac", type=float, help="force noise std / Fz (default 0.01)")
     t3.add_argument("--noise-mz", type=float, help="Mz noise std [N m] (default 1.0)")
     t3.add_argument("--n-points", type=int, help="points per sweep (default 400)")

@@ -49,6 +49,8 @@ __all__ = [
     "save_json",
 ]
 
+_SIGNAL_ID = {"fx": 0, "fy": 1, "mz": 2}  # stable seeds (str hash() is salted per process)
+
 PAPER_TABLE3 = {"fx": (70.0, 85.0), "fy": (85.0, 90.0), "mz": (35.0, 40.0)}
 """The paper's Table 3: utilisation [%] (high mu, low mu) needed for +/-10 %."""
 
@@ -93,7 +95,7 @@ class Table3Config:
     noise_mz_nm: float = 1.0
     n_points: int = 400
     sweep_beyond_peak: float = 1.5
-    seeds: tuple[int, ...] = (0, 1, 2)
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     window: int = 200
     band: float = 0.10
     mismatch_lky: float = 0.85
@@ -257,12 +259,14 @@ class MFScaleEstimator:
         w = np.abs(x) / np.max(np.abs(x))  # sqrt of the (|s|/max|s|)^2 weights
         k_line = np.sum(w * w * x * y) / np.sum(w * w * x * x)
         mse_line = np.mean((w * (y - k_line * x)) ** 2)
-        p0 = self._p.copy()
-        if np.any(p0 <= self._lo + 1e-6) or np.any(p0 >= self._hi - 1e-6):
-            p0[:] = 0.0  # stuck on a bound (linear data): restart from the file's values
-        res = least_squares(
-            self._residual, p0, args=(x, y, f, w), method="trf",
-            bounds=(self._lo, self._hi), max_nfev=40,
+        # two starts, the warm one and the file's own values (log 1 = 0): far from
+        # the truth the cost is flat in LMUY (the trail barely falls off), and a
+        # warm start alone stays stuck there
+        starts = [np.clip(self._p, self._lo + 1e-3, self._hi - 1e-3), np.zeros_like(self._p)]
+        res = min(
+            (least_squares(self._residual, p0, args=(x, y, f, w), method="trf",
+                           bounds=(self._lo, self._hi), max_nfev=40) for p0 in starts),
+            key=lambda r: r.cost,
         )
         self._p = res.x
         mse_fit = np.mean(res.fun[: x.size] ** 2) * self.sigma_mz**2
@@ -347,7 +351,7 @@ def run_table3(cfg: Table3Config, progress: Callable[[Iterable], Iterable] | Non
         trace_u: list[float] = []
         mu_true = math.nan
         for seed in cfg.seeds:
-            rng = np.random.default_rng([seed, hash(signal) % 2**16, int(lvl == "low")])
+            rng = np.random.default_rng([seed, _SIGNAL_ID[signal], int(lvl == "low")])
             d = make_sweep(mf, signal, levels[lvl], fz, rng, cfg, data_tire=data_tire)
             mu_hat, valid = _stream(factory, d, a)
             utils.append(score_utilization(mu_hat, valid, d.mu_true, d.utilization, cfg.band))
