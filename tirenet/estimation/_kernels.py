@@ -9,6 +9,11 @@ not rewritten). ``kind`` selects the model:
   maps Fx (``s = lam/(1+lam)``, ``y = Fx``) and Fy (``s = tan(alpha)``, ``y = -Fy``);
 - ``KIND_MOMENT`` (1): ``y = Mz(u)`` with ``u = tan(alpha)`` and the half contact
   length ``a`` per point.
+
+Pitfall for developers: numba's on-disk cache (``cache=True``) is keyed by this
+file, not by the brush kernels it inlines; after editing
+:mod:`tirenet.tire.brush`, delete ``tirenet/**/__pycache__/*.nbi|*.nbc`` (a clean
+checkout, as in CI, has none).
 """
 
 from __future__ import annotations
@@ -24,6 +29,14 @@ KIND_FORCE = 0
 KIND_MOMENT = 1
 
 
+@numba.njit(cache=True, inline="always")
+def _model(kind, s, c, m, a):
+    """``(value, d/dC, d/dm)`` of the selected brush model at one point."""
+    if kind == KIND_FORCE:
+        return _force(s, c, m)
+    return _moment(s, c, m, a)
+
+
 @numba.njit(cache=True)
 def model_and_jacobian(kind, s, fz, a, p, f_out, j_out):
     """Evaluate the model and its Jacobian w.r.t. ``(log mu, log C)`` in place.
@@ -34,10 +47,7 @@ def model_and_jacobian(kind, s, fz, a, p, f_out, j_out):
     c = math.exp(p[1])
     for i in range(s.shape[0]):
         m = mu * fz[i]
-        if kind == KIND_FORCE:
-            f, dfdc, dfdm = _force(s[i], c, m)
-        else:
-            f, dfdc, dfdm = _moment(s[i], c, m, a[i])
+        f, dfdc, dfdm = _model(kind, s[i], c, m, a[i])
         f_out[i] = f
         j_out[i, 0] = dfdm * m  # dF/dlog(mu) = dF/dm * mu*Fz
         j_out[i, 1] = dfdc * c  # dF/dlog(C)
@@ -51,10 +61,7 @@ def _normal_equations(kind, s, y, fz, a, sw, p, jtj, jtr):
     j00 = j01 = j11 = g0 = g1 = acc = 0.0
     for i in range(s.shape[0]):
         m = mu * fz[i]
-        if kind == KIND_FORCE:
-            f, dfdc, dfdm = _force(s[i], c, m)
-        else:
-            f, dfdc, dfdm = _moment(s[i], c, m, a[i])
+        f, dfdc, dfdm = _model(kind, s[i], c, m, a[i])
         w = sw[i]
         r = w * (y[i] - f)
         d0 = w * dfdm * m

@@ -81,6 +81,18 @@ def _as_1d(name: str, value: ArrayLike) -> np.ndarray:
     return arr
 
 
+def _per_point(name: str, value: ArrayLike, n: int, unit: str) -> np.ndarray:
+    """A positive scalar or ``n`` positive values, as ``n`` values."""
+    arr = _as_1d(name, value)
+    if arr.size == 1:
+        arr = np.full(n, arr[0])
+    elif arr.size != n:
+        raise ValueError(f"{name} must be a scalar or have {n} values, got {arr.size}")
+    if np.any(arr <= 0):
+        raise ValueError(f"{name} must be > 0 {unit}; got min {arr.min():g}")
+    return arr
+
+
 def prepare_brush_data(
     mode: str, slip: ArrayLike, measured: ArrayLike, fz: ArrayLike, a: ArrayLike | None
 ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -101,26 +113,14 @@ def prepare_brush_data(
             f"slip and measured differ in length ({slip_a.size} vs {y.size})"
         )
     n = slip_a.size
-    fz_a = _as_1d("fz", fz)
-    if fz_a.size == 1:
-        fz_a = np.full(n, fz_a[0])
-    elif fz_a.size != n:
-        raise ValueError(f"fz must be a scalar or have {n} values, got {fz_a.size}")
-    if np.any(fz_a <= 0):
-        raise ValueError(f"fz must be > 0 N; got min {fz_a.min():g}")
+    fz_a = _per_point("fz", fz, n, "N")
     if mode == "mz":
         if a is None:
             raise ValueError(
                 "mode 'mz' needs the half contact length a [m] (e.g. "
                 "MagicFormula.contact_half_length or 3 * pneumatic trail at zero slip)"
             )
-        a_a = _as_1d("a", a)
-        if a_a.size == 1:
-            a_a = np.full(n, a_a[0])
-        elif a_a.size != n:
-            raise ValueError(f"a must be a scalar or have {n} values, got {a_a.size}")
-        if np.any(a_a <= 0):
-            raise ValueError(f"a must be > 0 m; got min {a_a.min():g}")
+        a_a = _per_point("a", a, n, "m")
     else:
         a_a = np.ones(n)
     if mode == "fx":
