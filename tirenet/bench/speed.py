@@ -5,6 +5,7 @@
   finite-difference Jacobian) refitting the same window at every point.
 - ``fit_brush`` on 200 points (analytic Jacobian), against the same call with
   scipy's finite-difference Jacobian (``jac="2-point"``).
+- ``FrictionFusion.update`` with 7 classes and three estimates (no baseline).
 
 Targets (issue 2): update <= 25 us median, fit_brush <= 2 ms median. The data
 are a noisy brush-model braking sweep (1 % of Fz noise) whose last 200 points
@@ -23,10 +24,11 @@ from tirenet.estimation import RealtimeEstimator, fit_brush
 from tirenet.estimation.fit import prepare_brush_data
 from tirenet.tire import brush
 
-__all__ = ["run_speed", "TARGET_UPDATE_US", "TARGET_FIT_MS"]
+__all__ = ["run_speed", "TARGET_UPDATE_US", "TARGET_FIT_MS", "TARGET_FUSION_US"]
 
 TARGET_UPDATE_US = 25.0
 TARGET_FIT_MS = 2.0
+TARGET_FUSION_US = 50.0  # issue 4
 FZ_N = 4500.0  # benchmark load [N]; any car-tire load gives the same timings
 
 
@@ -96,6 +98,18 @@ def run_speed(repeat: int = 2000, baseline_repeat: int = 200, seed: int = 0) -> 
     t_fit = _times(lambda: fit_brush("fx", sl, yl, FZ_N), max(repeat // 10, 50))
     t_fd = _times(lambda: fit_brush("fx", sl, yl, FZ_N, jac="2-point"), max(repeat // 10, 50))
 
+    # --- one fusion update (classifier probabilities + three estimates)
+    from tirenet.estimation.fusion import FrictionFusion
+
+    classes = ["smooth_asphalt", "regular_asphalt", "rough_asphalt", "wet_asphalt", "gravel",
+               "packed_snow", "ice"]
+    fusion = FrictionFusion(classes)
+    proba = [0.7, 0.1, 0.05, 0.05, 0.04, 0.03, 0.03]
+    ests = {"fx": est.estimate, "fy": (0.9, 0.02), "mz": (0.95, 0.05)}
+    clock = iter(np.arange(repeat + 1) * 0.01)
+    t_fus = _times(lambda: fusion.update(next(clock), class_proba=proba, slip_ratio=-0.01,
+                                         estimates=ests), repeat)
+
     upd, base, fit, fd = _stats(t_upd), _stats(t_base), _stats(t_fit), _stats(t_fd)
     return {
         "update": upd,
@@ -108,6 +122,9 @@ def run_speed(repeat: int = 2000, baseline_repeat: int = 200, seed: int = 0) -> 
         "fit_speedup": fd["median_us"] / fit["median_us"],
         "fit_target_ms": TARGET_FIT_MS,
         "fit_meets_target": fit["median_us"] <= TARGET_FIT_MS * 1e3,
+        "fusion": _stats(t_fus),
+        "fusion_target_us": TARGET_FUSION_US,
+        "fusion_meets_target": float(np.median(t_fus) * 1e6) <= TARGET_FUSION_US,
     }
 
 
@@ -125,5 +142,8 @@ def format_speed(r: dict) -> str:
             f"| fit_brush, 200 points | {f['median_us'] / 1e3:.3f} ms | {f['p99_us'] / 1e3:.3f} ms | "
             f"{d['median_us'] / 1e3:.3f} ms | {r['fit_speedup']:.1f}x | <= {r['fit_target_ms']:.0f} ms | "
             f"{ok(r['fit_meets_target'])} |",
+            f"| FrictionFusion.update, 7 classes + 3 estimates | {r['fusion']['median_us']:.1f} us | "
+            f"{r['fusion']['p99_us']:.1f} us | - | - | <= {r['fusion_target_us']:.0f} us | "
+            f"{ok(r['fusion_meets_target'])} |",
         ]
     )

@@ -1,10 +1,18 @@
-"""Friction estimation: batch LM fit, the paper's real-time scheme.
+"""Friction estimation: batch LM fit, the paper's real-time scheme, fusion.
 
 Public names: :func:`fit_brush`, :class:`BrushFit`, :class:`RealtimeEstimator`,
-:class:`Estimate`.
+:class:`Estimate`, :class:`FrictionFusion` (functional core :func:`fusion_step`).
 """
 
 from tirenet.estimation.fit import MODES, BrushFit, fit_brush
+from tirenet.estimation.fusion import (
+    FrictionFusion,
+    FusionOutput,
+    FusionParams,
+    class_friction_map,
+    fusion_init,
+    fusion_step,
+)
 from tirenet.estimation.realtime import PAPER_SLIP_THRESHOLDS, Estimate, RealtimeEstimator
 
 __all__ = [
@@ -14,4 +22,10 @@ __all__ = [
     "Estimate",
     "RealtimeEstimator",
     "PAPER_SLIP_THRESHOLDS",
+    "FrictionFusion",
+    "FusionOutput",
+    "FusionParams",
+    "class_friction_map",
+    "fusion_init",
+    "fusion_step",
 ]

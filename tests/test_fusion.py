@@ -1,0 +1,117 @@
+"""Fusion of classifier probabilities and model-based estimates."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tirenet.estimation import Estimate
+from tirenet.estimation.fusion import FrictionFusion, FusionParams, class_friction_map
+from tirenet.tire import SAMPLE_TIR_61, MagicFormula, get_surface
+
+CLASSES = ["dry_asphalt", "wet_asphalt", "gravel", "packed_snow"]
+
+
+def onehot(name, conf=0.9):
+    p = np.full(len(CLASSES), (1 - conf) / (len(CLASSES) - 1))
+    p[CLASSES.index(name)] = conf
+    return p
+
+
+def test_free_rolling_follows_the_classifier():
+    f = FrictionFusion(CLASSES)
+    for i in range(30):
+        out = f.update(0.07 * i, class_proba=onehot("wet_asphalt"), slip_ratio=0.002)
+    assert out.dominant == "classifier" and out.surface == "wet_asphalt"
+    assert out.mu == pytest.approx(get_surface("wet_asphalt").mu_peak, abs=0.03)
+    assert out.sigma < 0.15
+
+
+def test_saturated_force_follows_the_estimator_and_gates_the_classifier():
+    f = FrictionFusion(CLASSES)
+    for i in range(30):  # free rolling: classifier says dry
+        f.update(0.07 * i, class_proba=onehot("dry_asphalt"))
+    t0 = 30 * 0.07
+    # hard braking: the classifier (spoilt by stick-slip) now says gravel, the LM says 0.62
+    for i in range(30):
+        est = Estimate(0.62, 0.01, True, True, 1e5, 50.0, 200)
+        out = f.update(t0 + 0.01 * i, class_proba=onehot("gravel"), slip_ratio=-0.12,
+                       estimates={"fx": est})
+    assert out.dominant == "fx"
+    assert out.mu == pytest.approx(0.62, abs=0.02)
+    assert out.surface == "dry_asphalt"  # gated: the high-slip revolutions were ignored
+
+
+def test_step_change_is_followed_and_stale_estimates_are_dropped():
+    """dry with an LM estimate, then packed snow under free rolling: no lock on 1.0."""
+    f = FrictionFusion(CLASSES)
+    t = 0.0
+    for _ in range(50):
+        t += 0.05
+        f.update(t, class_proba=onehot("dry_asphalt"), estimates={"fx": (1.0, 0.02)})
+    t_change = t
+    held = Estimate(1.0, 0.02, True, False, 1e5, 1.0, 200)  # the LM holds its old value
+    history = []
+    for _ in range(60):
+        t += 0.07  # one revolution at ~100 km/h
+        history.append((t, f.update(t, class_proba=onehot("packed_snow"), estimates={"fx": held})))
+    mu_snow = get_surface("packed_snow").mu_peak
+    settled = [tt for tt, o in history if abs(o.mu / mu_snow - 1) <= 0.1]
+    assert settled, "never reached the snow friction"
+    assert settled[0] - t_change <= 1.0
+    assert all(abs(o.mu / mu_snow - 1) <= 0.1 for tt, o in history if tt >= settled[0])
+    assert "fx" not in history[-1][1].weights
+
+
+def test_missing_sources():
+    f = FrictionFusion(CLASSES)
+    out = f.update(0.0)  # nothing at all: the prior
+    assert out.dominant == "prior" and out.surface is None
+    assert out.mu == pytest.approx(FusionParams().prior_mu)
+    out = f.update(0.1, estimates={"fy": (0.5, 0.02)})  # no classifier
+    assert out.dominant == "fy" and out.mu < 0.6
+    g = FrictionFusion(CLASSES)
+    out = g.update(0.1, class_proba=onehot("gravel"))  # no force data
+    assert out.dominant == "classifier"
+
+
+def test_held_estimate_loses_weight_with_age():
+    f = FrictionFusion(CLASSES)
+    f.update(0.0, class_proba=onehot("dry_asphalt"), estimates={"fx": (0.9, 0.02)})
+    w0 = f.update(0.01).weights["fx"]
+    w1 = f.update(2.0).weights["fx"]
+    assert w1 < 0.5 * w0
+
+
+def test_class_map_scaled_to_the_tire():
+    mf = MagicFormula.from_tir(SAMPLE_TIR_61)
+    mean, var = class_friction_map(["dry_asphalt", "packed_snow"], tire=mf)
+    mu_x = float(mf.peak_friction(mf.fnomin_n, direction="x"))
+    assert mean[0] == pytest.approx(mu_x)
+    assert mean[1] == pytest.approx(get_surface("packed_snow").mf_mu_scale * mu_x)
+    assert np.all(var > 0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(class_proba=[0.5, 0.5, math.nan, 0.0]), "finite"),
+        (dict(class_proba=[0.5, 0.2, 0.1, 0.1]), "sum to 1"),
+        (dict(class_proba=[0.5, 0.5]), "4 values"),
+        (dict(class_proba=[1.2, -0.2, 0.0, 0.0]), ">= 0"),
+        (dict(estimates={"torque": (0.5, 0.1)}), "unknown estimate source"),
+        (dict(estimates={"fx": (math.nan, 0.1)}), "bad estimate"),
+        (dict(slip_ratio=math.inf), "finite"),
+    ],
+)
+def test_bad_values_raise(kwargs, match):
+    f = FrictionFusion(CLASSES)
+    with pytest.raises(ValueError, match=match):
+        f.update(0.1, **kwargs)
+
+
+def test_time_must_not_go_back():
+    f = FrictionFusion(CLASSES)
+    f.update(1.0)
+    with pytest.raises(ValueError, match="non-decreasing"):
+        f.update(0.5)
