@@ -1,0 +1,332 @@
+"""``tirenet/CMBS-v0``: collision-mitigation braking behind a hard-braking lead car."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from gymnasium import spaces
+from highway_env.envs.common.abstract import AbstractEnv
+from highway_env.road.road import Road, RoadNetwork
+from highway_env.vehicle.kinematics import Vehicle
+
+from tirenet.tire.surfaces import get_surface
+from tirenet.vehicle.point_mass import BrakeParams, PointMass
+
+__all__ = ["CMBSEnv", "FRICTION_MODES"]
+
+FRICTION_MODES = ("none", "oracle")
+"""Friction information this env can give (``estimated`` needs the intelligent-tire
+classifier: the host cruises, its tires are not excited)."""
+
+# Radar noise: Bosch LRR3 long-range radar datasheet, range accuracy +/-0.1 m and
+# speed accuracy +/-0.12 m/s; read as 1-sigma 0.05 m and 0.06 m/s (ours).
+_RADAR_GAP_STD_M = 0.05
+_RADAR_RATE_STD_MPS = 0.06
+# Observation scales and termination limits (they also build the observation space).
+_GAP_MAX_M = 200.0
+_SPEED_MAX_MPS = 50.0
+_DECEL_MAX_MPS2 = 15.0
+
+
+class _PointMassVehicle(Vehicle):
+    """highway-env vehicle whose longitudinal motion is a friction-limited :class:`PointMass`.
+
+    highway-env's own kinematics (``speed += acceleration*dt``) know no friction;
+    the road, lanes and rendering stay highway-env's.
+    """
+
+    def __init__(self, road: Road, x_m: float, speed_mps: float, mu_peak: float, dt_s: float,
+                 brake: BrakeParams) -> None:
+        super().__init__(road, np.array([x_m, 0.0]), 0.0, speed_mps)
+        self.dyn = PointMass(x_m, speed_mps, mu_peak, dt_s, brake)
+        self.command_mps2 = 0.0
+
+    def act(self, action=None) -> None:  # commands are set by the env
+        pass
+
+    def step(self, dt: float) -> None:
+        self.dyn.step(self.command_mps2)
+        self.position = np.array([self.dyn.x_m, 0.0])
+        self.speed = self.dyn.speed_mps
+        self.on_state_update()
+
+
+class CMBSEnv(AbstractEnv):
+    """Collision-mitigation braking: the lead car brakes hard, the host's driver is unaware.
+
+    Description
+    -----------
+    The paper's test (Singh & Taheri 2015, section 8): host and lead drive at
+    27.8 m/s, 50 m apart, on one lane; at ``lead_brake_time_s`` the lead brakes
+    with full force (its deceleration limited by the road friction); the host's
+    driver does nothing, the host's brake is the agent's. Both cars are
+    friction-limited point masses with brake build-up
+    (:mod:`tirenet.vehicle.point_mass`) inside highway-env's road and
+    rendering (highway-env itself has no friction model). Physics and
+    collision detection run at ``simulation_frequency`` (200 Hz by default, the
+    impact instant interpolated inside the step), the agent at
+    ``policy_frequency`` (20 Hz).
+
+    Action Space
+    ------------
+    ``Box(-1, 1, (1,), float32)``: host brake command, mapped linearly to
+    0..``max_command_mps2`` (12 m/s^2) of deceleration demand.
+
+    Observation Space
+    -----------------
+    ``Box(float32, (8,))``, all from what the host measures:
+
+    ====  =====================================  ===========================
+    idx   observation                            range
+    ====  =====================================  ===========================
+    0     radar gap / 200 m                      [0, 1]
+    1     radar range rate / 50 m/s              [-1, 1]
+    2     host speed / 50 m/s                    [0, 1]
+    3     host deceleration / 15 m/s^2           [0, 1]
+    4     friction the host is given [-]         [0, 2]
+    5-7   one-hot friction mode: none, oracle,   {0, 1}
+          estimated
+    ====  =====================================  ===========================
+
+    Rewards
+    -------
+    At a collision: ``-(v_rel_impact / 10 m/s)^2 - 1``; every step: ``-0.001 *
+    (a_host / g)^2`` (a small braking-comfort cost). Avoiding the crash scores
+    about zero.
+
+    Starting State
+    --------------
+    Both cars at ``speed_mps``, gap ``gap_m`` (bumper to bumper), no braking.
+
+    Episode End
+    -----------
+    Terminated at a collision or when both cars stand still; truncated after
+    ``duration_s``.
+
+    Arguments (``config``)
+    ----------------------
+    surface : str
+        Catalogue surface (default ``"packed_snow"``).
+    mu_road : float or None
+        Road peak friction overriding the surface's (the paper uses 0.25).
+    friction_info : {"none", "oracle"}
+        ``none``: the host is given ``assumed_mu``; ``oracle``: the true road mu.
+    assumed_mu : float
+        Friction given in mode ``none`` (default 0.8, the paper's assumption).
+    speed_mps, gap_m, lead_brake_time_s, duration_s : float
+        Scenario (27.8 m/s, 50 m, 1.0 s, 20 s).
+    radar_noise : bool
+        Add radar noise (``self.np_random``).
+    simulation_frequency, policy_frequency : int
+        Rates [Hz] (200, 20).
+
+    Info keys
+    ---------
+    ``collision`` (bool), ``t_impact_s`` and ``v_rel_impact_mps`` (None until a
+    collision), ``min_gap_m``, ``gap_m``, ``host_speed_mps``, ``lead_speed_mps``,
+    ``host_decel_mps2``, ``mu_road``, ``mu_given``, ``friction_info``, ``time_s``.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+
+    @classmethod
+    def default_config(cls) -> dict:
+        cfg = super().default_config()
+        cfg.update(
+            {
+                "surface": "packed_snow",
+                "mu_road": None,
+                "friction_info": "none",
+                "assumed_mu": 0.8,
+                "speed_mps": 27.8,
+                "gap_m": 50.0,
+                "lead_brake_time_s": 1.0,
+                "duration_s": 20.0,
+                "radar_noise": True,
+                "simulation_frequency": 200,
+                "policy_frequency": 20,
+                "brake": BrakeParams(),
+                "screen_width": 900,
+                "screen_height": 120,
+                "scaling": 4.0,
+            }
+        )
+        return cfg
+
+    # ------------------------------------------------------------------ configuration
+    def _validate(self) -> None:
+        c = self.config
+        try:
+            get_surface(c["surface"])
+        except KeyError as exc:
+            raise ValueError(str(exc).strip('"')) from None
+        if c["friction_info"] not in FRICTION_MODES:
+            extra = (" ('estimated' needs the intelligent-tire classifier: a cruising "
+                     "car's tires carry no friction information)"
+                     if c["friction_info"] == "estimated" else "")
+            raise ValueError(f"unknown friction_info {c['friction_info']!r}; "
+                             f"expected one of {FRICTION_MODES}{extra}")
+        for key in ("speed_mps", "gap_m", "duration_s"):
+            if not (isinstance(c[key], (int, float)) and c[key] > 0):
+                raise ValueError(f"{key} must be a number > 0, got {c[key]!r}")
+        if c["speed_mps"] > _SPEED_MAX_MPS or c["gap_m"] > _GAP_MAX_M:
+            raise ValueError(f"speed_mps <= {_SPEED_MAX_MPS} and gap_m <= {_GAP_MAX_M} required")
+        if c["lead_brake_time_s"] < 0:
+            raise ValueError("lead_brake_time_s must be >= 0")
+        if c["mu_road"] is not None and not c["mu_road"] > 0:
+            raise ValueError(f"mu_road must be > 0, got {c['mu_road']!r}")
+        if not c["assumed_mu"] > 0:
+            raise ValueError(f"assumed_mu must be > 0, got {c['assumed_mu']!r}")
+        sf, pf = c["simulation_frequency"], c["policy_frequency"]
+        if sf < 100 or sf % pf:
+            raise ValueError("simulation_frequency must be >= 100 Hz and a multiple of policy_frequency")
+
+    @property
+    def mu_road(self) -> float:
+        """The road's peak friction [-] (hidden from the agent unless ``oracle``)."""
+        c = self.config
+        return float(c["mu_road"]) if c["mu_road"] is not None else get_surface(c["surface"]).mu_peak
+
+    @property
+    def mu_given(self) -> float:
+        """The friction the host system is told [-]."""
+        return self.mu_road if self.config["friction_info"] == "oracle" else float(self.config["assumed_mu"])
+
+    def define_spaces(self) -> None:
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        low = np.array([0, -1, 0, 0, 0, 0, 0, 0], dtype=np.float32)
+        high = np.array([1, 1, 1, 1, 2, 1, 1, 1], dtype=np.float32)
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.observation_type = self  # observe() below
+        self.action_type = None
+
+    # ------------------------------------------------------------------ scene
+    def _reset(self) -> None:
+        self._validate()
+        c = self.config
+        dt = 1.0 / c["simulation_frequency"]
+        self.road = Road(network=RoadNetwork.straight_road_network(lanes=1, length=2000.0),
+                         np_random=self.np_random, record_history=False)
+        x0 = 20.0
+        self.host = _PointMassVehicle(self.road, x0, c["speed_mps"], self.mu_road, dt, c["brake"])
+        self.lead = _PointMassVehicle(self.road, x0 + c["gap_m"] + Vehicle.LENGTH, c["speed_mps"],
+                                      self.mu_road, dt, c["brake"])
+        self.road.vehicles = [self.host, self.lead]
+        self.controlled_vehicles = [self.host]
+        self.sim_time = 0.0
+        self.collision = False
+        self.t_impact: float | None = None
+        self.v_rel_impact: float | None = None
+        self.min_gap = self._gap()
+
+    def _gap(self) -> float:
+        return self.lead.dyn.x_m - self.host.dyn.x_m - Vehicle.LENGTH
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (1,) or not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be one finite number in [-1, 1], got {action!r}")
+        u = float(np.clip(a[0], -1.0, 1.0))
+        self.host.command_mps2 = 0.5 * (u + 1.0) * self.config["brake"].max_command_mps2
+        return super().step(action)
+
+    def _simulate(self, action=None) -> None:
+        c = self.config
+        dt = 1.0 / c["simulation_frequency"]
+        for _ in range(int(c["simulation_frequency"] // c["policy_frequency"])):
+            if self.collision:
+                break
+            self.lead.command_mps2 = math.inf if self.sim_time >= c["lead_brake_time_s"] else 0.0
+            g0 = self._gap()
+            vrel0 = self.host.speed - self.lead.speed
+            self.road.step(dt)
+            self.sim_time += dt
+            self.steps += 1
+            g1 = self._gap()
+            self.min_gap = min(self.min_gap, max(g1, 0.0))
+            if g1 <= 0.0:
+                f = g0 / (g0 - g1) if g0 > g1 else 1.0
+                vrel1 = self.host.speed - self.lead.speed
+                self.collision = True
+                self.t_impact = self.sim_time - dt + f * dt
+                self.v_rel_impact = vrel0 + f * (vrel1 - vrel0)
+                self.host.crashed = self.lead.crashed = True
+
+    def observe(self) -> np.ndarray:
+        """The observation vector (see the class docstring)."""
+        gap, rate = self._gap(), self.lead.speed - self.host.speed
+        if self.config["radar_noise"]:
+            gap += self.np_random.normal(0.0, _RADAR_GAP_STD_M)
+            rate += self.np_random.normal(0.0, _RADAR_RATE_STD_MPS)
+        mode = self.config["friction_info"]
+        obs = np.array(
+            [gap / _GAP_MAX_M, rate / _SPEED_MAX_MPS, self.host.speed / _SPEED_MAX_MPS,
+             self.host.dyn.decel_mps2 / _DECEL_MAX_MPS2, self.mu_given,
+             mode == "none", mode == "oracle", mode == "estimated"],
+            dtype=np.float32,
+        )
+        return np.clip(obs, self.observation_space.low, self.observation_space.high)
+
+    def _reward(self, action) -> float:
+        comfort = -0.001 * (self.host.dyn.decel_mps2 / 9.81) ** 2
+        if self.collision:
+            return comfort - 1.0 - (self.v_rel_impact / 10.0) ** 2
+        return comfort
+
+    def _is_terminated(self) -> bool:
+        return self.collision or (self.host.speed <= 0.0 and self.lead.speed <= 0.0)
+
+    def _is_truncated(self) -> bool:
+        return self.sim_time >= self.config["duration_s"] - 1e-9
+
+    def _info(self, obs, action=None) -> dict:
+        return {
+            "collision": self.collision,
+            "t_impact_s": self.t_impact,
+            "v_rel_impact_mps": self.v_rel_impact,
+            "min_gap_m": self.min_gap,
+            "gap_m": self._gap(),
+            "host_speed_mps": self.host.speed,
+            "lead_speed_mps": self.lead.speed,
+            "host_decel_mps2": self.host.dyn.decel_mps2,
+            "mu_road": self.mu_road,
+            "mu_given": self.mu_given,
+            "friction_info": self.config["friction_info"],
+            "time_s": self.sim_time,
+        }
+
+
+def run_cmbs_episode(env: CMBSEnv, controller, seed: int | None = None) -> dict:
+    """Run a :class:`~tirenet.control.cmbs.CMBSController` in the env; returns the final info.
+
+    The controller sees only the observation (radar gap and range rate, host
+    speed and deceleration, the friction it is given).
+    """
+    obs, info = env.reset(seed=seed)
+    controller.reset()
+    dt = 1.0 / env.config["policy_frequency"]
+    a_max = env.config["brake"].max_command_mps2
+    stages: list[str] = []
+    trace = {"t_s": [], "gap_m": [], "host_speed_mps": [], "lead_speed_mps": [], "stage": []}
+    done = False
+    while not done:
+        gap, rate = obs[0] * _GAP_MAX_M, obs[1] * _SPEED_MAX_MPS
+        v, a_host, mu = obs[2] * _SPEED_MAX_MPS, obs[3] * _DECEL_MAX_MPS2, float(obs[4])
+        cmd = controller.act(gap, rate, v, a_host, mu, dt)
+        u = 2.0 * min(cmd, a_max) / a_max - 1.0
+        obs, _r, term, trunc, info = env.step(np.array([u], dtype=np.float32))
+        stages.append(controller.stage)
+        for key, val in (("t_s", info["time_s"]), ("gap_m", info["gap_m"]),
+                         ("host_speed_mps", info["host_speed_mps"]),
+                         ("lead_speed_mps", info["lead_speed_mps"]), ("stage", controller.stage)):
+            trace[key].append(val)
+        done = term or trunc
+    info = dict(info)
+    info["stage_onset_s"] = {
+        s: next((trace["t_s"][i] for i, x in enumerate(stages) if x == s), None)
+        for s in ("warning", "light", "strong")
+    }
+    info["trace"] = trace
+    return info

@@ -1,0 +1,100 @@
+"""Collision-mitigation braking: knowing the friction against assuming it (``tirenet eval cmbs``).
+
+The paper's scenario (section 8): host and lead at 27.8 m/s, 50 m apart, the
+lead brakes at its friction limit, the host's driver is unaware; on mu = 0.25
+a CMBS that assumes mu = 0.8 hit the lead at 14.5 m/s, one that knew mu at
+9.5 m/s (a 34 % reduction). Here the same scenario runs in
+``tirenet/CMBS-v0`` with tirenet's CMBS logic (:mod:`tirenet.control.cmbs`)
+on the paper's mu and on catalogue surfaces, with friction information
+``none`` (assumed 0.8) and ``oracle``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from envs.cmbs import CMBSEnv, run_cmbs_episode  # noqa: E402
+from tirenet.control.cmbs import CMBSController  # noqa: E402
+
+__all__ = ["PAPER_CMBS", "run_cmbs_eval", "format_cmbs", "plot_cmbs"]
+
+PAPER_CMBS = {"mu_road": 0.25, "assumed_v_rel_mps": 14.5, "known_v_rel_mps": 9.5}
+"""The paper's figures (section 8): impact relative speeds on mu = 0.25."""
+
+SCENARIOS = (("paper mu = 0.25", {"mu_road": PAPER_CMBS["mu_road"]}),
+             ("dry_asphalt", {"surface": "dry_asphalt"}),
+             ("wet_asphalt", {"surface": "wet_asphalt"}),
+             ("packed_snow", {"surface": "packed_snow"}),
+             ("ice", {"surface": "ice"}))
+
+
+def run_cmbs_eval(seed: int = 0) -> dict:
+    """Every scenario x friction mode; returns a JSON-ready dict (traces for the paper case)."""
+    rows = []
+    traces = {}
+    for name, cfg in SCENARIOS:
+        for mode in ("none", "oracle"):
+            env = CMBSEnv(config={**cfg, "friction_info": mode})
+            info = run_cmbs_episode(env, CMBSController(), seed=seed)
+            trace = info.pop("trace")
+            if name.startswith("paper"):
+                traces[mode] = trace
+            rows.append({"scenario": name, "friction_info": mode, **info})
+    paper = {r["friction_info"]: r for r in rows if r["scenario"].startswith("paper")}
+    v_none = paper["none"]["v_rel_impact_mps"] or 0.0
+    v_or = paper["oracle"]["v_rel_impact_mps"] or 0.0
+    reduction = 1.0 - v_or / v_none if v_none > 0 else None
+    return {
+        "rows": rows,
+        "paper": PAPER_CMBS,
+        "paper_reduction": 1.0 - PAPER_CMBS["known_v_rel_mps"] / PAPER_CMBS["assumed_v_rel_mps"],
+        "reduction": reduction,
+        "traces": traces,
+    }
+
+
+def format_cmbs(res: dict) -> str:
+    """Markdown table of :func:`run_cmbs_eval`."""
+    lines = ["| scenario | mu road | friction info (mu given) | collision | impact rel. speed | impact time | min gap |",
+             "|---|---|---|---|---|---|---|"]
+    for r in res["rows"]:
+        v = "-" if r["v_rel_impact_mps"] is None else f"{r['v_rel_impact_mps']:.1f} m/s"
+        t = "-" if r["t_impact_s"] is None else f"{r['t_impact_s']:.2f} s"
+        lines.append(f"| {r['scenario']} | {r['mu_road']:.2f} | {r['friction_info']} ({r['mu_given']:.2f}) | "
+                     f"{'yes' if r['collision'] else 'no'} | {v} | {t} | {r['min_gap_m']:.1f} m |")
+    red = res["reduction"]
+    lines.append("")
+    lines.append(
+        f"Paper scenario: impact speed reduction by knowing mu: "
+        f"{'collision avoided' if red is not None and red >= 1.0 else ('n/a' if red is None else f'{100 * red:.0f} %')} "
+        f"(paper: {PAPER_CMBS['assumed_v_rel_mps']} -> {PAPER_CMBS['known_v_rel_mps']} m/s, "
+        f"{100 * res['paper_reduction']:.0f} %)."
+    )
+    return "\n".join(lines)
+
+
+def plot_cmbs(res: dict, path: Path) -> Path:
+    """Gap and speeds before impact in the paper scenario, assumed vs known mu."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    for mode, color in (("none", "C3"), ("oracle", "C0")):
+        tr = res["traces"][mode]
+        label = "assumed mu = 0.8" if mode == "none" else "known mu"
+        axes[0].plot(tr["t_s"], tr["gap_m"], color=color, label=label)
+        axes[1].plot(tr["t_s"], tr["host_speed_mps"], color=color, label=f"host, {label}")
+        if mode == "none":
+            axes[1].plot(tr["t_s"], tr["lead_speed_mps"], color="k", ls="--", label="lead")
+    axes[0].axhline(0, color="k", lw=0.8)
+    axes[0].set(xlabel="time [s]", ylabel="gap [m]", title="gap to the lead (mu = 0.25)")
+    axes[1].set(xlabel="time [s]", ylabel="speed [m/s]", title="speeds")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
