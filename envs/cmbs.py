@@ -11,7 +11,8 @@ from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.kinematics import Vehicle
 
 from tirenet.tire.surfaces import get_surface
-from tirenet.vehicle.point_mass import BrakeParams, PointMass
+from tirenet.vehicle.longitudinal import G_MPS2
+from tirenet.vehicle.point_mass import BrakeResponse, PointMass
 
 __all__ = ["CMBSEnv", "FRICTION_MODES"]
 
@@ -37,7 +38,7 @@ class _PointMassVehicle(Vehicle):
     """
 
     def __init__(self, road: Road, x_m: float, speed_mps: float, mu_peak: float, dt_s: float,
-                 brake: BrakeParams) -> None:
+                 brake: BrakeResponse) -> None:
         super().__init__(road, np.array([x_m, 0.0]), 0.0, speed_mps)
         self.dyn = PointMass(x_m, speed_mps, mu_peak, dt_s, brake)
         self.command_mps2 = 0.0
@@ -146,7 +147,7 @@ class CMBSEnv(AbstractEnv):
                 "radar_noise": True,
                 "simulation_frequency": 200,
                 "policy_frequency": 20,
-                "brake": BrakeParams(),
+                "brake": BrakeResponse(),
                 "screen_width": 900,
                 "screen_height": 120,
                 "scaling": 4.0,
@@ -270,7 +271,7 @@ class CMBSEnv(AbstractEnv):
         return np.clip(obs, self.observation_space.low, self.observation_space.high)
 
     def _reward(self, action) -> float:
-        comfort = -0.001 * (self.host.dyn.decel_mps2 / 9.81) ** 2
+        comfort = -0.001 * (self.host.dyn.decel_mps2 / G_MPS2) ** 2
         if self.collision:
             return comfort - 1.0 - (self.v_rel_impact / 10.0) ** 2
         return comfort

@@ -8,11 +8,12 @@ from gymnasium.utils.env_checker import check_env
 
 from envs.cmbs import CMBSEnv, run_cmbs_episode
 from tirenet.control.cmbs import CMBSController
-from tirenet.vehicle.point_mass import G_MPS2, BrakeParams, PointMass
+from tirenet.vehicle.longitudinal import G_MPS2
+from tirenet.vehicle.point_mass import BrakeResponse, PointMass
 
 
 def test_point_mass_stops_at_the_friction_limit_with_delays():
-    brake = BrakeParams()
+    brake = BrakeResponse()
     car = PointMass(0.0, 27.8, 0.25, 0.001, brake)
     while car.speed_mps > 0:
         car.step(math.inf)

@@ -68,6 +68,19 @@ def _cmd_speed(args: argparse.Namespace) -> int:
     return 0 if (r["update_meets_target"] and r["fit_meets_target"]) or not args.strict else 1
 
 
+def _cmd_eval_cmbs(args: argparse.Namespace) -> int:
+    from tirenet.bench.cmbs import format_cmbs, plot_cmbs, run_cmbs_eval
+
+    res = run_cmbs_eval(seed=args.seed)
+    print(format_cmbs(res))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    plot_cmbs(res, out / "cmbs_paper_scenario.png")
+    (out / "cmbs.json").write_text(json.dumps({k: v for k, v in res.items() if k != "traces"}, indent=1))
+    print(f"\nresults in {out}/ (cmbs.json, cmbs_paper_scenario.png)")
+    return 0
+
+
 def _cmd_tire_info(args: argparse.Namespace) -> int:
     from tirenet.tire.magic_formula import MagicFormula
 
@@ -152,6 +165,17 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--json", help="also write the results to this JSON file")
     sp.add_argument("--strict", action="store_true", help="exit 1 if a target is missed")
     sp.set_defaults(func=_cmd_speed)
+
+    ev = sub.add_parser("eval", help="evaluate controllers in the gym environments",
+                        description="Run controllers in the tirenet environments and compare them.")
+    esub = ev.add_subparsers(dest="eval", required=True, metavar="ENV")
+    ec = esub.add_parser("cmbs", help="collision-mitigation braking: assumed vs known friction",
+                         description="The paper's CMBS scenario (27.8 m/s, 50 m, lead brakes hard) "
+                         "on mu = 0.25 and catalogue surfaces, with the friction assumed (0.8) or "
+                         "known; prints impact speeds and writes a gap/speed plot.")
+    ec.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
+    ec.add_argument("--seed", type=int, default=0, help="radar-noise seed (default 0)")
+    ec.set_defaults(func=_cmd_eval_cmbs)
 
     tire = sub.add_parser("tire", help="tire property files", description="Inspect .tir files.")
     tsub = tire.add_subparsers(dest="tire", required=True, metavar="ACTION")

@@ -81,9 +81,32 @@ def _speed_section(out: Path, quick: bool) -> str:
     )
 
 
+def _cmbs_section(out: Path, quick: bool) -> str:
+    from tirenet.bench.cmbs import format_cmbs, plot_cmbs, run_cmbs_eval
+
+    res = run_cmbs_eval()
+    plot_cmbs(res, out / "cmbs_paper_scenario.png")
+    (out / "cmbs.json").write_text(json.dumps({k: v for k, v in res.items() if k != "traces"}, indent=1))
+    return "\n".join(
+        [
+            "## Collision-mitigation braking: assumed against known friction",
+            "",
+            "`tirenet/CMBS-v0`: host and lead at 27.8 m/s, 50 m apart, the lead brakes at its "
+            "friction limit 1 s in, the host's driver is unaware; tirenet's CMBS stage logic "
+            "(`tirenet.control.cmbs`) with the friction assumed (0.8) or known (`tirenet eval cmbs`).",
+            "",
+            format_cmbs(res),
+            "",
+            "![CMBS paper scenario](cmbs_paper_scenario.png)",
+            "",
+        ]
+    )
+
+
 SECTIONS: dict[str, Section] = {
     "table3": _table3_section,
     "speed": _speed_section,
+    "cmbs": _cmbs_section,
 }
 """Report sections in order: name -> function(out_dir, quick) returning Markdown."""
 

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from tirenet.vehicle.point_mass import G_MPS2
+from tirenet.vehicle.longitudinal import G_MPS2
 
 __all__ = ["CMBSParams", "CMBSController", "STAGES"]
 

@@ -13,7 +13,7 @@ Parameters and sources
   *Handbook of Accident Reconstruction*, 2009; "Ansprechzeit"); ours within it.
 - ``build_up_s = 0.15``: time constant of the deceleration build-up ("Schwellzeit"
   0.1-0.3 s, same source; a first-order lag with tau = 0.15 s reaches 86 % in 0.3 s).
-- ``g = 9.81 m/s^2``.
+- ``g``: :data:`tirenet.vehicle.longitudinal.G_MPS2`.
 - ``abs_efficiency = 0.95``: mean deceleration of an ABS stop as a fraction of
   mu_peak*g (ABS cycles around the peak slip; Bosch Automotive Handbook, 9th ed.,
   brake control systems: ABS stopping distances within a few % of the optimum); ours.
@@ -26,14 +26,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["BrakeParams", "PointMass", "G_MPS2"]
+from tirenet.vehicle.longitudinal import G_MPS2
 
-G_MPS2 = 9.81
-"""Gravitational acceleration [m/s^2]."""
+__all__ = ["BrakeResponse", "PointMass"]
 
 
 @dataclass(frozen=True)
-class BrakeParams:
+class BrakeResponse:
     """Brake response of :class:`PointMass` (sources in the module docstring).
 
     Attributes
@@ -71,7 +70,7 @@ class PointMass:
         Peak friction of the road [-] (> 0).
     dt_s : float
         Integration step [s].
-    brake : BrakeParams, optional
+    brake : BrakeResponse, optional
 
     Notes
     -----
@@ -82,14 +81,14 @@ class PointMass:
     """
 
     def __init__(self, x_m: float, speed_mps: float, mu_peak: float, dt_s: float,
-                 brake: BrakeParams | None = None) -> None:
+                 brake: BrakeResponse | None = None) -> None:
         if speed_mps < 0 or not math.isfinite(speed_mps):
             raise ValueError(f"speed must be finite and >= 0 m/s, got {speed_mps}")
         if not mu_peak > 0:
             raise ValueError(f"mu_peak must be > 0, got {mu_peak}")
         if not dt_s > 0:
             raise ValueError("dt_s must be > 0")
-        self.brake = brake or BrakeParams()
+        self.brake = brake or BrakeResponse()
         self.x_m = float(x_m)
         self.speed_mps = float(speed_mps)
         self.mu_peak = float(mu_peak)

@@ -1,0 +1,89 @@
+"""gymnasium checks of every registered tirenet environment."""
+
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import envs  # noqa: F401  (registers the ids)
+from envs.abs import ABSEnv
+
+IDS = [k for k in gym.registry if k.startswith("tirenet/")]
+
+
+def test_ids_registered():
+    assert "tirenet/ABS-v0" in IDS
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_check_env(env_id):
+    env = gym.make(env_id)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize("mode", ["none", "oracle", "estimated"])
+def test_same_seed_same_rollout(mode):
+    def rollout():
+        env = ABSEnv(friction_info=mode, surface="wet_asphalt", surface_after="ice", jump_at_m=10.0)
+        env.action_space.seed(3)
+        obs, _ = env.reset(seed=7)
+        out = [obs]
+        for _ in range(60):
+            obs, r, te, tr, _ = env.step(env.action_space.sample())
+            out.append(np.append(obs, r))
+            if te or tr:
+                break
+        return out
+
+    a, b = rollout(), rollout()
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_observation_inside_space_and_info():
+    env = ABSEnv(friction_info="oracle")
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    for k in ("bound_m", "mu_peak", "t_delay_s", "slip", "surface", "time_s"):
+        assert k in info
+    te = tr = False
+    while not (te or tr):
+        obs, _, te, tr, info = env.step(np.ones(2, dtype=np.float32))
+        assert env.observation_space.contains(obs)
+    assert te and info["stopping_distance_m"] > info["bound_m"]
+
+
+@pytest.mark.parametrize("kwargs", [
+    dict(surface="tarmac"), dict(v0_kmh=-10.0), dict(friction_info="psychic"),
+    dict(surface_after="ice"), dict(colour="red"), dict(surface="dry_asphalt", surface_after="mud", jump_at_m=5.0),
+])
+def test_bad_options(kwargs):
+    with pytest.raises(ValueError):
+        ABSEnv(**kwargs)
+
+
+def test_bad_action():
+    env = ABSEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError):
+        env.step(np.array([2.0, 0.0], dtype=np.float32))
+
+
+def test_step_time_vs_cartpole():
+    env, cp = ABSEnv(), gym.make("CartPole-v1").unwrapped
+    res = {}
+    for name, e in (("ABS-v0", env), ("CartPole-v1", cp)):
+        e.reset(seed=0)
+        a = e.action_space.sample()
+        n, t0 = 0, time.perf_counter()
+        while n < 300:
+            _, _, te, tr, _ = e.step(a)
+            n += 1
+            if te or tr:
+                e.reset()
+        res[name] = (time.perf_counter() - t0) / n
+    print(f"step time: ABS-v0 {res['ABS-v0'] * 1e6:.1f} us, CartPole-v1 {res['CartPole-v1'] * 1e6:.1f} us")
+    assert res["ABS-v0"] < 5e-3

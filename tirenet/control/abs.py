@@ -1,0 +1,365 @@
+"""Rule-based ABS controllers working from measurable signals only.
+
+Both controllers take a :class:`Measurements` per control step and return the brake
+pressure command per axle [Pa], shape (2,) (front, rear). They never see the true slip,
+forces or friction: slip is computed from the wheel speeds and the vehicle-speed
+signal, wheel accelerations from successive wheel-speed samples.
+
+- :class:`BoschABS`: the wheel-deceleration / slip-threshold cycle of the Bosch
+  Automotive Handbook (field notes "Chassis control references"): hold when the wheel
+  deceleration passes ``-a``; reduce while the slip exceeds ``lambda1``; hold; hold while
+  the wheel acceleration exceeds ``+A``; stepwise re-apply (much slower than the first
+  rise) until ``-a`` is passed again, then reduce. The thresholds are OEM calibrations;
+  the values here are **our own calibration** (see :class:`BoschParams`).
+- :class:`FrictionAwareABS`: the friction-aware scheme of the paper (section 8, notes
+  §5): the slip target is the slip of the Magic Formula force peak of the tire scaled to
+  the estimated friction (a lookup, :class:`PeakMap`), tracked by a PI controller on the
+  brake pressure, with feed-forward of the pressure that holds the peak force
+  (brake pre-conditioning: the first command is already the pressure of the estimated
+  optimal deceleration).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+from tirenet.tire.magic_formula import MagicFormula
+from tirenet.vehicle.longitudinal import G_MPS2, VehicleParams, load_tire
+
+__all__ = ["Measurements", "BoschParams", "BoschABS", "PeakMap", "FrictionAwareABS", "Phase"]
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """What the car's sensors give a controller at one control step.
+
+    Attributes
+    ----------
+    time_s : float
+        Time [s].
+    wheel_speed_radps : numpy.ndarray
+        Wheel spin (front, rear) [rad/s], shape (2,).
+    speed_mps : float
+        Vehicle-speed signal [m/s] (in the ABS env: a stand-in for a state observer).
+    accel_mps2 : float
+        Longitudinal accelerometer [m/s^2], negative when braking.
+    pressure_pa : numpy.ndarray
+        Measured brake pressure (front, rear) [Pa], shape (2,).
+    mu : float
+        Friction information available to the car [-] (assumed, known or estimated).
+    """
+
+    time_s: float
+    wheel_speed_radps: np.ndarray
+    speed_mps: float
+    accel_mps2: float
+    pressure_pa: np.ndarray
+    mu: float
+
+
+class _Differentiator:
+    """Wheel circumferential acceleration from successive samples [m/s^2]."""
+
+    def __init__(self, re_m: float) -> None:
+        self.re_m = re_m
+        self.reset()
+
+    def reset(self) -> None:
+        self._t: float | None = None
+        self._w = np.zeros(2)
+
+    def __call__(self, m: Measurements) -> np.ndarray:
+        w = np.asarray(m.wheel_speed_radps, dtype=float)
+        if self._t is None or m.time_s <= self._t:
+            acc = np.full(2, float(m.accel_mps2))   # first sample: assume the body's
+        else:
+            acc = self.re_m * (w - self._w) / (m.time_s - self._t)
+        self._t, self._w = float(m.time_s), w.copy()
+        return acc
+
+
+def _slip(m: Measurements, re_m: float, v_min: float = 1.0) -> np.ndarray:
+    v = max(float(m.speed_mps), v_min)
+    return (np.asarray(m.wheel_speed_radps) * re_m - v) / v
+
+
+# ---------------------------------------------------------------------------------------
+# Bosch cycle
+# ---------------------------------------------------------------------------------------
+
+class Phase(IntEnum):
+    """Phases of the Bosch cycle (per axle)."""
+
+    RISE = 1        # first pressure rise at full rate
+    HOLD = 2        # -a passed: hold, watch the slip
+    REDUCE = 3      # slip beyond lambda1 (or -a in re-apply): dump pressure
+    HOLD_LOW = 4    # wheel no longer decelerating: hold, wait for +A
+    HOLD_HIGH = 5   # wheel acceleration above +A: keep holding
+    REAPPLY = 6     # stepwise re-apply until -a is passed again
+
+
+@dataclass(frozen=True)
+class BoschParams:
+    """Thresholds of :class:`BoschABS` (our own calibration, not an OEM's).
+
+    Attributes
+    ----------
+    decel_threshold_mps2 : float
+        ``a``: wheel circumferential deceleration that starts a hold [m/s^2] (15, ~1.5 g:
+        above any vehicle deceleration, so only a wheel running into lock passes it).
+    accel_threshold_mps2 : float
+        ``A``: wheel acceleration that marks a strongly recovering wheel [m/s^2] (10).
+    slip_threshold : float
+        ``lambda1``: slip magnitude that starts a reduction [-] (0.10, near the force
+        peak of the sample tire on dry asphalt).
+    lock_slip : float
+        Slip magnitude that always starts a reduction [-] (0.30).
+    hold_timeout_s : float
+        Hold without +A before the pressure is reduced again if the slip is still
+        beyond ``lambda1`` [s] (0.03).
+    reapply_step_pa, reapply_period_s : float
+        Stepwise re-apply: ``step`` [Pa] every ``period`` [s]; 0.3 MPa / 20 ms =
+        15 MPa/s, ~7x slower than the first rise of the default hydraulics (the handbook:
+        5-10x slower on high friction).
+    """
+
+    decel_threshold_mps2: float = 15.0
+    accel_threshold_mps2: float = 10.0
+    slip_threshold: float = 0.10
+    lock_slip: float = 0.30
+    hold_timeout_s: float = 0.03
+    reapply_step_pa: float = 0.3e6
+    reapply_period_s: float = 0.02
+
+
+class BoschABS:
+    """Bosch-style ABS cycle per axle (see the module docstring).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams, optional
+        Design data of the car (brake limits); default :class:`VehicleParams`.
+    re_m : float
+        Rolling radius of the wheels [m] (a known design value).
+    params : BoschParams, optional
+    """
+
+    def __init__(self, vehicle: VehicleParams | None = None, *, re_m: float,
+                 params: BoschParams | None = None) -> None:
+        self.vehicle = vehicle or VehicleParams()
+        self.params = params or BoschParams()
+        self.re_m = float(re_m)
+        self._diff = _Differentiator(self.re_m)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the cycle state (call at the start of each stop)."""
+        self.phase = [Phase.RISE, Phase.RISE]
+        self._p_hold = np.zeros(2)
+        self._t_phase = np.zeros(2)
+        self._t_step = np.zeros(2)
+        self._diff.reset()
+
+    def _enter(self, a: int, phase: Phase, m: Measurements) -> None:
+        self.phase[a] = phase
+        self._t_phase[a] = m.time_s
+        self._t_step[a] = m.time_s
+        self._p_hold[a] = float(m.pressure_pa[a])
+
+    def act(self, m: Measurements) -> np.ndarray:
+        """Pressure command (front, rear) [Pa], shape (2,)."""
+        q = self.params
+        p_max = self.vehicle.brakes.p_max_pa
+        acc = self._diff(m)
+        slip = _slip(m, self.re_m)
+        out = np.zeros(2)
+        for a in range(2):
+            ph = self.phase[a]
+            locking = slip[a] < -q.lock_slip
+            if ph is Phase.RISE:
+                if acc[a] < -q.decel_threshold_mps2:
+                    self._enter(a, Phase.HOLD, m)
+            elif ph is Phase.HOLD:
+                if slip[a] < -q.slip_threshold or locking:
+                    self._enter(a, Phase.REDUCE, m)
+                elif acc[a] > -q.decel_threshold_mps2:
+                    self._enter(a, Phase.REAPPLY, m)
+            elif ph is Phase.REDUCE:
+                if acc[a] > -q.decel_threshold_mps2 and not locking:
+                    self._enter(a, Phase.HOLD_LOW, m)
+            elif ph is Phase.HOLD_LOW:
+                if acc[a] > q.accel_threshold_mps2:
+                    self._enter(a, Phase.HOLD_HIGH, m)
+                elif locking or (slip[a] < -q.slip_threshold
+                                 and m.time_s - self._t_phase[a] >= q.hold_timeout_s):
+                    self._enter(a, Phase.REDUCE, m)
+                elif slip[a] > -q.slip_threshold and acc[a] > 0.0 \
+                        and m.time_s - self._t_phase[a] >= q.hold_timeout_s:
+                    self._enter(a, Phase.REAPPLY, m)    # recovered without reaching +A
+            elif ph is Phase.HOLD_HIGH:
+                if acc[a] < q.accel_threshold_mps2:
+                    self._enter(a, Phase.REAPPLY, m)
+            elif ph is Phase.REAPPLY:
+                if acc[a] < -q.decel_threshold_mps2 or locking:
+                    self._enter(a, Phase.REDUCE, m)
+                elif m.time_s - self._t_step[a] >= q.reapply_period_s - 1e-9:
+                    self._p_hold[a] = min(self._p_hold[a] + q.reapply_step_pa, p_max)
+                    self._t_step[a] = m.time_s
+            ph = self.phase[a]
+            if ph is Phase.RISE:
+                out[a] = p_max
+            elif ph is Phase.REDUCE:
+                out[a] = 0.0
+            else:
+                out[a] = self._p_hold[a]
+        return out
+
+
+# ---------------------------------------------------------------------------------------
+# Friction-aware
+# ---------------------------------------------------------------------------------------
+
+class PeakMap:
+    """Peak of the braking force of a tire scaled to a friction, as a lookup.
+
+    The friction ``mu`` is the tire's peak friction ``max|Fx|/Fz`` at the reference
+    load ``fz_ref_n``; it maps to the MF scaling ``mu_scale = mu / mu_peak(scale 1)``
+    (LMUX scales the peak factor D linearly). For each ``mu_scale`` on a grid and each
+    load the table holds the peak force [N] and its slip [-] (interpolated bilinearly).
+
+    Parameters
+    ----------
+    tire : MagicFormula
+    fz_ref_n : float
+        Load at which ``mu`` is defined [N].
+    fz_max_n : float
+        Largest load of the table [N] (loads above are held at it).
+    """
+
+    def __init__(self, tire: MagicFormula, fz_ref_n: float, fz_max_n: float) -> None:
+        self.tire = tire
+        self.fz_ref_n = float(fz_ref_n)
+        self.scales = np.linspace(0.04, 1.6, 40)
+        self.fz = np.linspace(500.0, fz_max_n, 16)
+        s = np.linspace(-0.5, 0.0, 1001)
+        f = tire.pure_fx(s[None, None, :], self.fz[None, :, None],
+                         mu_scale=self.scales[:, None, None])      # (scales, fz, slip)
+        k = np.argmin(f, axis=2)
+        self.peak_force = -np.take_along_axis(f, k[..., None], axis=2)[..., 0]
+        self.peak_slip = s[k]
+        ref = tire.pure_fx(s, self.fz_ref_n)
+        self.mu_unscaled = float(-ref.min() / self.fz_ref_n)
+
+    def mu_scale(self, mu: float) -> float:
+        """MF scaling for a tire peak friction ``mu`` [-]."""
+        return float(np.clip(mu / self.mu_unscaled, self.scales[0], self.scales[-1]))
+
+    def mu_of_scale(self, mu_scale: float) -> float:
+        """Tire peak friction at ``fz_ref_n`` of an MF scaling (inverse of :meth:`mu_scale`)."""
+        return float(-self.tire.pure_fx(np.linspace(-0.5, 0.0, 1001), self.fz_ref_n,
+                                        mu_scale=mu_scale).min() / self.fz_ref_n)
+
+    def __call__(self, mu: float, fz_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Peak force magnitude [N] and its slip [-] at friction ``mu`` and loads ``fz_n``."""
+        sc = self.mu_scale(mu)
+        u = np.interp(sc, self.scales, np.arange(self.scales.size))
+        i = min(int(u), self.scales.size - 2)
+        w = u - i
+        fz = np.clip(np.asarray(fz_n, dtype=float), self.fz[0], self.fz[-1])
+        out = []
+        for tab in (self.peak_force, self.peak_slip):
+            row = (1 - w) * tab[i] + w * tab[i + 1]
+            out.append(np.interp(fz, self.fz, row))
+        return out[0], out[1]
+
+
+class FrictionAwareABS:
+    """Slip control at the estimated friction peak with brake pre-conditioning.
+
+    Per axle::
+
+        lambda* = target_fraction * slip_of_peak(mu, Fz_est)
+        p_ff    = (Fpk(mu, Fz_est)*Re + I*|ax|/Re) / gain      (holds the peak force)
+        p       = p_ff * (1 + kp*e + ki*integral(e dt)),  e = (lambda_meas - lambda*)/|lambda*|
+
+    ``Fz_est`` is the static load plus the load transfer at the optimal deceleration
+    for ``mu`` (:meth:`optimal_decel`), the deceleration the controller aims at.
+    The command is saturated at ``[0, p_max]`` with the integrator frozen there
+    (anti-windup).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams, optional
+    re_m : float
+        Rolling radius [m].
+    tire : MagicFormula, path or None
+        The car's tire model (default ``SAMPLE_TIR_61``).
+    kp, ki : float
+        Proportional [-] and integral [1/s] gains on the normalised slip error (ours:
+        0.6/8 gave a 100 ms limit cycle through the lock region with the default
+        hydraulics; 0.2/3 does not).
+    target_fraction : float
+        Fraction of the peak slip used as target (< 1 stays on the stable side).
+    """
+
+    def __init__(self, vehicle: VehicleParams | None = None, *, re_m: float,
+                 tire: MagicFormula | str | None = None, kp: float = 0.2, ki: float = 3.0,
+                 target_fraction: float = 0.9) -> None:
+        self.vehicle = vehicle or VehicleParams()
+        self.re_m = float(re_m)
+        self.tire = load_tire(tire)
+        w = self.vehicle.mass_kg * G_MPS2
+        self.peaks = PeakMap(self.tire, fz_ref_n=w / 4.0, fz_max_n=0.55 * w)
+        self.kp, self.ki, self.target_fraction = float(kp), float(ki), float(target_fraction)
+        self._decel_cache: dict[float, float] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        """Clear the integrators (call at the start of each stop)."""
+        self._integral = np.zeros(2)
+        self._t: float | None = None
+
+    def optimal_decel(self, mu: float) -> float:
+        """Acceleration [m/s^2] (< 0) with both axles at the peak of friction ``mu``.
+
+        Fixed point of ``a = -2*(Fpk(Fz_f(a)) + Fpk(Fz_r(a)))/m`` under load transfer.
+        """
+        if mu in self._decel_cache:
+            return self._decel_cache[mu]
+        v = self.vehicle
+        a = 0.0
+        for _ in range(30):
+            a = -2.0 * float(np.sum(self.peaks(mu, v.axle_loads_n(a) / 2.0)[0])) / v.mass_kg
+        if len(self._decel_cache) > 4096:
+            self._decel_cache.clear()
+        self._decel_cache[mu] = a
+        return a
+
+    def targets(self, mu: float, accel_mps2: float) -> tuple[np.ndarray, np.ndarray]:
+        """Slip target [-] and feed-forward pressure [Pa] per axle, shape (2,) each."""
+        v = self.vehicle
+        fz = v.axle_loads_n(accel_mps2) / 2.0
+        fpk, spk = self.peaks(mu, fz)
+        torque = fpk * self.re_m + v.wheel_inertia_kgm2 * abs(accel_mps2) / self.re_m
+        return self.target_fraction * spk, torque / v.brakes.gains_nm_per_pa
+
+    def act(self, m: Measurements) -> np.ndarray:
+        """Pressure command (front, rear) [Pa], shape (2,)."""
+        v = self.vehicle
+        mu = float(m.mu)
+        if not (math.isfinite(mu) and mu > 0):
+            raise ValueError(f"friction information must be finite and > 0, got {mu}")
+        target, p_ff = self.targets(mu, self.optimal_decel(mu))
+        e = (_slip(m, self.re_m) - target) / np.abs(target)
+        dt = 0.0 if self._t is None else max(m.time_s - self._t, 0.0)
+        self._t = float(m.time_s)
+        trial = self._integral + e * dt
+        p = p_ff * (1.0 + self.kp * e + self.ki * trial)
+        p_max = v.brakes.p_max_pa
+        ok = (p > 0.0) & (p < p_max) | ((p <= 0.0) & (e > 0)) | ((p >= p_max) & (e < 0))
+        self._integral = np.where(ok, trial, self._integral)
+        return np.clip(p, 0.0, p_max)

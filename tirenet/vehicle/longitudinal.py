@@ -1,0 +1,654 @@
+"""Straight-line braking of a two-axle car: wheel spin per axle, load transfer, MF tires.
+
+Model
+-----
+A rigid car of mass ``m`` moves along a straight road; each axle carries two identical
+wheels that share one spin state. Per physics step ``dt`` (default 1 ms):
+
+- loads (quasi-static, ax of the previous step, ax < 0 when braking)::
+
+      Fz_front_axle = m*g*l_r/L - m*ax*h/L,   Fz_rear_axle = m*g*l_f/L + m*ax*h/L
+
+  (Rajamani 2012, sec. 4.2), clipped at 0 (a lifted axle; not reached below ~2 g);
+  each tire carries half of its axle load;
+- slip ratio ``s = (omega*Re - vx)/vx`` (tirenet's convention, negative when braking);
+  the simulation of a vehicle stops when ``vx < v_stop`` ("stopped"), so ``vx`` in
+  the denominator is always >= ``v_stop`` (the low-speed guard);
+- tire force per wheel ``Fx = MF_pure_Fx(s, Fz; mu_scale(surface(x)))`` from a table of
+  the Magic Formula (:class:`TireTable`), sign of the slip;
+- wheel spin, linearly implicit Euler (stable for the stiff slip dynamics at low speed)::
+
+      I*domega/dt = -Fx*Re - T_brake        (omega >= 0, forward rolling)
+      omega+ = max(0, omega + dt*(-Fx*Re - T_b) / (I + dt*Re^2*max(dFx/ds, 0)/vx))
+
+  The brake is a friction torque of capacity ``T_b``: when the step would reverse the
+  wheel it stops at exactly 0 (locked, ``s = -1``) and stays there while the tire
+  torque is below ``T_b``: no chattering, never a negative omega;
+- body (semi-implicit Euler)::
+
+      m*dvx/dt = 2*Fx_f + 2*Fx_r - 0.5*rho*CdA*vx^2 - f_r*m*g,   x+ = x + dt*vx+
+
+State (batched, ``n`` vehicles; see :class:`LongitudinalVehicle`)
+-------------------------------------------------------------------
+``x_m`` (n,) travelled distance [m]; ``vx_mps`` (n,) speed [m/s]; ``omega_radps``
+(n, 2) wheel spin (front, rear) [rad/s]; ``pressure_pa`` (n, 2) brake pressure [Pa]
+(and the hydraulics' delay line); ``ax_mps2`` (n,) acceleration of the last step
+[m/s^2]; ``t_s`` (n,) time [s]; ``stopped`` (n,) bool.
+
+Sources
+-------
+[Rajamani2012] R. Rajamani, *Vehicle Dynamics and Control*, 2nd ed., Springer 2012:
+    load transfer (ch. 4), effective radius ``r_eff ~ r - d/3`` (ch. 13).
+[CommonRoad]  M. Althoff, M. Koschi, S. Manzinger, "CommonRoad: Composable benchmarks
+    for motion planning on roads", IEEE IV 2017, vehicle models documentation:
+    wheel spin inertia 1.7 kg m^2 (field notes), BMW 320i (vehicle 2) wheelbase 2.578 m.
+[Gillespie1992] T. Gillespie, *Fundamentals of Vehicle Dynamics*, SAE 1992: rolling
+    resistance coefficient 0.01-0.015 on hard roads, drag coefficients 0.3-0.4.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from tirenet.tire.magic_formula import MagicFormula
+from tirenet.tire.surfaces import Surface, get_surface
+from tirenet.tire.tir import SAMPLE_TIR_61
+from tirenet.vehicle.brakes import BrakeHydraulics, BrakeParams
+
+__all__ = [
+    "G_MPS2",
+    "VehicleParams",
+    "RoadProfile",
+    "TireTable",
+    "LongitudinalVehicle",
+    "StoppingBound",
+    "stopping_bound",
+    "vehicle_peak_decel",
+    "load_tire",
+]
+
+G_MPS2 = 9.81
+"""Gravitational acceleration [m/s^2]."""
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """A mid-size passenger car for straight-line braking.
+
+    Attributes
+    ----------
+    mass_kg : float
+        Total mass [kg]: 1500 (ours: a mid-size sedan with driver; CommonRoad's BMW 320i
+        is 1093 kg empty-ish, a D-segment car with driver 1400-1600 kg).
+    cg_height_m : float
+        Centre of gravity height [m]: 0.55 (ours, sedan; Rajamani 2012 examples 0.5-0.6).
+    wheelbase_m : float
+        [m]: 2.7 (ours; CommonRoad BMW 320i 2.578 m).
+    cg_to_front_m : float
+        Distance CG-front axle [m]: 1.1, i.e. 59% of the weight on the front axle
+        (ours, front-engined car).
+    wheel_inertia_kgm2 : float
+        Spin inertia of one wheel incl. brake disc [kg m^2]: 1.7 (CommonRoad; field
+        notes range 1.1-2.3).
+    effective_radius_m : float or None
+        Rolling radius ``Re`` [m]. None: from the tire, ``R0 - d/3`` at the static
+        front load, ``d = Fz/VERTICAL_STIFFNESS`` [Rajamani2012] (0.39 m for the sample
+        tire, which is larger than the 0.30-0.37 m of the field notes).
+    drag_area_m2 : float
+        ``Cd*A`` [m^2]: 0.30 * 2.2 = 0.66 [Gillespie1992 Cd; frontal area ours]; 0 disables.
+    air_density_kgm3 : float
+        [kg/m^3]: 1.2 (ISA sea level, 20 degC).
+    rolling_resistance : float
+        Coefficient ``f_r`` [-]: 0.013 [Gillespie1992]; 0 disables.
+    brakes : BrakeParams
+        Brake hydraulics and torque gains.
+    """
+
+    mass_kg: float = 1500.0
+    cg_height_m: float = 0.55
+    wheelbase_m: float = 2.7
+    cg_to_front_m: float = 1.1
+    wheel_inertia_kgm2: float = 1.7
+    effective_radius_m: float | None = None
+    drag_area_m2: float = 0.66
+    air_density_kgm3: float = 1.2
+    rolling_resistance: float = 0.013
+    brakes: BrakeParams = field(default_factory=BrakeParams)
+
+    def __post_init__(self) -> None:
+        for name in ("mass_kg", "cg_height_m", "wheelbase_m", "cg_to_front_m", "wheel_inertia_kgm2"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"VehicleParams.{name} must be > 0, got {getattr(self, name)}")
+        if not self.cg_to_front_m < self.wheelbase_m:
+            raise ValueError("VehicleParams.cg_to_front_m must be < wheelbase_m")
+        if self.effective_radius_m is not None and not self.effective_radius_m > 0:
+            raise ValueError("VehicleParams.effective_radius_m must be > 0 or None")
+        for name in ("drag_area_m2", "air_density_kgm3", "rolling_resistance"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"VehicleParams.{name} must be >= 0, got {getattr(self, name)}")
+
+    @property
+    def cg_to_rear_m(self) -> float:
+        """Distance CG-rear axle [m]."""
+        return self.wheelbase_m - self.cg_to_front_m
+
+    @property
+    def static_axle_loads_n(self) -> np.ndarray:
+        """Static (front, rear) axle loads [N], shape (2,); they sum to ``m*g``."""
+        w = self.mass_kg * G_MPS2
+        return np.array([w * self.cg_to_rear_m, w * self.cg_to_front_m]) / self.wheelbase_m
+
+    def axle_loads_n(self, ax_mps2: np.ndarray | float) -> np.ndarray:
+        """Quasi-static (front, rear) axle loads at acceleration ``ax`` [N].
+
+        Parameters
+        ----------
+        ax_mps2 : array_like
+            Longitudinal acceleration [m/s^2], negative when braking, shape ``(n,)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(n, 2)`` (``(2,)`` for a scalar): ``static -/+ m*ax*h/L``, each >= 0.
+        """
+        ax = np.asarray(ax_mps2, dtype=float)
+        dfz = self.mass_kg * ax * self.cg_height_m / self.wheelbase_m
+        st = self.static_axle_loads_n
+        return np.maximum(np.stack([st[0] - dfz, st[1] + dfz], axis=-1), 0.0)
+
+    def rolling_radius_m(self, tire: MagicFormula) -> float:
+        """The rolling radius ``Re`` [m] used with ``tire`` (see ``effective_radius_m``)."""
+        if self.effective_radius_m is not None:
+            return float(self.effective_radius_m)
+        cz = tire.coefficients.get("VERTICAL_STIFFNESS", 0.0)
+        if not cz > 0:
+            return float(tire.r0_m)
+        return float(tire.r0_m - self.static_axle_loads_n[0] / 2.0 / cz / 3.0)
+
+
+# ---------------------------------------------------------------------------------------
+# Road and tire
+# ---------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class RoadProfile:
+    """Road surface as a function of travelled distance.
+
+    Surface ``k`` holds for ``starts_m[k] <= x < starts_m[k+1]``.
+
+    Attributes
+    ----------
+    surfaces : tuple of Surface
+        Catalogue surfaces in driving order.
+    starts_m : tuple of float
+        Start distance of each surface [m]; the first is 0, strictly increasing.
+    """
+
+    surfaces: tuple[Surface, ...]
+    starts_m: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.surfaces) == 0 or len(self.surfaces) != len(self.starts_m):
+            raise ValueError("RoadProfile needs one start distance per surface (at least one)")
+        if self.starts_m[0] != 0.0 or any(b <= a for a, b in zip(self.starts_m, self.starts_m[1:])):
+            raise ValueError(f"RoadProfile starts must begin at 0 and increase, got {self.starts_m}")
+
+    @classmethod
+    def uniform(cls, surface: str | Surface) -> RoadProfile:
+        """One surface everywhere."""
+        return cls((get_surface(surface),), (0.0,))
+
+    @classmethod
+    def jump(cls, before: str | Surface, after: str | Surface, at_m: float) -> RoadProfile:
+        """``before`` up to ``at_m`` [m] (> 0), then ``after`` (a jump-mu road)."""
+        if not at_m > 0:
+            raise ValueError(f"jump distance must be > 0 m, got {at_m}")
+        return cls((get_surface(before), get_surface(after)), (0.0, float(at_m)))
+
+    @property
+    def mu_scales(self) -> np.ndarray:
+        """MF friction scaling of each surface [-], shape (k,) (from the catalogue)."""
+        return np.array([s.mf_mu_scale for s in self.surfaces])
+
+    def index(self, x_m: np.ndarray) -> np.ndarray:
+        """Surface index at distance ``x_m`` [m] (array of int, same shape)."""
+        return np.searchsorted(np.asarray(self.starts_m), x_m, side="right") - 1
+
+    def surface_at(self, x_m: float) -> Surface:
+        """The surface at one distance [m]."""
+        return self.surfaces[int(self.index(np.asarray(x_m)))]
+
+
+class TireTable:
+    """Pure longitudinal Magic Formula force ``Fx0(s, Fz)`` tabulated per surface.
+
+    The MF evaluator validates and broadcasts every call (~0.2 ms); a 1 kHz batched
+    simulation needs ~1 us. The table holds ``Fx0`` at zero slip angle and camber, the
+    file's pressure, on a uniform grid (slip -1..1 step ``ds``, load 0..``fz_max`` step
+    ``dfz``), for each friction scale; :meth:`lookup` interpolates bilinearly (exact
+    at the nodes; `tests/test_vehicle.py` checks it against the MF between them).
+
+    Parameters
+    ----------
+    tire : MagicFormula
+    mu_scales : sequence of float
+        Friction scalings (``mu_scale`` of :meth:`MagicFormula.pure_fx`), one table each.
+    fz_max_n : float
+        Largest tabulated load [N]; loads above it raise in :meth:`lookup`.
+    ds, dfz_n : float
+        Grid steps in slip [-] and load [N].
+    """
+
+    def __init__(self, tire: MagicFormula, mu_scales: Sequence[float], *, fz_max_n: float,
+                 ds: float = 5.0e-4, dfz_n: float = 200.0) -> None:
+        self.tire = tire
+        self.mu_scales = np.asarray(mu_scales, dtype=float)
+        self.ds = float(ds)
+        self.dfz = float(dfz_n)
+        self.n_s = int(round(2.0 / self.ds)) + 1
+        self.n_fz = int(math.ceil(fz_max_n / self.dfz)) + 1
+        self.fz_max_n = (self.n_fz - 1) * self.dfz
+        self.slip_grid = np.linspace(-1.0, 1.0, self.n_s)
+        self.fz_grid = np.arange(self.n_fz) * self.dfz
+        self.table = np.stack([_fx_table(tire, float(m), self.n_s, self.n_fz, self.dfz)
+                               for m in self.mu_scales])  # (k, n_fz, n_s)
+        self._flat = self.table.reshape(-1)
+
+    def lookup(self, surface_idx: np.ndarray, slip: np.ndarray,
+               fz_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Interpolated force [N] and slope ``dFx/ds`` [N] at the given points.
+
+        Parameters
+        ----------
+        surface_idx : numpy.ndarray of int
+            Table index (into ``mu_scales``), broadcast with the others.
+        slip : numpy.ndarray
+            Slip ratio [-], in [-1, 1].
+        fz_n : numpy.ndarray
+            Vertical load per tire [N], in [0, fz_max_n].
+
+        Returns
+        -------
+        fx, dfx_ds : numpy.ndarray
+            Broadcast shape of the inputs.
+        """
+        if np.any(fz_n > self.fz_max_n):
+            raise ValueError(f"tire load {np.max(fz_n):.0f} N above the table's {self.fz_max_n:.0f} N")
+        u = (np.clip(slip, -1.0, 1.0) + 1.0) / self.ds
+        i = np.minimum(u.astype(np.intp), self.n_s - 2)
+        wu = u - i
+        v = fz_n / self.dfz
+        j = np.minimum(v.astype(np.intp), self.n_fz - 2)
+        wv = v - j
+        base = (surface_idx * self.n_fz + j) * self.n_s + i
+        t = self._flat
+        f00, f01 = t[base], t[base + 1]
+        f10, f11 = t[base + self.n_s], t[base + self.n_s + 1]
+        lo = f00 + wu * (f01 - f00)
+        hi = f10 + wu * (f11 - f10)
+        fx = lo + wv * (hi - lo)
+        slope = ((1.0 - wv) * (f01 - f00) + wv * (f11 - f10)) / self.ds
+        return fx, slope
+
+    def peak_brake_force(self, surface_idx: int, fz_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Largest braking force magnitude [N] and its slip [-] at loads ``fz_n`` [N].
+
+        Searched on the slip grid in [-1, 0] and interpolated linearly in load.
+        """
+        neg = self.table[surface_idx][:, : self.n_s // 2 + 1]        # slips -1..0
+        k = np.argmin(neg, axis=1)
+        fpk = -neg[np.arange(self.n_fz), k]
+        spk = self.slip_grid[k]
+        fz = np.asarray(fz_n, dtype=float)
+        return np.interp(fz, self.fz_grid, fpk), np.interp(fz, self.fz_grid, spk)
+
+
+@lru_cache(maxsize=64)
+def _fx_table_cached(tire_id: int, mu_scale: float, n_s: int, n_fz: int, dfz: float) -> np.ndarray:
+    tire = _TIRES[tire_id]
+    s = np.linspace(-1.0, 1.0, n_s)
+    fz = np.maximum(np.arange(n_fz) * dfz, 1.0)
+    tab = tire.pure_fx(s[None, :], fz[:, None], mu_scale=mu_scale)
+    tab[0] = 0.0  # no load, no force
+    tab.setflags(write=False)
+    return tab
+
+
+_TIRES: dict[int, MagicFormula] = {}
+
+
+def _fx_table(tire: MagicFormula, mu_scale: float, n_s: int, n_fz: int, dfz: float) -> np.ndarray:
+    _TIRES[id(tire)] = tire
+    return _fx_table_cached(id(tire), mu_scale, n_s, n_fz, dfz)
+
+
+@lru_cache(maxsize=8)
+def _load_tire(path: str) -> MagicFormula:
+    return MagicFormula.from_tir(path)
+
+
+def load_tire(tire: MagicFormula | str | Path | None = None) -> MagicFormula:
+    """A :class:`MagicFormula` from a model, a ``.tir`` path, or None (``SAMPLE_TIR_61``).
+
+    Paths are read once and cached (the same object is returned for the same path).
+    """
+    if isinstance(tire, MagicFormula):
+        return tire
+    return _load_tire(str(SAMPLE_TIR_61 if tire is None else tire))
+
+
+# ---------------------------------------------------------------------------------------
+# Vehicle
+# ---------------------------------------------------------------------------------------
+
+class LongitudinalVehicle:
+    """Batched straight-line braking simulation (see the module docstring).
+
+    Parameters
+    ----------
+    params : VehicleParams
+    road : RoadProfile
+    n : int
+        Number of vehicles simulated together.
+    tire : MagicFormula, path or None
+        Tire model (default: the MF 6.1 sample file ``SAMPLE_TIR_61``).
+    dt : float
+        Physics step [s], <= 1e-3 (1 kHz or faster).
+    v_stop_mps : float
+        A vehicle counts as stopped below this speed [m/s] (low-speed guard of the slip).
+
+    Attributes
+    ----------
+    x_m, vx_mps, ax_mps2, t_s : numpy.ndarray
+        Shape (n,): distance [m], speed [m/s], acceleration of the last step [m/s^2],
+        time [s].
+    omega_radps : numpy.ndarray
+        Shape (n, 2): wheel spin of the (front, rear) wheels [rad/s], >= 0.
+    stopped : numpy.ndarray of bool
+        Shape (n,).
+    stop_distance_m, stop_time_s : numpy.ndarray
+        Shape (n,): distance and time at standstill (NaN while moving), extrapolated from
+        ``v_stop`` at the last deceleration: ``x + v^2/(2|ax|)``, ``t + v/|ax|``.
+    fx_n, fz_n : numpy.ndarray
+        Shape (n, 2): per-tire force and load [N] of the last step.
+    re_m : float
+        Rolling radius [m].
+    """
+
+    def __init__(self, params: VehicleParams | None = None, road: RoadProfile | None = None,
+                 n: int = 1, *, tire: MagicFormula | str | Path | None = None,
+                 dt: float = 1.0e-3, v_stop_mps: float = 1.0) -> None:
+        if not (0.0 < dt <= 1.0e-3):
+            raise ValueError(f"physics step must be in (0, 1e-3] s (>= 1 kHz), got {dt}")
+        if int(n) < 1:
+            raise ValueError(f"n must be >= 1, got {n}")
+        if not v_stop_mps > 0:
+            raise ValueError(f"v_stop_mps must be > 0, got {v_stop_mps}")
+        self.params = params or VehicleParams()
+        self.road = road or RoadProfile.uniform("dry_asphalt")
+        self.tire = load_tire(tire)
+        self.n = int(n)
+        self.dt = float(dt)
+        self.v_stop_mps = float(v_stop_mps)
+        self.re_m = self.params.rolling_radius_m(self.tire)
+        # every tire load fits: at most the whole weight on one axle
+        fz_max = 0.5 * self.params.mass_kg * G_MPS2 * 1.05
+        self.tire_table = TireTable(self.tire, self.road.mu_scales, fz_max_n=fz_max)
+        self.brakes = BrakeHydraulics(self.params.brakes, self.n, self.dt)
+        self._gains = self.params.brakes.gains_nm_per_pa
+        self.x_m = np.zeros(self.n)
+        self.vx_mps = np.zeros(self.n)
+        self.ax_mps2 = np.zeros(self.n)
+        self.t_s = np.zeros(self.n)
+        self.omega_radps = np.zeros((self.n, 2))
+        self.stopped = np.ones(self.n, dtype=bool)
+        self.stop_distance_m = np.full(self.n, np.nan)
+        self.stop_time_s = np.full(self.n, np.nan)
+        self.fx_n = np.zeros((self.n, 2))
+        self.fz_n = np.zeros((self.n, 2))
+
+    # -- state -------------------------------------------------------------------------
+    def reset(self, v0_mps: float | np.ndarray) -> None:
+        """Start all vehicles at ``x = 0``, speed ``v0_mps`` [m/s], wheels free rolling.
+
+        Free rolling here means ``omega = v0/Re`` (slip 0), no brake pressure.
+        """
+        v0 = np.broadcast_to(np.asarray(v0_mps, dtype=float), (self.n,))
+        if np.any(~np.isfinite(v0)) or np.any(v0 <= self.v_stop_mps):
+            raise ValueError(f"initial speed must be > v_stop = {self.v_stop_mps} m/s, got {v0}")
+        self.x_m[:] = 0.0
+        self.vx_mps[:] = v0
+        self.ax_mps2[:] = 0.0
+        self.t_s[:] = 0.0
+        self.omega_radps[:] = (v0 / self.re_m)[:, None]
+        self.stopped[:] = False
+        self.stop_distance_m[:] = np.nan
+        self.stop_time_s[:] = np.nan
+        self.brakes.reset(0.0)
+        self.fz_n[:] = self.params.axle_loads_n(self.ax_mps2) / 2.0
+        self.fx_n[:] = 0.0
+
+    @property
+    def pressure_pa(self) -> np.ndarray:
+        """Brake pressure (front, rear) [Pa], shape (n, 2)."""
+        return self.brakes.pressure_pa
+
+    def slip(self) -> np.ndarray:
+        """True slip ratio of the (front, rear) wheels [-], shape (n, 2).
+
+        ``(omega*Re - vx)/max(vx, v_stop)`` (the low-speed guard).
+        """
+        v = np.maximum(self.vx_mps, self.v_stop_mps)[:, None]
+        return (self.omega_radps * self.re_m - self.vx_mps[:, None]) / v
+
+    def kinetic_energy_j(self) -> np.ndarray:
+        """Translational plus wheel-spin kinetic energy [J], shape (n,)."""
+        p = self.params
+        return (0.5 * p.mass_kg * self.vx_mps ** 2
+                + p.wheel_inertia_kgm2 * np.sum(self.omega_radps ** 2, axis=1))
+
+    # -- dynamics ----------------------------------------------------------------------
+    def step(self, command_pa: np.ndarray, n_steps: int = 1) -> None:
+        """Advance ``n_steps`` physics steps holding the pressure commands.
+
+        Parameters
+        ----------
+        command_pa : numpy.ndarray
+            Commanded brake pressure (front, rear) [Pa], shape ``(n, 2)`` or ``(2,)``,
+            each finite and in ``[0, p_max]`` (else ValueError). Stopped vehicles are
+            frozen.
+        n_steps : int
+        """
+        cmd = np.ascontiguousarray(np.broadcast_to(np.asarray(command_pa, dtype=float), (self.n, 2)))
+        p_max = self.params.brakes.p_max_pa
+        if not (np.all(np.isfinite(cmd)) and cmd.min() >= 0.0 and cmd.max() <= p_max):
+            raise ValueError(f"brake pressure commands must be finite and in [0, {p_max}] Pa, "
+                             f"got {cmd.tolist()}")
+        p, b, br, tt = self.params, self.params.brakes, self.brakes, self.tire_table
+        consts = np.array([
+            self.dt, self.re_m, p.wheel_inertia_kgm2, p.mass_kg,
+            0.5 * p.air_density_kgm3 * p.drag_area_m2, p.rolling_resistance * p.mass_kg * G_MPS2,
+            self.v_stop_mps, p.static_axle_loads_n[0], p.static_axle_loads_n[1],
+            p.mass_kg * p.cg_height_m / p.wheelbase_m,
+            br._alpha, br._dp_up, br._dp_down, p_max,
+            b.gain_front_nm_per_pa, b.gain_rear_nm_per_pa, tt.ds, tt.dfz, tt.fz_max_n,
+        ])
+        ok, br._head = _integrate(
+            int(n_steps), consts, cmd, np.asarray(self.road.starts_m, dtype=float),
+            tt._flat, tt.n_s, tt.n_fz, br._buf, br._head, br.pressure_pa,
+            self.x_m, self.vx_mps, self.ax_mps2, self.t_s, self.omega_radps, self.stopped,
+            self.stop_distance_m, self.stop_time_s, self.fx_n, self.fz_n)
+        if not ok:
+            raise ValueError(f"a tire load exceeded the tire table's {tt.fz_max_n:.0f} N")
+
+
+@njit(cache=True)
+def _integrate(n_steps, c, cmd, starts, table, n_s, n_fz, buf, head, pres,
+               x, v, ax, t, omega, stopped, stop_x, stop_t, fx_out, fz_out):  # pragma: no cover
+    """Compiled physics loop (the equations of the module docstring), in place.
+
+    Returns (ok, new delay-line head); ok is False when a load left the tire table.
+    """
+    dt, re, inertia, m, k_drag, f_roll, v_stop = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
+    st_f, st_r, k_transfer = c[7], c[8], c[9]
+    alpha, dp_up, dp_down, p_max = c[10], c[11], c[12], c[13]
+    ds, dfz, fz_max = c[16], c[17], c[18]
+    gains = (c[14], c[15])
+    n = x.shape[0]
+    n_buf = buf.shape[0]
+    for _ in range(n_steps):
+        read = (head + 1) % n_buf
+        for i in range(n):
+            for a in range(2):
+                buf[head, i, a] = cmd[i, a]
+        for i in range(n):
+            if stopped[i]:
+                continue
+            # surface under the car
+            k = 0
+            while k + 1 < starts.shape[0] and x[i] >= starts[k + 1]:
+                k += 1
+            vi = v[i]
+            vg = max(vi, v_stop)
+            dfz_i = k_transfer * ax[i]
+            fsum = 0.0
+            for a in range(2):
+                # hydraulics: delayed command, exact first-order lag, rate limits
+                delayed = buf[read, i, a] if n_buf > 1 else cmd[i, a]
+                dp = alpha * (delayed - pres[i, a])
+                dp = min(max(dp, -dp_down), dp_up)
+                pres[i, a] = min(max(pres[i, a] + dp, 0.0), p_max)
+                fz = (st_f - dfz_i if a == 0 else st_r + dfz_i) * 0.5
+                fz = max(fz, 0.0)
+                if fz > fz_max:
+                    return False, head
+                s = (omega[i, a] * re - vi) / vg
+                u = (min(max(s, -1.0), 1.0) + 1.0) / ds
+                iu = min(int(u), n_s - 2)
+                wu = u - iu
+                vv = fz / dfz
+                jv = min(int(vv), n_fz - 2)
+                wv = vv - jv
+                base = (k * n_fz + jv) * n_s + iu
+                f00 = table[base]
+                f01 = table[base + 1]
+                f10 = table[base + n_s]
+                f11 = table[base + n_s + 1]
+                lo = f00 + wu * (f01 - f00)
+                hi = f10 + wu * (f11 - f10)
+                f = lo + wv * (hi - lo)
+                slope = ((1.0 - wv) * (f01 - f00) + wv * (f11 - f10)) / ds
+                tb = gains[a] * pres[i, a]
+                eff = inertia + dt * re * re * max(slope, 0.0) / vg
+                omega[i, a] = max(omega[i, a] + dt * (-f * re - tb) / eff, 0.0)
+                fx_out[i, a] = f
+                fz_out[i, a] = fz
+                fsum += f
+            acc = (2.0 * fsum - k_drag * vi * vi - f_roll) / m
+            v[i] = vi + dt * acc
+            x[i] += dt * v[i]
+            ax[i] = acc
+            t[i] += dt
+            if v[i] < v_stop:
+                decel = max(-acc, 1e-6)
+                vn = max(v[i], 0.0)
+                stop_x[i] = x[i] + vn * vn / (2.0 * decel)
+                stop_t[i] = t[i] + vn / decel
+                stopped[i] = True
+        head = read
+    return True, head
+
+
+# ---------------------------------------------------------------------------------------
+# Physical bound
+# ---------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class StoppingBound:
+    """Shortest physically possible stop (see :func:`stopping_bound`).
+
+    Attributes
+    ----------
+    distance_m : float
+        Bound on the stopping distance [m].
+    mu_peak : tuple of float
+        Vehicle-level peak friction ``a_max/g`` of each road surface [-].
+    t_delay_s : float
+        Actuator dead time charged at the initial speed [s].
+    """
+
+    distance_m: float
+    mu_peak: tuple[float, ...]
+    t_delay_s: float
+
+
+def vehicle_peak_decel(params: VehicleParams, table: TireTable, surface_idx: int) -> float:
+    """Largest braking deceleration on one surface [m/s^2], ideal per-axle control.
+
+    Fixed point of ``a = (2*Fpk(Fz_f(a)) + 2*Fpk(Fz_r(a)))/m`` with ``Fpk(Fz)`` the peak
+    of the tabulated MF braking force and the quasi-static load transfer; drag and
+    rolling resistance are left out.
+    """
+    a = 0.8 * G_MPS2
+    for _ in range(100):
+        fz = params.axle_loads_n(-a) / 2.0
+        fpk, _ = table.peak_brake_force(surface_idx, fz)
+        a_new = 2.0 * float(np.sum(fpk)) / params.mass_kg
+        if abs(a_new - a) < 1e-10:
+            break
+        a = a_new
+    return a
+
+
+def stopping_bound(vehicle: LongitudinalVehicle, v0_mps: float) -> StoppingBound:
+    """Lower bound on the stopping distance from ``v0_mps`` [m/s].
+
+    ``mu_peak`` of a surface is the vehicle-level peak deceleration over ``g``
+    (:func:`vehicle_peak_decel`: both axles at the peak of the scaled MF curve under
+    load transfer; on the sample tire this is above the catalogue's ``mu_peak`` because
+    the file's own friction, PDX1, exceeds 1). ``t_delay`` is the dead time of the brake
+    actuator: transport delay + lag time constant + half the time the rate limit needs
+    to build the front peak pressure (a ramp loses half its duration). The bound is
+    ``v0*t_delay`` travelled at ``v0`` and then the deceleration ``mu_peak*g`` on each
+    surface, i.e. ``v0^2/(2*g*mu_peak) + v0*t_delay`` on a uniform road, plus the
+    vehicle's rolling resistance and aerodynamic drag (``d(v^2)/dx = -2*(A + K*v^2)``,
+    ``A = mu_peak*g + f_r*g``, ``K = rho*CdA/(2m)``; with both zero it is exactly the
+    formula above). Load transfer by drag is neglected, and the dead time is an
+    approximation of the lag and ramp, so a very good controller can come within ~1%
+    below the bound.
+    """
+    p, b = vehicle.params, vehicle.params.brakes
+    decels = [vehicle_peak_decel(p, vehicle.tire_table, k) for k in range(len(vehicle.road.surfaces))]
+    a0 = decels[0]
+    fz0 = p.axle_loads_n(-a0) / 2.0
+    fpk0, _ = vehicle.tire_table.peak_brake_force(0, fz0)
+    p_peak_front = fpk0[0] * vehicle.re_m / b.gain_front_nm_per_pa
+    t_delay = b.delay_s + b.lag_s + 0.5 * p_peak_front / b.rate_up_pa_s
+    # d(v^2)/dx = -2*(A + K*v^2): constant deceleration A plus drag K*v^2
+    kq = 0.5 * p.air_density_kgm3 * p.drag_area_m2 / p.mass_kg
+    x = v0_mps * t_delay
+    v2 = v0_mps ** 2
+    starts = list(vehicle.road.starts_m) + [math.inf]
+    for k, a_peak in enumerate(decels):
+        if x >= starts[k + 1]:
+            continue
+        big_a = a_peak + p.rolling_resistance * G_MPS2
+        if kq > 0:
+            need = math.log1p(kq * v2 / big_a) / (2.0 * kq)
+        else:
+            need = v2 / (2.0 * big_a)
+        if x + need <= starts[k + 1]:
+            x += need
+            break
+        seg = starts[k + 1] - x
+        v2 = ((v2 + big_a / kq) * math.exp(-2.0 * kq * seg) - big_a / kq) if kq > 0 \
+            else v2 - 2.0 * big_a * seg
+        x = starts[k + 1]
+    return StoppingBound(float(x), tuple(d / G_MPS2 for d in decels), float(t_delay))
