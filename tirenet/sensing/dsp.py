@@ -1,0 +1,310 @@
+"""Signal processing of inner-liner accelerometer runs: revolutions, edges, band levels.
+
+Pipeline (:func:`process_run`), everything from the signal itself, never from a truth:
+
+1. Low-pass the radial signal (zero-phase, 1 kHz) and take its median as the
+   centripetal level estimate; the contact patch is where it falls below half of it.
+   Each below-threshold run is a contact candidate; the longest ones set the nominal
+   revolution period (median spacing).
+2. Per revolution (one period centred on each contact): the coarse edges are the 50 %
+   crossings of the radial drop; they are refined to the extremes of the low-passed
+   (1 kHz) circumferential signal (opposite-sign peaks at entry and exit), sub-sample by
+   parabolic interpolation.  The peak polarity is learned from the run (sensor
+   orientation differs between rigs).
+   Dips shorter than 25 % of the contact dips (stone impacts, spikes) are ignored.
+3. Rejection, counted by reason in ``result.rejected``: ``incomplete`` (revolution runs
+   off the record), ``nan`` (non-finite samples), ``edge_count`` (not exactly one
+   contact drop in the revolution), ``period`` (period off the run's median by > 10 %,
+   or off ``2 pi R / v`` by > 15 % when speed and radius are given), ``contact_time``
+   (contact length ``t_c v`` outside 30..400 mm when the speed is given, otherwise
+   contact angle outside 3..60 deg), ``edge_polarity`` (circumferential peaks missing
+   or of the wrong sign).
+4. Pre-trailing window by angle: ``[TE - pre_deg, TE + post_deg]`` converted to samples
+   with the measured revolution period.
+5. Band levels: each revolution is band-pass filtered as a whole (Butterworth, order 4,
+   ``sosfiltfilt``), then the RMS is taken inside the window (field-notes: the window is
+   too short to resolve the low band by itself).  ``R = high/low``; levels are also given
+   normalised by the measured centripetal level.
+6. Optional fixed-size log-power spectrogram of the pre-trailing region (numpy STFT).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import signal as _sig
+
+__all__ = ["RevolutionFeatures", "process_run", "welch_psd", "pretrailing_spectrogram",
+           "DEFAULT_BANDS", "FEATURE_NAMES"]
+
+DEFAULT_BANDS = ((10.0, 500.0), (600.0, 2500.0))
+# pre-trailing window [TE - 12 deg, TE - 3 deg] (ours): ends before the trailing-edge
+# peak, whose own spectrum would leak into the high band at high speed
+PRE_DEG = 12.0
+POST_DEG = -3.0
+FEATURE_NAMES = ("c_low_n", "c_high_n", "c_R", "r_low_n", "r_high_n", "r_R")
+
+
+@dataclass
+class RevolutionFeatures:
+    """Per accepted revolution features of one run, plus rejection counts."""
+
+    fs_hz: float
+    leading_idx: np.ndarray           # float sample positions
+    trailing_idx: np.ndarray
+    period_s: np.ndarray
+    contact_time_s: np.ndarray
+    centripetal_mps2: np.ndarray      # measured radial level outside the patch
+    levels: dict                      # name -> (n_rev,) arrays (see FEATURE_NAMES + raw)
+    rejected: Counter = field(default_factory=Counter)
+    n_candidates: int = 0
+    spectrogram: np.ndarray | None = None  # (n_rev, n_freq, n_time) log10 power
+
+    @property
+    def n_accepted(self) -> int:
+        return len(self.trailing_idx)
+
+    def matrix(self, names=FEATURE_NAMES) -> np.ndarray:
+        """Feature matrix (n_rev, len(names))."""
+        return np.column_stack([self.levels[k] for k in names]) if self.n_accepted else \
+            np.zeros((0, len(names)))
+
+
+_SOS_CACHE: dict = {}
+
+
+def _sos(kind, f, fs, order=4):
+    key = (kind, f if np.isscalar(f) else tuple(f), fs, order)
+    if key not in _SOS_CACHE:
+        _SOS_CACHE[key] = _sig.butter(order, f, btype=kind, fs=fs, output="sos")
+    return _SOS_CACHE[key]
+
+
+def _runs(mask: np.ndarray):
+    """Start (inclusive) and end (exclusive) indices of True runs."""
+    d = np.diff(np.concatenate([[0], mask.view(np.int8), [0]]))
+    return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+
+
+def _parabolic(y: np.ndarray, i: np.ndarray) -> np.ndarray:
+    """Sub-sample position of extremes at integer indices ``i`` (rows of y)."""
+    rows = np.arange(len(i))
+    i = np.clip(i, 1, y.shape[1] - 2)
+    ym, y0, yp = y[rows, i - 1], y[rows, i], y[rows, i + 1]
+    den = ym - 2 * y0 + yp
+    with np.errstate(divide="ignore", invalid="ignore"):
+        off = np.where(np.abs(den) > 1e-12, 0.5 * (ym - yp) / den, 0.0)
+    return i + np.clip(off, -1, 1)
+
+
+def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | None = None,
+                radius_m: float | None = None, bands=DEFAULT_BANDS, pre_deg: float = PRE_DEG,
+                post_deg: float = POST_DEG, spectrogram: bool = False,
+                spec_pre_deg: float = 30.0, spec_post_deg: float = 5.0) -> RevolutionFeatures:
+    """Segment a run into revolutions, detect edges, compute pre-trailing band levels.
+
+    Parameters
+    ----------
+    radial, circumferential : 1-D arrays [m/s^2] of equal length
+    fs_hz : float
+    speed_mps, radius_m : optional plausibility references (see module docstring)
+    bands : ((lo, hi), (lo, hi)) low and high band [Hz]
+    pre_deg, post_deg : pre-trailing window in wheel rotation angle [deg]
+    spectrogram : also compute a (32, 16) log-power spectrogram per revolution
+    """
+    r = np.asarray(radial, dtype=np.float64)
+    c = np.asarray(circumferential, dtype=np.float64)
+    if r.shape != c.shape or r.ndim != 1:
+        raise ValueError(f"radial {r.shape} and circumferential {c.shape} must be equal 1-D arrays")
+    fs = float(fs_hz)
+    if not fs > 0:
+        raise ValueError(f"fs_hz must be > 0, got {fs_hz}")
+    (lo_band, hi_band) = bands
+    if hi_band[1] >= fs / 2:
+        raise ValueError(f"high band {hi_band} reaches Nyquist {fs / 2} Hz")
+    rej: Counter = Counter()
+    n = len(r)
+    finite = np.isfinite(r) & np.isfinite(c)
+    r0 = np.where(finite, r, 0.0)
+    c0 = np.where(finite, c, 0.0)
+    r_lp = _sig.sosfiltfilt(_sos("lowpass", 1000.0, fs), r0)
+    c_lp = _sig.sosfiltfilt(_sos("lowpass", 1000.0, fs), c0)
+    level = np.median(r_lp[finite]) if finite.any() else 0.0
+    empty = RevolutionFeatures(fs, *(np.zeros(0) for _ in range(5)), levels={},
+                               rejected=rej)
+    if not level > 0:
+        rej["no_centripetal_level"] += 1
+        return empty
+    below = r_lp < 0.5 * level
+    starts, ends = _runs(below)
+    min_len = max(2, int(1e-4 * fs))
+    ok = (ends - starts) >= min_len
+    starts, ends = starts[ok], ends[ok]
+    if len(starts) < 2:
+        rej["edge_count"] += max(1, len(starts))
+        return empty
+    lens = ends - starts
+    ref_len = np.percentile(lens, 80)
+    # dips shorter than 25 % of the contact dips are impacts/noise, not edges (ignored)
+    keep = lens >= 0.25 * ref_len
+    starts, ends, lens = starts[keep], ends[keep], lens[keep]
+    major = lens >= 0.5 * ref_len
+    centers_all = 0.5 * (starts + ends)
+    cm = centers_all[major]
+    t0 = float(np.median(np.diff(cm))) if len(cm) > 1 else float(n)
+    if speed_mps and radius_m:
+        t_exp = 2 * np.pi * radius_m / speed_mps * fs
+    else:
+        t_exp = None
+    half = int(round(t0 / 2))
+    seg_len = 2 * half
+    # candidate revolutions: one per major dip
+    idx_major = np.flatnonzero(major)
+    accept = []
+    for j, k in enumerate(idx_major):
+        ctr = centers_all[k]
+        a0 = int(round(ctr)) - half
+        if a0 < 0 or a0 + seg_len > n:
+            rej["incomplete"] += 1
+            continue
+        if not finite[a0:a0 + seg_len].all():
+            rej["nan"] += 1
+            continue
+        inside = np.count_nonzero((centers_all > ctr - half) & (centers_all < ctr + half))
+        if inside != 1:
+            rej["edge_count"] += 1
+            continue
+        per = [abs(centers_all[idx_major[j + d]] - ctr) for d in (-1, 1)
+               if 0 <= j + d < len(idx_major)]
+        if per and all(abs(p - t0) > 0.1 * t0 for p in per):
+            rej["period"] += 1
+            continue
+        if t_exp is not None and abs(t0 - t_exp) > 0.15 * t_exp:
+            rej["period"] += 1
+            continue
+        accept.append((k, a0))
+    if not accept:
+        return RevolutionFeatures(fs, *(np.zeros(0) for _ in range(5)), levels={},
+                                  rejected=rej, n_candidates=len(idx_major))
+    ks = np.array([k for k, _ in accept])
+    a0s = np.array([a for _, a in accept])
+    offs = a0s[:, None] + np.arange(seg_len)[None, :]
+    R = r0[offs]
+    C = c0[offs]
+    Clp = c_lp[offs]
+    # coarse edges: interpolated 50 % crossings at the run boundaries
+    thr = 0.5 * level
+    s_i, e_i = starts[ks], ends[ks]
+
+    def cross(i0):  # crossing between samples i0-1 and i0
+        y1, y2 = r_lp[i0 - 1], r_lp[np.minimum(i0, n - 1)]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fr = np.where(y2 != y1, (thr - y1) / (y2 - y1), 0.5)
+        return i0 - 1 + np.clip(fr, 0, 1)
+
+    le_c = cross(np.maximum(s_i, 1)) - a0s
+    te_c = cross(np.maximum(e_i, 1)) - a0s
+    tc_c = te_c - le_c
+    # polarity of the circumferential peaks (learned from the run)
+    rows = np.arange(len(ks))
+    le_i = np.clip(np.round(le_c).astype(int), 0, seg_len - 1)
+    te_i = np.clip(np.round(te_c).astype(int), 0, seg_len - 1)
+    pol = np.sign(np.median(Clp[rows, le_i] - Clp[rows, te_i])) or 1.0
+    search = np.maximum(0.3 * tc_c, 5e-4 * fs)
+    pos = np.arange(seg_len)[None, :]
+    win_l = np.abs(pos - le_c[:, None]) <= search[:, None]
+    win_t = np.abs(pos - te_c[:, None]) <= search[:, None]
+    yl = np.where(win_l, pol * Clp, -np.inf)
+    yt = np.where(win_t, -pol * Clp, -np.inf)
+    il = np.argmax(yl, axis=1)
+    it = np.argmax(yt, axis=1)
+    le = _parabolic(pol * Clp, il)
+    te = _parabolic(-pol * Clp, it)
+    peak_l = pol * Clp[rows, il]
+    peak_t = -pol * Clp[rows, it]
+    # plausibility
+    tc = (te - le) / fs
+    period = np.full(len(ks), t0 / fs)
+    nb = centers_all[ks]
+    nxt = np.searchsorted(cm, nb, side="right")
+    has = nxt < len(cm)
+    period[has] = (cm[nxt[has]] - nb[has]) / fs
+    noise = np.std(np.diff(Clp, axis=1), axis=1) * 2
+    good = np.ones(len(ks), bool)
+    bad_pol = (peak_l <= noise) | (peak_t <= noise) | (il == 0) | (it == 0)
+    if bad_pol.any():
+        rej["edge_polarity"] += int(np.count_nonzero(bad_pol))
+    good &= ~bad_pol
+    if speed_mps:
+        cl = tc * speed_mps
+        bad_tc = good & ((cl < 0.03) | (cl > 0.4))
+    else:
+        ang = tc / period * 360
+        bad_tc = good & ((ang < 3) | (ang > 60))
+    if bad_tc.any():
+        rej["contact_time"] += int(np.count_nonzero(bad_tc))
+    good &= ~bad_tc
+    le, te, tc, period = le[good], te[good], tc[good], period[good]
+    R, C, a0s = R[good], C[good], a0s[good]
+    if len(le) == 0:
+        return RevolutionFeatures(fs, *(np.zeros(0) for _ in range(5)), levels={},
+                                  rejected=rej, n_candidates=len(idx_major))
+    # centripetal level: median radial outside [LE - tc, TE + tc]
+    tcs = (te - le)[:, None]
+    outside = (pos < (le[:, None] - tcs)) | (pos > (te[:, None] + tcs))
+    outside[~outside.any(axis=1)] = True
+    cent = np.nanmedian(np.where(outside, R, np.nan), axis=1)
+    # pre-trailing window by angle
+    w0 = te - pre_deg / 360.0 * period * fs
+    w1 = te + post_deg / 360.0 * period * fs
+    win = (pos >= w0[:, None]) & (pos <= w1[:, None])
+    nwin = np.maximum(win.sum(axis=1), 1)
+    levels = {}
+    X = np.stack([C, R])  # (2, n_rev, L)
+    lo = _sig.sosfiltfilt(_sos("bandpass", lo_band, fs), X, axis=-1)
+    hi = _sig.sosfiltfilt(_sos("bandpass", hi_band, fs), X, axis=-1)
+    for ci, name in enumerate(("c", "r")):
+        l_rms = np.sqrt(np.sum(np.where(win, lo[ci] ** 2, 0), axis=1) / nwin)
+        h_rms = np.sqrt(np.sum(np.where(win, hi[ci] ** 2, 0), axis=1) / nwin)
+        levels[f"{name}_low"] = l_rms
+        levels[f"{name}_high"] = h_rms
+        levels[f"{name}_low_n"] = l_rms / cent
+        levels[f"{name}_high_n"] = h_rms / cent
+        levels[f"{name}_R"] = h_rms / np.maximum(l_rms, 1e-12)
+    spec = None
+    if spectrogram:
+        spec = pretrailing_spectrogram(C, te, period, fs, pre_deg=spec_pre_deg,
+                                       post_deg=spec_post_deg)
+    return RevolutionFeatures(fs, le + a0s, te + a0s, period, tc, cent, levels, rej,
+                              len(idx_major), spec)
+
+
+def pretrailing_spectrogram(segments: np.ndarray, te: np.ndarray, period_s: np.ndarray,
+                            fs: float, *, pre_deg: float = 30.0, post_deg: float = 5.0,
+                            n_freq: int = 32, n_time: int = 16) -> np.ndarray:
+    """Fixed-size log10 power spectrogram (n_rev, n_freq, n_time) of the region
+    ``[TE - pre_deg, TE + post_deg]`` of each revolution segment (rows of ``segments``,
+    trailing edge at sample ``te`` of its row).  Hann frames of ``2 n_freq`` samples,
+    ``n_time`` frame starts spread evenly over the region; bins 1..n_freq (DC dropped),
+    i.e. ``fs/(2 n_freq)`` Hz each."""
+    segments = np.atleast_2d(segments)
+    nper = 2 * n_freq
+    n_rev, L = segments.shape
+    a = te - pre_deg / 360 * period_s * fs
+    b = te + post_deg / 360 * period_s * fs - nper
+    b = np.maximum(b, a)
+    starts = np.round(a[:, None] + (b - a)[:, None] * np.linspace(0, 1, n_time)[None, :]).astype(int)
+    starts = np.clip(starts, 0, L - nper)
+    idx = starts[:, :, None] + np.arange(nper)[None, None, :]
+    frames = segments[np.arange(n_rev)[:, None, None], idx]
+    frames = frames - frames.mean(axis=-1, keepdims=True)
+    spec = np.abs(np.fft.rfft(frames * np.hanning(nper), axis=-1)) ** 2
+    return np.log10(spec[..., 1:n_freq + 1] + 1e-12).transpose(0, 2, 1)
+
+
+def welch_psd(x, fs_hz: float, nperseg: int = 1024):
+    """Welch averaged modified periodogram (the paper's spectral estimate): (f, Pxx)."""
+    x = np.asarray(x, dtype=float)
+    return _sig.welch(x, fs=fs_hz, nperseg=min(nperseg, len(x)))
