@@ -1,0 +1,118 @@
+"""CNN classifier: training entry point (dry run), checkpoint card, ONNX parity, runtime without torch."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tirenet.classify.onnx_cnn import CheckpointError, OnnxSurfaceClassifier, read_card
+
+
+@pytest.fixture(scope="module")
+def ckpt(tmp_path_factory) -> Path:
+    from train.classifier import cli
+
+    out = tmp_path_factory.mktemp("ckpt")
+    cli(["--simulate", "--dry-run", "--name", "tiny", "--out-dir", str(out), "--seed", "3"])
+    return out / "tiny"
+
+
+def test_dry_run_writes_a_complete_checkpoint(ckpt):
+    card = read_card(ckpt)
+    assert set(card["files"].values()) == {"model.safetensors", "model.onnx", "fuzzy.json"}
+    assert card["command"].startswith("python -m train.classifier ")
+    assert card["seed"] == 3 and len(card["data"]["sha256"]) == 64
+    assert card["metrics"]["onnx_max_abs_diff"] <= 1e-5
+    assert card["model"]["parameters"] < 20000  # a small model
+
+
+def test_onnx_runtime_classifier_gives_probabilities(ckpt):
+    clf = OnnxSurfaceClassifier(ckpt)
+    rng = np.random.default_rng(0)
+    spec = rng.normal(4.0, 1.5, (7, 32, 16)).astype(np.float32)
+    cond = np.tile(np.array([3.0, 4.0, 2.3, 0.01, 0.5], np.float32), (7, 1))
+    p = clf.predict_proba({"spectrogram": spec, "conditions": cond})
+    assert p.shape == (7, len(clf.classes))
+    assert np.allclose(p.sum(axis=1), 1.0, atol=1e-5) and np.all(p >= 0)
+    assert set(clf.predict({"spectrogram": spec, "conditions": cond})) <= set(clf.classes)
+    with pytest.raises(ValueError, match="expected spectrogram"):
+        clf.predict_proba({"spectrogram": spec[:, :16], "conditions": cond})
+    with pytest.raises(ValueError, match="finite"):
+        bad = spec.copy()
+        bad[0, 0, 0] = np.nan
+        clf.predict_proba({"spectrogram": bad, "conditions": cond})
+
+
+def test_export_reproduces_parity(ckpt, tmp_path):
+    from train.export import get_args_parser, main
+
+    diff = main(get_args_parser().parse_args(["--checkpoint", str(ckpt), "--out", str(tmp_path / "m.onnx"),
+                                               "--n-check", "64"]))
+    assert diff <= 1e-5
+
+
+def test_runtime_does_not_need_torch(ckpt):
+    """The vehicle side: import and run the classifier with torch made unimportable."""
+    code = (
+        "import sys, importlib.abc\n"
+        "class Block(importlib.abc.MetaPathFinder):\n"
+        "    def find_spec(self, name, path, target=None):\n"
+        "        if name == 'torch' or name.startswith('torch.'):\n"
+        "            raise ImportError('torch is blocked in this test')\n"
+        "sys.meta_path.insert(0, Block())\n"
+        "import numpy as np\n"
+        "from tirenet.classify.onnx_cnn import OnnxSurfaceClassifier\n"
+        f"clf = OnnxSurfaceClassifier({str(ckpt)!r})\n"
+        "p = clf.predict_proba({'spectrogram': np.zeros((2, 32, 16), np.float32) + 4,"
+        " 'conditions': np.ones((2, 5), np.float32)})\n"
+        "assert p.shape == (2, len(clf.classes))\n"
+        "assert 'torch' not in sys.modules\n"
+        "print('ok')\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "ok" in r.stdout
+
+
+def _copy(ckpt, tmp_path):
+    dst = tmp_path / "c"
+    shutil.copytree(ckpt, dst)
+    return dst
+
+
+def test_tampered_file_is_rejected(ckpt, tmp_path):
+    dst = _copy(ckpt, tmp_path)
+    with open(dst / "model.onnx", "ab") as f:
+        f.write(b"\0")
+    with pytest.raises(CheckpointError, match="SHA-256"):
+        OnnxSurfaceClassifier(dst)
+
+
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (lambda c: c.pop("classes"), "missing key"),
+        (lambda c: c.__setitem__("classes", ["dry_asphalt", "lava"]), "not in the surface catalogue"),
+        (lambda c: c.__setitem__("format", "pickle"), "format"),
+        (lambda c: c.__setitem__("kind", "policy"), "kind"),
+    ],
+)
+def test_bad_cards_are_rejected(ckpt, tmp_path, edit, match):
+    dst = _copy(ckpt, tmp_path)
+    card = json.loads((dst / "card.json").read_text())
+    edit(card)
+    (dst / "card.json").write_text(json.dumps(card))
+    with pytest.raises(CheckpointError, match=match):
+        read_card(dst)
+
+
+def test_missing_folder_and_bad_json(tmp_path):
+    with pytest.raises(CheckpointError, match="no card.json"):
+        read_card(tmp_path)
+    (tmp_path / "card.json").write_text("{not json")
+    with pytest.raises(CheckpointError, match="not valid JSON"):
+        read_card(tmp_path)

@@ -1,0 +1,229 @@
+"""Road-surface classifiers on held-out operating conditions (``tirenet bench classifier``).
+
+For a CNN checkpoint (and the fuzzy classifier fitted beside it on the same
+training runs), fresh runs are simulated with seeds the training never saw:
+
+- ``train-like``: the training ranges (40-100 km/h, 3-5 kN, 2.0-2.6 bar, 205/55R16);
+- ``held-out speed+load``: 100-130 km/h, 5-6.5 kN, 1.8-2.9 bar;
+- ``held-out low speed``: 20-40 km/h, 5-6.5 kN;
+- ``second tire``: 255/55R19 at 40-100 km/h, 4-7 kN;
+
+each once under free rolling / low slip (|slip ratio| < 3 %, |slip angle| < 1 deg)
+and once at high slip (5-15 % slip ratio or 3-6 deg slip angle). Accuracy is per
+revolution; confusion matrices are pooled over the three held-out sets. The
+sensitivity to sensor noise (extra white noise added to the recorded signals),
+speed and tire size is reported beside it, and the per-revolution costs:
+signal processing + CNN in ONNX Runtime (one thread), the fuzzy classifier, and
+the simulator's speed against real time.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Callable, Iterable
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from tirenet.classify.dataset import DatasetSpec, revolutions_from_runs, simulate_runs  # noqa: E402
+from tirenet.classify.fuzzy import FuzzyClassifier  # noqa: E402
+from tirenet.classify.onnx_cnn import OnnxSurfaceClassifier  # noqa: E402
+from tirenet.sensing.dsp import process_run  # noqa: E402
+
+__all__ = ["HELD_OUT_SETS", "TARGETS", "run_classifier_bench", "format_classifier", "plot_confusions"]
+
+HELD_OUT_SETS = {
+    "train-like": {},
+    "held-out speed+load": dict(speed_kmh=(100.0, 130.0), fz_n=(5000.0, 6500.0), pressure_bar=(1.8, 2.9)),
+    "held-out low speed": dict(speed_kmh=(20.0, 40.0), fz_n=(5000.0, 6500.0), pressure_bar=(1.8, 2.9)),
+    "second tire": dict(speed_kmh=(40.0, 100.0), fz_n=(4000.0, 7000.0), pressure_bar=(2.2, 2.8),
+                        tire="255/55R19"),
+}
+TARGETS = {"cnn_low": 0.97, "cnn_high": 0.90, "fuzzy_low": 0.85, "dsp_cnn_ms": 2.0, "fuzzy_ms": 0.1,
+           "sim_x_realtime": 50.0}
+"""Issue 3 targets (accuracy on held-out conditions, per-revolution costs)."""
+
+NOISE_LEVELS_MG = (0.0, 20.0, 60.0)  # extra sensor noise density [mg/sqrt(Hz)] on top of the simulator's 5
+
+
+def _confusion(y_true: np.ndarray, y_pred: np.ndarray, classes: list[str]) -> np.ndarray:
+    k = len(classes)
+    idx = {c: i for i, c in enumerate(classes)}
+    m = np.zeros((k, k), dtype=int)
+    for t, p in zip(y_true, y_pred):
+        m[idx[t], idx[p]] += 1
+    return m
+
+
+def _with_noise(runs, density_mg: float, rng: np.random.Generator):
+    if density_mg <= 0:
+        return runs
+    out = []
+    for r in runs:
+        rms = density_mg * 1e-3 * 9.81 * np.sqrt(r.fs_hz / 2)
+        out.append(replace(r, radial=(r.radial + rms * rng.standard_normal(r.radial.size)).astype(np.float32),
+                           circumferential=(r.circumferential + rms * rng.standard_normal(r.radial.size)
+                                            ).astype(np.float32)))
+    return out
+
+
+def run_classifier_bench(checkpoint: str | Path, *, runs_per_class: int = 10, n_rev: int = 8,
+                         seed: int = 10_000,
+                         progress: Callable[[Iterable], Iterable] | None = None) -> dict:
+    """Evaluate the checkpoint's CNN and fuzzy classifiers; returns a JSON-ready dict."""
+    ckpt = Path(checkpoint)
+    cnn = OnnxSurfaceClassifier(ckpt)
+    fuzzy = FuzzyClassifier.load_json(ckpt / cnn.card["files"]["fuzzy"])
+    classes = list(cnn.classes)
+    acc: dict = {}
+    pooled: dict = {}
+    speed_rows = []
+    t_sim = dur = 0.0
+    jobs = [(name, slip) for name in HELD_OUT_SETS for slip in ("low", "high")]
+    for k, (name, slip) in enumerate(progress(jobs) if progress else jobs):
+        spec = DatasetSpec(classes=tuple(classes), runs_per_class=runs_per_class, n_rev=n_rev,
+                           high_slip_fraction=0.0 if slip == "low" else 1.0, seed=seed + k,
+                           **HELD_OUT_SETS[name])
+        t0 = time.perf_counter()
+        runs, _truth = simulate_runs(spec)
+        t_sim += time.perf_counter() - t0
+        dur += sum(r.duration_s for r in runs)
+        ds = revolutions_from_runs(runs, classes)
+        p_cnn = cnn.predict(ds)
+        p_fz = fuzzy.predict(ds.fuzzy_table())
+        acc[f"{name}/{slip}"] = {"cnn": float(np.mean(p_cnn == ds.labels)),
+                                 "fuzzy": float(np.mean(p_fz == ds.labels)),
+                                 "revolutions": len(ds), "rejected": dict(ds.rejected)}
+        if name != "train-like":
+            for clf, pred in (("cnn", p_cnn), ("fuzzy", p_fz)):
+                m = _confusion(ds.labels, pred, classes)
+                key = f"{clf}/{slip}"
+                pooled[key] = pooled.get(key, 0) + m
+        if slip == "low":
+            for v, ok_c, ok_f in zip(ds.meta["speed_mps"], p_cnn == ds.labels, p_fz == ds.labels):
+                speed_rows.append((v * 3.6, ok_c, ok_f))
+    # accuracy by speed (low slip, all sets)
+    sr = np.array(speed_rows, dtype=float)
+    edges = np.array([20, 40, 60, 80, 100, 130])
+    by_speed = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        m = (sr[:, 0] >= lo) & (sr[:, 0] < hi)
+        if m.any():
+            by_speed.append({"speed_kmh": [float(lo), float(hi)], "cnn": float(sr[m, 1].mean()),
+                             "fuzzy": float(sr[m, 2].mean()), "revolutions": int(m.sum())})
+    # sensor noise (train-like, low slip)
+    rng = np.random.default_rng(seed + 99)
+    base_runs, _ = simulate_runs(DatasetSpec(classes=tuple(classes), runs_per_class=runs_per_class,
+                                             n_rev=n_rev, high_slip_fraction=0.0, seed=seed + 50))
+    by_noise = []
+    for dens in NOISE_LEVELS_MG:
+        ds = revolutions_from_runs(_with_noise(base_runs, dens, rng), classes)
+        by_noise.append({"extra_noise_mg_per_rthz": dens,
+                         "cnn": float(np.mean(cnn.predict(ds) == ds.labels)),
+                         "fuzzy": float(np.mean(fuzzy.predict(ds.fuzzy_table()) == ds.labels))})
+    costs = _costs(cnn, fuzzy, base_runs)
+    costs["sim_x_realtime"] = dur / t_sim
+    held = [k for k in acc if not k.startswith("train-like")]
+    summary = {
+        "cnn_low_min": min(acc[k]["cnn"] for k in held if k.endswith("/low")),
+        "cnn_high_min": min(acc[k]["cnn"] for k in held if k.endswith("/high")),
+        "fuzzy_low_min": min(acc[k]["fuzzy"] for k in held if k.endswith("/low")),
+        "fuzzy_high_min": min(acc[k]["fuzzy"] for k in held if k.endswith("/high")),
+    }
+    return {"checkpoint": str(ckpt), "classes": classes, "accuracy": acc, "summary": summary,
+            "targets": TARGETS, "confusion": {k: v.tolist() for k, v in pooled.items()},
+            "by_speed": by_speed, "by_noise": by_noise, "costs": costs,
+            "card_metrics": cnn.card["metrics"]}
+
+
+def _costs(cnn: OnnxSurfaceClassifier, fuzzy: FuzzyClassifier, runs) -> dict:
+    """Median per-revolution costs [ms]: DSP + CNN (one revolution at a time), fuzzy."""
+    run = runs[0]
+    t_dsp = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        res = process_run(run.radial, run.circumferential, run.fs_hz, speed_mps=run.meta.speed_mps,
+                          spectrogram=True)
+        t_dsp.append((time.perf_counter() - t0) / max(res.n_accepted, 1))
+    ds = revolutions_from_runs(runs[:3], cnn.classes)
+    one = {"spectrogram": ds.spectrogram[:1], "conditions": ds.conditions[:1]}
+    cnn.predict_proba(one)
+    t_cnn = []
+    for i in range(200):
+        t0 = time.perf_counter()
+        cnn.predict_proba(one)
+        t_cnn.append(time.perf_counter() - t0)
+    tab = {k: v[:1] for k, v in ds.fuzzy_table().items()}
+    t_fz = []
+    for _ in range(200):
+        t0 = time.perf_counter()
+        fuzzy.predict_proba(tab)
+        t_fz.append(time.perf_counter() - t0)
+    d, c, f = (1e3 * float(np.median(x)) for x in (t_dsp, t_cnn, t_fz))
+    return {"dsp_ms_per_rev": d, "cnn_onnx_ms_per_rev": c, "dsp_cnn_ms_per_rev": d + c,
+            "fuzzy_ms_per_rev": f}
+
+
+def format_classifier(res: dict) -> str:
+    """Markdown tables of :func:`run_classifier_bench`."""
+    t = res["targets"]
+    lines = ["| conditions | slip | CNN | fuzzy | revolutions |", "|---|---|---|---|---|"]
+    for k, v in res["accuracy"].items():
+        name, slip = k.split("/")
+        lines.append(f"| {name} | {slip} | {100 * v['cnn']:.1f} % | {100 * v['fuzzy']:.1f} % | {v['revolutions']} |")
+    s, c = res["summary"], res["costs"]
+    ok = lambda b: "yes" if b else "NO"  # noqa: E731
+    lines += [
+        "",
+        "| target (held-out conditions) | measured | target | met |",
+        "|---|---|---|---|",
+        f"| CNN, low slip (worst set) | {100 * s['cnn_low_min']:.1f} % | >= {100 * t['cnn_low']:.0f} % | {ok(s['cnn_low_min'] >= t['cnn_low'])} |",
+        f"| CNN, high slip (worst set) | {100 * s['cnn_high_min']:.1f} % | >= {100 * t['cnn_high']:.0f} % | {ok(s['cnn_high_min'] >= t['cnn_high'])} |",
+        f"| fuzzy, low slip (worst set) | {100 * s['fuzzy_low_min']:.1f} % | >= {100 * t['fuzzy_low']:.0f} % | {ok(s['fuzzy_low_min'] >= t['fuzzy_low'])} |",
+        f"| fuzzy, high slip (worst set) | {100 * s['fuzzy_high_min']:.1f} % | (drop shown) | - |",
+        f"| DSP + CNN (ONNX, 1 thread) per revolution | {c['dsp_cnn_ms_per_rev']:.2f} ms | <= {t['dsp_cnn_ms']:.0f} ms | {ok(c['dsp_cnn_ms_per_rev'] <= t['dsp_cnn_ms'])} |",
+        f"| fuzzy per revolution | {c['fuzzy_ms_per_rev']:.3f} ms | <= {t['fuzzy_ms']} ms | {ok(c['fuzzy_ms_per_rev'] <= t['fuzzy_ms'])} |",
+        f"| simulator speed | {c['sim_x_realtime']:.0f}x real time | >= {t['sim_x_realtime']:.0f}x | {ok(c['sim_x_realtime'] >= t['sim_x_realtime'])} |",
+        "",
+        "Accuracy by speed (low slip, all sets): "
+        + ", ".join(f"{int(b['speed_kmh'][0])}-{int(b['speed_kmh'][1])} km/h CNN {100 * b['cnn']:.0f} % / "
+                    f"fuzzy {100 * b['fuzzy']:.0f} %" for b in res["by_speed"]),
+        "",
+        "Accuracy with extra sensor noise (train-like, low slip): "
+        + ", ".join(f"+{b['extra_noise_mg_per_rthz']:.0f} mg/sqrt(Hz): CNN {100 * b['cnn']:.0f} % / "
+                    f"fuzzy {100 * b['fuzzy']:.0f} %" for b in res["by_noise"]),
+    ]
+    return "\n".join(lines)
+
+
+def plot_confusions(res: dict, out_dir: Path) -> list[Path]:
+    """PNG confusion matrices (pooled held-out sets) per classifier and slip level."""
+    classes = res["classes"]
+    short = [c.replace("_asphalt", "").replace("_", " ") for c in classes]
+    fig, axes = plt.subplots(1, 4, figsize=(18, 4.6))
+    for ax, key in zip(axes, ("cnn/low", "cnn/high", "fuzzy/low", "fuzzy/high")):
+        m = np.asarray(res["confusion"][key], dtype=float)
+        norm = m / np.maximum(m.sum(axis=1, keepdims=True), 1)
+        ax.imshow(norm, vmin=0, vmax=1, cmap="Blues")
+        for i in range(len(classes)):
+            for j in range(len(classes)):
+                ax.text(j, i, f"{100 * norm[i, j]:.0f}", ha="center", va="center", fontsize=8,
+                        color="white" if norm[i, j] > 0.5 else "black")
+        ax.set_xticks(range(len(classes)), short, rotation=45, ha="right", fontsize=8)
+        ax.set_yticks(range(len(classes)), short, fontsize=8)
+        clf, slip = key.split("/")
+        ax.set_title(f"{clf.upper() if clf == 'cnn' else 'fuzzy'}, {slip} slip "
+                     f"({100 * np.trace(m) / max(m.sum(), 1):.0f} %)")
+        ax.set_xlabel("predicted")
+        ax.set_ylabel("true")
+    fig.suptitle("Held-out conditions (pooled), % of each true class")
+    fig.tight_layout()
+    path = Path(out_dir) / "classifier_confusion.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]

@@ -1,0 +1,264 @@
+"""Per-revolution datasets for the road-surface classifiers (no torch here).
+
+Two steps, so that users' own rig recordings follow the same path as simulated
+ones:
+
+1. :func:`simulate_rig_file` writes a rig file (:mod:`tirenet.sensing.rigdata`)
+   from a :class:`DatasetSpec` (surfaces x operating conditions, seeded);
+2. :func:`load_revolutions` reads a rig file, runs the signal processing on each
+   run (:func:`tirenet.sensing.dsp.process_run`: edges, pre-trailing band
+   levels, spectrogram) and returns a :class:`RevolutionDataset`: one row per
+   accepted revolution, with the run it came from (for run-wise splits), its
+   label, and the operating conditions the vehicle knows (speed, load,
+   pressure, slip ratio, slip angle). The simulator's truth is never read.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+from tirenet.sensing.dsp import process_run
+from tirenet.sensing.rig import TIRES, RunConditions, simulate_run
+from tirenet.sensing.rigdata import RigRun, read_rig, write_rig
+from tirenet.tire.surfaces import get_surface
+
+__all__ = [
+    "DEFAULT_CLASSES",
+    "CONDITION_NAMES",
+    "DatasetSpec",
+    "RevolutionDataset",
+    "simulate_rig_file",
+    "simulate_runs",
+    "load_revolutions",
+    "revolutions_from_runs",
+    "condition_vector",
+    "file_sha256",
+]
+
+DEFAULT_CLASSES = ("smooth_asphalt", "regular_asphalt", "rough_asphalt", "wet_asphalt", "gravel")
+"""The paper's intelligent-tire surfaces (section 7)."""
+
+CONDITION_NAMES = ("log_speed", "load_kn", "pressure_bar", "abs_slip_ratio", "abs_slip_angle_deg")
+"""Operating conditions given to the CNN beside the spectrogram (all measurable on a car)."""
+
+
+def condition_vector(speed_mps, fz_n, pressure_pa, slip_ratio, slip_angle_rad) -> np.ndarray:
+    """Condition features (..., 5) in the order of :data:`CONDITION_NAMES`."""
+    return np.stack(
+        np.broadcast_arrays(
+            np.log(np.asarray(speed_mps, dtype=float)),
+            np.asarray(fz_n, dtype=float) / 1e3,
+            np.asarray(pressure_pa, dtype=float) / 1e5,
+            np.abs(np.asarray(slip_ratio, dtype=float)),
+            np.degrees(np.abs(np.asarray(slip_angle_rad, dtype=float))),
+        ),
+        axis=-1,
+    )
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    """What to simulate: surfaces x operating-condition ranges.
+
+    Attributes
+    ----------
+    classes : tuple of str
+        Catalogue surfaces.
+    runs_per_class : int
+        Runs per surface (each run has its own conditions and nuisance draw).
+    n_rev : int
+        Revolutions simulated per run.
+    speed_kmh, fz_n, pressure_bar : (float, float)
+        Uniform ranges of speed [km/h], load [N] and pressure [bar].
+    tire : str
+        Key of :data:`tirenet.sensing.rig.TIRES`.
+    high_slip_fraction : float
+        Fraction of runs at high slip: |slip ratio| 5-15 % or |slip angle| 3-6 deg;
+        the others at low slip: |slip ratio| < 3 %, |slip angle| < 1 deg.
+    seed : int
+    """
+
+    classes: tuple[str, ...] = DEFAULT_CLASSES
+    runs_per_class: int = 60
+    n_rev: int = 12
+    speed_kmh: tuple[float, float] = (40.0, 100.0)
+    fz_n: tuple[float, float] = (3000.0, 5000.0)
+    pressure_bar: tuple[float, float] = (2.0, 2.6)
+    tire: str = "205/55R16"
+    high_slip_fraction: float = 0.5
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for c in self.classes:
+            get_surface(c)
+        if self.tire not in TIRES:
+            raise ValueError(f"unknown tire {self.tire!r}; known: {sorted(TIRES)}")
+        if self.runs_per_class < 1 or self.n_rev < 3:
+            raise ValueError("runs_per_class must be >= 1 and n_rev >= 3")
+        if not 0.0 <= self.high_slip_fraction <= 1.0:
+            raise ValueError("high_slip_fraction must lie in [0, 1]")
+
+
+def _draw_slip(rng: np.random.Generator, high: bool) -> tuple[float, float]:
+    if not high:
+        return float(rng.uniform(-0.03, 0.03)), math.radians(rng.uniform(-1.0, 1.0))
+    if rng.random() < 0.5:
+        return float(rng.choice([-1, 1]) * rng.uniform(0.05, 0.15)), math.radians(rng.uniform(-1, 1))
+    return float(rng.uniform(-0.03, 0.03)), math.radians(rng.choice([-1, 1]) * rng.uniform(3, 6))
+
+
+def simulate_runs(spec: DatasetSpec, progress: Callable[[Iterable], Iterable] | None = None
+                  ) -> tuple[list[RigRun], dict]:
+    """Simulate the runs of ``spec``; returns ``(runs, truths)`` (truths for scoring only)."""
+    rng = np.random.default_rng(spec.seed)
+    jobs = [(c, k) for c in spec.classes for k in range(spec.runs_per_class)]
+    runs, truths = [], {}
+    for c, k in (progress(jobs) if progress else jobs):
+        high = rng.random() < spec.high_slip_fraction
+        sr, sa = _draw_slip(rng, high)
+        cond = RunConditions(
+            c,
+            rng.uniform(*spec.speed_kmh) / 3.6,
+            fz_n=rng.uniform(*spec.fz_n),
+            pressure_pa=rng.uniform(*spec.pressure_bar) * 1e5,
+            slip_ratio=sr,
+            slip_angle_rad=sa,
+            tire=TIRES[spec.tire],
+        )
+        run, truth = simulate_run(cond, rng, n_rev=spec.n_rev)
+        run.run_id = f"{c}_{k:04d}"
+        runs.append(run)
+        truths[run.run_id] = truth
+    return runs, truths
+
+
+def simulate_rig_file(spec: DatasetSpec, path: str | Path,
+                      progress: Callable[[Iterable], Iterable] | None = None) -> Path:
+    """Simulate ``spec`` and write it (with the truth group) to an HDF5 rig file."""
+    runs, truths = simulate_runs(spec, progress)
+    out = write_rig(path, runs, truths=truths)
+    import h5py
+
+    with h5py.File(out, "a") as f:
+        f.attrs["dataset_spec"] = _spec_json(spec)
+    return out
+
+
+def _spec_json(spec: DatasetSpec) -> str:
+    import json
+
+    return json.dumps(asdict(spec))
+
+
+@dataclass
+class RevolutionDataset:
+    """Accepted revolutions of a set of runs.
+
+    Attributes
+    ----------
+    spectrogram : ndarray, shape (n, 32, 16), float32
+        log10 power of the pre-trailing region (:func:`~tirenet.sensing.dsp.pretrailing_spectrogram`).
+    levels : dict of ndarray, each (n,)
+        Band levels and ratios (the fuzzy classifier's inputs).
+    conditions : ndarray, shape (n, 5), float32
+        :data:`CONDITION_NAMES`.
+    meta : dict of ndarray, each (n,)
+        ``speed_mps``, ``fz_n``, ``pressure_pa``, ``slip_ratio``, ``slip_angle_rad``.
+    labels : ndarray of str, shape (n,)
+    run_ids : ndarray of str, shape (n,)
+    tire_ids : ndarray of str, shape (n,)
+    rejected : Counter
+        Rejected revolutions by reason, over all runs.
+    """
+
+    spectrogram: np.ndarray
+    levels: dict
+    conditions: np.ndarray
+    meta: dict
+    labels: np.ndarray
+    run_ids: np.ndarray
+    tire_ids: np.ndarray
+    rejected: Counter = field(default_factory=Counter)
+
+    def __len__(self) -> int:
+        return int(self.labels.size)
+
+    def subset(self, mask: np.ndarray) -> "RevolutionDataset":
+        """Rows where ``mask`` is True."""
+        return RevolutionDataset(
+            self.spectrogram[mask], {k: v[mask] for k, v in self.levels.items()},
+            self.conditions[mask], {k: v[mask] for k, v in self.meta.items()},
+            self.labels[mask], self.run_ids[mask], self.tire_ids[mask], Counter(self.rejected),
+        )
+
+    def fuzzy_table(self) -> dict:
+        """The column table the fuzzy classifier takes (levels + conditions)."""
+        return {**self.levels, **self.meta}
+
+    def low_slip(self, slip_ratio_max: float = 0.03, slip_angle_max_deg: float = 1.0) -> np.ndarray:
+        """Mask of low-slip revolutions (|slip ratio| < 3 %, |slip angle| < 1 deg by default)."""
+        return (np.abs(self.meta["slip_ratio"]) < slip_ratio_max) & (
+            np.abs(np.degrees(self.meta["slip_angle_rad"])) < slip_angle_max_deg)
+
+
+def revolutions_from_runs(runs: Sequence[RigRun], classes: Sequence[str] | None = None,
+                          progress: Callable[[Iterable], Iterable] | None = None) -> RevolutionDataset:
+    """Signal processing of each run -> one row per accepted revolution."""
+    if classes is not None:
+        unknown = sorted({r.meta.surface for r in runs} - set(classes))
+        if unknown:
+            raise ValueError(f"runs with labels outside the class list {list(classes)}: {unknown}")
+    specs, conds, labels, rids, tids = [], [], [], [], []
+    levels: dict[str, list] = {}
+    meta: dict[str, list] = {k: [] for k in ("speed_mps", "fz_n", "pressure_pa", "slip_ratio",
+                                                "slip_angle_rad")}
+    rejected: Counter = Counter()
+    for run in (progress(runs) if progress else runs):
+        m = run.meta
+        res = process_run(run.radial, run.circumferential, run.fs_hz, speed_mps=m.speed_mps,
+                          spectrogram=True)
+        rejected.update(res.rejected)
+        n = res.n_accepted
+        if n == 0:
+            continue
+        specs.append(res.spectrogram.astype(np.float32))
+        for k, v in res.levels.items():
+            levels.setdefault(k, []).append(np.asarray(v, dtype=float))
+        for k in meta:
+            meta[k].append(np.full(n, float(getattr(m, k))))
+        conds.append(np.repeat(condition_vector(m.speed_mps, m.fz_n, m.pressure_pa, m.slip_ratio,
+                                                m.slip_angle_rad)[None, :], n, axis=0))
+        labels += [m.surface] * n
+        rids += [run.run_id] * n
+        tids += [m.tire_id] * n
+    if not specs:
+        raise ValueError("no accepted revolution in these runs (see the rejection counts: "
+                         f"{dict(rejected)})")
+    return RevolutionDataset(
+        np.concatenate(specs), {k: np.concatenate(v) for k, v in levels.items()},
+        np.concatenate(conds).astype(np.float32), {k: np.concatenate(v) for k, v in meta.items()},
+        np.asarray(labels, dtype=object), np.asarray(rids, dtype=object),
+        np.asarray(tids, dtype=object), rejected,
+    )
+
+
+def load_revolutions(path: str | Path, classes: Sequence[str] | None = None,
+                     progress: Callable[[Iterable], Iterable] | None = None) -> RevolutionDataset:
+    """Read a rig file (validated) and process every run (see :func:`revolutions_from_runs`)."""
+    return revolutions_from_runs(read_rig(path), classes, progress)
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 of a file (the data hash recorded on a checkpoint's card)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()

@@ -1,0 +1,208 @@
+"""Train the CNN road-surface classifier (and the fuzzy one beside it) on rig data.
+
+Usage::
+
+    python -m train.classifier --data rig.h5 --name my_cnn            # a rig file (yours or simulated)
+    python -m train.classifier --simulate --name cnn_surface_v1 --seed 0   # the shipped checkpoint
+    python -m train.classifier --simulate --dry-run                    # tiny smoke run (CI)
+
+Writes ``checkpoints/<name>/``: ``model.safetensors``, ``model.onnx`` (checked
+against PyTorch: max |difference| <= 1e-5), ``fuzzy.json`` and ``card.json``
+(command, seed, data hash and spec, classes, feature settings, metrics). The
+validation split is held out **by run**, never by revolution (revolutions of
+one run share their conditions and nuisance draw).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import shlex
+import sys
+import tempfile
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from tirenet.classify.dataset import (CONDITION_NAMES, DEFAULT_CLASSES, DatasetSpec,
+                                      file_sha256, load_revolutions, simulate_rig_file)
+from tirenet.classify.fuzzy import FuzzyClassifier
+from tirenet.classify.onnx_cnn import CARD_FORMAT, CARD_VERSION, OnnxSurfaceClassifier, sha256_file
+
+PARITY_TOL = 1e-5
+
+
+def get_args_parser(add_help: bool = True) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__, add_help=add_help,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--data", help="rig file (HDF5, see tirenet.sensing.rigdata) to train on")
+    src.add_argument("--simulate", action="store_true",
+                     help="simulate the default training set (DatasetSpec) first")
+    p.add_argument("--name", default="cnn_surface", help="checkpoint name (folder under --out-dir)")
+    p.add_argument("--out-dir", default="checkpoints", help="where checkpoints go (default checkpoints)")
+    p.add_argument("--classes", nargs="+", default=list(DEFAULT_CLASSES),
+                   help="surface classes (catalogue names; default: the paper's five)")
+    p.add_argument("--runs-per-class", type=int, default=DatasetSpec.runs_per_class,
+                   help="--simulate: runs per class")
+    p.add_argument("--n-rev", type=int, default=DatasetSpec.n_rev, help="--simulate: revolutions per run")
+    p.add_argument("--data-seed", type=int, default=None, help="--simulate: seed (default: --seed)")
+    p.add_argument("--epochs", type=int, default=40)
+    p.add_argument("--batch-size", type=int, default=128)
+    p.add_argument("--lr", type=float, default=3e-3)
+    p.add_argument("--val-fraction", type=float, default=0.2, help="fraction of runs held out")
+    p.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--dry-run", action="store_true",
+                   help="tiny data and 2 epochs into a temporary folder (unless --out-dir is given)")
+    return p
+
+
+def _split_by_run(run_ids: np.ndarray, labels: np.ndarray, frac: float, seed: int) -> np.ndarray:
+    """Validation mask holding out whole runs, stratified by class."""
+    rng = np.random.default_rng(seed)
+    val = np.zeros(len(run_ids), dtype=bool)
+    for c in np.unique(labels):
+        runs = np.unique(run_ids[labels == c])
+        k = max(1, int(round(frac * len(runs)))) if len(runs) > 1 else 0
+        for r in rng.permutation(runs)[:k]:
+            val |= run_ids == r
+    return val
+
+
+def main(args: argparse.Namespace) -> dict:
+    """Train, export and write the checkpoint; returns the card."""
+    import torch
+    from safetensors.torch import save_file
+
+    from tirenet.classify.cnn import TrainConfig, count_parameters, export_onnx, train_cnn
+
+    t_start = time.perf_counter()
+    out_root = Path(args.out_dir)
+    if args.dry_run and args.out_dir == "checkpoints":
+        out_root = Path(tempfile.mkdtemp(prefix="tirenet_dry_run_"))
+    folder = out_root / args.name
+    folder.mkdir(parents=True, exist_ok=True)
+
+    spec = None
+    if args.simulate:
+        spec = DatasetSpec(
+            classes=tuple(args.classes),
+            runs_per_class=8 if args.dry_run else args.runs_per_class,
+            n_rev=8 if args.dry_run else args.n_rev,
+            high_slip_fraction=0.25 if args.dry_run else DatasetSpec.high_slip_fraction,
+            seed=args.seed if args.data_seed is None else args.data_seed,
+        )
+        data_path = Path(tempfile.mkdtemp(prefix="tirenet_rig_")) / "rig_train.h5"
+        simulate_rig_file(spec, data_path, progress=lambda it: tqdm(it, desc="simulate runs"))
+    else:
+        data_path = Path(args.data)
+        if not data_path.is_file():
+            raise SystemExit(f"error: rig file not found: {data_path}")
+    data_hash = file_sha256(data_path)
+    ds = load_revolutions(data_path, args.classes, progress=lambda it: tqdm(it, desc="process runs"))
+    classes = list(args.classes)
+    present = sorted(set(ds.labels))
+    if len(present) < 2:
+        raise SystemExit(f"error: the data hold only {present}: need at least two classes")
+    y = np.array([classes.index(c) for c in ds.labels])
+    val = _split_by_run(ds.run_ids, ds.labels, args.val_fraction, args.seed)
+    tr = ~val
+    low = ds.low_slip()
+
+    cfg = TrainConfig(epochs=2 if args.dry_run else args.epochs, batch_size=args.batch_size,
+                      lr=args.lr, seed=args.seed, threads=args.threads)
+    wrapper, hist = train_cnn(ds.spectrogram[tr], ds.conditions[tr], y[tr],
+                              ds.spectrogram[val], ds.conditions[val], y[val], len(classes), cfg,
+                              progress=lambda it: tqdm(it, desc="train CNN"))
+
+    # fuzzy classifier on the same training runs, low slip only (the paper's use)
+    short = [c for c in classes if np.sum(tr & low & (ds.labels == c)) < 10]
+    if short:
+        raise SystemExit(f"error: too few low-slip training revolutions (< 10) for {short}: "
+                         "simulate or record more runs")
+    fuzzy = FuzzyClassifier.fit({k: v[tr & low] for k, v in ds.fuzzy_table().items()},
+                                ds.labels[tr & low], classes=classes)
+
+    # files
+    save_file({k: v.contiguous() for k, v in wrapper.state_dict().items()}, str(folder / "model.safetensors"))
+    export_onnx(wrapper, folder / "model.onnx", *ds.spectrogram.shape[1:], ds.conditions.shape[1])
+    fuzzy.save_json(folder / "fuzzy.json")
+
+    # ONNX parity against PyTorch on the validation revolutions
+    import onnxruntime as ort
+
+    sess = ort.InferenceSession(str(folder / "model.onnx"), providers=["CPUExecutionProvider"])
+    with torch.no_grad():
+        p_torch = wrapper(torch.from_numpy(ds.spectrogram[val]), torch.from_numpy(ds.conditions[val])).numpy()
+    p_onnx = sess.run(None, {"spectrogram": ds.spectrogram[val], "conditions": ds.conditions[val]})[0]
+    parity = float(np.max(np.abs(p_torch - p_onnx)))
+    if parity > PARITY_TOL:
+        raise SystemExit(f"error: ONNX differs from PyTorch by {parity:.2e} > {PARITY_TOL:g}")
+
+    pred_cnn = p_onnx.argmax(1)
+    pred_fz = np.array([classes.index(c) for c in fuzzy.predict(
+        {k: v[val] for k, v in ds.fuzzy_table().items()})])
+    lv, hv = low[val], ~low[val]
+
+    def acc(pred, mask):
+        return float(np.mean(pred[mask] == y[val][mask])) if mask.any() else None
+
+    metrics = {
+        "val_revolutions": int(val.sum()),
+        "train_revolutions": int(tr.sum()),
+        "val_runs": int(len(np.unique(ds.run_ids[val]))),
+        "cnn_val_accuracy": acc(pred_cnn, np.ones_like(lv)),
+        "cnn_val_accuracy_low_slip": acc(pred_cnn, lv),
+        "cnn_val_accuracy_high_slip": acc(pred_cnn, hv),
+        "fuzzy_val_accuracy_low_slip": acc(pred_fz, lv),
+        "fuzzy_val_accuracy_high_slip": acc(pred_fz, hv),
+        "onnx_max_abs_diff": parity,
+        "best_epoch": hist["best_epoch"],
+        "epochs_run": hist["epochs_run"],
+        "train_seconds": round(time.perf_counter() - t_start, 1),
+        "rejected_revolutions": dict(ds.rejected),
+    }
+    files = {"weights": "model.safetensors", "onnx": "model.onnx", "fuzzy": "fuzzy.json"}
+    card = {
+        "format": CARD_FORMAT,
+        "version": CARD_VERSION,
+        "kind": "surface-cnn",
+        "name": args.name,
+        "created": _dt.date.today().isoformat(),
+        "command": "python -m train.classifier " + " ".join(shlex.quote(a) for a in args._argv),
+        "seed": args.seed,
+        "data": {"path": str(data_path) if not args.simulate else "(simulated, see spec)",
+                 "sha256": data_hash, "spec": asdict(spec) if spec else None},
+        "classes": classes,
+        "features": {"spectrogram_shape": list(ds.spectrogram.shape[1:]),
+                     "conditions": list(CONDITION_NAMES),
+                     "process_run": "tirenet.sensing.dsp.process_run defaults, spectrogram=True"},
+        "model": {"arch": "SpectrogramCNN", "width": cfg.width, "hidden": cfg.hidden,
+                  "parameters": count_parameters(wrapper.model)},
+        "train_config": asdict(cfg),
+        "history": {k: [round(v, 5) for v in hist[k]] for k in ("train_loss", "val_loss", "val_acc")},
+        "files": files,
+        "sha256": {name: sha256_file(folder / name) for name in files.values()},
+        "metrics": metrics,
+    }
+    (folder / "card.json").write_text(json.dumps(card, indent=1))
+    OnnxSurfaceClassifier(folder)  # the card and files validate
+    print(json.dumps(metrics, indent=1))
+    print(f"checkpoint written to {folder}")
+    return card
+
+
+def cli(argv: list[str] | None = None) -> dict:
+    argv = sys.argv[1:] if argv is None else argv
+    args = get_args_parser().parse_args(argv)
+    args._argv = argv
+    return main(args)
+
+
+if __name__ == "__main__":
+    cli()
