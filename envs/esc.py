@@ -1,0 +1,540 @@
+"""Electronic stability control environment ``tirenet/ESC-v0`` (FMVSS 126 sine with dwell)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from tirenet.control.esc import ESCMeasurements, ReferenceModel
+from tirenet.tire.surfaces import SURFACES, get_surface
+from tirenet.vehicle.longitudinal import G_MPS2
+from tirenet.vehicle.two_track import PlanarParams, TwoTrackVehicle
+
+__all__ = [
+    "ESCEnv",
+    "FRICTION_MODES",
+    "MANOEUVRES",
+    "SteeringAmplitude",
+    "find_steering_amplitude",
+    "sine_with_dwell_angle",
+    "fmvss126_criteria",
+    "run_esc_episode",
+]
+
+FRICTION_MODES = ("none", "oracle", "estimated")
+MANOEUVRES = ("sine_with_dwell",)
+
+# FMVSS 126 (49 CFR 571.126, S5.2 and S7.5-S7.9)
+SWD_FREQ_HZ = 0.7
+SWD_DWELL_S = 0.5
+RAMP_RATE_DPS = 13.5
+A_TARGET_G = 0.3
+A_UTILISATION = 1.0 / 3.0     # ours: on surfaces where 0.3 g is > 1/3 of the maximum
+YRR_1_0_MAX = 0.35
+YRR_1_75_MAX = 0.20
+LAT_DISP_MIN_M = 1.83
+LAT_DISP_T_S = 1.07
+LAT_DISP_FROM_FACTOR = 5.0    # the responsiveness criterion applies from 5A on
+STEER_START_S = 0.5           # straight running before the beginning of steer (ours)
+TAIL_S = 2.0                  # simulated after completion of steer (>= 1.75 s)
+
+# termination limits (the observation bounds are built from them, cartpole style)
+BETA_LIMIT_RAD = math.radians(45.0)   # spun out
+YAW_RATE_LIMIT_RADPS = 2.0
+_ACCEL_RANGE_G = 2.0
+_SPEED_RANGE = 1.5
+_MU_RANGE = 2.5
+
+
+def sine_with_dwell_angle(t_s: np.ndarray | float, amplitude: float, *,
+                          t_start_s: float = STEER_START_S, freq_hz: float = SWD_FREQ_HZ,
+                          dwell_s: float = SWD_DWELL_S) -> np.ndarray:
+    """FMVSS 126 steering-wheel angle: 0.7 Hz sine, 500 ms dwell at the second peak.
+
+    ``amplitude*sin(2*pi*f*tau)`` for ``tau = t - t_start`` in ``[0, 0.75/f)``, then
+    ``-amplitude`` for ``dwell_s``, then the last quarter of the sine back to 0; 0
+    before and after. The completion of steer is at ``t_start + 1/f + dwell_s``.
+    """
+    tau = np.asarray(t_s, dtype=float) - t_start_s
+    w = 2.0 * math.pi * freq_hz
+    t1 = 0.75 / freq_hz
+    t2 = t1 + dwell_s
+    t3 = 1.0 / freq_hz + dwell_s
+    out = np.where(tau < 0.0, 0.0,
+          np.where(tau < t1, amplitude * np.sin(w * tau),
+          np.where(tau < t2, -amplitude,
+          np.where(tau < t3, amplitude * np.sin(w * (tau - dwell_s)), 0.0))))
+    return out
+
+
+def fmvss126_criteria(t_s: np.ndarray, yaw_rate_radps: np.ndarray, y_m: np.ndarray, *,
+                      t_start_s: float = STEER_START_S, freq_hz: float = SWD_FREQ_HZ,
+                      dwell_s: float = SWD_DWELL_S, first_lobe_sign: float = 1.0,
+                      lateral_applies: bool = True) -> dict[str, Any]:
+    """FMVSS 126 criteria of one sine-with-dwell run (S5.2.1-S5.2.3).
+
+    Parameters
+    ----------
+    t_s, yaw_rate_radps, y_m : numpy.ndarray
+        Time [s], yaw rate [rad/s] and lateral position of the CG in the initial-heading
+        frame [m], sampled together (linear interpolation between samples).
+    t_start_s, freq_hz, dwell_s
+        Beginning of steer and the profile (:func:`sine_with_dwell_angle`).
+    first_lobe_sign : float
+        +1 if the first steering lobe is to the left.
+    lateral_applies : bool
+        Whether the responsiveness criterion counts (amplitudes >= 5A).
+
+    Returns
+    -------
+    dict
+        ``r_peak_radps`` (first peak of the yaw rate after the steering changes sign, of
+        the second lobe's sign; the largest one if no local peak is found),
+        ``yrr_1_0``, ``yrr_1_75`` (``r(t)/r_peak`` at 1.0 s / 1.75 s after completion of
+        steer; None when the run ended before), ``lateral_displacement_m`` (at 1.07 s after
+        the beginning of steer, positive toward the first lobe), ``pass_yrr_1_0``,
+        ``pass_yrr_1_75``, ``pass_lateral`` (True when it does not apply), ``passed``.
+    """
+    t = np.asarray(t_s, float)
+    r = np.asarray(yaw_rate_radps, float) * first_lobe_sign
+    y = np.asarray(y_m, float) * first_lobe_sign
+    t_sign = t_start_s + 0.5 / freq_hz
+    t_cos = t_start_s + 1.0 / freq_hz + dwell_s
+    q = -r  # second lobe positive
+    idx = np.nonzero(t >= t_sign)[0]
+    r_peak = None
+    if idx.size:
+        seg = q[idx]
+        for k in range(1, seg.size - 1):
+            if seg[k] > 0.0 and seg[k] >= seg[k - 1] and seg[k] > seg[k + 1]:
+                r_peak = float(seg[k])
+                break
+        if r_peak is None and np.max(seg) > 0.0:
+            r_peak = float(np.max(seg))
+
+    def at(tt: float, x: np.ndarray) -> float | None:
+        if t.size == 0 or tt > t[-1] + 1e-9 or tt < t[0]:
+            return None
+        return float(np.interp(tt, t, x))
+
+    yrr = {}
+    for key, dt in (("yrr_1_0", 1.0), ("yrr_1_75", 1.75)):
+        qv = at(t_cos + dt, q)
+        yrr[key] = None if (qv is None or r_peak is None) else qv / r_peak
+    lat = at(t_start_s + LAT_DISP_T_S, y)
+    p1 = yrr["yrr_1_0"] is not None and yrr["yrr_1_0"] <= YRR_1_0_MAX
+    p2 = yrr["yrr_1_75"] is not None and yrr["yrr_1_75"] <= YRR_1_75_MAX
+    pl = (not lateral_applies) or (lat is not None and lat >= LAT_DISP_MIN_M)
+    return {
+        "r_peak_radps": r_peak,
+        "yrr_1_0": yrr["yrr_1_0"],
+        "yrr_1_75": yrr["yrr_1_75"],
+        "lateral_displacement_m": lat,
+        "lateral_applies": bool(lateral_applies),
+        "pass_yrr_1_0": bool(p1),
+        "pass_yrr_1_75": bool(p2),
+        "pass_lateral": bool(pl),
+        "passed": bool(p1 and p2 and pl),
+    }
+
+
+@dataclass(frozen=True)
+class SteeringAmplitude:
+    """Result of the slowly increasing steer test.
+
+    Attributes
+    ----------
+    a_deg : float
+        ``A``: steering-wheel angle at ``target_g`` [deg].
+    target_g : float
+        Lateral acceleration that defines A [g]: 0.3, or ``ay_max/3`` where 0.3 g is more
+        than a third of the surface's maximum (ours, e.g. packed snow).
+    ay_max_g : float
+        Largest lateral acceleration reached in the ramp [g].
+    """
+
+    a_deg: float
+    target_g: float
+    ay_max_g: float
+
+
+@lru_cache(maxsize=32)
+def find_steering_amplitude(surface: str, params: PlanarParams | None = None,
+                            tir_path: str | None = None, speed_kmh: float = 80.0
+                            ) -> SteeringAmplitude:
+    """FMVSS 126 slowly increasing steer (S7.6) at constant speed, left, on ``surface``.
+
+    Steering-wheel angle rises at 13.5 deg/s from straight running at ``speed_kmh``,
+    speed held by a drive torque on the front wheels (ideal cruise control), until the
+    lateral acceleration has not grown for 1 s or the angle reaches 270 deg. A is the
+    angle at which the (true, unfiltered) lateral acceleration first reaches the target
+    (linear interpolation). *Simplified*: one direction (the standard averages left and
+    right runs, and takes A from a linear regression of filtered data).
+    """
+    veh = TwoTrackVehicle(params, surface, tir_path)
+    v0 = speed_kmh / 3.6
+    veh.reset(v0)
+    ratio = veh.params.steering_ratio
+    sw, ay = [0.0], [0.0]
+    best, t_best, t = 0.0, 0.0, 0.0
+    while True:
+        t += 0.01
+        d_sw = math.radians(RAMP_RATE_DPS) * t
+        if d_sw > math.radians(270.0) or t - t_best > 1.0:
+            break
+        drive = 4000.0 * max(0.0, v0 - veh.vx_mps)
+        veh.step(d_sw / ratio, None, 10, np.array([drive, drive, 0.0, 0.0]))
+        sw.append(d_sw)
+        ay.append(veh.ay_mps2)
+        if veh.ay_mps2 > best:
+            best, t_best = veh.ay_mps2, t
+    sw_a, ay_a = np.array(sw), np.array(ay)
+    ay_max = float(np.max(ay_a))
+    target = min(A_TARGET_G * G_MPS2, A_UTILISATION * ay_max)
+    k = int(np.argmax(ay_a >= target))
+    a = np.interp(target, ay_a[k - 1:k + 1], sw_a[k - 1:k + 1])
+    return SteeringAmplitude(math.degrees(float(a)), target / G_MPS2, ay_max / G_MPS2)
+
+
+class ESCEnv(gym.Env):
+    """FMVSS 126 sine-with-dwell test of a car with electronic stability control.
+
+    ## Description
+
+    A planar two-track car (:class:`tirenet.vehicle.two_track.TwoTrackVehicle`:
+    1500 kg, Iz 2873 kg m^2, tracks 1.5 m, steering ratio 16, quasi-static load
+    transfer, four wheel-spin states, combined-slip Magic Formula 6.1 tires from the
+    sample ``.tir`` file scaled by the surface's friction, per-wheel brake hydraulics)
+    coasts at ``speed_kmh`` (80 km/h) on one catalogue surface. After ``0.5 s`` of
+    straight running a robot driver steers the FMVSS 126 **sine with dwell**: 0.7 Hz,
+    amplitude ``amplitude_factor*A`` (first lobe to the left), 500 ms dwell at the
+    second peak. ``A`` is found once per surface and car by the **slowly increasing
+    steer** (13.5 deg/s) as the steering-wheel angle at 0.3 g lateral acceleration; on
+    surfaces where 0.3 g is more than a third of the maximum lateral acceleration (packed
+    snow, ice) A is defined at a third of that maximum instead (see
+    :func:`find_steering_amplitude`). The agent is the ESC: it adds a front steering
+    correction and sets the four wheel brake pressures. Physics at 1 kHz, control at
+    100 Hz (``substeps`` = 10).
+
+    ## Action Space
+
+    ``Box(-1, 1, (5,), float32)``: ``a[0]*afs_max`` is the road-wheel steering
+    correction (``afs_max`` = 5 deg) added to the driver's ``delta_sw/16``;
+    ``a[1:5]`` the brake pressure commands of FL, FR, RL, RR, ``p = (a + 1)/2*p_max``
+    (``p_max`` = 16 MPa). "No ESC" is ``[0, -1, -1, -1, -1]``. Actions outside [-1, 1]
+    raise ValueError.
+
+    ## Observation Space
+
+    ``Box(float32, (17,))``, measurable signals in SI units:
+
+    | idx  | observation                                       | min        | max       |
+    |------|---------------------------------------------------|------------|-----------|
+    | 0    | yaw rate [rad/s]                                  | -4         | 4         |
+    | 1    | lateral acceleration [m/s^2]                      | -2 g       | 2 g       |
+    | 2    | steering-wheel angle [rad]                        | -2*amp     | 2*amp     |
+    | 3    | vehicle-speed signal [m/s]                        | 0          | 1.5*v0    |
+    | 4-7  | wheel speeds ``omega*Re`` FL, FR, RL, RR [m/s]     | 0          | 1.5*v0    |
+    | 8-11 | brake pressures FL, FR, RL, RR [Pa]               | 0          | p_max     |
+    | 12   | friction information ``mu`` [-]                   | 0          | 2.5       |
+    | 13   | manoeuvre time / episode length [-]               | 0          | 1         |
+    | 14-16| one-hot friction mode (none, oracle, estimated)   | 0          | 1         |
+
+    The yaw-rate bound is twice the termination limit (cartpole style); the others are
+    sensor ranges, at which the signals saturate. Noise (Gaussian, ``np_random``): yaw
+    rate ``yaw_rate_noise_radps``, lateral acceleration ``accel_noise_mps2``, vehicle
+    speed ``speed_noise_mps`` (the speed signal is the true speed plus noise: a
+    stand-in for a state observer).
+
+    Friction information (``friction_info``): ``"none"``: ``assumed_mu`` (0.8);
+    ``"oracle"``: the tire's true lateral peak friction on the surface at the static
+    mean tire load, ``MagicFormula.peak_friction(m*g/4, direction="y")`` with the
+    catalogue scaling; ``"estimated"``: not implemented (raises ValueError; an honest
+    estimate from measurable signals needs the sideslip observer of a later issue).
+
+    ## Rewards
+
+    Per step ``-((r - r_ref)/0.1)^2 - w_beta*max(0, |beta|/beta_max - 1)^2
+    - w_u*((delta_c/afs_max)^2 + mean((p/p_max)^2))`` with ``r_ref`` and
+    ``beta_max = atan(0.02*mu*g)`` from :class:`tirenet.control.esc.ReferenceModel`
+    at the surface's oracle friction, ``w_beta`` = 1, ``w_u`` = 0.01 (options
+    ``sideslip_weight``, ``effort_weight``); ``beta`` is the true body sideslip.
+
+    ## Starting State
+
+    Straight running at ``speed_kmh``, wheels rolling, no brake pressure, at the origin
+    heading along x. ``reset(seed=...)`` seeds ``np_random`` (all sensor noise).
+
+    ## Episode End
+
+    Terminated when the car spins out (``|beta| > 45 deg`` or ``|r| > 2 rad/s``);
+    truncated 2 s after the completion of steer (1.75 s is needed for the criteria):
+    ``0.5 + 1/0.7 + 0.5 + 2.0`` = 4.43 s, 443 steps.
+
+    ## Arguments
+
+    ``ESCEnv(surface="dry_asphalt", manoeuvre="sine_with_dwell", amplitude_factor=6.5,
+    speed_kmh=80.0, friction_info="none", assumed_mu=0.8, steering_amplitude_deg=None,
+    afs_max_deg=5.0, yaw_rate_noise_radps=0.002, accel_noise_mps2=0.05,
+    speed_noise_mps=0.05, sideslip_weight=1.0, effort_weight=0.01, substeps=10,
+    physics_dt=1e-3, vehicle=None, tir_path=None)``; see :meth:`default_config`.
+    ``steering_amplitude_deg`` None finds A on ``surface``; a number sets A [deg].
+    ``amplitude_factor`` in (0, 6.5]; FMVSS uses 1.5 to 6.5 in 0.5 steps (amplitudes
+    above 270 deg raise). ISO 3888-2 is not implemented (``manoeuvre`` other than
+    ``"sine_with_dwell"`` raises ValueError).
+
+    ## info
+
+    Every step: ``time_s``, ``steering_wheel_rad``, ``afs_rad`` (applied correction),
+    ``r_ref_radps``, ``beta_rad`` (true), ``ay_mps2``, ``y_m`` (lateral position),
+    ``speed_mps``, ``surface``, ``mu_info``, ``A_deg``, ``amplitude_deg``,
+    ``A_target_g``. At the end of the episode ``fmvss126``: the dict of
+    :func:`fmvss126_criteria` plus ``spun`` (terminated by spin-out), and ``trace``:
+    ``t_s``, ``yaw_rate_radps``, ``steering_wheel_rad``, ``y_m`` lists at 100 Hz.
+    """
+
+    metadata = {"render_modes": []}
+
+    @classmethod
+    def default_config(cls) -> dict[str, Any]:
+        """The default options."""
+        return {
+            "surface": "dry_asphalt",
+            "manoeuvre": "sine_with_dwell",
+            "amplitude_factor": 6.5,
+            "speed_kmh": 80.0,
+            "friction_info": "none",
+            "assumed_mu": 0.8,
+            "steering_amplitude_deg": None,
+            "afs_max_deg": 5.0,
+            "yaw_rate_noise_radps": 0.002,
+            "accel_noise_mps2": 0.05,
+            "speed_noise_mps": 0.05,
+            "sideslip_weight": 1.0,
+            "effort_weight": 0.01,
+            "substeps": 10,
+            "physics_dt": 1e-3,
+            "vehicle": None,
+            "tir_path": None,
+        }
+
+    def __init__(self, **options: Any) -> None:
+        cfg = self.default_config()
+        unknown = set(options) - set(cfg)
+        if unknown:
+            raise ValueError(f"unknown ESCEnv option(s) {sorted(unknown)}; known: {sorted(cfg)}")
+        cfg.update(options)
+        self.config = cfg
+        if cfg["surface"] not in SURFACES:
+            raise ValueError(f"unknown surface {cfg['surface']!r}; known: {', '.join(SURFACES)}")
+        if cfg["manoeuvre"] not in MANOEUVRES:
+            raise ValueError(f"manoeuvre must be one of {MANOEUVRES} (ISO 3888-2 double lane "
+                             f"change is not implemented), got {cfg['manoeuvre']!r}")
+        if cfg["friction_info"] not in FRICTION_MODES:
+            raise ValueError(f"friction_info must be one of {FRICTION_MODES}, "
+                             f"got {cfg['friction_info']!r}")
+        if cfg["friction_info"] == "estimated":
+            raise ValueError("friction_info='estimated' is not implemented for ESC-v0: an honest "
+                             "estimate from measurable signals needs a sideslip observer; "
+                             "use 'none' or 'oracle'")
+        af = cfg["amplitude_factor"]
+        if not (isinstance(af, (int, float)) and 0.0 < af <= 6.5):
+            raise ValueError(f"amplitude_factor must be a number in (0, 6.5], got {af!r}")
+        for key in ("speed_kmh", "assumed_mu", "afs_max_deg"):
+            if not (isinstance(cfg[key], (int, float)) and cfg[key] > 0):
+                raise ValueError(f"{key} must be a positive number, got {cfg[key]!r}")
+        if cfg["speed_kmh"] > 200:
+            raise ValueError(f"speed_kmh must be <= 200, got {cfg['speed_kmh']}")
+        for key in ("yaw_rate_noise_radps", "accel_noise_mps2", "speed_noise_mps",
+                    "sideslip_weight", "effort_weight"):
+            if not (isinstance(cfg[key], (int, float)) and cfg[key] >= 0):
+                raise ValueError(f"{key} must be a number >= 0, got {cfg[key]!r}")
+        if not (isinstance(cfg["substeps"], int) and cfg["substeps"] >= 1):
+            raise ValueError(f"substeps must be an int >= 1, got {cfg['substeps']!r}")
+        if cfg["vehicle"] is not None and not isinstance(cfg["vehicle"], PlanarParams):
+            raise ValueError("vehicle must be a PlanarParams or None")
+        if cfg["steering_amplitude_deg"] is not None and not (
+                isinstance(cfg["steering_amplitude_deg"], (int, float))
+                and cfg["steering_amplitude_deg"] > 0):
+            raise ValueError("steering_amplitude_deg must be a positive number or None")
+
+        self.surface = get_surface(cfg["surface"])
+        self.vehicle = TwoTrackVehicle(cfg["vehicle"], self.surface, cfg["tir_path"],
+                                       dt=cfg["physics_dt"])  # validates physics_dt
+        self.params = self.vehicle.params
+        self.dt_control = cfg["substeps"] * cfg["physics_dt"]
+        self.v0 = cfg["speed_kmh"] / 3.6
+        if cfg["steering_amplitude_deg"] is None:
+            sa = find_steering_amplitude(cfg["surface"], cfg["vehicle"], cfg["tir_path"],
+                                         float(cfg["speed_kmh"]))
+            self.a_deg, self.a_target_g = sa.a_deg, sa.target_g
+        else:
+            self.a_deg, self.a_target_g = float(cfg["steering_amplitude_deg"]), float("nan")
+        self.amplitude_deg = af * self.a_deg
+        if self.amplitude_deg > 270.0:
+            raise ValueError(f"steering amplitude {self.amplitude_deg:.0f} deg (factor {af} x "
+                             f"A {self.a_deg:.1f} deg) exceeds FMVSS 126's 270 deg")
+        self.amplitude_rad = math.radians(self.amplitude_deg)
+        self.afs_max_rad = math.radians(cfg["afs_max_deg"])
+        self.p_max = self.vehicle.p_max_pa
+        cf, cr = self.vehicle.axle_cornering_stiffness_npr()
+        self.reference = ReferenceModel(self.params, cf, cr)
+        fz_mean = self.params.vehicle.mass_kg * G_MPS2 / 4.0
+        self.mu_true = float(self.vehicle.tire.peak_friction(
+            fz_mean, direction="y", mu_scale=self.surface.mf_mu_scale))
+        self.mu_info = self.mu_true if cfg["friction_info"] == "oracle" else float(cfg["assumed_mu"])
+        self.t_cos = STEER_START_S + 1.0 / SWD_FREQ_HZ + SWD_DWELL_S
+        self.n_steps = int(round((self.t_cos + TAIL_S) / self.dt_control))
+        self._mode_onehot = np.zeros(3)
+        self._mode_onehot[FRICTION_MODES.index(cfg["friction_info"])] = 1.0
+
+        vmax = _SPEED_RANGE * self.v0
+        amax = _ACCEL_RANGE_G * G_MPS2
+        swmax = 2.0 * self.amplitude_rad
+        rmax = 2.0 * YAW_RATE_LIMIT_RADPS
+        lo = np.array([-rmax, -amax, -swmax, 0.0] + [0.0] * 4 + [0.0] * 4 + [0.0, 0.0] + [0.0] * 3)
+        hi = np.array([rmax, amax, swmax, vmax] + [vmax] * 4 + [self.p_max] * 4
+                      + [_MU_RANGE, 1.0] + [1.0] * 3)
+        self._obs_lo, self._obs_hi = lo, hi
+        self.observation_space = spaces.Box(lo.astype(np.float32), hi.astype(np.float32),
+                                            dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (5,), dtype=np.float32)
+        self._k = 0
+        self._done = True
+
+    # ------------------------------------------------------------------------------------
+    def _steer(self, t: float) -> float:
+        return float(sine_with_dwell_angle(t, self.amplitude_rad))
+
+    def measurements(self) -> ESCMeasurements:
+        """The noisy sensor signals of the current state (draws from ``np_random``)."""
+        c = self.config
+        v = self.vehicle
+        rng = self.np_random
+        return ESCMeasurements(
+            yaw_rate_radps=v.yaw_rate_radps + c["yaw_rate_noise_radps"] * rng.standard_normal(),
+            ay_mps2=v.ay_mps2 + c["accel_noise_mps2"] * rng.standard_normal(),
+            steering_wheel_rad=self._steer(v.t_s),
+            speed_mps=max(0.0, v.vx_mps + c["speed_noise_mps"] * rng.standard_normal()),
+            wheel_speeds_mps=v.omega_radps * v.rolling_radius_m,
+            pressures_pa=v.pressure_pa.copy(),
+            mu=self.mu_info,
+        )
+
+    def _obs(self) -> np.ndarray:
+        m = self._meas
+        o = np.concatenate([[m.yaw_rate_radps, m.ay_mps2, m.steering_wheel_rad, m.speed_mps],
+                            m.wheel_speeds_mps, m.pressures_pa,
+                            [m.mu, self._k / self.n_steps], self._mode_onehot])
+        return np.clip(o, self._obs_lo, self._obs_hi).astype(np.float32)
+
+    def _info(self, afs: float = 0.0) -> dict[str, Any]:
+        v = self.vehicle
+        return {
+            "time_s": v.t_s, "steering_wheel_rad": self._steer(v.t_s), "afs_rad": afs,
+            "r_ref_radps": self._r_ref(), "beta_rad": v.beta_rad, "ay_mps2": v.ay_mps2,
+            "y_m": v.y_m, "speed_mps": v.vx_mps, "surface": self.surface.name,
+            "mu_info": self.mu_info, "A_deg": self.a_deg, "amplitude_deg": self.amplitude_deg,
+            "A_target_g": self.a_target_g,
+        }
+
+    def _r_ref(self) -> float:
+        v = self.vehicle
+        return self.reference.yaw_rate(self._steer(v.t_s) / self.params.steering_ratio,
+                                       v.vx_mps, self.mu_true)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if options:
+            raise ValueError(f"ESCEnv.reset takes no options (set them in the constructor), "
+                             f"got {options}")
+        self.vehicle.reset(self.v0)
+        self._k = 0
+        self._done = False
+        self._trace = {"t_s": [0.0], "yaw_rate_radps": [0.0], "steering_wheel_rad": [0.0],
+                       "y_m": [0.0]}
+        self._meas = self.measurements()
+        return self._obs(), self._info()
+
+    def step(self, action):
+        if self._done:
+            raise RuntimeError("step() called on a finished episode; call reset()")
+        a = np.asarray(action, dtype=float)
+        if a.shape != (5,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1.0 + 1e-6):
+            raise ValueError(f"action must be 5 finite values in [-1, 1], got {action!r}")
+        a = np.clip(a, -1.0, 1.0)
+        afs = float(a[0]) * self.afs_max_rad
+        p_cmd = (a[1:] + 1.0) / 2.0 * self.p_max
+        v = self.vehicle
+        sub = self.config["substeps"]
+        # the driver's angle is updated every physics step (smooth robot steering)
+        for _ in range(sub):
+            delta = self._steer(v.t_s) / self.params.steering_ratio + afs
+            v.step(delta, p_cmd, 1)
+        self._k += 1
+        tr = self._trace
+        tr["t_s"].append(v.t_s)
+        tr["yaw_rate_radps"].append(v.yaw_rate_radps)
+        tr["steering_wheel_rad"].append(self._steer(v.t_s))
+        tr["y_m"].append(v.y_m)
+        c = self.config
+        mu = self.mu_true
+        e_r = v.yaw_rate_radps - self._r_ref()
+        beta_max = self.reference.sideslip_bound(mu)
+        reward = (-(e_r / 0.1) ** 2
+                  - c["sideslip_weight"] * max(0.0, abs(v.beta_rad) / beta_max - 1.0) ** 2
+                  - c["effort_weight"] * ((afs / self.afs_max_rad) ** 2
+                                          + float(np.mean((p_cmd / self.p_max) ** 2))))
+        spun = abs(v.beta_rad) > BETA_LIMIT_RAD or abs(v.yaw_rate_radps) > YAW_RATE_LIMIT_RADPS
+        terminated = bool(spun)
+        truncated = bool(not terminated and self._k >= self.n_steps)
+        self._meas = self.measurements()
+        info = self._info(afs)
+        if terminated or truncated:
+            self._done = True
+            crit = fmvss126_criteria(np.array(tr["t_s"]), np.array(tr["yaw_rate_radps"]),
+                                     np.array(tr["y_m"]),
+                                     lateral_applies=c["amplitude_factor"] >= LAT_DISP_FROM_FACTOR)
+            crit["spun"] = bool(spun)
+            if spun:
+                crit["passed"] = False
+            info["fmvss126"] = crit
+            info["trace"] = {k: list(map(float, x)) for k, x in tr.items()}
+        return self._obs(), float(reward), terminated, truncated, info
+
+
+def run_esc_episode(env: ESCEnv, controller, seed: int = 0) -> dict[str, Any]:
+    """Run one episode with a :mod:`tirenet.control.esc` controller; returns the last info.
+
+    The last info gets ``max_abs_beta_rad`` (true sideslip), ``rms_yaw_error_radps``
+    (true yaw rate against the reference at the true friction) and ``return``.
+
+    The controller maps :class:`ESCMeasurements` to (steering correction [rad],
+    pressures (4,) [Pa]), converted to the env's normalised action.
+    """
+    env.reset(seed=seed)
+    controller.reset()
+    done = False
+    info: dict[str, Any] = {}
+    beta_max, err2, n, ret = 0.0, 0.0, 0, 0.0
+    while not done:
+        d, p = controller(env._meas, env.dt_control)
+        a = np.empty(5)
+        a[0] = np.clip(d / env.afs_max_rad, -1.0, 1.0)
+        a[1:] = np.clip(2.0 * np.asarray(p) / env.p_max - 1.0, -1.0, 1.0)
+        _, rew, te, tr, info = env.step(a)
+        done = te or tr
+        beta_max = max(beta_max, abs(info["beta_rad"]))
+        err2 += (env.vehicle.yaw_rate_radps - info["r_ref_radps"]) ** 2
+        n += 1
+        ret += rew
+    info["max_abs_beta_rad"] = beta_max
+    info["rms_yaw_error_radps"] = math.sqrt(err2 / max(n, 1))
+    info["return"] = ret
+    return info

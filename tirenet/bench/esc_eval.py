@@ -1,0 +1,177 @@
+"""FMVSS 126 sine-with-dwell evaluation of the rule-based ESC controllers on ``ESC-v0``.
+
+``run_esc_eval`` runs every (surface, controller, amplitude factor) case once
+(seed 0: the sensor noise), ``format_esc`` makes the Markdown summary, ``plot_esc`` the
+yaw-rate traces at the largest amplitude. The friction-aware controller is told the
+oracle friction (``friction_info="oracle"``); the unaware one and "no ESC" run with
+``friction_info="none"`` (assumed 0.8).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from envs.esc import ESCEnv, run_esc_episode
+from tirenet.control.esc import CONTROLLERS, make_controller
+
+__all__ = ["run_esc_eval", "format_esc", "plot_esc", "AMPLITUDE_FACTORS"]
+
+AMPLITUDE_FACTORS = tuple(1.5 + 0.5 * k for k in range(11))   # 1.5 ... 6.5
+
+
+def _num(x: Any) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    return None if not math.isfinite(x) else x
+
+
+def run_esc_eval(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
+                 controllers: Sequence[str] = ("none", "unaware", "aware"),
+                 amplitude_factors: Sequence[float] = AMPLITUDE_FACTORS, *,
+                 seed: int = 0, keep_traces: bool = True) -> dict[str, Any]:
+    """Run the sine-with-dwell series; returns a JSON-ready dict.
+
+    Returns
+    -------
+    dict
+        ``cases``: one dict per run (``surface``, ``controller``, ``amplitude_factor``,
+        ``amplitude_deg``, the FMVSS 126 criteria, ``spun``, ``max_abs_beta_deg``,
+        ``rms_yaw_error_radps``, ``runtime_s``); ``A``: per surface ``A_deg``,
+        ``target_g``; ``summary``: per surface and controller ``passed_all``,
+        ``passed_yaw_all`` (both YRR criteria at every amplitude), ``worst_yrr_1_0``,
+        ``worst_yrr_1_75``, ``min_lateral_displacement_m`` (over the amplitudes >= 5A),
+        ``max_abs_beta_deg``; ``traces`` (largest amplitude, per surface and controller:
+        ``t_s``, ``yaw_rate_radps``, ``steering_wheel_rad``) when ``keep_traces``;
+        ``runtime_s``.
+    """
+    for c in controllers:
+        if c not in CONTROLLERS:
+            raise ValueError(f"unknown controller {c!r}; expected some of {CONTROLLERS}")
+    if not amplitude_factors:
+        raise ValueError("amplitude_factors must not be empty")
+    t_all = time.perf_counter()
+    cases: list[dict[str, Any]] = []
+    a_info: dict[str, Any] = {}
+    traces: dict[str, Any] = {}
+    af_max = max(amplitude_factors)
+    for s in surfaces:
+        traces[s] = {}
+        for c in controllers:
+            for af in amplitude_factors:
+                mode = "oracle" if c == "aware" else "none"
+                env = ESCEnv(surface=s, amplitude_factor=float(af), friction_info=mode)
+                a_info[s] = {"A_deg": env.a_deg, "target_g": env.a_target_g}
+                ctl = make_controller(c, env.reference, p_max_pa=env.p_max,
+                                      rolling_radius_m=env.vehicle.rolling_radius_m)
+                t0 = time.perf_counter()
+                info = run_esc_episode(env, ctl, seed=seed)
+                dt = time.perf_counter() - t0
+                f = info["fmvss126"]
+                cases.append({
+                    "surface": s, "controller": c, "amplitude_factor": float(af),
+                    "amplitude_deg": env.amplitude_deg,
+                    "yrr_1_0": _num(f["yrr_1_0"]), "yrr_1_75": _num(f["yrr_1_75"]),
+                    "lateral_displacement_m": _num(f["lateral_displacement_m"]),
+                    "lateral_applies": f["lateral_applies"],
+                    "pass_yrr_1_0": f["pass_yrr_1_0"], "pass_yrr_1_75": f["pass_yrr_1_75"],
+                    "pass_lateral": f["pass_lateral"], "passed": f["passed"],
+                    "spun": f["spun"],
+                    "max_abs_beta_deg": math.degrees(info["max_abs_beta_rad"]),
+                    "rms_yaw_error_radps": info["rms_yaw_error_radps"],
+                    "runtime_s": dt,
+                })
+                if keep_traces and af == af_max:
+                    tr = info["trace"]
+                    traces[s][c] = {k: tr[k] for k in ("t_s", "yaw_rate_radps",
+                                                       "steering_wheel_rad")}
+    summary: dict[str, Any] = {}
+    for s in surfaces:
+        summary[s] = {}
+        for c in controllers:
+            cs = [x for x in cases if x["surface"] == s and x["controller"] == c]
+            y1 = [x["yrr_1_0"] for x in cs]
+            y2 = [x["yrr_1_75"] for x in cs]
+            lat = [x["lateral_displacement_m"] for x in cs if x["lateral_applies"]]
+            summary[s][c] = {
+                "passed_all": all(x["passed"] for x in cs),
+                "passed_yaw_all": all(x["pass_yrr_1_0"] and x["pass_yrr_1_75"] for x in cs),
+                "worst_yrr_1_0": None if any(v is None for v in y1) else max(y1),
+                "worst_yrr_1_75": None if any(v is None for v in y2) else max(y2),
+                "min_lateral_displacement_m": (None if not lat or any(v is None for v in lat)
+                                               else min(lat)),
+                "any_spun": any(x["spun"] for x in cs),
+                "max_abs_beta_deg": max(x["max_abs_beta_deg"] for x in cs),
+            }
+    out: dict[str, Any] = {"A": a_info, "cases": cases, "summary": summary,
+                           "runtime_s": time.perf_counter() - t_all}
+    if keep_traces:
+        out["traces"] = traces
+    return out
+
+
+def _f(x: float | None, fmt: str = "{:.3f}") -> str:
+    return "n/a" if x is None else fmt.format(x)
+
+
+def format_esc(res: dict[str, Any]) -> str:
+    """Markdown: a summary table (surface x controller) and the per-amplitude table."""
+    lines = ["| surface | A [deg] (at [g]) | controller | FMVSS 126 | yaw criteria | "
+             "worst YRR 1.0 s | worst YRR 1.75 s | min lat. disp. >= 5A [m] | max |beta| [deg] |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for s, per in res["summary"].items():
+        a = res["A"][s]
+        for c, v in per.items():
+            lines.append(
+                f"| {s} | {a['A_deg']:.1f} ({a['target_g']:.3f}) | {c} | "
+                f"{'pass' if v['passed_all'] else 'FAIL'} | "
+                f"{'pass' if v['passed_yaw_all'] else 'FAIL'} | {_f(v['worst_yrr_1_0'])} | "
+                f"{_f(v['worst_yrr_1_75'])} | {_f(v['min_lateral_displacement_m'], '{:.2f}')} | "
+                f"{v['max_abs_beta_deg']:.1f} |")
+    lines += ["", "| surface | controller | factor | amplitude [deg] | YRR 1.0 s | YRR 1.75 s | "
+              "lat. disp. [m] | spun | result |", "|---|---|---|---|---|---|---|---|---|"]
+    for x in res["cases"]:
+        lines.append(
+            f"| {x['surface']} | {x['controller']} | {x['amplitude_factor']:.1f} | "
+            f"{x['amplitude_deg']:.1f} | {_f(x['yrr_1_0'])} | {_f(x['yrr_1_75'])} | "
+            f"{_f(x['lateral_displacement_m'], '{:.2f}')}"
+            f"{'' if x['lateral_applies'] else ' (n/a)'} | {'yes' if x['spun'] else 'no'} | "
+            f"{'pass' if x['passed'] else 'FAIL'} |")
+    return "\n".join(lines)
+
+
+def plot_esc(res: dict[str, Any], out_dir: str | Path) -> list[Path]:
+    """PNG yaw-rate traces at the largest amplitude, one per surface; returns the paths."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if "traces" not in res:
+        raise ValueError("res has no traces: run run_esc_eval(..., keep_traces=True)")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for s, per in res["traces"].items():
+        fig, ax = plt.subplots(figsize=(7, 4))
+        ax2 = ax.twinx()
+        for c, tr in per.items():
+            ax.plot(tr["t_s"], [math.degrees(r) for r in tr["yaw_rate_radps"]], label=c)
+        if per:
+            tr = next(iter(per.values()))
+            ax2.plot(tr["t_s"], [math.degrees(d) for d in tr["steering_wheel_rad"]], "k:",
+                     lw=0.8, label="steering wheel")
+            ax2.set_ylabel("steering-wheel angle [deg]")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("yaw rate [deg/s]")
+        ax.set_title(f"FMVSS 126 sine with dwell, largest amplitude, {s}")
+        ax.legend(loc="upper right")
+        fig.tight_layout()
+        p = out / f"esc_swd_{s}.png"
+        fig.savefig(p, dpi=100)
+        plt.close(fig)
+        paths.append(p)
+    return paths

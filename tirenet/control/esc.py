@@ -1,0 +1,302 @@
+"""Rule-based electronic stability control (ESC): reference model, SMC steering, yaw braking.
+
+After the ESC of Singh & Taheri (2015), section 8 and Table 4 (see
+``docs/paper-notes.md`` §5), using **measurable signals only** (yaw rate, lateral
+acceleration, steering-wheel angle, vehicle-speed signal, wheel speeds, brake
+pressures) and the friction coefficient the controller is *told*.
+
+Elements
+--------
+Reference model
+    Linear bicycle steady-state yaw rate with understeer gradient [Rajamani2012, ch. 8]::
+
+        r_lin = vx*delta_driver/(L + K*vx^2),  K = m*(lr/C_f - lf/C_r)/L,
+        r_ref = clip(r_lin, -0.85*mu*g/vx, +0.85*mu*g/vx)
+
+    and the sideslip bound ``beta_max = atan(0.02*mu*g)`` (field notes, "ESC reference
+    bounds"), ``mu`` being the friction the controller is told.
+Sideslip estimate
+    Kinematic ``dbeta/dt = ay/vx - r`` integrated with a leak (time constant
+    ``beta_leak_s``) against drift. *Simplified*: the paper uses an EKF observer on a
+    nonlinear vehicle model with friction adaptation.
+Active front steering (AFS)
+    Sliding mode on the yaw-rate error ``s = r - r_ref`` with a boundary layer::
+
+        delta_c = -(Iz/(lf*C_f)) * (lambda*s + eta*sat(s/phi)),  |delta_c| <= 5 deg
+
+    *Simplified*: the equivalent control uses the nominal linear front cornering
+    stiffness, not the tire-force feedback of the paper's 8-DOF model; ``dr_ref/dt``
+    is not fed forward.
+Direct yaw control (DYC), rule based
+    Outside a dead band on ``s`` (or when the sideslip estimate exceeds its bound):
+    oversteer (``|r| > |r_ref|``, or ``|beta| > beta_max``) brakes the **outer front**
+    wheel, understeer (``|r| < |r_ref|``) the **inner rear** wheel, with the pressure
+    that gives the sliding-mode yaw moment ``M = Iz*(lambda*s + eta*sat(s/phi))`` through
+    ``Fx = 2*M/track``, capped at the pressure that would lock the wheel at the told
+    friction (``1.5*mu*Fz_static*Re/gain``), and released while the wheel's measured slip
+    is below ``-slip_release``. One wheel at a time, as in the paper's DYC.
+
+Controllers
+-----------
+:class:`FrictionAwareESC` uses the friction in the measurements (oracle or estimated);
+:class:`FrictionUnawareESC` always assumes ``mu = 0.8``; :class:`NoESC` does nothing.
+
+[Rajamani2012] R. Rajamani, *Vehicle Dynamics and Control*, 2nd ed., Springer 2012.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tirenet.vehicle.longitudinal import G_MPS2
+from tirenet.vehicle.two_track import PlanarParams
+
+__all__ = [
+    "ESCMeasurements",
+    "ESCGains",
+    "ReferenceModel",
+    "RuleBasedESC",
+    "FrictionAwareESC",
+    "FrictionUnawareESC",
+    "NoESC",
+    "make_controller",
+    "CONTROLLERS",
+]
+
+CONTROLLERS = ("none", "unaware", "aware")
+
+
+@dataclass(frozen=True)
+class ESCMeasurements:
+    """What the ESC unit reads in one control step.
+
+    Attributes
+    ----------
+    yaw_rate_radps, ay_mps2, steering_wheel_rad, speed_mps : float
+        Yaw-rate sensor, lateral accelerometer, steering-wheel angle sensor, vehicle-speed
+        signal (left turn positive).
+    wheel_speeds_mps : numpy.ndarray, shape (4,)
+        ``omega*Re`` of FL, FR, RL, RR [m/s].
+    pressures_pa : numpy.ndarray, shape (4,)
+        Measured wheel brake pressures [Pa].
+    mu : float
+        The friction information the car has (assumed, oracle or estimated) [-].
+    """
+
+    yaw_rate_radps: float
+    ay_mps2: float
+    steering_wheel_rad: float
+    speed_mps: float
+    wheel_speeds_mps: np.ndarray
+    pressures_pa: np.ndarray
+    mu: float
+
+
+@dataclass(frozen=True)
+class ESCGains:
+    """Controller calibration (ours: chosen by hand on the dry sine-with-dwell, not tuned
+    per surface).
+
+    Attributes
+    ----------
+    lam : float
+        Sliding-surface convergence rate ``lambda`` [1/s]: 8.
+    eta : float
+        Switching gain ``eta`` [rad/s^2]: 2.
+    phi : float
+        Boundary layer width [rad/s]: 0.1.
+    afs_max_rad : float
+        Steering correction limit [rad]: 5 deg.
+    dead_band_radps : float
+        DYC dead band on the yaw-rate error [rad/s]: 0.05.
+    beta_leak_s : float
+        Leak time constant of the sideslip integrator [s]: 3.
+    slip_release : float
+        Measured slip below which a braked wheel's pressure is released [-]: 0.15.
+    lock_factor : float
+        Pressure cap factor over the wheel's lock pressure at the told friction: 1.5.
+    beta_gain : float
+        Yaw moment per sideslip excess, over ``Iz`` [1/s^2]: 40.
+    """
+
+    lam: float = 8.0
+    eta: float = 2.0
+    phi: float = 0.1
+    afs_max_rad: float = math.radians(5.0)
+    dead_band_radps: float = 0.05
+    beta_leak_s: float = 3.0
+    slip_release: float = 0.15
+    lock_factor: float = 1.5
+    beta_gain: float = 40.0
+
+
+@dataclass(frozen=True)
+class ReferenceModel:
+    """Linear bicycle yaw-rate reference bounded by friction (see the module docstring).
+
+    Attributes
+    ----------
+    params : PlanarParams
+    c_front_npr, c_rear_npr : float
+        Axle cornering stiffnesses [N/rad] (nominal, at static load).
+    """
+
+    params: PlanarParams
+    c_front_npr: float
+    c_rear_npr: float
+
+    @property
+    def understeer_gradient(self) -> float:
+        """``K = m*(lr/C_f - lf/C_r)/L`` [rad s^2/m] (> 0: understeer)."""
+        v = self.params.vehicle
+        return v.mass_kg * (v.cg_to_rear_m / self.c_front_npr
+                            - v.cg_to_front_m / self.c_rear_npr) / v.wheelbase_m
+
+    def yaw_rate(self, road_wheel_angle_rad: float, vx_mps: float, mu: float) -> float:
+        """Bounded reference yaw rate [rad/s]."""
+        vx = max(vx_mps, 1.0)
+        r_lin = vx * road_wheel_angle_rad / (self.params.vehicle.wheelbase_m
+                                             + self.understeer_gradient * vx ** 2)
+        bound = 0.85 * mu * G_MPS2 / vx
+        return float(min(max(r_lin, -bound), bound))
+
+    @staticmethod
+    def sideslip_bound(mu: float) -> float:
+        """``atan(0.02*mu*g)`` [rad]."""
+        return math.atan(0.02 * mu * G_MPS2)
+
+
+class RuleBasedESC:
+    """Sliding-mode AFS + rule-based one-wheel DYC (see the module docstring).
+
+    Parameters
+    ----------
+    reference : ReferenceModel
+    gains : ESCGains, optional
+    fixed_mu : float or None
+        None: use ``ESCMeasurements.mu``; a number: always assume it.
+    p_max_pa, rolling_radius_m : float
+        Brake system limit and tire rolling radius (for the pressure of a moment).
+    use_afs, use_dyc : bool
+        Enable the steering / braking parts.
+    """
+
+    def __init__(self, reference: ReferenceModel, *, gains: ESCGains | None = None,
+                 fixed_mu: float | None = None, p_max_pa: float = 16.0e6,
+                 rolling_radius_m: float = 0.39, use_afs: bool = True,
+                 use_dyc: bool = True) -> None:
+        if fixed_mu is not None and not fixed_mu > 0:
+            raise ValueError(f"fixed_mu must be > 0 or None, got {fixed_mu}")
+        self.ref = reference
+        self.gains = gains if gains is not None else ESCGains()
+        self.fixed_mu = fixed_mu
+        self.p_max_pa = float(p_max_pa)
+        self.re = float(rolling_radius_m)
+        self.use_afs, self.use_dyc = bool(use_afs), bool(use_dyc)
+        p = reference.params
+        self._gains_w = p.brake_gains_nm_per_pa
+        self._fz0 = p.static_wheel_loads_n
+        self.reset()
+
+    def reset(self) -> None:
+        """Clear the sideslip estimate."""
+        self.beta_hat = 0.0
+        self.last_r_ref = 0.0
+        self.mode = "off"
+
+    def __call__(self, m: ESCMeasurements, dt: float) -> tuple[float, np.ndarray]:
+        """One control step: ``(steering correction [rad], pressures (4,) [Pa])``."""
+        g = self.gains
+        p = self.ref.params
+        mu = self.fixed_mu if self.fixed_mu is not None else float(m.mu)
+        mu = max(mu, 0.05)
+        vx = max(m.speed_mps, 1.0)
+        r = m.yaw_rate_radps
+        delta_drv = m.steering_wheel_rad / p.steering_ratio
+        r_ref = self.ref.yaw_rate(delta_drv, vx, mu)
+        self.last_r_ref = r_ref
+        # kinematic sideslip estimate with a leak
+        self.beta_hat += dt * (m.ay_mps2 / vx - r - self.beta_hat / g.beta_leak_s)
+        beta_max = self.ref.sideslip_bound(mu)
+        s = r - r_ref
+        u = g.lam * s + g.eta * max(-1.0, min(1.0, s / g.phi))  # required -dr/dt
+        iz = p.yaw_inertia_kgm2
+        delta_c = 0.0
+        if self.use_afs:
+            delta_c = -iz * u / (p.vehicle.cg_to_front_m * self.ref.c_front_npr)
+            delta_c = max(-g.afs_max_rad, min(g.afs_max_rad, delta_c))
+        pres = np.zeros(4)
+        self.mode = "off"
+        if self.use_dyc:
+            over_beta = abs(self.beta_hat) > beta_max
+            if abs(s) > g.dead_band_radps or over_beta:
+                moment = -iz * u                                   # desired yaw moment
+                if over_beta:
+                    # counter the sideslip: a left-turn oversteer has beta < 0 (rear out
+                    # to the right) and needs a negative (clockwise) yaw moment
+                    moment += g.beta_gain * iz * (self.beta_hat
+                                                  - math.copysign(beta_max, self.beta_hat))
+                oversteer = over_beta or (abs(r) > abs(r_ref) and r * r_ref >= 0.0) or r * r_ref < 0.0
+                # moment < 0 needs braking on the right (y < 0), > 0 on the left
+                left = moment > 0.0
+                if oversteer:
+                    k = 0 if left else 1          # outer front of the turn being corrected
+                    self.mode = "oversteer"
+                else:
+                    k = 2 if left else 3          # inner rear
+                    self.mode = "understeer"
+                half_track = (p.track_front_m if k < 2 else p.track_rear_m) / 2.0
+                fx = abs(moment) / half_track
+                pk = fx * self.re / self._gains_w[k]
+                p_lock = g.lock_factor * mu * self._fz0[k] * self.re / self._gains_w[k]
+                pk = min(pk, p_lock, self.p_max_pa)
+                slip = (m.wheel_speeds_mps[k] - vx) / vx
+                if slip < -g.slip_release:
+                    pk = 0.0
+                pres[k] = pk
+        return float(delta_c), pres
+
+
+class FrictionAwareESC(RuleBasedESC):
+    """:class:`RuleBasedESC` using the friction it is told (``ESCMeasurements.mu``)."""
+
+    def __init__(self, reference: ReferenceModel, **kwargs: object) -> None:
+        kwargs.pop("fixed_mu", None)
+        super().__init__(reference, fixed_mu=None, **kwargs)
+
+
+class FrictionUnawareESC(RuleBasedESC):
+    """:class:`RuleBasedESC` that always assumes ``mu = assumed_mu`` (0.8)."""
+
+    def __init__(self, reference: ReferenceModel, assumed_mu: float = 0.8,
+                 **kwargs: object) -> None:
+        kwargs.pop("fixed_mu", None)
+        super().__init__(reference, fixed_mu=assumed_mu, **kwargs)
+
+
+class NoESC:
+    """No intervention: zero steering correction, zero brake pressure."""
+
+    mode = "off"
+    last_r_ref = 0.0
+
+    def reset(self) -> None:
+        """Nothing to reset."""
+
+    def __call__(self, m: ESCMeasurements, dt: float) -> tuple[float, np.ndarray]:
+        return 0.0, np.zeros(4)
+
+
+def make_controller(name: str, reference: ReferenceModel, **kwargs: object):
+    """``"none"`` -> :class:`NoESC`, ``"unaware"`` -> :class:`FrictionUnawareESC`,
+    ``"aware"`` -> :class:`FrictionAwareESC`."""
+    if name == "none":
+        return NoESC()
+    if name == "unaware":
+        return FrictionUnawareESC(reference, **kwargs)
+    if name == "aware":
+        return FrictionAwareESC(reference, **kwargs)
+    raise ValueError(f"unknown ESC controller {name!r}; expected one of {CONTROLLERS}")

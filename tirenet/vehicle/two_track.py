@@ -1,0 +1,546 @@
+"""Planar two-track (four-wheel) vehicle model with combined-slip Magic Formula tires.
+
+Model
+-----
+A rigid body moves in the road plane (states ``vx``, ``vy`` in the body frame, yaw rate
+``r``, global ``X``, ``Y``, heading ``psi``) on four wheels, each with its own spin
+``omega_i`` and brake pressure ``p_i``. Wheel order everywhere: front-left, front-right,
+rear-left, rear-right (``FL, FR, RL, RR``); the body y axis points to the left, a
+positive steering angle and a positive yaw rate turn the car to the left.
+
+Per physics step ``dt`` (default 1 ms, sub-stepped under the caller's control step):
+
+- loads, quasi-static, from the accelerations ``ax``, ``ay`` of the previous step
+  (Rajamani 2012, sec. 4.2 and 8.2 style; no roll or pitch dynamics)::
+
+      Fz_FL/FR = Fzf0/2 - m*ax*h/(2L) -/+ q_f*m*ay*h/t_f
+      Fz_RL/RR = Fzr0/2 + m*ax*h/(2L) -/+ (1 - q_f)*m*ay*h/t_r
+
+  ``q_f`` is the front share of the lateral load transfer (roll-stiffness
+  distribution); a lifted wheel (``Fz < 0``) carries zero load and no force;
+- wheel-centre velocity in the body frame ``(vx - r*y_i, vy + r*x_i)``, rotated into
+  the wheel frame by the road-wheel angle ``delta`` (front wheels; both steer by the same
+  angle, no Ackermann, no toe, no camber, no compliance);
+- slip angle ``alpha_i = atan2(v_wy, max(v_wx, v_guard))`` (tirenet's convention: ``Fy``
+  opposes it), slip ratio ``kappa_i = (omega_i*Re - v_wx)/max(|v_wx|, v_guard)`` clipped
+  to [-1, 1] (the low-speed guard ``v_guard`` = 1 m/s);
+- tire forces ``Fx_i, Fy_i`` (wheel frame) from the **combined-slip** Magic Formula of
+  the ``.tir`` file (:meth:`tirenet.tire.MagicFormula.forces`, ``combined=True``) with the
+  surface's ``mf_mu_scale``, pre-tabulated by :class:`CombinedTireTable` and interpolated
+  trilinearly (checked against ``MagicFormula.forces`` in ``tests/test_two_track.py``);
+  the file's tyre (TYRESIDE of the file) is used on its side and mirrored on the other,
+  so the ply-steer / conicity offsets of a left and a right tire cancel in straight
+  running; aligning moments are not used (the steering is angle-controlled);
+- body, explicit Euler::
+
+      m*(dvx/dt - vy*r) = sum Fx_body - 0.5*rho*CdA*vx*|vx| - f_r*m*g
+      m*(dvy/dt + vx*r) = sum Fy_body
+      Iz*dr/dt          = sum (x_i*Fy_body_i - y_i*Fx_body_i)
+
+- wheel spin, linearly implicit as in :mod:`tirenet.vehicle.longitudinal`::
+
+      Iw*domega/dt = -Fx*Re - T_brake + T_drive,   omega >= 0 (a locked wheel stays at 0)
+
+- brake pressure per wheel: the hydraulics of :mod:`tirenet.vehicle.brakes` (transport
+  delay, exact first-order lag, rate limits, [0, p_max]) with the per-axle torque gains
+  of :class:`~tirenet.vehicle.brakes.BrakeParams`, but one circuit per wheel (ESC valves).
+
+The integration is one numba-compiled loop (:func:`_integrate`); 10 s of simulated
+driving (10,000 steps) cost a few milliseconds after compilation.
+
+Parameters and sources
+----------------------
+Mass, CG height, wheelbase, CG position, wheel inertia, rolling radius, drag, rolling
+resistance and brakes come from :class:`~tirenet.vehicle.longitudinal.VehicleParams`
+(their sources are given there). The planar extras are in :class:`PlanarParams`.
+
+[Rajamani2012] R. Rajamani, *Vehicle Dynamics and Control*, 2nd ed., Springer 2012:
+    example sedan m = 1573 kg, Iz = 2873 kg m^2, lf = 1.1 m, lr = 1.58 m (ch. 2 / 8);
+    understeer gradient and steady-state yaw-rate gain of the bicycle model (ch. 3, 8).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from tirenet.tire.magic_formula import MagicFormula
+from tirenet.tire.surfaces import Surface, get_surface
+from tirenet.tire.tir import SAMPLE_TIR_61, read_tir
+from tirenet.vehicle.longitudinal import G_MPS2, VehicleParams
+
+__all__ = [
+    "PlanarParams",
+    "CombinedTireTable",
+    "TwoTrackVehicle",
+    "WHEELS",
+    "linear_yaw_gain",
+]
+
+WHEELS = ("FL", "FR", "RL", "RR")
+"""Wheel order of every per-wheel array."""
+
+
+@dataclass(frozen=True)
+class PlanarParams:
+    """A :class:`VehicleParams` plus what a planar (yaw-plane) model needs.
+
+    Attributes
+    ----------
+    vehicle : VehicleParams
+        Mass, CG height, wheelbase, CG position, wheels, resistances, brakes (reused).
+    yaw_inertia_kgm2 : float
+        ``Iz`` [kg m^2]: 2873, Rajamani 2012's example sedan (1573 kg, lf 1.1 m,
+        lr 1.58 m), used unchanged with the 1500 kg, lf 1.1 m, lr 1.6 m body of
+        ``VehicleParams`` (ours: the two cars are of the same size).
+    track_front_m, track_rear_m : float
+        Track widths [m]: 1.5 (typical mid-size sedan, as suggested in the issue; ours).
+    steering_ratio : float
+        Steering-wheel angle / road-wheel angle [-]: 16 (typical, as in the issue; ours).
+    roll_share_front : float
+        Front share ``q_f`` of the lateral load transfer [-]: 0.55 (ours: slightly
+        front-biased roll stiffness, usual for an understeering production sedan).
+    v_guard_mps : float
+        Low-speed guard of the slip denominators [m/s]: 1.0 (ours, as the 1 m/s stop
+        speed of the ABS env).
+    """
+
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    yaw_inertia_kgm2: float = 2873.0
+    track_front_m: float = 1.5
+    track_rear_m: float = 1.5
+    steering_ratio: float = 16.0
+    roll_share_front: float = 0.55
+    v_guard_mps: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("yaw_inertia_kgm2", "track_front_m", "track_rear_m", "steering_ratio",
+                     "v_guard_mps"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"PlanarParams.{name} must be > 0, got {getattr(self, name)}")
+        if not 0.0 <= self.roll_share_front <= 1.0:
+            raise ValueError(f"PlanarParams.roll_share_front must be in [0, 1], "
+                             f"got {self.roll_share_front}")
+
+    @property
+    def wheel_x_m(self) -> np.ndarray:
+        """Longitudinal wheel positions from the CG [m] (FL, FR, RL, RR)."""
+        lf, lr = self.vehicle.cg_to_front_m, self.vehicle.cg_to_rear_m
+        return np.array([lf, lf, -lr, -lr])
+
+    @property
+    def wheel_y_m(self) -> np.ndarray:
+        """Lateral wheel positions from the CG [m], left positive (FL, FR, RL, RR)."""
+        tf, tr = self.track_front_m / 2.0, self.track_rear_m / 2.0
+        return np.array([tf, -tf, tr, -tr])
+
+    @property
+    def static_wheel_loads_n(self) -> np.ndarray:
+        """Static loads (FL, FR, RL, RR) [N]; they sum to ``m*g``."""
+        f, r = self.vehicle.static_axle_loads_n / 2.0
+        return np.array([f, f, r, r])
+
+    @property
+    def brake_gains_nm_per_pa(self) -> np.ndarray:
+        """Brake torque per pressure of each wheel (FL, FR, RL, RR) [N m/Pa]."""
+        g = self.vehicle.brakes.gains_nm_per_pa
+        return np.array([g[0], g[0], g[1], g[1]])
+
+
+# ---------------------------------------------------------------------------------------
+# Tire table
+# ---------------------------------------------------------------------------------------
+
+class CombinedTireTable:
+    """Combined-slip ``Fx(kappa, alpha, Fz)``, ``Fy(kappa, alpha, Fz)`` of one tire, tabulated.
+
+    ``MagicFormula.forces`` validates and broadcasts every call (~0.2 ms); a 1 kHz
+    four-wheel simulation needs well under a microsecond per wheel. The table holds the
+    forces of the tire **as measured** (its file's TYRESIDE) at zero camber and the
+    file's pressure, with friction scaling ``mu_scale``, on a grid that is dense near
+    zero slip: ``kappa = k0*sinh(u)``, ``alpha = a0*sinh(w)`` with ``u``, ``w`` uniform,
+    and uniform in load. The mirrored tire (other side) is
+    ``Fx(kappa, -alpha)``, ``-Fy(kappa, -alpha)`` (what ``MagicFormula(side=...)`` does).
+
+    Parameters
+    ----------
+    tire : MagicFormula
+        Evaluated as measured (``side=None``).
+    mu_scale : float
+        ``mu_scale`` of :meth:`MagicFormula.forces` (> 0).
+    fz_max_n : float
+        Largest tabulated load [N]; larger loads are clamped in the kernel (a wheel
+        would need > 2.5x its static load to get there).
+    n_kappa, n_alpha, dfz_n, kappa0, alpha0, alpha_max_rad
+        Grid: sizes, load step [N], the sinh scales and the largest slip angle [rad]
+        (slip angles beyond it use the value at it: the force is flat there).
+    """
+
+    def __init__(self, tire: MagicFormula, mu_scale: float, *, fz_max_n: float = 12000.0,
+                 n_kappa: int = 161, n_alpha: int = 161, dfz_n: float = 500.0,
+                 kappa0: float = 0.01, alpha0: float = 0.02,
+                 alpha_max_rad: float = 1.4) -> None:
+        if not mu_scale > 0:
+            raise ValueError(f"mu_scale must be > 0, got {mu_scale}")
+        self.mu_scale = float(mu_scale)
+        self.kappa0, self.alpha0 = float(kappa0), float(alpha0)
+        self.umax = math.asinh(1.0 / self.kappa0)
+        self.wmax = math.asinh(alpha_max_rad / self.alpha0)
+        self.du = 2.0 * self.umax / (n_kappa - 1)
+        self.dw = 2.0 * self.wmax / (n_alpha - 1)
+        self.dfz = float(dfz_n)
+        n_fz = int(math.ceil(fz_max_n / dfz_n)) + 1
+        self.fz_max_n = (n_fz - 1) * self.dfz
+        self.kappa_grid = self.kappa0 * np.sinh(np.linspace(-self.umax, self.umax, n_kappa))
+        self.kappa_grid[[0, -1]] = (-1.0, 1.0)
+        self.alpha_grid = self.alpha0 * np.sinh(np.linspace(-self.wmax, self.wmax, n_alpha))
+        self.fz_grid = np.arange(n_fz) * self.dfz
+        k, a, f = np.meshgrid(self.kappa_grid, self.alpha_grid, np.maximum(self.fz_grid, 1.0),
+                              indexing="ij")
+        out = tire.forces(k, a, f, mu_scale=self.mu_scale, combined=True)
+        self.fx = np.ascontiguousarray(out.fx)
+        self.fy = np.ascontiguousarray(out.fy)
+        self.fx[:, :, 0] = 0.0  # no load, no force
+        self.fy[:, :, 0] = 0.0
+        self.fx.setflags(write=False)
+        self.fy.setflags(write=False)
+
+    @property
+    def grid_params(self) -> np.ndarray:
+        """``(k0, umax, du, a0, wmax, dw, dfz)`` as the kernel reads them."""
+        return np.array([self.kappa0, self.umax, self.du, self.alpha0, self.wmax, self.dw,
+                         self.dfz])
+
+    def lookup(self, kappa: np.ndarray, alpha: np.ndarray, fz_n: np.ndarray,
+               mirrored: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Interpolated ``Fx``, ``Fy`` [N] (tirenet convention) at the given points."""
+        k, a, f = np.broadcast_arrays(np.asarray(kappa, float), np.asarray(alpha, float),
+                                      np.asarray(fz_n, float))
+        fx = np.empty(k.shape)
+        fy = np.empty(k.shape)
+        g = self.grid_params
+        for idx in np.ndindex(k.shape):
+            fx[idx], fy[idx], _ = _tire_lookup(self.fx, self.fy, g, k[idx], a[idx], f[idx],
+                                               mirrored)
+        return fx, fy
+
+
+@lru_cache(maxsize=16)
+def _cached_table(tir_path: str, mu_scale: float) -> tuple[CombinedTireTable, bool]:
+    tire = MagicFormula.from_tir(tir_path)
+    side = read_tir(tir_path).tyreside
+    # file measured as a right tire (or unspecified): left wheels use the mirror image
+    left_mirrored = side != "LEFT"
+    return CombinedTireTable(tire, mu_scale), left_mirrored
+
+
+@njit(cache=True, inline="always")
+def _tire_lookup(tfx, tfy, g, kappa, alpha, fz, mirrored):
+    """Trilinear interpolation: returns (Fx, Fy, dFx/dkappa)."""
+    if mirrored:
+        alpha = -alpha
+    k0, umax, du, a0, wmax, dw, dfz = g[0], g[1], g[2], g[3], g[4], g[5], g[6]
+    nk, na, nf = tfx.shape
+    u = (math.asinh(kappa / k0) + umax) / du
+    if u < 0.0:
+        u = 0.0
+    if u > nk - 1.0:
+        u = nk - 1.0
+    i = min(int(u), nk - 2)
+    wu = u - i
+    w = (math.asinh(alpha / a0) + wmax) / dw
+    if w < 0.0:
+        w = 0.0
+    if w > na - 1.0:
+        w = na - 1.0
+    j = min(int(w), na - 2)
+    ww = w - j
+    v = fz / dfz
+    if v < 0.0:
+        v = 0.0
+    if v > nf - 1.0:
+        v = nf - 1.0
+    m = min(int(v), nf - 2)
+    wv = v - m
+    fx = 0.0
+    fy = 0.0
+    fx_i0 = 0.0
+    fx_i1 = 0.0
+    for di in range(2):
+        cu = wu if di == 1 else 1.0 - wu
+        for dj in range(2):
+            cw = ww if dj == 1 else 1.0 - ww
+            for dm in range(2):
+                cv = wv if dm == 1 else 1.0 - wv
+                c = cu * cw * cv
+                x = tfx[i + di, j + dj, m + dm]
+                fx += c * x
+                fy += c * tfy[i + di, j + dj, m + dm]
+                if di == 0:
+                    fx_i0 += cw * cv * x
+                else:
+                    fx_i1 += cw * cv * x
+    # slope in kappa of the cell: d kappa = k0*(sinh(u1) - sinh(u0))
+    dk = k0 * (math.sinh((i + 1) * du - umax) - math.sinh(i * du - umax))
+    slope = (fx_i1 - fx_i0) / dk
+    if mirrored:
+        fy = -fy
+    return fx, fy, slope
+
+
+# state layout
+_X, _Y, _PSI, _VX, _VY, _R = 0, 1, 2, 3, 4, 5
+_W0 = 6      # 4 wheel speeds
+_P0 = 10     # 4 brake pressures
+_AX, _AY, _T = 14, 15, 16
+_N_STATE = 17
+# prm layout
+(_M, _IZ, _LF, _LR, _TF, _TR, _H, _RE, _IW, _G0, _G1, _ALAG, _DPUP, _DPDN, _PMAX, _CD, _FR,
+ _GRAV, _QF, _VG, _FZF0, _FZR0) = range(22)
+
+
+@njit(cache=True)
+def _integrate(state, buf, head, n_steps, dt, delta, p_cmd, t_drive, prm, tfx, tfy, g,
+               left_mirrored, fz_out, kappa_out, alpha_out):
+    """Advance ``state`` by ``n_steps`` physics steps; returns the new ring-buffer head."""
+    m, iz, lf, lr = prm[_M], prm[_IZ], prm[_LF], prm[_LR]
+    tf2, tr2, h, re, iw = prm[_TF] / 2.0, prm[_TR] / 2.0, prm[_H], prm[_RE], prm[_IW]
+    L = lf + lr
+    nbuf = buf.shape[0]
+    xs = (lf, lf, -lr, -lr)
+    ys = (tf2, -tf2, tr2, -tr2)
+    cd, cs = math.cos(delta), math.sin(delta)
+    fxb = np.zeros(4)
+    fyb = np.zeros(4)
+    for _ in range(n_steps):
+        vx, vy, r = state[_VX], state[_VY], state[_R]
+        ax, ay = state[_AX], state[_AY]
+        # brake hydraulics (delay line, lag, rate limits)
+        for k in range(4):
+            buf[head, k] = p_cmd[k]
+        rd = (head + 1) % nbuf
+        head = rd
+        # quasi-static loads
+        dlon = m * ax * h / (2.0 * L)
+        dlf = prm[_QF] * m * ay * h / prm[_TF]
+        dlr = (1.0 - prm[_QF]) * m * ay * h / prm[_TR]
+        fz_out[0] = max(prm[_FZF0] / 2.0 - dlon - dlf, 0.0)
+        fz_out[1] = max(prm[_FZF0] / 2.0 - dlon + dlf, 0.0)
+        fz_out[2] = max(prm[_FZR0] / 2.0 + dlon - dlr, 0.0)
+        fz_out[3] = max(prm[_FZR0] / 2.0 + dlon + dlr, 0.0)
+        sfx = 0.0
+        sfy = 0.0
+        smz = 0.0
+        for k in range(4):
+            p = state[_P0 + k]
+            dp = prm[_ALAG] * (buf[rd, k] - p)
+            dp = min(max(dp, -prm[_DPDN]), prm[_DPUP])
+            p = min(max(p + dp, 0.0), prm[_PMAX])
+            state[_P0 + k] = p
+            ux = vx - r * ys[k]
+            uy = vy + r * xs[k]
+            if k < 2:
+                vwx = ux * cd + uy * cs
+                vwy = -ux * cs + uy * cd
+            else:
+                vwx = ux
+                vwy = uy
+            om = state[_W0 + k]
+            den = max(abs(vwx), prm[_VG])
+            kap = (om * re - vwx) / den
+            kap = min(max(kap, -1.0), 1.0)
+            alp = math.atan2(vwy, max(vwx, prm[_VG]))
+            kappa_out[k] = kap
+            alpha_out[k] = alp
+            fx, fy, slope = _tire_lookup(tfx, tfy, g, kap, alp, fz_out[k],
+                                         left_mirrored and (k % 2 == 0))
+            # wheel spin, linearly implicit in the slip stiffness
+            gain = prm[_G0] if k < 2 else prm[_G1]
+            tb = gain * p
+            jac = iw + dt * re * re * max(slope, 0.0) / den
+            om_new = om + dt * (-fx * re - tb + t_drive[k]) / jac
+            state[_W0 + k] = max(om_new, 0.0)
+            if k < 2:
+                bx = fx * cd - fy * cs
+                by = fx * cs + fy * cd
+            else:
+                bx = fx
+                by = fy
+            fxb[k] = bx
+            fyb[k] = by
+            sfx += bx
+            sfy += by
+            smz += xs[k] * by - ys[k] * bx
+        res = prm[_CD] * vx * abs(vx)
+        if vx > 0.1:
+            res += prm[_FR] * m * prm[_GRAV]
+        ax_new = (sfx - res) / m
+        ay_new = sfy / m
+        psi = state[_PSI]
+        state[_X] += dt * (vx * math.cos(psi) - vy * math.sin(psi))
+        state[_Y] += dt * (vx * math.sin(psi) + vy * math.cos(psi))
+        state[_PSI] = psi + dt * r
+        state[_VX] = vx + dt * (ax_new + vy * r)
+        state[_VY] = vy + dt * (ay_new - vx * r)
+        state[_R] = r + dt * smz / iz
+        state[_AX] = ax_new
+        state[_AY] = ay_new
+        state[_T] += dt
+    return head
+
+
+class TwoTrackVehicle:
+    """One planar two-track car on one catalogue surface (see the module docstring).
+
+    Parameters
+    ----------
+    params : PlanarParams, optional
+    surface : str or Surface
+        Catalogue surface; its ``mf_mu_scale`` scales the tire friction.
+    tir_path : str or Path, optional
+        ``.tir`` file (default the MF 6.1 sample, ``tirenet.tire.tir.SAMPLE_TIR_61``).
+    dt : float
+        Physics step [s] (<= 1 ms).
+
+    Attributes (read-only views of the state)
+    -----------------------------------------
+    ``vx_mps``, ``vy_mps``, ``yaw_rate_radps``, ``x_m``, ``y_m``, ``psi_rad``,
+    ``omega_radps`` (4,), ``pressure_pa`` (4,), ``ax_mps2``, ``ay_mps2`` (body-frame
+    accelerations of the last step, what an accelerometer at the CG reads), ``t_s``,
+    ``fz_n``, ``slip_ratio``, ``slip_angle_rad`` (4,) of the last step, ``beta_rad``.
+    """
+
+    def __init__(self, params: PlanarParams | None = None, surface: str | Surface = "dry_asphalt",
+                 tir_path: str | Path | None = None, dt: float = 1.0e-3) -> None:
+        self.params = params if params is not None else PlanarParams()
+        if not isinstance(self.params, PlanarParams):
+            raise ValueError(f"params must be a PlanarParams, got {type(self.params).__name__}")
+        if not 0.0 < dt <= 1.0e-3:
+            raise ValueError(f"dt must be in (0, 1e-3] s (>= 1 kHz physics), got {dt}")
+        try:
+            self.surface = get_surface(surface)
+        except KeyError as exc:
+            raise ValueError(str(exc.args[0]) if exc.args else str(exc)) from None
+        self.tir_path = str(tir_path if tir_path is not None else SAMPLE_TIR_61)
+        self.dt = float(dt)
+        self.table, self.left_mirrored = _cached_table(self.tir_path, float(self.surface.mf_mu_scale))
+        self.tire = _load_tire(self.tir_path)
+        v = self.params.vehicle
+        self.rolling_radius_m = v.rolling_radius_m(self.tire)
+        b = v.brakes
+        self.p_max_pa = b.p_max_pa
+        fzf0, fzr0 = v.static_axle_loads_n
+        self._prm = np.array([
+            v.mass_kg, self.params.yaw_inertia_kgm2, v.cg_to_front_m, v.cg_to_rear_m,
+            self.params.track_front_m, self.params.track_rear_m, v.cg_height_m,
+            self.rolling_radius_m, v.wheel_inertia_kgm2, b.gain_front_nm_per_pa,
+            b.gain_rear_nm_per_pa, 1.0 - math.exp(-self.dt / b.lag_s), self.dt * b.rate_up_pa_s,
+            self.dt * b.rate_down_pa_s, b.p_max_pa, 0.5 * v.air_density_kgm3 * v.drag_area_m2,
+            v.rolling_resistance, G_MPS2, self.params.roll_share_front, self.params.v_guard_mps,
+            fzf0, fzr0])
+        self._g = self.table.grid_params
+        self._delay_steps = int(round(b.delay_s / self.dt))
+        self.state = np.zeros(_N_STATE)
+        self._buf = np.zeros((self._delay_steps + 1, 4))
+        self._head = 0
+        self.fz_n = self.params.static_wheel_loads_n.copy()
+        self.slip_ratio = np.zeros(4)
+        self.slip_angle_rad = np.zeros(4)
+        self._zero4 = np.zeros(4)
+        self.reset(80.0 / 3.6)
+
+    def reset(self, vx_mps: float) -> None:
+        """Straight running at ``vx_mps`` (> 0): wheels rolling at ``vx/Re``, no brakes."""
+        if not vx_mps > 0:
+            raise ValueError(f"initial speed must be > 0 m/s, got {vx_mps}")
+        self.state[:] = 0.0
+        self.state[_VX] = vx_mps
+        self.state[_W0:_W0 + 4] = vx_mps / self.rolling_radius_m
+        self._buf[:] = 0.0
+        self._head = 0
+        self.fz_n[:] = self.params.static_wheel_loads_n
+
+    def step(self, road_wheel_angle_rad: float, pressure_cmd_pa: np.ndarray | None = None,
+             n_steps: int = 10, drive_torque_nm: np.ndarray | None = None) -> None:
+        """Advance ``n_steps`` physics steps with constant inputs.
+
+        Parameters
+        ----------
+        road_wheel_angle_rad : float
+            Front road-wheel angle [rad] (left positive), |delta| < 0.6 rad.
+        pressure_cmd_pa : array_like, shape (4,), optional
+            Brake pressure commands (FL, FR, RL, RR) [Pa], each in [0, p_max].
+        n_steps : int
+            Physics steps (10 at 1 ms: one 100 Hz control step).
+        drive_torque_nm : array_like, shape (4,), optional
+            Drive torque per wheel [N m] (used by the constant-speed ramp test).
+        """
+        d = float(road_wheel_angle_rad)
+        if not (math.isfinite(d) and abs(d) < 0.6):
+            raise ValueError(f"road-wheel angle must be finite and |delta| < 0.6 rad, got {d}")
+        p = self._zero4 if pressure_cmd_pa is None else np.asarray(pressure_cmd_pa, dtype=float)
+        if p.shape != (4,) or not np.all(np.isfinite(p)) or np.any(p < 0) or np.any(p > self.p_max_pa):
+            raise ValueError(f"brake pressure commands must be 4 finite values in [0, {self.p_max_pa}] "
+                             f"Pa, got {p}")
+        td = self._zero4 if drive_torque_nm is None else np.asarray(drive_torque_nm, dtype=float)
+        if td.shape != (4,) or not np.all(np.isfinite(td)):
+            raise ValueError(f"drive torques must be 4 finite values, got {td}")
+        self._head = _integrate(self.state, self._buf, self._head, int(n_steps), self.dt, d,
+                                p, td, self._prm, self.table.fx, self.table.fy, self._g,
+                                self.left_mirrored, self.fz_n, self.slip_ratio,
+                                self.slip_angle_rad)
+
+    # ---- state views -----------------------------------------------------------------
+    vx_mps = property(lambda self: float(self.state[_VX]))
+    vy_mps = property(lambda self: float(self.state[_VY]))
+    yaw_rate_radps = property(lambda self: float(self.state[_R]))
+    x_m = property(lambda self: float(self.state[_X]))
+    y_m = property(lambda self: float(self.state[_Y]))
+    psi_rad = property(lambda self: float(self.state[_PSI]))
+    ax_mps2 = property(lambda self: float(self.state[_AX]))
+    ay_mps2 = property(lambda self: float(self.state[_AY]))
+    t_s = property(lambda self: float(self.state[_T]))
+    omega_radps = property(lambda self: self.state[_W0:_W0 + 4])
+    pressure_pa = property(lambda self: self.state[_P0:_P0 + 4])
+
+    @property
+    def beta_rad(self) -> float:
+        """Body sideslip angle ``atan2(vy, vx)`` at the CG [rad]."""
+        return math.atan2(self.state[_VY], max(self.state[_VX], 1e-6))
+
+    def kinetic_energy_j(self) -> float:
+        """Translational + yaw + wheel-spin kinetic energy [J]."""
+        v = self.params.vehicle
+        s = self.state
+        return float(0.5 * v.mass_kg * (s[_VX] ** 2 + s[_VY] ** 2)
+                     + 0.5 * self.params.yaw_inertia_kgm2 * s[_R] ** 2
+                     + 0.5 * v.wheel_inertia_kgm2 * np.sum(s[_W0:_W0 + 4] ** 2))
+
+    def axle_cornering_stiffness_npr(self) -> tuple[float, float]:
+        """Front and rear axle cornering stiffness (2 tires) at static load [N/rad]."""
+        f, r = self.params.vehicle.static_axle_loads_n / 2.0
+        c = self.tire.cornering_stiffness(np.array([f, r]))
+        return float(2.0 * c[0]), float(2.0 * c[1])
+
+
+@lru_cache(maxsize=8)
+def _load_tire(path: str) -> MagicFormula:
+    return MagicFormula.from_tir(path)
+
+
+def linear_yaw_gain(params: PlanarParams, c_front_npr: float, c_rear_npr: float,
+                    vx_mps: float) -> float:
+    """Steady-state yaw rate per road-wheel angle of the linear bicycle model [1/s].
+
+    ``r/delta = vx/(L + K*vx^2)``, ``K = m*(lr/C_f - lf/C_r)/L`` [rad s^2/m] with axle
+    cornering stiffnesses ``C_f``, ``C_r`` [N/rad] [Rajamani2012, ch. 3].
+    """
+    v = params.vehicle
+    L = v.wheelbase_m
+    k = v.mass_kg * (v.cg_to_rear_m / c_front_npr - v.cg_to_front_m / c_rear_npr) / L
+    return vx_mps / (L + k * vx_mps ** 2)
