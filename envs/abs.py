@@ -8,6 +8,7 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
 from tirenet.control.abs import Measurements
 from tirenet.estimation.realtime import RealtimeEstimator
@@ -17,10 +18,11 @@ from tirenet.vehicle.longitudinal import (
     LongitudinalVehicle,
     RoadProfile,
     VehicleParams,
+    _integrate,
     stopping_bound,
 )
 
-__all__ = ["ABSEnv", "run_episode", "FRICTION_MODES"]
+__all__ = ["ABSEnv", "run_episode", "FRICTION_MODES", "step_kernel", "env_constants"]
 
 FRICTION_MODES = ("none", "oracle", "estimated")
 
@@ -202,30 +204,59 @@ class ABSEnv(gym.Env):
         self._estimator: RealtimeEstimator | None = None
         self._meas: Measurements | None = None
 
-    # -- signals -----------------------------------------------------------------------
-    def _measure(self) -> Measurements:
-        veh, cfg, rng = self.vehicle, self.config, self.np_random
-        v_meas = float(veh.vx_mps[0] + cfg["speed_noise_mps"] * rng.standard_normal())
-        a_meas = float(veh.ax_mps2[0] + cfg["accel_noise_mps2"] * rng.standard_normal())
-        v_meas = float(np.clip(v_meas, 0.0, _SPEED_RANGE * self.v0_mps))
-        a_meas = float(np.clip(a_meas, -_ACCEL_RANGE_G * G_MPS2, _ACCEL_RANGE_G * G_MPS2))
-        w = veh.omega_radps[0].copy()
-        p = veh.pressure_pa[0].copy()
-        mu = self._friction_info(w, v_meas, a_meas, p)
-        return Measurements(float(veh.t_s[0]), w, v_meas, a_meas, p, mu)
+        # -- compiled step (step_kernel): cached arguments -------------------------------
+        veh = self.vehicle
+        n_seg = veh.road_starts_m.shape[1]
+        mu_info = (self._oracle_mu if self.mode == "oracle"
+                   else [float(cfg["assumed_mu"])] * len(road.surfaces))
+        self._mu_tab = np.zeros((1, n_seg))
+        self._mu_tab[0, :len(mu_info)] = mu_info
+        self._v0 = np.array([self.v0_mps])
+        self._env_consts = env_constants(self.p_max, cfg["speed_noise_mps"], cfg["accel_noise_mps2"],
+                                         cfg["lock_penalty"], cfg["max_time_s"], self.dt, self.mode)
+        self._out = np.zeros(N_OUT)
+        self._o: list[float] = []                  # the latest self._out as floats
+        self._ready = False
+        self._noise = np.zeros((0, 2))
+        self._k = 0                                # row of self._noise of the latest measurement
+        self._noise_rows = int(math.ceil(cfg["max_time_s"] / self.dt)) + 2
+        self._names = tuple(s.name for s in road.surfaces)
+        self._zero_action = np.zeros(2)
+        self._info_const = {"bound_m": bound.distance_m, "mu_peak": bound.mu_peak,
+                            "t_delay_s": bound.t_delay_s}
 
-    def _friction_info(self, w: np.ndarray, v_meas: float, a_meas: float, p: np.ndarray) -> float:
-        if self.mode == "none":
-            return float(self.config["assumed_mu"])
-        if self.mode == "oracle":
-            return self._oracle_mu[int(self.vehicle.road.index(self.vehicle.x_m)[0])]
+    # -- signals -----------------------------------------------------------------------
+    def _kernel(self, n_steps: int, action: np.ndarray) -> np.ndarray:
+        """One compiled control step (``n_steps`` physics steps, then the measurement)."""
+        veh = self.vehicle
+        obs = np.empty(10, dtype=np.float32)
+        code = step_kernel(n_steps, action, self._noise, self._k, self._env_consts, self._v0,
+                           self._mu_tab, self._onehot, obs, self._out, veh.consts, *veh.kernel_args)
+        if code:
+            if code == 1:
+                raise ValueError(f"action must be 2 finite values in [-1, 1], got {action!r}")
+            raise ValueError(f"a tire load exceeded the tire table's {veh.tire_table.fz_max_n:.0f} N")
+        self._o = o = self._out.tolist()
+        self._meas = None
+        if self.mode == "estimated":
+            mu = self._estimated_mu(o)
+            o[O_MU] = mu
+            obs[6] = min(mu, _MU_RANGE)
+        return obs
+
+    def _estimated_mu(self, o: list[float]) -> float:
+        """Feed the RealtimeEstimator with this step's measured points (see the class doc)."""
         est = self._estimator
         assert est is not None
-        prev = self._meas
+        w = np.array(o[O_W:O_W + 2])
+        v_meas, a_meas = o[O_VMEAS], o[O_AMEAS]
+        p = np.array(o[O_P:O_P + 2])
+        prev_w = self._prev_w
+        self._prev_w = w
         mu = self._last_mu
-        if prev is not None and v_meas > self.vehicle.v_stop_mps:
+        if prev_w is not None and v_meas > self.vehicle.v_stop_mps:
             re = self.vehicle.re_m
-            domega = (w - prev.wheel_speed_radps) / self.dt
+            domega = (w - prev_w) / self.dt
             fx = -(self.params.brakes.gains_nm_per_pa * p + self.params.wheel_inertia_kgm2 * domega) / re
             fz = self.params.axle_loads_n(min(a_meas, 0.0)) / 2.0
             slip = (w * re - v_meas) / v_meas
@@ -235,39 +266,30 @@ class ABSEnv(gym.Env):
         self._last_mu = float(mu)
         return float(mu)
 
-    def _obs(self, m: Measurements) -> np.ndarray:
-        re, v0 = self.vehicle.re_m, self.v0_mps
-        obs = np.empty(10, dtype=np.float32)
-        obs[0:2] = np.clip(m.wheel_speed_radps * re / v0, 0.0, _SPEED_RANGE)
-        obs[2] = m.speed_mps / v0
-        obs[3] = m.accel_mps2 / G_MPS2
-        obs[4:6] = m.pressure_pa / self.p_max
-        obs[6] = min(m.mu, _MU_RANGE)
-        obs[7:] = self._onehot
-        return obs
-
     def measurements(self) -> Measurements:
         """The latest measurements (what a rule-based controller sees), unnormalised."""
-        if self._meas is None:
+        if not self._ready:
             raise RuntimeError("call reset() first")
+        if self._meas is None:
+            o = self._o
+            self._meas = Measurements(o[O_T], np.array(o[O_W:O_W + 2]), o[O_VMEAS], o[O_AMEAS],
+                                      np.array(o[O_P:O_P + 2]), o[O_MU])
         return self._meas
 
     def _info(self) -> dict[str, Any]:
-        veh = self.vehicle
+        o = self._o
         info: dict[str, Any] = {
-            "time_s": float(veh.t_s[0]),
-            "distance_m": float(veh.x_m[0]),
-            "speed_mps": float(veh.vx_mps[0]),
-            "slip": veh.slip()[0].copy(),
-            "surface": veh.road.surface_at(float(veh.x_m[0])).name,
-            "mu_info": self._meas.mu if self._meas else float("nan"),
-            "bound_m": self.bound.distance_m,
-            "mu_peak": self.bound.mu_peak,
-            "t_delay_s": self.bound.t_delay_s,
+            "time_s": o[O_T],
+            "distance_m": o[O_X],
+            "speed_mps": o[O_V],
+            "slip": np.array(o[O_SLIP:O_SLIP + 2]),
+            "surface": self._names[int(o[O_SEG])],
+            "mu_info": o[O_MU],
+            **self._info_const,
         }
-        if veh.stopped[0]:
-            info["stopping_distance_m"] = float(veh.stop_distance_m[0])
-            info["stopping_time_s"] = float(veh.stop_time_s[0])
+        if o[O_TERM]:
+            info["stopping_distance_m"] = o[O_STOPX]
+            info["stopping_time_s"] = o[O_STOPT]
         return info
 
     # -- gym API -----------------------------------------------------------------------
@@ -276,32 +298,131 @@ class ABSEnv(gym.Env):
         self.vehicle.reset(self.v0_mps)
         if self.mode == "estimated":
             self._estimator = RealtimeEstimator("fx", mu0=float(self.config["assumed_mu"]))
-        self._meas = None
+        self._prev_w = None
         self._last_mu = float(self.config["assumed_mu"])
-        self._meas = self._measure()
-        return self._obs(self._meas), self._info()
+        # the sensor noise of a whole episode at once (same stream as one draw per signal)
+        self._noise = self.np_random.standard_normal((self._noise_rows, 2))
+        self._k = 0
+        obs = self._kernel(0, self._zero_action)
+        self._ready = True
+        return obs, self._info()
 
     def step(self, action: np.ndarray):
-        if self._meas is None:
+        if not self._ready:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (2,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1.0 + 1e-6):
+        a = action if type(action) is np.ndarray else np.asarray(action, dtype=np.float64)
+        if a.size != 2 or a.dtype.kind not in "fiu":
             raise ValueError(f"action must be 2 finite values in [-1, 1], got {action!r}")
-        cmd = (np.clip(a, -1.0, 1.0) + 1.0) * 0.5 * self.p_max
-        veh = self.vehicle
-        x0 = float(veh.x_m[0])
-        veh.step(cmd[None, :], self.substeps)
-        self._meas = self._measure()
-        moved = float(veh.x_m[0]) - x0
-        locked = int(np.sum(veh.slip()[0] < -0.5))
-        reward = -moved / (self.v0_mps * self.dt) - self.config["lock_penalty"] * locked
-        terminated = bool(veh.stopped[0])
-        truncated = (not terminated) and veh.t_s[0] >= self.config["max_time_s"] - 1e-9
-        return self._obs(self._meas), float(reward), terminated, bool(truncated), self._info()
+        k = self._k + 1
+        if k >= self._noise.shape[0]:    # stepping on past max_time_s: draw more noise
+            self._noise = self.np_random.standard_normal((self._noise_rows, 2))
+            k = 0
+        self._k = k
+        obs = self._kernel(self.substeps, a.reshape(-1))
+        o = self._o
+        return obs, o[O_REWARD], bool(o[O_TERM]), bool(o[O_TRUNC]), self._info()
 
     def pressure_to_action(self, pressure_pa: np.ndarray) -> np.ndarray:
         """Inverse of the action mapping: pressure [Pa] (2,) -> action in [-1, 1] (float32)."""
         return (2.0 * np.asarray(pressure_pa) / self.p_max - 1.0).astype(np.float32)
+
+
+# ---------------------------------------------------------------------------------------
+# Compiled control step, shared with envs.abs_vec.ABSVecEnv
+# ---------------------------------------------------------------------------------------
+
+# per-vehicle outputs of step_kernel (row of N_OUT floats)
+O_REWARD, O_TERM, O_TRUNC, O_T, O_X, O_V, O_SLIP, O_SEG, O_MU = 0, 1, 2, 3, 4, 5, 6, 8, 9
+O_STOPX, O_STOPT, O_VMEAS, O_AMEAS, O_W, O_P, O_LOCKED = 10, 11, 12, 13, 14, 16, 18
+N_OUT = 19
+
+
+def env_constants(p_max: float, speed_noise: float, accel_noise: float, lock_penalty: float,
+                  max_time_s: float, dt_control: float, mode: str) -> np.ndarray:
+    """The shared constants of :func:`step_kernel` (an array)."""
+    return np.array([p_max, speed_noise, accel_noise, lock_penalty, max_time_s, dt_control,
+                     _SPEED_RANGE, _ACCEL_RANGE_G * G_MPS2, _MU_RANGE, G_MPS2,
+                     float(FRICTION_MODES.index(mode))])
+
+
+@njit(cache=True)
+def step_kernel(n_steps, action, noise, k0, e, v0, mu_tab, onehot, obs, out, c, starts, road_k,
+                rows, table, n_s, n_fz, buf, head, pres, x, v, ax, t, omega, stopped,
+                stop_x, stop_t, fx_out, fz_out):  # pragma: no cover
+    """One ABS control step of ``n`` vehicles, in place; returns 0, 1 (bad action), 2 (load).
+
+    ``action`` (2n,) in [-1, 1] -> pressure ``(a+1)/2*p_max``; ``n_steps`` physics steps
+    (:func:`tirenet.vehicle.longitudinal._integrate`); then per vehicle the measurement
+    with the noise ``noise[k0 + i]`` (standard normals, speed and accelerometer), the
+    observation ``obs`` (10n,), and ``out`` (N_OUT*n,): reward, terminated, truncated,
+    true time, distance, speed and slip, road segment, friction information, stop
+    distance and time, measured speed, acceleration, wheel spin and pressure, locked axles.
+    ``e``: :func:`env_constants`; ``v0`` (n,); ``mu_tab`` (n, k) friction information per
+    road segment. The rest: :attr:`LongitudinalVehicle.kernel_args`.
+    """
+    n = x.shape[0]
+    p_max, sd_v, sd_a, lock_pen, t_max, dt_c = e[0], e[1], e[2], e[3], e[4], e[5]
+    v_rng, a_rng, mu_rng, g = e[6], e[7], e[8], e[9]
+    v_stop = c[2]
+    n_seg = starts.shape[1]
+    cmd = np.empty((n, 2))
+    for i in range(n):
+        for a in range(2):
+            ai = float(action[2 * i + a])
+            if not abs(ai) <= 1.0 + 1e-6:
+                return 1
+            cmd[i, a] = (min(max(ai, -1.0), 1.0) + 1.0) * 0.5 * p_max
+    x0 = x.copy()
+    if n_steps > 0:
+        if not _integrate(n_steps, c, cmd, starts, road_k, rows, table, n_s, n_fz, buf, head,
+                          pres, x, v, ax, t, omega, stopped, stop_x, stop_t, fx_out, fz_out):
+            return 2
+    for i in range(n):
+        re = rows[i, 0]
+        v0i = v0[i]
+        # sensors
+        vm = v[i] + sd_v * noise[k0 + i, 0]
+        am = ax[i] + sd_a * noise[k0 + i, 1]
+        vm = min(max(vm, 0.0), v_rng * v0i)
+        am = min(max(am, -a_rng), a_rng)
+        kk = 0
+        while kk + 1 < n_seg and x[i] >= starts[i, kk + 1]:
+            kk += 1
+        mu = mu_tab[i, kk]
+        # true slip and lock
+        vg = max(v[i], v_stop)
+        locked = 0
+        o = N_OUT * i
+        for a in range(2):
+            s = (omega[i, a] * re - v[i]) / vg
+            out[o + O_SLIP + a] = s
+            if s < -0.5:
+                locked += 1
+            obs[10 * i + a] = min(max(omega[i, a] * re / v0i, 0.0), v_rng)
+            obs[10 * i + 4 + a] = pres[i, a] / p_max
+            out[o + O_W + a] = omega[i, a]
+            out[o + O_P + a] = pres[i, a]
+        obs[10 * i + 2] = vm / v0i
+        obs[10 * i + 3] = am / g
+        obs[10 * i + 6] = min(mu, mu_rng)
+        for j in range(3):
+            obs[10 * i + 7 + j] = onehot[j]
+        moved = x[i] - x0[i]
+        out[o + O_REWARD] = -moved / (v0i * dt_c) - lock_pen * locked
+        term = stopped[i]
+        out[o + O_TERM] = 1.0 if term else 0.0
+        out[o + O_TRUNC] = 1.0 if (not term) and t[i] >= t_max - 1e-9 else 0.0
+        out[o + O_T] = t[i]
+        out[o + O_X] = x[i]
+        out[o + O_V] = v[i]
+        out[o + O_SEG] = kk
+        out[o + O_MU] = mu
+        out[o + O_STOPX] = stop_x[i]
+        out[o + O_STOPT] = stop_t[i]
+        out[o + O_VMEAS] = vm
+        out[o + O_AMEAS] = am
+        out[o + O_LOCKED] = locked
+    return 0
 
 
 class Controller(Protocol):

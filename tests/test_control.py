@@ -43,11 +43,19 @@ def test_bosch_dry_no_long_lock():
     assert r["stopped"] and r["locked_time_s"] < 0.1 and r["ratio"] < 1.35
 
 
+@pytest.mark.parametrize("surface", ["dry_asphalt", "wet_asphalt", "packed_snow"])
+def test_bosch_beats_locked_wheels(surface):
+    b, lock = _run("bosch", surface=surface), _run("lock", surface=surface, max_time_s=20.0)
+    print(f"{surface}: Bosch {b['stopping_distance_m']:.1f} m, locked {lock['stopping_distance_m']:.1f} m")
+    assert b["stopping_distance_m"] < 0.95 * lock["stopping_distance_m"]
+
+
 CASES = {
     "dry": dict(surface="dry_asphalt"),
     "wet": dict(surface="wet_asphalt"),
     "snow": dict(surface="packed_snow"),
     "jump dry->snow@15m": dict(surface="dry_asphalt", surface_after="packed_snow", jump_at_m=15.0),
+    "jump snow->dry@15m": dict(surface="packed_snow", surface_after="dry_asphalt", jump_at_m=15.0),
 }
 
 

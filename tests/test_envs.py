@@ -1,7 +1,5 @@
 """gymnasium checks of every registered tirenet environment."""
 
-import time
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -72,18 +70,23 @@ def test_bad_action():
         env.step(np.array([2.0, 0.0], dtype=np.float32))
 
 
-def test_step_time_vs_cartpole():
-    env, cp = ABSEnv(), gym.make("CartPole-v1").unwrapped
-    res = {}
-    for name, e in (("ABS-v0", env), ("CartPole-v1", cp)):
-        e.reset(seed=0)
-        a = e.action_space.sample()
-        n, t0 = 0, time.perf_counter()
-        while n < 300:
-            _, _, te, tr, _ = e.step(a)
-            n += 1
-            if te or tr:
-                e.reset()
-        res[name] = (time.perf_counter() - t0) / n
-    print(f"step time: ABS-v0 {res['ABS-v0'] * 1e6:.1f} us, CartPole-v1 {res['CartPole-v1'] * 1e6:.1f} us")
-    assert res["ABS-v0"] < 5e-3
+def test_step_api_types_and_measurements():
+    """The compiled step keeps the gym types; measurements() matches the observation."""
+    env = ABSEnv(friction_info="oracle", surface="dry_asphalt", surface_after="ice", jump_at_m=5.0)
+    obs, info = env.reset(seed=0)
+    for _ in range(60):
+        obs, r, te, tr, info = env.step([0.5, 0.5])          # a list is accepted too
+        assert type(r) is float and type(te) is bool and type(tr) is bool
+        assert isinstance(info["slip"], np.ndarray) and info["slip"].shape == (2,)
+        m = env.measurements()
+        assert obs[2] == np.float32(m.speed_mps / env.v0_mps)
+        assert obs[6] == np.float32(m.mu) and info["mu_info"] == m.mu
+    assert info["surface"] == "ice" and m.mu == env._oracle_mu[1]
+
+
+def test_stepping_past_the_noise_block():
+    env = ABSEnv(max_time_s=0.05)
+    env.reset(seed=0)
+    for _ in range(20):                                       # beyond max_time_s: more noise
+        obs, *_ = env.step(np.zeros(2, dtype=np.float32))
+    assert env.observation_space.contains(obs)

@@ -116,3 +116,50 @@ def test_bad_inputs():
         veh.step(np.array([1e9, 0.0]))
     with pytest.raises(ValueError):
         LongitudinalVehicle(dt=0.01)
+
+
+def test_tire_tables_are_per_tire_object():
+    """Tables are cached per tire object (weakly): a new tire never gets a stale table."""
+    import gc
+
+    from tirenet.tire.magic_formula import MagicFormula
+    from tirenet.tire import SAMPLE_TIR_52, SAMPLE_TIR_61
+    from tirenet.vehicle import TireTable
+    from tirenet.vehicle.longitudinal import _FX_TABLES
+
+    a = MagicFormula.from_tir(SAMPLE_TIR_61)
+    ta = TireTable(a, [1.0], fz_max_n=4000.0)
+    b = MagicFormula.from_tir(SAMPLE_TIR_52)
+    tb = TireTable(b, [1.0], fz_max_n=4000.0)
+    assert not np.array_equal(ta.table, tb.table)
+    n_cached = len(_FX_TABLES[a])
+    np.testing.assert_array_equal(TireTable(a, [1.0], fz_max_n=4000.0).table, ta.table)
+    assert len(_FX_TABLES[a]) == n_cached                            # cached, not rebuilt
+    n_before = len(_FX_TABLES)
+    del a, ta
+    gc.collect()
+    assert len(_FX_TABLES) == n_before - 1                           # freed with its tire
+    c = MagicFormula.from_tir(SAMPLE_TIR_52)                         # may reuse a.s id
+    tc = TireTable(c, [1.0], fz_max_n=4000.0)
+    ref = c.pure_fx(np.linspace(-1, 1, tc.n_s)[None, :], np.maximum(tc.fz_grid, 1.0)[:, None])
+    np.testing.assert_array_equal(tc.table[0, 1:], ref[1:])
+
+
+def test_per_vehicle_roads_and_masses():
+    road = RoadProfile.uniform("wet_asphalt")
+    batch = LongitudinalVehicle(road=road, n=2, surfaces=["packed_snow"], max_segments=2,
+                                fz_max_n=0.5 * 1800 * G_MPS2 * 1.05)
+    heavy = replace(VehicleParams(), mass_kg=1800.0)
+    jump = RoadProfile.jump("wet_asphalt", "packed_snow", 12.0)
+    batch.set_vehicle(1, road=jump, params=heavy)
+    batch.reset(np.array([25.0, 22.0]))
+    batch.step(np.array([[6e6, 3e6], [5e6, 2e6]]), 1200)
+    one = LongitudinalVehicle(heavy, jump)
+    one.reset(22.0)
+    one.step(np.array([5e6, 2e6]), 1200)
+    np.testing.assert_allclose(one.x_m[0], batch.x_m[1], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(one.omega_radps[0], batch.omega_radps[1], rtol=0, atol=1e-9)
+    batch.reset(30.0, idx=[0])
+    assert batch.x_m[0] == 0.0 and batch.x_m[1] > 0.0
+    with pytest.raises(ValueError):
+        batch.set_vehicle(0, road=RoadProfile.uniform("ice"))       # not tabulated

@@ -109,8 +109,11 @@ class BoschParams:
     Attributes
     ----------
     decel_threshold_mps2 : float
-        ``a``: wheel circumferential deceleration that starts a hold [m/s^2] (15, ~1.5 g:
-        above any vehicle deceleration, so only a wheel running into lock passes it).
+        ``a``: wheel circumferential deceleration that starts a hold [m/s^2] (20, ~2 g:
+        above any vehicle deceleration, so only a wheel running into lock passes it;
+        15 held the first rise at 2.5 MPa on dry asphalt, a quarter of the pressure the
+        peak needs, and the slow re-apply then lost 0.4 s: 1.27x the bound, worse than
+        locked wheels).
     accel_threshold_mps2 : float
         ``A``: wheel acceleration that marks a strongly recovering wheel [m/s^2] (10).
     slip_threshold : float
@@ -125,15 +128,28 @@ class BoschParams:
         Stepwise re-apply: ``step`` [Pa] every ``period`` [s]; 0.3 MPa / 20 ms =
         15 MPa/s, ~7x slower than the first rise of the default hydraulics (the handbook:
         5-10x slower on high friction).
+    high_increase_pa : float
+        Pressure step [Pa] per ``reapply_period_s`` while the wheel acceleration stays
+        above ``+A`` (the handbook's "increase above +A"); 0 (default) holds instead: on
+        the catalogue surfaces an increase there made the stops no shorter (dry 1.197
+        vs 1.192 x bound with a = 15 m/s^2).
+
+    Calibration (ours, ``tirenet.bench.abs_eval``, 100 km/h, seed 0): with these values
+    the stops are 1.12 (dry), 1.14 (wet), 1.19 (gravel), 1.21 (packed snow) x the bound,
+    10-15 % shorter than locked wheels; a premature hold during the first rise (``-a``
+    passed, slip still inside ``lambda1``) resumes the full-rate rise (only after the first
+    reduction is re-apply stepwise). a = 25 m/s^2 is shorter on dry (1.10) but locks
+    0.18 s at a dry->snow jump.
     """
 
-    decel_threshold_mps2: float = 15.0
+    decel_threshold_mps2: float = 20.0
     accel_threshold_mps2: float = 10.0
     slip_threshold: float = 0.10
     lock_slip: float = 0.30
     hold_timeout_s: float = 0.03
     reapply_step_pa: float = 0.3e6
     reapply_period_s: float = 0.02
+    high_increase_pa: float = 0.0
 
 
 class BoschABS:
@@ -159,6 +175,7 @@ class BoschABS:
     def reset(self) -> None:
         """Forget the cycle state (call at the start of each stop)."""
         self.phase = [Phase.RISE, Phase.RISE]
+        self._cycled = [False, False]   # a reduction has happened (first cycle over)
         self._p_hold = np.zeros(2)
         self._t_phase = np.zeros(2)
         self._t_step = np.zeros(2)
@@ -187,8 +204,12 @@ class BoschABS:
                 if slip[a] < -q.slip_threshold or locking:
                     self._enter(a, Phase.REDUCE, m)
                 elif acc[a] > -q.decel_threshold_mps2:
-                    self._enter(a, Phase.REAPPLY, m)
+                    # -a passed while the pressure was still building (the wheel's own
+                    # spin-down), not an instability: the first rise goes on at full rate
+                    # before the first reduction, stepwise re-apply after it
+                    self._enter(a, Phase.RISE if not self._cycled[a] else Phase.REAPPLY, m)
             elif ph is Phase.REDUCE:
+                self._cycled[a] = True
                 if acc[a] > -q.decel_threshold_mps2 and not locking:
                     self._enter(a, Phase.HOLD_LOW, m)
             elif ph is Phase.HOLD_LOW:
@@ -203,6 +224,11 @@ class BoschABS:
             elif ph is Phase.HOLD_HIGH:
                 if acc[a] < q.accel_threshold_mps2:
                     self._enter(a, Phase.REAPPLY, m)
+                elif q.high_increase_pa > 0 and m.time_s - self._t_step[a] >= q.reapply_period_s - 1e-9:
+                    # +A exceeded: the wheel runs up fast (more friction than the pressure
+                    # uses), increase the pressure while it lasts
+                    self._p_hold[a] = min(self._p_hold[a] + q.high_increase_pa, p_max)
+                    self._t_step[a] = m.time_s
             elif ph is Phase.REAPPLY:
                 if acc[a] < -q.decel_threshold_mps2 or locking:
                     self._enter(a, Phase.REDUCE, m)

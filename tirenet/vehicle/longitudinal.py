@@ -49,6 +49,7 @@ Sources
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -310,23 +311,27 @@ class TireTable:
         return np.interp(fz, self.fz_grid, fpk), np.interp(fz, self.fz_grid, spk)
 
 
-@lru_cache(maxsize=64)
-def _fx_table_cached(tire_id: int, mu_scale: float, n_s: int, n_fz: int, dfz: float) -> np.ndarray:
-    tire = _TIRES[tire_id]
-    s = np.linspace(-1.0, 1.0, n_s)
-    fz = np.maximum(np.arange(n_fz) * dfz, 1.0)
-    tab = tire.pure_fx(s[None, :], fz[:, None], mu_scale=mu_scale)
-    tab[0] = 0.0  # no load, no force
-    tab.setflags(write=False)
-    return tab
-
-
-_TIRES: dict[int, MagicFormula] = {}
+# Tables per tire object, weakly keyed: a table lives as long as its tire, and a new tire
+# (even one that reuses a collected tire's ``id``) never sees another tire's tables.
+# (Before: an ``lru_cache`` keyed by ``id(tire)`` plus a dict that pinned every tire ever
+# tabulated; the pinning kept ids from being reused, so it leaked instead of going stale.)
+_FX_TABLES: weakref.WeakKeyDictionary[MagicFormula, dict[tuple, np.ndarray]] = weakref.WeakKeyDictionary()
 
 
 def _fx_table(tire: MagicFormula, mu_scale: float, n_s: int, n_fz: int, dfz: float) -> np.ndarray:
-    _TIRES[id(tire)] = tire
-    return _fx_table_cached(id(tire), mu_scale, n_s, n_fz, dfz)
+    per_tire = _FX_TABLES.setdefault(tire, {})
+    key = (float(mu_scale), int(n_s), int(n_fz), float(dfz))
+    tab = per_tire.get(key)
+    if tab is None:
+        s = np.linspace(-1.0, 1.0, n_s)
+        fz = np.maximum(np.arange(n_fz) * dfz, 1.0)
+        tab = tire.pure_fx(s[None, :], fz[:, None], mu_scale=mu_scale)
+        tab[0] = 0.0  # no load, no force
+        tab.setflags(write=False)
+        if len(per_tire) >= 64:
+            per_tire.pop(next(iter(per_tire)))
+        per_tire[key] = tab
+    return tab
 
 
 @lru_cache(maxsize=8)
@@ -363,6 +368,14 @@ class LongitudinalVehicle:
         Physics step [s], <= 1e-3 (1 kHz or faster).
     v_stop_mps : float
         A vehicle counts as stopped below this speed [m/s] (low-speed guard of the slip).
+    surfaces : sequence of str or Surface, optional
+        More surfaces to tabulate after the road's (for per-vehicle roads, see
+        :meth:`set_vehicle`); the table index of a surface is :meth:`table_index`.
+    max_segments : int, optional
+        Most surfaces on one vehicle's road (default: the road's).
+    fz_max_n : float, optional
+        Largest tabulated tire load [N] (default: 1.05 x half the weight of ``params``;
+        raise it for heavier per-vehicle parameters).
 
     Attributes
     ----------
@@ -379,12 +392,22 @@ class LongitudinalVehicle:
     fx_n, fz_n : numpy.ndarray
         Shape (n, 2): per-tire force and load [N] of the last step.
     re_m : float
-        Rolling radius [m].
+        Rolling radius [m] of ``params`` (per vehicle: ``vehicle_rows[:, 0]``).
+
+    Notes
+    -----
+    All vehicles share the tire table, the wheel inertia, the brakes and ``dt``; each has
+    its own road (``set_vehicle(i, road=...)``) and mass/geometry
+    (``set_vehicle(i, params=...)``). The compiled loop (:func:`_integrate`) is shared by
+    :class:`~envs.abs.ABSEnv` and :class:`~envs.abs_vec.ABSVecEnv`; :attr:`kernel_args`
+    is its argument tuple after ``(n_steps, consts, cmd)``.
     """
 
     def __init__(self, params: VehicleParams | None = None, road: RoadProfile | None = None,
                  n: int = 1, *, tire: MagicFormula | str | Path | None = None,
-                 dt: float = 1.0e-3, v_stop_mps: float = 1.0) -> None:
+                 dt: float = 1.0e-3, v_stop_mps: float = 1.0,
+                 surfaces: Sequence[str | Surface] | None = None,
+                 max_segments: int | None = None, fz_max_n: float | None = None) -> None:
         if not (0.0 < dt <= 1.0e-3):
             raise ValueError(f"physics step must be in (0, 1e-3] s (>= 1 kHz), got {dt}")
         if int(n) < 1:
@@ -398,9 +421,16 @@ class LongitudinalVehicle:
         self.dt = float(dt)
         self.v_stop_mps = float(v_stop_mps)
         self.re_m = self.params.rolling_radius_m(self.tire)
+        # tabulated surfaces: the road's, then the extra ones (by name, no repeats)
+        tab_surfaces = list(self.road.surfaces)
+        for s in surfaces or ():
+            s = get_surface(s)
+            if s.name not in [t.name for t in tab_surfaces]:
+                tab_surfaces.append(s)
+        self.table_surfaces: tuple[Surface, ...] = tuple(tab_surfaces)
         # every tire load fits: at most the whole weight on one axle
-        fz_max = 0.5 * self.params.mass_kg * G_MPS2 * 1.05
-        self.tire_table = TireTable(self.tire, self.road.mu_scales, fz_max_n=fz_max)
+        fz_max = 0.5 * self.params.mass_kg * G_MPS2 * 1.05 if fz_max_n is None else float(fz_max_n)
+        self.tire_table = TireTable(self.tire, [s.mf_mu_scale for s in tab_surfaces], fz_max_n=fz_max)
         self.brakes = BrakeHydraulics(self.params.brakes, self.n, self.dt)
         self._gains = self.params.brakes.gains_nm_per_pa
         self.x_m = np.zeros(self.n)
@@ -413,27 +443,103 @@ class LongitudinalVehicle:
         self.stop_time_s = np.full(self.n, np.nan)
         self.fx_n = np.zeros((self.n, 2))
         self.fz_n = np.zeros((self.n, 2))
+        # per-vehicle road (start distances padded with +inf, table indices) and rows
+        n_seg = len(self.road.surfaces) if max_segments is None else int(max_segments)
+        if n_seg < len(self.road.surfaces):
+            raise ValueError(f"max_segments={n_seg} is below the road's {len(self.road.surfaces)} surfaces")
+        self.road_starts_m = np.full((self.n, n_seg), np.inf)
+        self.road_table_idx = np.zeros((self.n, n_seg), dtype=np.int64)
+        self.vehicle_rows = np.zeros((self.n, 7))
+        self.vehicle_rows[:] = self._row(self.params)
+        for i in range(self.n):
+            self._set_road(i, self.road)
+        self._head = np.zeros(1, dtype=np.int64)    # delay-line head of the compiled loop
+        p, b, br, tt = self.params, self.params.brakes, self.brakes, self.tire_table
+        self.consts = np.array([
+            self.dt, p.wheel_inertia_kgm2, self.v_stop_mps,
+            br._alpha, br._dp_up, br._dp_down, b.p_max_pa,
+            b.gain_front_nm_per_pa, b.gain_rear_nm_per_pa, tt.ds, tt.dfz, tt.fz_max_n,
+        ])
+        self.kernel_args = (
+            self.road_starts_m, self.road_table_idx, self.vehicle_rows, tt._flat, tt.n_s, tt.n_fz,
+            br._buf, self._head, br.pressure_pa, self.x_m, self.vx_mps, self.ax_mps2, self.t_s,
+            self.omega_radps, self.stopped, self.stop_distance_m, self.stop_time_s,
+            self.fx_n, self.fz_n)
+
+    # -- per-vehicle configuration -----------------------------------------------------
+    def _row(self, p: VehicleParams) -> np.ndarray:
+        """Per-vehicle constants of the compiled loop: re, m, Fz_f, Fz_r static (axle),
+        m*h/L, rho*CdA/2, f_r*m*g."""
+        st = p.static_axle_loads_n
+        return np.array([p.rolling_radius_m(self.tire), p.mass_kg, st[0], st[1],
+                         p.mass_kg * p.cg_height_m / p.wheelbase_m,
+                         0.5 * p.air_density_kgm3 * p.drag_area_m2,
+                         p.rolling_resistance * p.mass_kg * G_MPS2])
+
+    def table_index(self, surface: str | Surface) -> int:
+        """Index of a surface in the tire table (ValueError if not tabulated)."""
+        name = get_surface(surface).name
+        for k, s in enumerate(self.table_surfaces):
+            if s.name == name:
+                return k
+        raise ValueError(f"surface {name!r} is not tabulated; pass it in surfaces=")
+
+    def _set_road(self, i: int, road: RoadProfile) -> None:
+        k = len(road.surfaces)
+        if k > self.road_starts_m.shape[1]:
+            raise ValueError(f"road has {k} surfaces, more than max_segments={self.road_starts_m.shape[1]}")
+        self.road_starts_m[i] = np.inf
+        self.road_starts_m[i, :k] = road.starts_m
+        self.road_table_idx[i] = 0
+        self.road_table_idx[i, :k] = [self.table_index(s) for s in road.surfaces]
+
+    def set_vehicle(self, i: int, *, road: RoadProfile | None = None,
+                    params: VehicleParams | None = None) -> None:
+        """Give vehicle ``i`` its own road and/or mass and geometry (takes effect now).
+
+        ``params`` may differ from the shared ones in mass, CG, wheelbase, radius, drag and
+        rolling resistance only: wheel inertia and brakes are shared (ValueError).
+        """
+        if road is not None:
+            self._set_road(i, road)
+        if params is not None:
+            if (params.wheel_inertia_kgm2 != self.params.wheel_inertia_kgm2
+                    or params.brakes != self.params.brakes):
+                raise ValueError("per-vehicle params must share wheel inertia and brakes")
+            if 0.5 * params.mass_kg * G_MPS2 > self.tire_table.fz_max_n:
+                raise ValueError(f"mass {params.mass_kg} kg too large for the tire table "
+                                 f"(fz_max_n={self.tire_table.fz_max_n:.0f} N)")
+            self.vehicle_rows[i] = self._row(params)
 
     # -- state -------------------------------------------------------------------------
-    def reset(self, v0_mps: float | np.ndarray) -> None:
-        """Start all vehicles at ``x = 0``, speed ``v0_mps`` [m/s], wheels free rolling.
+    def reset(self, v0_mps: float | np.ndarray, idx: np.ndarray | Sequence[int] | None = None) -> None:
+        """Start vehicles at ``x = 0``, speed ``v0_mps`` [m/s], wheels free rolling.
 
         Free rolling here means ``omega = v0/Re`` (slip 0), no brake pressure.
+        ``idx``: the vehicles to reset (default all; ``v0_mps`` broadcast to them).
         """
-        v0 = np.broadcast_to(np.asarray(v0_mps, dtype=float), (self.n,))
+        sel = slice(None) if idx is None else np.asarray(idx, dtype=np.intp)
+        m = self.n if idx is None else sel.size
+        v0 = np.broadcast_to(np.asarray(v0_mps, dtype=float), (m,))
         if np.any(~np.isfinite(v0)) or np.any(v0 <= self.v_stop_mps):
             raise ValueError(f"initial speed must be > v_stop = {self.v_stop_mps} m/s, got {v0}")
-        self.x_m[:] = 0.0
-        self.vx_mps[:] = v0
-        self.ax_mps2[:] = 0.0
-        self.t_s[:] = 0.0
-        self.omega_radps[:] = (v0 / self.re_m)[:, None]
-        self.stopped[:] = False
-        self.stop_distance_m[:] = np.nan
-        self.stop_time_s[:] = np.nan
-        self.brakes.reset(0.0)
-        self.fz_n[:] = self.params.axle_loads_n(self.ax_mps2) / 2.0
-        self.fx_n[:] = 0.0
+        rows = self.vehicle_rows[sel]
+        self.x_m[sel] = 0.0
+        self.vx_mps[sel] = v0
+        self.ax_mps2[sel] = 0.0
+        self.t_s[sel] = 0.0
+        self.omega_radps[sel] = (v0 / rows[:, 0])[:, None]
+        self.stopped[sel] = False
+        self.stop_distance_m[sel] = np.nan
+        self.stop_time_s[sel] = np.nan
+        if idx is None:
+            self.brakes.reset(0.0)
+            self._head[0] = 0
+        else:
+            self.brakes.pressure_pa[sel] = 0.0
+            self.brakes._buf[:, sel] = 0.0
+        self.fz_n[sel] = np.maximum(rows[:, 2:4], 0.0) / 2.0     # static loads, ax = 0
+        self.fx_n[sel] = 0.0
 
     @property
     def pressure_pa(self) -> np.ndarray:
@@ -446,12 +552,12 @@ class LongitudinalVehicle:
         ``(omega*Re - vx)/max(vx, v_stop)`` (the low-speed guard).
         """
         v = np.maximum(self.vx_mps, self.v_stop_mps)[:, None]
-        return (self.omega_radps * self.re_m - self.vx_mps[:, None]) / v
+        return (self.omega_radps * self.vehicle_rows[:, 0:1] - self.vx_mps[:, None]) / v
 
     def kinetic_energy_j(self) -> np.ndarray:
         """Translational plus wheel-spin kinetic energy [J], shape (n,)."""
         p = self.params
-        return (0.5 * p.mass_kg * self.vx_mps ** 2
+        return (0.5 * self.vehicle_rows[:, 1] * self.vx_mps ** 2
                 + p.wheel_inertia_kgm2 * np.sum(self.omega_radps ** 2, axis=1))
 
     # -- dynamics ----------------------------------------------------------------------
@@ -471,50 +577,45 @@ class LongitudinalVehicle:
         if not (np.all(np.isfinite(cmd)) and cmd.min() >= 0.0 and cmd.max() <= p_max):
             raise ValueError(f"brake pressure commands must be finite and in [0, {p_max}] Pa, "
                              f"got {cmd.tolist()}")
-        p, b, br, tt = self.params, self.params.brakes, self.brakes, self.tire_table
-        consts = np.array([
-            self.dt, self.re_m, p.wheel_inertia_kgm2, p.mass_kg,
-            0.5 * p.air_density_kgm3 * p.drag_area_m2, p.rolling_resistance * p.mass_kg * G_MPS2,
-            self.v_stop_mps, p.static_axle_loads_n[0], p.static_axle_loads_n[1],
-            p.mass_kg * p.cg_height_m / p.wheelbase_m,
-            br._alpha, br._dp_up, br._dp_down, p_max,
-            b.gain_front_nm_per_pa, b.gain_rear_nm_per_pa, tt.ds, tt.dfz, tt.fz_max_n,
-        ])
-        ok, br._head = _integrate(
-            int(n_steps), consts, cmd, np.asarray(self.road.starts_m, dtype=float),
-            tt._flat, tt.n_s, tt.n_fz, br._buf, br._head, br.pressure_pa,
-            self.x_m, self.vx_mps, self.ax_mps2, self.t_s, self.omega_radps, self.stopped,
-            self.stop_distance_m, self.stop_time_s, self.fx_n, self.fz_n)
+        ok = _integrate(int(n_steps), self.consts, cmd, *self.kernel_args)
+        self.brakes._head = int(self._head[0])
         if not ok:
-            raise ValueError(f"a tire load exceeded the tire table's {tt.fz_max_n:.0f} N")
+            raise ValueError(f"a tire load exceeded the tire table's {self.tire_table.fz_max_n:.0f} N")
 
 
 @njit(cache=True)
-def _integrate(n_steps, c, cmd, starts, table, n_s, n_fz, buf, head, pres,
+def _integrate(n_steps, c, cmd, starts, road_k, rows, table, n_s, n_fz, buf, head, pres,
                x, v, ax, t, omega, stopped, stop_x, stop_t, fx_out, fz_out):  # pragma: no cover
     """Compiled physics loop (the equations of the module docstring), in place.
 
-    Returns (ok, new delay-line head); ok is False when a load left the tire table.
+    ``starts``/``road_k`` (n, k): each vehicle's surface start distances (+inf padded)
+    and table indices; ``rows`` (n, 7): see :meth:`LongitudinalVehicle._row`;
+    ``head`` (1,): the delay line's head, advanced in place. Returns False when a load
+    left the tire table.
     """
-    dt, re, inertia, m, k_drag, f_roll, v_stop = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
-    st_f, st_r, k_transfer = c[7], c[8], c[9]
-    alpha, dp_up, dp_down, p_max = c[10], c[11], c[12], c[13]
-    ds, dfz, fz_max = c[16], c[17], c[18]
-    gains = (c[14], c[15])
+    dt, inertia, v_stop = c[0], c[1], c[2]
+    alpha, dp_up, dp_down, p_max = c[3], c[4], c[5], c[6]
+    ds, dfz, fz_max = c[9], c[10], c[11]
+    gains = (c[7], c[8])
     n = x.shape[0]
+    n_seg = starts.shape[1]
     n_buf = buf.shape[0]
+    h = head[0]
     for _ in range(n_steps):
-        read = (head + 1) % n_buf
+        read = (h + 1) % n_buf
         for i in range(n):
             for a in range(2):
-                buf[head, i, a] = cmd[i, a]
+                buf[h, i, a] = cmd[i, a]
         for i in range(n):
             if stopped[i]:
                 continue
+            re, m, st_f, st_r = rows[i, 0], rows[i, 1], rows[i, 2], rows[i, 3]
+            k_transfer, k_drag, f_roll = rows[i, 4], rows[i, 5], rows[i, 6]
             # surface under the car
-            k = 0
-            while k + 1 < starts.shape[0] and x[i] >= starts[k + 1]:
-                k += 1
+            kk = 0
+            while kk + 1 < n_seg and x[i] >= starts[i, kk + 1]:
+                kk += 1
+            k = road_k[i, kk]
             vi = v[i]
             vg = max(vi, v_stop)
             dfz_i = k_transfer * ax[i]
@@ -528,7 +629,8 @@ def _integrate(n_steps, c, cmd, starts, table, n_s, n_fz, buf, head, pres,
                 fz = (st_f - dfz_i if a == 0 else st_r + dfz_i) * 0.5
                 fz = max(fz, 0.0)
                 if fz > fz_max:
-                    return False, head
+                    head[0] = h
+                    return False
                 s = (omega[i, a] * re - vi) / vg
                 u = (min(max(s, -1.0), 1.0) + 1.0) / ds
                 iu = min(int(u), n_s - 2)
@@ -562,8 +664,9 @@ def _integrate(n_steps, c, cmd, starts, table, n_s, n_fz, buf, head, pres,
                 stop_x[i] = x[i] + vn * vn / (2.0 * decel)
                 stop_t[i] = t[i] + vn / decel
                 stopped[i] = True
-        head = read
-    return True, head
+        h = read
+    head[0] = h
+    return True
 
 
 # ---------------------------------------------------------------------------------------

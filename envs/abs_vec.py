@@ -1,0 +1,312 @@
+"""Batched ``tirenet/ABS-v0`` for training: a stable-baselines3 ``VecEnv`` of n vehicles.
+
+:class:`ABSVecEnv` runs ``num_envs`` cars of :class:`envs.abs.ABSEnv` in one compiled
+call per control step (:func:`envs.abs.step_kernel`, which runs the physics loop of
+:class:`tirenet.vehicle.LongitudinalVehicle`: the same kernels as ABS-v0, not a copy).
+Observation and action spaces, reward, termination and truncation are those of ABS-v0.
+
+Differences from a ``DummyVecEnv`` of ABS-v0:
+
+- each vehicle is reset automatically when its episode ends, SB3 style: ``dones[i]`` is
+  True, ``infos[i]["terminal_observation"]`` holds its last observation,
+  ``infos[i]["TimeLimit.truncated"]`` tells truncation, and ``obs[i]`` is the first
+  observation of the next episode;
+- the conditions of each episode (surface, jump-mu road, initial speed, mass) are drawn
+  per vehicle (domain randomisation) from a ``numpy.random.Generator`` seeded by
+  ``seed()`` (or ``seed=``), which also draws the sensor noise;
+- ``friction_info`` is ``"none"`` or ``"oracle"`` (the estimator of ``"estimated"``
+  is not batched: use :class:`~envs.abs.ABSEnv`);
+- infos are empty dicts except at an episode's end (``terminal_observation``,
+  ``TimeLimit.truncated``, ``stopping_distance_m``, ``stopping_time_s``, ``conditions``),
+  and there is no ``bound_m`` per step (see :meth:`ABSVecEnv.bound`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnv
+
+from envs.abs import (
+    _ACCEL_RANGE_G,
+    _MU_RANGE,
+    _SPEED_RANGE,
+    FRICTION_MODES,
+    N_OUT,
+    O_REWARD,
+    O_STOPT,
+    O_STOPX,
+    O_TERM,
+    O_TRUNC,
+    env_constants,
+    step_kernel,
+)
+from tirenet.tire.surfaces import SURFACES
+from tirenet.vehicle.longitudinal import (
+    G_MPS2,
+    LongitudinalVehicle,
+    RoadProfile,
+    VehicleParams,
+    stopping_bound,
+)
+
+__all__ = ["ABSVecEnv", "CATALOGUE"]
+
+CATALOGUE = ("dry_asphalt", "wet_asphalt", "gravel", "packed_snow", "ice")
+"""The default surfaces drawn by :class:`ABSVecEnv`."""
+
+Range = float | tuple[float, float]
+
+
+def _draw(rng: np.random.Generator, r: Range | None) -> float | None:
+    if r is None:
+        return None
+    if isinstance(r, (int, float)):
+        return float(r)
+    lo, hi = r
+    return float(rng.uniform(lo, hi)) if hi > lo else float(lo)
+
+
+class ABSVecEnv(VecEnv):
+    """``num_envs`` ABS-v0 vehicles in one numba kernel, as an SB3 ``VecEnv``.
+
+    Parameters
+    ----------
+    num_envs : int
+    surfaces : sequence of str
+        Surfaces drawn (uniformly) for the start of each episode.
+    jump_prob : float
+        Probability of a jump-mu road per episode.
+    surfaces_after : sequence of str
+        Surfaces drawn for after the jump (default: ``surfaces``).
+    jump_at_m : float or (lo, hi)
+        Jump distance [m] (uniform in the range).
+    v0_kmh : float or (lo, hi)
+        Initial speed [km/h] (uniform in the range).
+    mass_kg : float, (lo, hi) or None
+        Vehicle mass [kg] (uniform); None keeps ``vehicle``'s. The axle loads, the load
+        transfer, rolling resistance and the rolling radius follow the mass.
+    sampler : callable, optional
+        ``sampler(rng, i) -> dict`` replacing the draws above; keys ``surface``,
+        ``surface_after`` (None for a uniform road), ``jump_at_m``, ``v0_kmh``,
+        ``mass_kg`` (None: the base vehicle's). The per-vehicle randomisation hook.
+    max_mass_kg : float, optional
+        Heaviest mass the tire table must carry (default: the largest of ``mass_kg`` and
+        the base vehicle's; set it when a ``sampler`` draws heavier cars).
+    friction_info : {"none", "oracle"}
+    seed : int, optional
+        Seeds the generator (as :meth:`seed`).
+    assumed_mu, speed_noise_mps, accel_noise_mps2, substeps, physics_dt, max_time_s,
+    lock_penalty, v_stop_mps, vehicle, tire
+        As in :class:`~envs.abs.ABSEnv`.
+    """
+
+    def __init__(self, num_envs: int = 256, *, surfaces: Sequence[str] = CATALOGUE,
+                 jump_prob: float = 0.0, surfaces_after: Sequence[str] | None = None,
+                 jump_at_m: Range = (5.0, 30.0), v0_kmh: Range = (60.0, 120.0),
+                 mass_kg: Range | None = None, max_mass_kg: float | None = None,
+                 sampler: Callable[[np.random.Generator, int], dict[str, Any]] | None = None,
+                 friction_info: str = "none", seed: int | None = None, assumed_mu: float = 0.8,
+                 speed_noise_mps: float = 0.05, accel_noise_mps2: float = 0.05,
+                 substeps: int = 10, physics_dt: float = 1.0e-3, max_time_s: float = 10.0,
+                 lock_penalty: float = 0.5, v_stop_mps: float = 1.0,
+                 vehicle: VehicleParams | None = None, tire: Any = None) -> None:
+        n = int(num_envs)
+        if n < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        if friction_info not in FRICTION_MODES:
+            raise ValueError(f"friction_info must be one of {FRICTION_MODES}, got {friction_info!r}")
+        if friction_info == "estimated":
+            raise ValueError("friction_info='estimated' is not batched; use envs.abs.ABSEnv")
+        surfaces_after = tuple(surfaces if surfaces_after is None else surfaces_after)
+        for name in (*surfaces, *surfaces_after):
+            if name not in SURFACES:
+                raise ValueError(f"{name!r} is not a catalogue surface; known: {', '.join(SURFACES)}")
+        if not 0.0 <= jump_prob <= 1.0:
+            raise ValueError(f"jump_prob must be in [0, 1], got {jump_prob}")
+        if not (0.0 < assumed_mu <= _MU_RANGE):
+            raise ValueError(f"assumed_mu must be in (0, {_MU_RANGE}], got {assumed_mu}")
+        if int(substeps) < 1 or not max_time_s > 0:
+            raise ValueError("substeps must be >= 1 and max_time_s > 0")
+        self.surfaces, self.surfaces_after = tuple(surfaces), surfaces_after
+        self.jump_prob, self.jump_at_m, self.v0_kmh, self.mass_kg = jump_prob, jump_at_m, v0_kmh, mass_kg
+        self.sampler = sampler
+        self.mode = friction_info
+        self.assumed_mu = float(assumed_mu)
+        self.base_params = vehicle or VehicleParams()
+        masses = [self.base_params.mass_kg]
+        if mass_kg is not None:
+            masses += list(np.atleast_1d(mass_kg))
+        self._mass_cap = max(masses) if max_mass_kg is None else float(max_mass_kg)
+        self.vehicle = LongitudinalVehicle(
+            self.base_params, RoadProfile.uniform(self.surfaces[0]), n, tire=tire, dt=physics_dt,
+            v_stop_mps=v_stop_mps, surfaces=sorted(set(self.surfaces) | set(surfaces_after)),
+            max_segments=2, fz_max_n=0.5 * self._mass_cap * G_MPS2 * 1.05)
+        veh = self.vehicle
+        self.substeps = int(substeps)
+        self.dt = self.substeps * veh.dt
+        self.p_max = self.base_params.brakes.p_max_pa
+        self.max_time_s = float(max_time_s)
+        # peak force per tabulated surface on the load grid (for the oracle at any mass)
+        tt = veh.tire_table
+        self._peak_rows = []
+        for k in range(len(veh.table_surfaces)):
+            neg = tt.table[k][:, : tt.n_s // 2 + 1]
+            self._peak_rows.append(-neg[np.arange(tt.n_fz), np.argmin(neg, axis=1)])
+
+        self.render_mode = None
+        low = np.array([0, 0, 0, -_ACCEL_RANGE_G, 0, 0, 0, 0, 0, 0], dtype=np.float32)
+        high = np.array([_SPEED_RANGE] * 3 + [_ACCEL_RANGE_G, 1, 1, _MU_RANGE, 1, 1, 1], dtype=np.float32)
+        super().__init__(n, spaces.Box(low, high, dtype=np.float32),
+                         spaces.Box(-1.0, 1.0, (2,), np.float32))
+        self._onehot = np.eye(3, dtype=np.float32)[FRICTION_MODES.index(self.mode)]
+        self._env_consts = env_constants(self.p_max, speed_noise_mps, accel_noise_mps2,
+                                         lock_penalty, max_time_s, self.dt, self.mode)
+        self._v0 = np.zeros(n)
+        self._mu_tab = np.zeros((n, 2))
+        self._out = np.zeros(N_OUT * n)
+        self._obs = np.zeros((n, 10), dtype=np.float32)
+        self._zero_actions = np.zeros(2 * n)
+        self._actions: np.ndarray | None = None
+        self.conditions: list[dict[str, Any]] = [{} for _ in range(n)]
+        self._rng = np.random.default_rng(seed)
+        self._ready = False
+
+    # -- episodes ----------------------------------------------------------------------
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Re-seed the generator of the randomisation and the noise (now)."""
+        self._rng = np.random.default_rng(seed)
+        return [seed] * self.num_envs
+
+    def _sample(self, i: int) -> dict[str, Any]:
+        rng = self._rng
+        if self.sampler is not None:
+            c = dict(self.sampler(rng, i))
+            c.setdefault("surface_after", None)
+            c.setdefault("jump_at_m", None)
+            c.setdefault("mass_kg", None)
+            return c
+        surface = self.surfaces[int(rng.integers(len(self.surfaces)))]
+        after, at = None, None
+        if self.jump_prob > 0 and rng.random() < self.jump_prob:
+            after = self.surfaces_after[int(rng.integers(len(self.surfaces_after)))]
+            at = _draw(rng, self.jump_at_m)
+        return {"surface": surface, "surface_after": after, "jump_at_m": at,
+                "v0_kmh": _draw(rng, self.v0_kmh), "mass_kg": _draw(rng, self.mass_kg)}
+
+    def _start(self, idx: Sequence[int]) -> None:
+        """New conditions and initial state for vehicles ``idx`` (not yet measured)."""
+        veh = self.vehicle
+        v0s = []
+        for i in idx:
+            c = self._sample(i)
+            v0 = float(c["v0_kmh"]) / 3.6
+            if not (math.isfinite(v0) and v0 > veh.v_stop_mps):
+                raise ValueError(f"v0_kmh must be above v_stop, got {c['v0_kmh']}")
+            road = (RoadProfile.uniform(c["surface"]) if c["surface_after"] is None
+                    else RoadProfile.jump(c["surface"], c["surface_after"], float(c["jump_at_m"])))
+            params = (self.base_params if c["mass_kg"] is None
+                      else replace(self.base_params, mass_kg=float(c["mass_kg"])))
+            veh.set_vehicle(i, road=road, params=params)
+            if self.mode == "oracle":
+                fz_ref = params.mass_kg * G_MPS2 / 4.0
+                tt = veh.tire_table
+                mus = [float(np.interp(fz_ref, tt.fz_grid, self._peak_rows[veh.table_index(s)]) / fz_ref)
+                       for s in road.surfaces]
+            else:
+                mus = [self.assumed_mu] * len(road.surfaces)
+            self._mu_tab[i] = mus[-1]
+            self._mu_tab[i, :len(mus)] = mus
+            self._v0[i] = v0
+            self.conditions[i] = c
+            v0s.append(v0)
+        veh.reset(np.array(v0s), idx=np.asarray(idx, dtype=np.intp))
+
+    def _measure(self, n_steps: int, actions: np.ndarray, sel: np.ndarray | None) -> np.ndarray:
+        veh = self.vehicle
+        noise = self._rng.standard_normal((self.num_envs, 2))
+        obs = np.empty((self.num_envs, 10), dtype=np.float32)
+        if sel is not None:                     # keep the others' observations
+            obs[:] = self._obs
+        code = step_kernel(n_steps, actions, noise, 0, self._env_consts, self._v0, self._mu_tab,
+                           self._onehot, obs.reshape(-1), self._out, veh.consts, *veh.kernel_args)
+        if code == 1:
+            raise ValueError("actions must be finite and in [-1, 1], shape (num_envs, 2)")
+        if code:
+            raise ValueError(f"a tire load exceeded the tire table's {veh.tire_table.fz_max_n:.0f} N")
+        if sel is not None:
+            keep = np.ones(self.num_envs, dtype=bool)
+            keep[sel] = False
+            obs[keep] = self._obs[keep]
+        return obs
+
+    def reset(self) -> np.ndarray:
+        """Reset every vehicle (new conditions); returns the observations (n, 10)."""
+        self._start(range(self.num_envs))
+        self._obs = self._measure(0, self._zero_actions, None)
+        self._ready = True
+        self.reset_infos = [{"conditions": c} for c in self.conditions]
+        return self._obs.copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self):
+        if not self._ready:
+            raise RuntimeError("call reset() before step()")
+        n = self.num_envs
+        a = np.asarray(self._actions)
+        if a.size != 2 * n or a.dtype.kind not in "fiu":
+            raise ValueError(f"actions must have shape ({n}, 2), got {a.shape}")
+        obs = self._measure(self.substeps, a.reshape(-1), None)
+        out = self._out.reshape(n, N_OUT)
+        rewards = out[:, O_REWARD].astype(np.float32)
+        term = out[:, O_TERM] > 0.0
+        trunc = out[:, O_TRUNC] > 0.0
+        dones = term | trunc
+        infos: list[dict[str, Any]] = [{} for _ in range(n)]
+        if dones.any():
+            done_idx = np.flatnonzero(dones)
+            for i in done_idx:
+                infos[i] = {"terminal_observation": obs[i].copy(),
+                            "TimeLimit.truncated": bool(trunc[i] and not term[i]),
+                            "stopping_distance_m": float(out[i, O_STOPX]) if term[i] else float("nan"),
+                            "stopping_time_s": float(out[i, O_STOPT]) if term[i] else float("nan"),
+                            "conditions": self.conditions[i]}
+            self._obs = obs
+            self._start(done_idx)
+            obs = self._measure(0, self._zero_actions, done_idx)
+        self._obs = obs
+        return obs.copy(), rewards, dones, infos
+
+    def bound(self, i: int) -> float:
+        """Stopping-distance bound [m] of vehicle ``i``'s current episode (as ABS-v0's ``bound_m``)."""
+        c = self.conditions[i]
+        road = (RoadProfile.uniform(c["surface"]) if c["surface_after"] is None
+                else RoadProfile.jump(c["surface"], c["surface_after"], float(c["jump_at_m"])))
+        params = (self.base_params if c["mass_kg"] is None
+                  else replace(self.base_params, mass_kg=float(c["mass_kg"])))
+        one = LongitudinalVehicle(params, road, 1, tire=self.vehicle.tire, dt=self.vehicle.dt,
+                                  v_stop_mps=self.vehicle.v_stop_mps)
+        return stopping_bound(one, float(c["v0_kmh"]) / 3.6).distance_m
+
+    # -- VecEnv plumbing (one batched env: attributes are the batch's) ------------------
+    def close(self) -> None:
+        pass
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        return [getattr(self, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]

@@ -1,0 +1,107 @@
+"""The batched ABS env (envs.abs_vec.ABSVecEnv) as an SB3 VecEnv, against ABS-v0."""
+
+import numpy as np
+import pytest
+
+from envs.abs import ABSEnv
+from envs.abs_vec import ABSVecEnv
+from tirenet.vehicle import VehicleParams
+
+COND = dict(surface="dry_asphalt", surface_after="packed_snow", jump_at_m=12.0, v0_kmh=90.0, mass_kg=1650.0)
+
+
+def _sampler(rng, i):
+    if i == 3:
+        return COND
+    return dict(surface="wet_asphalt", v0_kmh=float(rng.uniform(50, 100)), mass_kg=float(rng.uniform(1300, 1700)))
+
+
+@pytest.mark.parametrize("mode", ["none", "oracle"])
+def test_vehicle_reproduces_single_env(mode):
+    venv = ABSVecEnv(6, sampler=_sampler, speed_noise_mps=0.0, accel_noise_mps2=0.0,
+                     friction_info=mode, seed=1, max_mass_kg=1700.0)
+    single = ABSEnv(surface="dry_asphalt", surface_after="packed_snow", jump_at_m=12.0, v0_kmh=90.0,
+                    vehicle=VehicleParams(mass_kg=1650.0), speed_noise_mps=0.0, accel_noise_mps2=0.0,
+                    friction_info=mode)
+    o1, _ = single.reset(seed=0)
+    ov = venv.reset()
+    np.testing.assert_array_equal(o1, ov[3])
+    rng = np.random.default_rng(5)
+    sv, vv = single.vehicle, venv.vehicle
+    for _ in range(2000):
+        a = rng.uniform(-1, 1, (6, 2)).astype(np.float32)
+        o1, r1, te, tr, info = single.step(a[3])
+        ov, rv, dv, iv = venv.step(a)
+        obs = iv[3]["terminal_observation"] if dv[3] else ov[3]
+        np.testing.assert_allclose(o1, obs, rtol=0, atol=1e-9)
+        assert abs(r1 - float(rv[3])) < 1e-5 * max(1.0, abs(r1))        # float32 rewards
+        assert dv[3] == (te or tr)
+        if te or tr:
+            assert iv[3]["stopping_distance_m"] == pytest.approx(info["stopping_distance_m"], abs=1e-9)
+            assert iv[3]["TimeLimit.truncated"] == (tr and not te)
+            break
+        for name in ("x_m", "vx_mps", "ax_mps2", "t_s"):
+            assert abs(getattr(sv, name)[0] - getattr(vv, name)[3]) <= 1e-9
+        np.testing.assert_allclose(sv.omega_radps[0], vv.omega_radps[3], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(sv.pressure_pa[0], vv.pressure_pa[3], rtol=1e-12, atol=1e-6)
+    assert te
+    # the bound of the episode is ABS-v0's
+    venv2 = ABSVecEnv(6, sampler=_sampler, seed=1, max_mass_kg=1700.0)
+    venv2.reset()
+    assert venv2.bound(3) == pytest.approx(info["bound_m"], rel=1e-12)
+
+
+def test_autoreset_spaces_and_seeding():
+    def run(seed):
+        venv = ABSVecEnv(16, seed=seed, jump_prob=0.5, mass_kg=(1300.0, 1800.0), friction_info="oracle",
+                         surfaces=("dry_asphalt", "wet_asphalt"), v0_kmh=(30.0, 60.0))
+        obs = venv.reset()
+        assert obs.shape == (16, 10) and obs.dtype == np.float32
+        out, n_done = [obs], 0
+        for _ in range(400):
+            obs, r, d, infos = venv.step(np.ones((16, 2), dtype=np.float32))   # full braking
+            assert r.shape == (16,) and d.dtype == bool and len(infos) == 16
+            for i in np.flatnonzero(d):
+                term = infos[i]["terminal_observation"]
+                assert venv.observation_space.contains(term)
+                assert np.isfinite(infos[i]["stopping_distance_m"]) or infos[i]["TimeLimit.truncated"]
+                assert obs[i, 2] > 0.5          # a fresh episode at speed
+                n_done += 1
+            assert all(venv.observation_space.contains(o) for o in obs)
+            out.append(obs)
+        assert n_done > 16
+        return np.array(out), [c["surface"] for c in venv.conditions]
+
+    a, sa = run(3)
+    b, sb = run(3)
+    c, _ = run(4)
+    np.testing.assert_array_equal(a, b)
+    assert sa == sb and not np.array_equal(a, c)
+
+
+def test_bad_inputs():
+    with pytest.raises(ValueError):
+        ABSVecEnv(4, friction_info="estimated")
+    with pytest.raises(ValueError):
+        ABSVecEnv(4, surfaces=("tarmac",))
+    venv = ABSVecEnv(4, seed=0)
+    venv.reset()
+    with pytest.raises(ValueError):
+        venv.step(np.full((4, 2), 2.0, dtype=np.float32))
+    with pytest.raises(ValueError):
+        venv.step(np.zeros((3, 2), dtype=np.float32))
+
+
+def test_sb3_vecenv_checks_and_ppo_smoke():
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecCheckNan, VecMonitor
+
+    venv = VecMonitor(VecCheckNan(ABSVecEnv(16, seed=0, jump_prob=0.3), raise_exception=True))
+    assert venv.get_attr("render_mode") == [None] * 16
+    assert venv.env_is_wrapped(object) == [False] * 16
+    obs = venv.reset()
+    assert venv.observation_space.contains(obs[0]) and venv.action_space.shape == (2,)
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(256)
+    act, _ = model.predict(obs, deterministic=True)
+    assert act.shape == (16, 2)
