@@ -13,7 +13,7 @@ def test_edges_within_tolerance_of_truth(surface, kmh):
     run, tr = simulate_run(RunConditions(surface, kmh / 3.6), np.random.default_rng(1), n_rev=6)
     res = process_run(run.radial, run.circumferential, run.fs_hz, speed_mps=kmh / 3.6,
                       spectrogram=True)
-    assert res.n_accepted >= (2 if surface == "gravel" else 4)  # gravel: stone dips reject some
+    assert res.n_accepted >= 5  # all complete revolutions, gravel too (stone gaps merged)
     for est, true in ((res.leading_idx, tr.leading_idx), (res.trailing_idx, tr.trailing_idx)):
         err = np.array([np.min(np.abs(true - x)) for x in est]) / run.fs_hz
         assert err.max() < TOL_S
@@ -57,4 +57,32 @@ def test_cost_per_revolution():
     t0 = time.perf_counter()
     res = process_run(run.radial, run.circumferential, run.fs_hz, spectrogram=True)
     per_rev = (time.perf_counter() - t0) / res.n_accepted
-    assert per_rev < 0.02  # generous on a shared machine; typical ~1-2 ms
+    assert per_rev < 0.02  # generous on a shared machine; typical ~2 ms
+
+
+def test_merge_gaps_and_kinematic_fix():
+    from tirenet.sensing.dsp import _kinematic_fix, _merge_gaps
+
+    s, e = _merge_gaps(np.array([0, 12, 100]), np.array([10, 20, 110]), 5)
+    assert s.tolist() == [0, 100] and e.tolist() == [20, 110]
+    pos = 50.0 + 1000.0 * np.arange(6)
+    pos[3] += 40.0                                  # a stone taken for the edge peak
+    fixed, mask = _kinematic_fix(pos, 1000.0, 10.0)
+    assert mask.tolist() == [False, False, False, True, False, False]
+    assert fixed[3] == pytest.approx(3050.0)
+
+
+def test_synchronous_average_removes_deformation_at_high_speed():
+    # nominal tire, smooth road, 130 km/h: the deformation peaks dominate the raw window
+    run, _ = simulate_run(RunConditions("smooth_asphalt", 130 / 3.6), np.random.default_rng(4),
+                          n_rev=8, nuisance=False)
+    kw = dict(speed_mps=130 / 3.6)
+    raw = process_run(run.radial, run.circumferential, run.fs_hz, sync=False, **kw)
+    syn = process_run(run.radial, run.circumferential, run.fs_hz, **kw)
+    assert syn.levels["sync"].all() and not raw.levels["sync"].any()
+    assert np.median(syn.levels["c_low_n"]) < 0.5 * np.median(raw.levels["c_low_n"])
+    # the residual's high band: same order as the texture part alone (below the raw one)
+    assert np.median(syn.levels["c_high_n"]) < np.median(raw.levels["c_high_n"])
+    # spectrogram keeps its shape and meaning (raw circumferential signal)
+    syn2 = process_run(run.radial, run.circumferential, run.fs_hz, spectrogram=True, **kw)
+    assert syn2.spectrogram.shape == (syn2.n_accepted, 32, 16)

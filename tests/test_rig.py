@@ -39,16 +39,19 @@ def test_signal_dtype_and_randomness_through_generator():
     assert not np.array_equal(a.circumferential, c.circumferential)
 
 
-def _ratio(surface, seed, **kw):
+def _level(surface, seed, key, **kw):
     run, _ = _sim(surface, seed=seed, **kw)
     res = process_run(run.radial, run.circumferential, run.fs_hz, speed_mps=60 / 3.6)
-    return np.median(res.levels["c_R"])
+    return np.median(res.levels[key])
 
 
-def test_ratio_rises_on_wet():
-    dry = [_ratio("regular_asphalt", s) for s in range(3)]
-    wet = [_ratio("wet_asphalt", s) for s in range(3)]
-    assert np.median(wet) > 1.05 * np.median(dry)  # a rise; its size rests on WATER_GAIN (ours)
+def test_wet_raises_the_high_frequency_levels():
+    # after the synchronous-average subtraction the 600-2500 Hz band is texture-dominated;
+    # the water noise shows most in 2.5-5 kHz (its size rests on WATER_GAIN, ours)
+    for key, rise in (("c_high_n", 1.0), ("c_top_n", 1.1), ("c_Rtop", 1.1)):
+        dry = [_level("regular_asphalt", s, key) for s in range(3)]
+        wet = [_level("wet_asphalt", s, key) for s in range(3)]
+        assert np.median(wet) > rise * np.median(dry), key
 
 
 def test_stick_slip_energy_grows_with_slip():

@@ -42,7 +42,8 @@ from tirenet.tire.surfaces import SURFACES
 
 __all__ = ["FuzzyRules", "FuzzyClassifier", "DEFAULT_INPUTS", "DEFAULT_CONDITIONS"]
 
-DEFAULT_INPUTS = ("c_low_n", "c_high_n", "r_low_n", "r_high_n")
+# both axes, three bands (the 2.5-5 kHz band: see tirenet.sensing.dsp.TOP_BAND)
+DEFAULT_INPUTS = ("c_low_n", "c_high_n", "c_top_n", "r_low_n", "r_high_n", "r_top_n")
 DEFAULT_CONDITIONS = ("speed_mps",)
 
 

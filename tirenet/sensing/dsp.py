@@ -11,7 +11,12 @@ Pipeline (:func:`process_run`), everything from the signal itself, never from a 
    (1 kHz) circumferential signal (opposite-sign peaks at entry and exit), sub-sample by
    parabolic interpolation.  The peak polarity is learned from the run (sensor
    orientation differs between rigs).
-   Dips shorter than 25 % of the contact dips (stone impacts, spikes) are ignored.
+   Drops split by gaps shorter than ``MERGE_GAP`` of a contact drop (stone impacts push
+   the radial signal back up inside the patch) are merged first; dips shorter than 25 %
+   of the contact dips (stone impacts, spikes) are ignored.  The circumferential low-pass
+   for the edge peaks is ``EDGE_LP_CYCLES / t_contact`` (measured, <= 1 kHz).  Edges off
+   the run's constant-speed line (Theil-Sen over revolutions) by more than ``EDGE_TOL``
+   of the contact time are replaced by the line (``levels["edge_fixed"]``).
 3. Rejection, counted by reason in ``result.rejected``: ``incomplete`` (revolution runs
    off the record), ``nan`` (non-finite samples), ``edge_count`` (not exactly one
    contact drop in the revolution), ``period`` (period off the run's median by > 10 %,
@@ -21,11 +26,21 @@ Pipeline (:func:`process_run`), everything from the signal itself, never from a 
    or of the wrong sign).
 4. Pre-trailing window by angle: ``[TE - pre_deg, TE + post_deg]`` converted to samples
    with the measured revolution period.
-5. Band levels: each revolution is band-pass filtered as a whole (Butterworth, order 4,
-   ``sosfiltfilt``), then the RMS is taken inside the window (field-notes: the window is
-   too short to resolve the low band by itself).  ``R = high/low``; levels are also given
-   normalised by the measured centripetal level.
-6. Optional fixed-size log-power spectrogram of the pre-trailing region (numpy STFT).
+5. Synchronous average (``sync=True``, >= 2 accepted revolutions): the revolutions are
+   resampled at the trailing edge (sub-sample, Keys cubic) and their mean, the
+   deterministic per-revolution waveform (deformation and edge peaks, edge-driven modes,
+   gravity, pitch sequence), is subtracted; the residual is scaled by sqrt(N/(N-1)).
+   Band levels then measure vibration, not the deformation peak, and the band-pass
+   filters no longer ring from the peaks into the window (``levels["sync"]`` says
+   whether it was applied).
+6. Band levels: the residual around the window ([TE - pre - 90 deg, TE + 45 deg]) is
+   band-pass filtered (Butterworth, order 4, ``sosfiltfilt``), then the RMS is taken
+   inside the window (field-notes: the window is too short to resolve the low band by
+   itself).  Bands: low, high and optional ``top`` (2.5-5 kHz, ``TOP_BAND``).
+   ``R = high/low``, ``Rtop = top/high``; ``*_n`` = level / measured centripetal level,
+   ``*_t`` = level / a_c^(1.75/2) (texture speed law, Sandberg & Ejsmont 2002).
+7. Optional fixed-size log-power spectrogram of the pre-trailing region (numpy STFT) of
+   the raw circumferential signal (unchanged by the synchronous average).
 """
 
 from __future__ import annotations
@@ -40,10 +55,16 @@ __all__ = ["RevolutionFeatures", "process_run", "welch_psd", "pretrailing_spectr
            "DEFAULT_BANDS", "FEATURE_NAMES"]
 
 DEFAULT_BANDS = ((10.0, 500.0), (600.0, 2500.0))
-# pre-trailing window [TE - 12 deg, TE - 3 deg] (ours): ends before the trailing-edge
-# peak, whose own spectrum would leak into the high band at high speed
-PRE_DEG = 12.0
-POST_DEG = -3.0
+# pre-trailing window [TE - 16 deg, TE - 1 deg] (ours): with the deformation waveform
+# subtracted it can reach close to the edge; longer windows average more vibration
+PRE_DEG = 16.0
+POST_DEG = -1.0
+TOP_BAND = (2500.0, 5000.0)   # optional third band (None: off)
+EDGE_TOL = 0.05              # edge off the kinematic line by > 5 % of t_c: replaced
+EDGE_LP_CYCLES = 3.0          # edge low-pass corner x contact time (ours)
+MERGE_GAP = 0.35              # merge contact drops split by gaps < 35 % of a drop (ours)
+SYNC_MIN_REV = 2              # revolutions needed for the synchronous average
+TEXTURE_SPEED_EXP = 1.75      # tire/road noise speed law (Sandberg & Ejsmont 2002)
 FEATURE_NAMES = ("c_low_n", "c_high_n", "c_R", "r_low_n", "r_high_n", "r_R")
 
 
@@ -88,6 +109,67 @@ def _runs(mask: np.ndarray):
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
+def _merge_gaps(starts: np.ndarray, ends: np.ndarray, max_gap: float):
+    """Merge consecutive [start, end) runs whose gap is shorter than ``max_gap`` samples."""
+    if len(starts) < 2:
+        return starts, ends
+    gap = starts[1:] - ends[:-1]
+    new = np.concatenate([[True], gap >= max_gap])   # a run that starts a merged group
+    grp = np.cumsum(new) - 1
+    s_out = starts[new]
+    e_out = np.zeros(len(s_out), dtype=ends.dtype)
+    np.maximum.at(e_out, grp, ends)
+    return s_out, e_out
+
+
+def _keys_cubic(x: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """Values of ``x`` at fractional positions ``pos`` (Keys cubic convolution, a = -0.5)."""
+    i0 = np.floor(pos).astype(np.int64)
+    t = pos - i0
+    n = len(x)
+    xm = x[np.clip(i0 - 1, 0, n - 1)]
+    x0 = x[np.clip(i0, 0, n - 1)]
+    x1 = x[np.clip(i0 + 1, 0, n - 1)]
+    x2 = x[np.clip(i0 + 2, 0, n - 1)]
+    return x0 + 0.5 * t * (x1 - xm + t * (2 * xm - 5 * x0 + 4 * x1 - x2
+                                          + t * (3 * (x0 - x1) + x2 - xm)))
+
+
+def _common_period(le: np.ndarray, te: np.ndarray, period: float) -> float:
+    """Revolution period [samples]: median pairwise slope of both edges over revolutions."""
+    sl = []
+    for pos in (le, te):
+        rev = np.round((pos - pos[0]) / period)
+        i, j = np.triu_indices(len(pos), 1)
+        ok = rev[j] != rev[i]
+        sl.append((pos[j] - pos[i])[ok] / (rev[j] - rev[i])[ok])
+    sl = np.concatenate(sl)
+    return float(np.median(sl)) if len(sl) else float(period)
+
+
+def _kinematic_fix(pos: np.ndarray, period: float, tol: float, slope: float | None = None):
+    """Edges of a constant-condition run lie on a line ``pos = a + b * rev`` (constant
+    wheel speed).  Robust (Theil-Sen) line over the revolutions; positions off it by more
+    than ``tol`` samples (a stone impact or noise peak taken for the edge peak) are
+    replaced by the line.  Returns (positions, mask of replaced ones)."""
+    pos = np.asarray(pos, float)
+    fixed = np.zeros(len(pos), bool)
+    if len(pos) < 3:
+        return pos, fixed
+    rev = np.round((pos - pos[0]) / period)
+    i, j = np.triu_indices(len(pos), 1)
+    dr = rev[j] - rev[i]
+    ok = dr != 0
+    if not ok.any():
+        return pos, fixed
+    if slope is None:
+        slope = np.median((pos[j] - pos[i])[ok] / dr[ok])
+    icpt = np.median(pos - slope * rev)
+    line = icpt + slope * rev
+    fixed = np.abs(pos - line) > tol
+    return np.where(fixed, line, pos), fixed
+
+
 def _parabolic(y: np.ndarray, i: np.ndarray) -> np.ndarray:
     """Sub-sample position of extremes at integer indices ``i`` (rows of y)."""
     rows = np.arange(len(i))
@@ -101,7 +183,8 @@ def _parabolic(y: np.ndarray, i: np.ndarray) -> np.ndarray:
 
 def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | None = None,
                 radius_m: float | None = None, bands=DEFAULT_BANDS, pre_deg: float = PRE_DEG,
-                post_deg: float = POST_DEG, spectrogram: bool = False,
+                post_deg: float = POST_DEG, spectrogram: bool = False, sync: bool = True,
+                top_band=TOP_BAND,
                 spec_pre_deg: float = 30.0, spec_post_deg: float = 5.0) -> RevolutionFeatures:
     """Segment a run into revolutions, detect edges, compute pre-trailing band levels.
 
@@ -130,7 +213,6 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
     r0 = np.where(finite, r, 0.0)
     c0 = np.where(finite, c, 0.0)
     r_lp = _sig.sosfiltfilt(_sos("lowpass", 1000.0, fs), r0)
-    c_lp = _sig.sosfiltfilt(_sos("lowpass", 1000.0, fs), c0)
     level = np.median(r_lp[finite]) if finite.any() else 0.0
     empty = RevolutionFeatures(fs, *(np.zeros(0) for _ in range(5)), levels={},
                                rejected=rej)
@@ -147,6 +229,13 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
         return empty
     lens = ends - starts
     ref_len = np.percentile(lens, 80)
+    # stone impacts (gravel) and spikes push the low-passed radial signal back above the
+    # threshold inside the patch and split one contact drop into pieces: merge drops
+    # separated by gaps shorter than MERGE_GAP of the typical contact drop (measured)
+    for _ in range(2):  # second pass with the length of the merged drops
+        starts, ends = _merge_gaps(starts, ends, MERGE_GAP * ref_len)
+        lens = ends - starts
+        ref_len = np.percentile(lens, 80)
     # dips shorter than 25 % of the contact dips are impacts/noise, not edges (ignored)
     keep = lens >= 0.25 * ref_len
     starts, ends, lens = starts[keep], ends[keep], lens[keep]
@@ -193,7 +282,6 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
     offs = a0s[:, None] + np.arange(seg_len)[None, :]
     R = r0[offs]
     C = c0[offs]
-    Clp = c_lp[offs]
     # coarse edges: interpolated 50 % crossings at the run boundaries
     thr = 0.5 * level
     s_i, e_i = starts[ks], ends[ks]
@@ -207,6 +295,14 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
     le_c = cross(np.maximum(s_i, 1)) - a0s
     te_c = cross(np.maximum(e_i, 1)) - a0s
     tc_c = te_c - le_c
+    # circumferential edge peaks: low-passed at EDGE_LP_CYCLES / contact time (measured
+    # from the radial drop), which keeps the peak shape (its width scales with the
+    # contact length) and suppresses texture and stone impacts, whose power lies at
+    # higher frequencies; 1 kHz at most
+    fc_edge = float(np.clip(round(EDGE_LP_CYCLES * fs / max(np.median(tc_c), 1.0), -1),
+                            100.0, 1000.0))
+    c_lp = _sig.sosfiltfilt(_sos("lowpass", fc_edge, fs), c0)
+    Clp = c_lp[offs]
     # polarity of the circumferential peaks (learned from the run)
     rows = np.arange(len(ks))
     le_i = np.clip(np.round(le_c).astype(int), 0, seg_len - 1)
@@ -224,6 +320,14 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
     te = _parabolic(-pol * Clp, it)
     peak_l = pol * Clp[rows, il]
     peak_t = -pol * Clp[rows, it]
+    # kinematic consistency (constant-condition run): edges off the run's line by more
+    # than EDGE_TOL of the contact time are replaced by it
+    tol = EDGE_TOL * float(np.median(te - le))
+    slope = _common_period(le + a0s, te + a0s, t0)
+    le_abs, fix_l = _kinematic_fix(le + a0s, t0, tol, slope)
+    te_abs, fix_t = _kinematic_fix(te + a0s, t0, tol, slope)
+    le, te = le_abs - a0s, te_abs - a0s
+    n_fixed = (fix_l | fix_t).astype(float)
     # plausibility
     tc = (te - le) / fs
     period = np.full(len(ks), t0 / fs)
@@ -247,6 +351,7 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
         rej["contact_time"] += int(np.count_nonzero(bad_tc))
     good &= ~bad_tc
     le, te, tc, period = le[good], te[good], tc[good], period[good]
+    n_fixed = n_fixed[good]
     R, C, a0s = R[good], C[good], a0s[good]
     if len(le) == 0:
         return RevolutionFeatures(fs, *(np.zeros(0) for _ in range(5)), levels={},
@@ -256,23 +361,59 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
     outside = (pos < (le[:, None] - tcs)) | (pos > (te[:, None] + tcs))
     outside[~outside.any(axis=1)] = True
     cent = np.nanmedian(np.where(outside, R, np.nan), axis=1)
-    # pre-trailing window by angle
-    w0 = te - pre_deg / 360.0 * period * fs
-    w1 = te + post_deg / 360.0 * period * fs
-    win = (pos >= w0[:, None]) & (pos <= w1[:, None])
+    te_abs = te + a0s
+    period_s = period
+    # ---- revolutions aligned at the trailing edge (sub-sample, by angle) --------------
+    # rows k = -half .. half-1 samples from the trailing edge, Keys-cubic resampled
+    # only the part around the window is needed: [TE - pre - 90 deg, TE + 45 deg] (the
+    # residual has no deterministic part left, so cropping adds no edge transients worth
+    # the cost of filtering the whole revolution)
+    p_med = float(np.median(period)) * fs
+    k_lo = int(max(-half, np.floor(-(max(pre_deg, spec_pre_deg) + 90.0) / 360.0 * p_med)))
+    k_hi = int(min(seg_len - half, np.ceil(45.0 / 360.0 * p_med)))
+    kk = np.arange(k_lo, k_hi, dtype=float)
+    pos_al = te_abs[:, None] + kk[None, :]
+    n_sync = len(te_abs)
+    Ca = _keys_cubic(c0, pos_al)
+    Ra = _keys_cubic(r0, pos_al)
+    if sync and n_sync >= SYNC_MIN_REV:
+        # synchronous average over the run's revolutions: the deterministic part (contact
+        # deformation, edge peaks, edge-driven modes, gravity, tread-pitch sequence) is
+        # the same every revolution at constant conditions; subtracting it leaves the
+        # random vibration.  The mean contains 1/N of each revolution's own random part,
+        # so the residual is scaled by sqrt(N/(N-1)) to keep its expected power.
+        gain = np.sqrt(n_sync / (n_sync - 1.0))
+        Cr = (Ca - Ca.mean(axis=0)) * gain
+        Rr = (Ra - Ra.mean(axis=0)) * gain
+        synced = np.ones(n_sync)
+    else:
+        Cr, Rr = Ca, Ra
+        synced = np.zeros(n_sync)
+    # pre-trailing window by angle (relative to the trailing edge at k = 0)
+    w0 = -pre_deg / 360.0 * period_s * fs
+    w1 = post_deg / 360.0 * period_s * fs
+    win = (kk[None, :] >= w0[:, None]) & (kk[None, :] <= w1[:, None])
     nwin = np.maximum(win.sum(axis=1), 1)
     levels = {}
-    X = np.stack([C, R])  # (2, n_rev, L)
-    lo = _sig.sosfiltfilt(_sos("bandpass", lo_band, fs), X, axis=-1)
-    hi = _sig.sosfiltfilt(_sos("bandpass", hi_band, fs), X, axis=-1)
+    X = np.stack([Cr, Rr])  # (2, n_rev, L)
+    bands_all = {"low": lo_band, "high": hi_band, **({"top": top_band} if top_band else {})}
+    filt = {b: _sig.sosfiltfilt(_sos("bandpass", f, fs), X, axis=-1) for b, f in bands_all.items()}
+    # centripetal level and its speed law: texture level ~ v^TEXTURE_SPEED_EXP (tire/road
+    # noise, 30-40 dB/decade) while the centripetal level ~ v^2, so x / a_c^(exp/2)
+    # removes the expected speed dependence of the texture part (a_c measured, m/s^2)
+    cent_t = cent ** (TEXTURE_SPEED_EXP / 2)
     for ci, name in enumerate(("c", "r")):
-        l_rms = np.sqrt(np.sum(np.where(win, lo[ci] ** 2, 0), axis=1) / nwin)
-        h_rms = np.sqrt(np.sum(np.where(win, hi[ci] ** 2, 0), axis=1) / nwin)
-        levels[f"{name}_low"] = l_rms
-        levels[f"{name}_high"] = h_rms
-        levels[f"{name}_low_n"] = l_rms / cent
-        levels[f"{name}_high_n"] = h_rms / cent
-        levels[f"{name}_R"] = h_rms / np.maximum(l_rms, 1e-12)
+        rms = {b: np.sqrt(np.sum(np.where(win, y[ci] ** 2, 0), axis=1) / nwin)
+               for b, y in filt.items()}
+        for b, v in rms.items():
+            levels[f"{name}_{b}"] = v
+            levels[f"{name}_{b}_n"] = v / cent
+            levels[f"{name}_{b}_t"] = v / cent_t
+        levels[f"{name}_R"] = rms["high"] / np.maximum(rms["low"], 1e-12)
+        if top_band:
+            levels[f"{name}_Rtop"] = rms["top"] / np.maximum(rms["high"], 1e-12)
+    levels["sync"] = synced
+    levels["edge_fixed"] = n_fixed
     spec = None
     if spectrogram:
         spec = pretrailing_spectrogram(C, te, period, fs, pre_deg=spec_pre_deg,

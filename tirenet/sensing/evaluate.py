@@ -13,11 +13,11 @@ import time
 
 import numpy as np
 
-from tirenet.classify.fuzzy import FuzzyClassifier
+from tirenet.classify.fuzzy import DEFAULT_CONDITIONS, DEFAULT_INPUTS, FuzzyClassifier
 from tirenet.sensing.dsp import process_run
 from tirenet.sensing.rig import TIRES, RunConditions, simulate_run
 
-__all__ = ["simulate_features", "evaluate_fuzzy", "DEFAULT_CLASSES"]
+__all__ = ["simulate_features", "evaluate_fuzzy", "confusion_matrix", "DEFAULT_CLASSES"]
 
 DEFAULT_CLASSES = ("smooth_asphalt", "regular_asphalt", "rough_asphalt", "wet_asphalt", "gravel")
 
@@ -74,12 +74,23 @@ def simulate_features(rng, *, classes=DEFAULT_CLASSES, n_runs: int = 8, n_rev: i
     return table, np.asarray(labels, dtype=object), stats
 
 
+def confusion_matrix(y_true, y_pred, classes) -> np.ndarray:
+    """Counts (n_class, n_class): rows true class, columns predicted class."""
+    idx = {c: i for i, c in enumerate(classes)}
+    m = np.zeros((len(classes), len(classes)), dtype=int)
+    for t, p in zip(y_true, y_pred):
+        m[idx[t], idx[p]] += 1
+    return m
+
+
 def evaluate_fuzzy(rng: np.random.Generator, *, n_runs: int = 12, n_rev: int = 6,
-                   classes=DEFAULT_CLASSES, conditions=("speed_mps",)) -> dict:
+                   classes=DEFAULT_CLASSES, conditions=DEFAULT_CONDITIONS,
+                   inputs=DEFAULT_INPUTS, fit_kw=None) -> dict:
     """Train on train-like low-slip data, report accuracy on train-like and held-out
     conditions at low and high slip, and the costs."""
     train, ytr, st = simulate_features(rng, classes=classes, n_runs=n_runs, n_rev=n_rev)
-    clf = FuzzyClassifier.fit(train, ytr, conditions=conditions, classes=classes)
+    clf = FuzzyClassifier.fit(train, ytr, conditions=conditions, inputs=inputs, classes=classes,
+                              **(fit_kw or {}))
     sets = {
         "train_like": dict(speed_kmh=(40, 100), fz_n=(3000, 5000), pressure_bar=(2.0, 2.6)),
         "held_out_speed_load": dict(speed_kmh=(100, 130), fz_n=(5000, 6500), pressure_bar=(1.8, 2.9)),
@@ -94,6 +105,8 @@ def evaluate_fuzzy(rng: np.random.Generator, *, n_runs: int = 12, n_rev: int = 6
             tab, y, s2 = simulate_features(rng, classes=classes, n_runs=n_test, n_rev=n_rev,
                                            low_slip=(slip == "low"), **kw)
             out["accuracy"][f"{name}/{slip}_slip"] = clf.score(tab, y)
+            out.setdefault("confusion", {})[f"{name}/{slip}_slip"] = \
+                confusion_matrix(y, clf.predict(tab), classes).tolist()
             for k in st:
                 st[k] += s2[k]
     # fuzzy cost per revolution (batch of the training table)
