@@ -34,7 +34,7 @@ def test_saturated_force_follows_the_estimator_and_gates_the_classifier():
     t0 = 30 * 0.07
     # hard braking: the classifier (spoilt by stick-slip) now says gravel, the LM says 0.62
     for i in range(30):
-        est = Estimate(0.62, 0.01, True, True, 1e5, 50.0, 200)
+        est = Estimate(0.62, 0.01, True, True, 1e5, 50.0, 200, 0.98)  # at the peak
         out = f.update(t0 + 0.01 * i, class_proba=onehot("gravel"), slip_ratio=-0.12,
                        estimates={"fx": est})
     assert out.dominant == "fx"

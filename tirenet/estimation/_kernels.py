@@ -146,7 +146,7 @@ ST_P0, ST_P1, ST_LO0, ST_LO1, ST_HI0, ST_HI1, ST_J00, ST_J01, ST_J11 = range(9)
 
 
 @numba.njit(cache=True)
-def realtime_step(kind, buf, n, weight_power, state, max_iter):
+def realtime_step(kind, buf, n, weight_power, state, max_iter, intercept):
     """One real-time estimator step on the first ``n`` window points.
 
     ``buf`` (5, N) holds the rows ``s, y, fz, a, sw`` (see ``ROW_*``); ``state``
@@ -154,7 +154,9 @@ def realtime_step(kind, buf, n, weight_power, state, max_iter):
     Computes the square-root weights ``(|s|/max|s|)**(weight_power/2)`` into the
     ``sw`` row, the weighted least-squares line through the origin ``y = k*s``
     and its mean squared error, then the warm-started bounded LM fit and its
-    mean squared error. Returns ``(mse_line, mse_fit, k_line, sum_of_weights)``.
+    mean squared error. Returns ``(mse_line, mse_fit, k_line, sum_of_weights,
+    utilisation)``, the last being ``max |y|/(mu*Fz)`` over the window under the fit
+    (meaningful for forces; for the moment it is a moment/force ratio, not a utilisation).
     """
     s = buf[ROW_S, :n]
     y = buf[ROW_Y, :n]
@@ -165,10 +167,10 @@ def realtime_step(kind, buf, n, weight_power, state, max_iter):
         if v > smax:
             smax = v
     if smax <= 0.0:
-        return 0.0, 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0, 0.0
     half = 0.5 * weight_power
     inv = 1.0 / smax
-    sxx = sxy = wsum = 0.0
+    sxx = sxy = wsum = sx = sy = 0.0
     for i in range(n):
         if half == 0.0:
             w = 1.0
@@ -180,11 +182,20 @@ def realtime_step(kind, buf, n, weight_power, state, max_iter):
         ww = w * w
         sxx += ww * s[i] * s[i]
         sxy += ww * s[i] * y[i]
+        sx += ww * s[i]
+        sy += ww * y[i]
         wsum += ww
+    # weighted least-squares line: y = k*s, or y = a0 + k*s with the intercept
+    a0 = 0.0
     k = sxy / sxx
+    if intercept:
+        det = wsum * sxx - sx * sx
+        if det > 1e-12 * wsum * sxx:
+            k = (wsum * sxy - sx * sy) / det
+            a0 = (sy - k * sx) / wsum
     acc = 0.0
     for i in range(n):
-        r = sw[i] * (y[i] - k * s[i])
+        r = sw[i] * (y[i] - a0 - k * s[i])
         acc += r * r
     mse_line = acc / wsum
     p = state[ST_P0:ST_P1 + 1]
@@ -196,4 +207,12 @@ def realtime_step(kind, buf, n, weight_power, state, max_iter):
     state[ST_J00] = jtj[0, 0]
     state[ST_J01] = jtj[0, 1]
     state[ST_J11] = jtj[1, 1]
-    return mse_line, 2.0 * cost / wsum, k, wsum
+    # friction utilisation the window reached under the fitted mu: max |y| / (mu*Fz)
+    mu = math.exp(p[0])
+    fz = buf[ROW_FZ, :n]
+    util = 0.0
+    for i in range(n):
+        u = abs(y[i]) / (mu * fz[i])
+        if u > util:
+            util = u
+    return mse_line, 2.0 * cost / wsum, k, wsum, util

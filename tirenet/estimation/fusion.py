@@ -22,7 +22,9 @@ Algorithm (functional core :func:`fusion_step`, stateful wrapper :class:`Frictio
    estimator (``Estimate.updated``) is kept with its time; its variance grows
    with its age, ``var = max(mu_std, std_floor)^2 + drift_rate * age``, so a
    held value loses weight within about a second and never locks the output
-   on a stale surface. A kept value that disagrees with the classifier by more
+   on a stale surface; an estimate made below the friction peak is widened by
+   its model bias, ``bias_per_headroom * (1 - utilization)``, and one from
+   barely bending data by ``nonlinearity_scale / (ratio - 1)``. A kept value that disagrees with the classifier by more
    than ``reject_sigma`` combined standard deviations from the class friction
    at a low-slip revolution (gate > 0.5) is dropped (change detection).
 4. **Output**: the precision-weighted mean of the class friction and the kept
@@ -73,9 +75,20 @@ class FusionParams:
         Slip scales of the classifier gate (3 % slip ratio and 2 deg by default,
         the low-slip range of the classifier benchmark).
     std_floor : float
-        Smallest standard deviation granted to a model-based estimate (its
-        model error: the brush fit on Magic Formula data is biased by up to
-        ~10 % before the peak, BENCHMARKS.md).
+        Smallest standard deviation granted to a model-based estimate.
+    bias_per_headroom : float
+        Model error of a brush estimate per unit of utilisation headroom: its
+        std is at least ``bias_per_headroom * (1 - utilization)``. Calibrated on
+        the Table 3 benchmark (BENCHMARKS.md): the brush fit on Magic Formula
+        curves reads 10-30 % low at 60-80 % utilisation and converges near the
+        peak, i.e. about 0.5 per unit of headroom. (The utilisation is the
+        estimator's own, ``max|F|/(mu_hat*Fz)``: a ``mu_hat`` that is too low
+        overstates it, hence also the next term.)
+    nonlinearity_scale : float
+        A fresh estimate's std is at least ``nonlinearity_scale / (ratio - 1)``
+        with ``ratio`` its nonlinearity test statistic (line MSE over fit MSE):
+        barely bending data (ratio near the 1.5 threshold) carry little
+        information about the peak; strongly bending data (ratio > 5) a lot.
     drift_rate : float
         Growth of a held estimate's variance per second of age [1/s].
     reject_sigma : float
@@ -90,6 +103,8 @@ class FusionParams:
     slip_ratio_gate: float = 0.03
     slip_angle_gate_rad: float = math.radians(2.0)
     std_floor: float = 0.03
+    bias_per_headroom: float = 0.5
+    nonlinearity_scale: float = 0.05
     drift_rate: float = 0.09
     reject_sigma: float = 3.0
     prior_mu: float = 0.8
@@ -266,6 +281,12 @@ def fusion_step(
                 raise ValueError(f"unknown estimate source {name!r}; expected fx, fy or mz")
             if hasattr(e, "updated"):  # an Estimate (a NamedTuple, so test this first)
                 mu, sd, fresh = float(e.mu), float(e.mu_std), bool(e.updated)
+                u = float(getattr(e, "utilization", math.nan))
+                if math.isfinite(u):
+                    sd = math.hypot(sd, params.bias_per_headroom * max(0.0, 1.0 - u))
+                nl = float(getattr(e, "nonlinearity", math.inf))
+                if fresh and math.isfinite(nl):
+                    sd = math.hypot(sd, params.nonlinearity_scale / max(nl - 1.0, 1e-3))
             else:
                 mu, sd, fresh = float(e[0]), float(e[1]), True
             if fresh:

@@ -4,7 +4,8 @@ At each new (slip, measurement, load) point the estimator
 
 1. appends it to a window of the latest ``window`` points (ring buffer);
 2. (paper scheme only) waits until the slip exceeds ``slip_threshold``;
-3. fits a line through the origin, ``y = k*s``, and the brush model by a
+3. fits a straight line (``y = k*s``, through the origin as in the paper, or
+   ``y = a + k*s`` with ``line_intercept``, the default) and the brush model by a
    warm-started, bounded Levenberg-Marquardt, both with the residual weights
    ``(|s|/max|s|)**weight_power``;
 4. compares the mean squared errors of the two fits over the window: if the
@@ -25,7 +26,9 @@ Differences from the paper, each measured in ``tirenet bench table3``
 - residuals are weighted towards high slip (``weight_power=2``), where the
   friction information is; ``weight_power=0`` is the paper's unweighted fit;
 - ``mu`` and ``C`` are bounded (``mu_bounds``, ``c_bounds``): a warm-started
-  unbounded fit diverges on near-linear data.
+  unbounded fit diverges on near-linear data;
+- the linear reference has an intercept (``line_intercept=True``), so a force
+  offset at zero slip is not mistaken for nonlinearity.
 """
 
 from __future__ import annotations
@@ -65,6 +68,11 @@ class Estimate(NamedTuple):
         window at this point (1 = perfectly linear data; 0 before any fit).
     n_points : int
         Points in the window.
+    utilization : float
+        Friction utilisation ``max |F|/(mu*Fz)`` the window reached at the last
+        accepted fit (0 before; NaN for ``mz``). The brush fit on real (Magic
+        Formula) curves is biased low until the utilisation nears 1 (BENCHMARKS.md,
+        Table 3): consumers such as the fusion widen their trust accordingly.
     """
 
     mu: float
@@ -74,6 +82,7 @@ class Estimate(NamedTuple):
     stiffness: float
     nonlinearity: float
     n_points: int
+    utilization: float = 0.0
 
 
 class RealtimeEstimator:
@@ -102,6 +111,12 @@ class RealtimeEstimator:
         Box for the fit (friction [-], stiffness).
     max_iter : int
         LM iterations per update (warm-started).
+    line_intercept : bool
+        Compare the brush fit with a straight line *with* an intercept (default)
+        rather than the paper's line through the origin: measured forces have an
+        offset at zero slip (Magic Formula shifts SHx, SVx; force-estimator bias)
+        that a line through the origin misfits, which passes the nonlinearity test
+        on linear data and lets the fit bend to the offset at low utilisation.
 
     Examples
     --------
@@ -126,6 +141,7 @@ class RealtimeEstimator:
         mu_bounds: tuple[float, float] = (0.05, 2.5),
         c_bounds: tuple[float, float] = (1.0e3, 1.0e7),
         max_iter: int = 10,
+        line_intercept: bool = True,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}; expected one of {MODES}")
@@ -155,6 +171,7 @@ class RealtimeEstimator:
         self.min_points = int(min_points)
         self.weight_power = float(weight_power)
         self.max_iter = int(max_iter)
+        self.line_intercept = bool(line_intercept)
         self._kind = K.KIND_MOMENT if mode == "mz" else K.KIND_FORCE
         self._sign = -1.0 if mode == "fy" else 1.0
         # rows s, y, fz, a, sw (see _kernels.ROW_*); raw slip kept for the threshold
@@ -172,6 +189,7 @@ class RealtimeEstimator:
         """The paper's settings: fixed slip thresholds, unweighted fit."""
         kwargs.setdefault("slip_threshold", PAPER_SLIP_THRESHOLDS[mode] if mode in MODES else None)
         kwargs.setdefault("weight_power", 0.0)
+        kwargs.setdefault("line_intercept", False)
         return cls(mode, **kwargs)
 
     def reset(self) -> None:
@@ -235,17 +253,15 @@ class RealtimeEstimator:
             self.slip_threshold is not None
             and np.max(np.abs(self._slip[:n])) < self.slip_threshold
         ):
-            self._estimate = Estimate(
-                prev.mu, prev.mu_std, prev.valid, False, prev.stiffness, 0.0, n
-            )
+            self._estimate = prev._replace(updated=False, nonlinearity=0.0, n_points=n)
             return self._estimate
         st = self._state
         lo, hi = self._lo_mu, self._hi_mu
         if st[0] <= lo or st[0] >= hi:
             # the last fit stuck on a bound (linear data): restart from the held mu
             st[0] = math.log(prev.mu)
-        mse_line, mse_fit, _k, wsum = K.realtime_step(
-            self._kind, buf, n, self.weight_power, st, self.max_iter
+        mse_line, mse_fit, _k, wsum, util = K.realtime_step(
+            self._kind, buf, n, self.weight_power, st, self.max_iter, self.line_intercept
         )
         ratio = mse_line / mse_fit if mse_fit > 0 else math.inf
         p0 = st[0]
@@ -254,9 +270,9 @@ class RealtimeEstimator:
             mu_std, _ = covariance_std(
                 st[K.ST_J00], st[K.ST_J01], st[K.ST_J11], 0.5 * mse_fit * wsum, n, mu, c
             )
-            self._estimate = Estimate(mu, mu_std, True, True, c, ratio, n)
+            if self._kind != K.KIND_FORCE:
+                util = math.nan
+            self._estimate = Estimate(mu, mu_std, True, True, c, ratio, n, util)
         else:
-            self._estimate = Estimate(
-                prev.mu, prev.mu_std, prev.valid, False, prev.stiffness, ratio, n
-            )
+            self._estimate = prev._replace(updated=False, nonlinearity=ratio, n_points=n)
         return self._estimate
