@@ -7,7 +7,10 @@ import json
 import sys
 from pathlib import Path
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "DEFAULT_CNN"]
+
+DEFAULT_CNN = Path(__file__).resolve().parent.parent / "checkpoints" / "cnn_surface_v1"
+"""The shipped CNN checkpoint (see its card.json and the README for the command behind it)."""
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -81,6 +84,75 @@ def _cmd_eval_cmbs(args: argparse.Namespace) -> int:
     return 0
 
 
+def _write_json(path: Path, res: dict, drop: tuple[str, ...] = ("traces", "trace")) -> None:
+    path.write_text(json.dumps({k: v for k, v in res.items() if k not in drop}, indent=1, default=float))
+
+
+def _cmd_eval_abs(args: argparse.Namespace) -> int:
+    from tirenet.bench.abs_eval import format_abs, plot_abs, run_abs_eval
+
+    res = run_abs_eval(surfaces=args.surfaces, controllers=tuple(args.controllers),
+                       friction_info=tuple(args.friction_info), seeds=tuple(args.seeds))
+    print(format_abs(res))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    plot_abs(res, out)
+    _write_json(out / "abs.json", res)
+    print(f"\nresults in {out}/ (abs.json, PNG figures)")
+    return 0
+
+
+def _cmd_eval_esc(args: argparse.Namespace) -> int:
+    from tirenet.bench.esc_eval import format_esc, plot_esc, run_esc_eval
+
+    res = run_esc_eval(surfaces=tuple(args.surfaces), controllers=tuple(args.controllers),
+                       seed=args.seed)
+    print(format_esc(res))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    plot_esc(res, out)
+    _write_json(out / "esc.json", res)
+    print(f"\nresults in {out}/ (esc.json, PNG figures)")
+    return 0
+
+
+def _cmd_bench_classifier(args: argparse.Namespace) -> int:
+    from tqdm.auto import tqdm
+
+    from tirenet.bench.classifier import format_classifier, plot_confusions, run_classifier_bench
+
+    res = run_classifier_bench(args.checkpoint, runs_per_class=args.runs_per_class, n_rev=args.n_rev,
+                               progress=lambda it: tqdm(it, desc="held-out sets"))
+    print(format_classifier(res))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    plot_confusions(res, out)
+    _write_json(out / "classifier.json", res)
+    print(f"\nresults in {out}/ (classifier.json, classifier_confusion.png)")
+    return 0
+
+
+def _cmd_bench_fusion(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from tqdm.auto import tqdm
+
+    from tirenet.bench.fusion import CycleConfig, format_fusion, plot_fusion, run_fusion_bench
+
+    cfg = CycleConfig()
+    over = {"route": tuple(args.route) if args.route else None, "speed_kmh": args.speed_kmh,
+            "segment_s": args.segment_s, "force_noise_frac": args.force_noise_frac, "seed": args.seed}
+    cfg = replace(cfg, **{k: v for k, v in over.items() if v is not None})
+    res = run_fusion_bench(args.checkpoint, cfg, progress=lambda it: tqdm(it, desc="accelerometer"))
+    print(format_fusion(res))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    plot_fusion(res, out / "fusion_cycle.png")
+    _write_json(out / "fusion.json", res)
+    print(f"\nresults in {out}/ (fusion.json, fusion_cycle.png)")
+    return 0
+
+
 def _cmd_tire_info(args: argparse.Namespace) -> int:
     from tirenet.tire.magic_formula import MagicFormula
 
@@ -133,7 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--only", nargs="+", metavar="SECTION", help="run only these sections")
     r.set_defaults(func=_cmd_reproduce)
 
-    b = sub.add_parser("bench", help="benchmarks (Table 3, speed)",
+    b = sub.add_parser("bench", help="benchmarks (Table 3, speed, classifier, fusion)",
                        description="Benchmarks; results are recorded in BENCHMARKS.md.")
     bsub = b.add_subparsers(dest="bench", required=True, metavar="BENCH")
     t3 = bsub.add_parser(
@@ -165,10 +237,50 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--json", help="also write the results to this JSON file")
     sp.add_argument("--strict", action="store_true", help="exit 1 if a target is missed")
     sp.set_defaults(func=_cmd_speed)
+    bc = bsub.add_parser("classifier", help="fuzzy and CNN road classifiers on held-out conditions",
+                         description="Accuracy of a checkpoint's CNN and fuzzy classifiers on freshly "
+                         "simulated held-out conditions (speeds, loads, second tire) at low and high "
+                         "slip, confusion matrices, sensitivity to noise and speed, per-revolution costs.")
+    bc.add_argument("--checkpoint", default=str(DEFAULT_CNN), help=f"checkpoint folder (default {DEFAULT_CNN})")
+    bc.add_argument("--runs-per-class", type=int, default=10, help="runs per class and set (default 10)")
+    bc.add_argument("--n-rev", type=int, default=8, help="revolutions per run (default 8)")
+    bc.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
+    bc.set_defaults(func=_cmd_bench_classifier)
+    bf = bsub.add_parser("fusion", help="integrated friction estimate over a drive cycle",
+                         description="A drive cycle over surface changes with free rolling, braking and "
+                         "cornering: LM-only, classifier-only and fused estimates against the truth.")
+    bf.add_argument("--checkpoint", default=str(DEFAULT_CNN), help=f"CNN checkpoint (default {DEFAULT_CNN})")
+    bf.add_argument("--route", nargs="+", help="surfaces of the segments (classes of the checkpoint)")
+    bf.add_argument("--speed-kmh", type=float, help="vehicle speed (default 80)")
+    bf.add_argument("--segment-s", type=float, help="segment duration [s] (default 20)")
+    bf.add_argument("--force-noise-frac", type=float, help="force noise / Fz (default 0.03)")
+    bf.add_argument("--seed", type=int, help="seed (default 0)")
+    bf.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
+    bf.set_defaults(func=_cmd_bench_fusion)
 
     ev = sub.add_parser("eval", help="evaluate controllers in the gym environments",
                         description="Run controllers in the tirenet environments and compare them.")
     esub = ev.add_subparsers(dest="eval", required=True, metavar="ENV")
+    ea = esub.add_parser("abs", help="ABS: Bosch-style vs friction-aware on surfaces and jump-mu",
+                         description="Straight-line ABS stops from 100 km/h on catalogue surfaces and "
+                         "jump-mu roads; stopping distance as a ratio to the physical bound.")
+    ea.add_argument("--surfaces", nargs="+", default=["dry_asphalt", "wet_asphalt", "gravel",
+                                                      "packed_snow", "ice"], help="uniform roads")
+    ea.add_argument("--controllers", nargs="+", default=["bosch", "friction_aware"],
+                    help="controllers (bosch, friction_aware)")
+    ea.add_argument("--friction-info", nargs="+", default=["none", "oracle", "estimated"],
+                    help="friction modes of the friction-aware ABS")
+    ea.add_argument("--seeds", type=int, nargs="+", default=[0], help="sensor-noise seeds")
+    ea.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
+    ea.set_defaults(func=_cmd_eval_abs)
+    ee = esub.add_parser("esc", help="ESC: FMVSS 126 sine-with-dwell, dry and packed snow",
+                         description="Sine-with-dwell series (1.5A..6.5A) at 80 km/h per surface and "
+                         "controller (none, friction-unaware, friction-aware) with the FMVSS 126 criteria.")
+    ee.add_argument("--surfaces", nargs="+", default=["dry_asphalt", "packed_snow"])
+    ee.add_argument("--controllers", nargs="+", default=["none", "unaware", "aware"])
+    ee.add_argument("--seed", type=int, default=0)
+    ee.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
+    ee.set_defaults(func=_cmd_eval_esc)
     ec = esub.add_parser("cmbs", help="collision-mitigation braking: assumed vs known friction",
                          description="The paper's CMBS scenario (27.8 m/s, 50 m, lead brakes hard) "
                          "on mu = 0.25 and catalogue surfaces, with the friction assumed (0.8) or "
@@ -185,6 +297,10 @@ def build_parser() -> argparse.ArgumentParser:
     ti.add_argument("path", help=".tir file")
     ti.add_argument("--fz", type=float, help="load [N] (default FNOMIN)")
     ti.set_defaults(func=_cmd_tire_info)
+
+    from tirenet.sensing.cli import add_rig_parser
+
+    add_rig_parser(sub)
 
     s = sub.add_parser("surfaces", help="list the road-surface catalogue",
                        description="The catalogue of road surfaces with peak friction and sources.")

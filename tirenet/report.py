@@ -103,9 +103,101 @@ def _cmbs_section(out: Path, quick: bool) -> str:
     )
 
 
+def _write(out: Path, name: str, res: dict) -> None:
+    (out / name).write_text(json.dumps({k: v for k, v in res.items() if k not in ("trace", "traces")},
+                                       indent=1, default=float))
+
+
+def _checkpoint() -> Path:
+    from tirenet.cli import DEFAULT_CNN
+
+    if not (DEFAULT_CNN / "card.json").is_file():
+        raise FileNotFoundError(f"the shipped CNN checkpoint is missing: {DEFAULT_CNN}")
+    return DEFAULT_CNN
+
+
+def _classifier_section(out: Path, quick: bool) -> str:
+    from tirenet.bench.classifier import format_classifier, plot_confusions, run_classifier_bench
+
+    ckpt = _checkpoint()
+    res = run_classifier_bench(ckpt, runs_per_class=4 if quick else 10, n_rev=6 if quick else 8,
+                               progress=lambda it: tqdm(it, desc="classifier sets", leave=False))
+    plot_confusions(res, out)
+    _write(out, "classifier.json", res)
+    card = res["card_metrics"]
+    return "\n".join([
+        "## Intelligent tire: road-surface classifiers",
+        "",
+        f"Checkpoint `{ckpt.name}` (CNN on pre-trailing spectrograms, and the paper's fuzzy "
+        f"classifier fitted on the same training runs; card: CNN validation accuracy "
+        f"{100 * card['cnn_val_accuracy_low_slip']:.1f} % low slip / "
+        f"{100 * card['cnn_val_accuracy_high_slip']:.1f} % high slip). Freshly simulated held-out "
+        "conditions, per revolution (`tirenet bench classifier`).",
+        "",
+        format_classifier(res),
+        "",
+        "![confusion matrices](classifier_confusion.png)",
+        "",
+    ])
+
+
+def _fusion_section(out: Path, quick: bool) -> str:
+    from dataclasses import replace
+
+    from tirenet.bench.fusion import CycleConfig, format_fusion, plot_fusion, run_fusion_bench
+
+    cfg = CycleConfig()
+    if quick:
+        cfg = replace(cfg, segment_s=10.0)
+    res = run_fusion_bench(_checkpoint(), cfg)
+    plot_fusion(res, out / "fusion_cycle.png")
+    _write(out, "fusion.json", res)
+    return "\n".join([
+        "## Integrated friction estimate over a drive cycle",
+        "",
+        f"{len(cfg.route)} segments of {cfg.segment_s:.0f} s at {cfg.speed_kmh:.0f} km/h "
+        f"({', '.join(cfg.route)}), each with free rolling, gentle braking, hard braking and "
+        "cornering; force noise "
+        f"{100 * cfg.force_noise_frac:.0f} % of Fz (`tirenet bench fusion`).",
+        "",
+        format_fusion(res),
+        "",
+        "![fusion](fusion_cycle.png)",
+        "",
+    ])
+
+
+def _abs_section(out: Path, quick: bool) -> str:
+    from tirenet.bench.abs_eval import format_abs, plot_abs, run_abs_eval
+
+    res = run_abs_eval(surfaces=("dry_asphalt", "packed_snow") if quick else
+                       ("dry_asphalt", "wet_asphalt", "gravel", "packed_snow", "ice"))
+    figs = plot_abs(res, out)
+    _write(out, "abs.json", res)
+    return "\n".join(["## ABS: Bosch-style against friction-aware", "",
+                      "`tirenet/ABS-v0`, 100 km/h (`tirenet eval abs`).", "", format_abs(res), ""]
+                     + [f"![abs]({Path(f).name})" for f in figs] + [""])
+
+
+def _esc_section(out: Path, quick: bool) -> str:
+    from tirenet.bench.esc_eval import format_esc, plot_esc, run_esc_eval
+
+    kw = {"amplitude_factors": (1.5, 4.0, 6.5)} if quick else {}
+    res = run_esc_eval(**kw)
+    figs = plot_esc(res, out)
+    _write(out, "esc.json", res)
+    return "\n".join(["## ESC: FMVSS 126 sine with dwell", "",
+                      "`tirenet/ESC-v0`, 80 km/h, dry asphalt and packed snow (`tirenet eval esc`).", "",
+                      format_esc(res), ""] + [f"![esc]({Path(f).name})" for f in figs] + [""])
+
+
 SECTIONS: dict[str, Section] = {
     "table3": _table3_section,
     "speed": _speed_section,
+    "classifier": _classifier_section,
+    "fusion": _fusion_section,
+    "abs": _abs_section,
+    "esc": _esc_section,
     "cmbs": _cmbs_section,
 }
 """Report sections in order: name -> function(out_dir, quick) returning Markdown."""

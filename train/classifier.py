@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from tirenet.classify.dataset import (CONDITION_NAMES, DEFAULT_CLASSES, DatasetSpec,
-                                      file_sha256, load_revolutions, simulate_rig_file)
+from tirenet.classify.dataset import (DEFAULT_CLASSES, SIDE_NAMES, DatasetSpec, file_sha256,
+                                      load_revolutions, simulate_rig_file)
 from tirenet.classify.fuzzy import FuzzyClassifier
 from tirenet.classify.onnx_cnn import CARD_FORMAT, CARD_VERSION, OnnxSurfaceClassifier, sha256_file
 
@@ -51,7 +51,7 @@ def get_args_parser(add_help: bool = True) -> argparse.ArgumentParser:
                    help="--simulate: runs per class")
     p.add_argument("--n-rev", type=int, default=DatasetSpec.n_rev, help="--simulate: revolutions per run")
     p.add_argument("--data-seed", type=int, default=None, help="--simulate: seed (default: --seed)")
-    p.add_argument("--epochs", type=int, default=40)
+    p.add_argument("--epochs", type=int, default=60)
     p.add_argument("--batch-size", type=int, default=128)
     p.add_argument("--lr", type=float, default=3e-3)
     p.add_argument("--val-fraction", type=float, default=0.2, help="fraction of runs held out")
@@ -116,8 +116,9 @@ def main(args: argparse.Namespace) -> dict:
 
     cfg = TrainConfig(epochs=2 if args.dry_run else args.epochs, batch_size=args.batch_size,
                       lr=args.lr, seed=args.seed, threads=args.threads)
-    wrapper, hist = train_cnn(ds.spectrogram[tr], ds.conditions[tr], y[tr],
-                              ds.spectrogram[val], ds.conditions[val], y[val], len(classes), cfg,
+    side = ds.side()
+    wrapper, hist = train_cnn(ds.spectrogram[tr], side[tr], y[tr],
+                              ds.spectrogram[val], side[val], y[val], len(classes), cfg,
                               progress=lambda it: tqdm(it, desc="train CNN"))
 
     # fuzzy classifier on the same training runs, low slip only (the paper's use)
@@ -130,7 +131,7 @@ def main(args: argparse.Namespace) -> dict:
 
     # files
     save_file({k: v.contiguous() for k, v in wrapper.state_dict().items()}, str(folder / "model.safetensors"))
-    export_onnx(wrapper, folder / "model.onnx", *ds.spectrogram.shape[1:], ds.conditions.shape[1])
+    export_onnx(wrapper, folder / "model.onnx", *ds.spectrogram.shape[1:], side.shape[1])
     fuzzy.save_json(folder / "fuzzy.json")
 
     # ONNX parity against PyTorch on the validation revolutions
@@ -138,8 +139,8 @@ def main(args: argparse.Namespace) -> dict:
 
     sess = ort.InferenceSession(str(folder / "model.onnx"), providers=["CPUExecutionProvider"])
     with torch.no_grad():
-        p_torch = wrapper(torch.from_numpy(ds.spectrogram[val]), torch.from_numpy(ds.conditions[val])).numpy()
-    p_onnx = sess.run(None, {"spectrogram": ds.spectrogram[val], "conditions": ds.conditions[val]})[0]
+        p_torch = wrapper(torch.from_numpy(ds.spectrogram[val]), torch.from_numpy(side[val])).numpy()
+    p_onnx = sess.run(None, {"spectrogram": ds.spectrogram[val], "conditions": side[val]})[0]
     parity = float(np.max(np.abs(p_torch - p_onnx)))
     if parity > PARITY_TOL:
         raise SystemExit(f"error: ONNX differs from PyTorch by {parity:.2e} > {PARITY_TOL:g}")
@@ -180,8 +181,9 @@ def main(args: argparse.Namespace) -> dict:
                  "sha256": data_hash, "spec": asdict(spec) if spec else None},
         "classes": classes,
         "features": {"spectrogram_shape": list(ds.spectrogram.shape[1:]),
-                     "conditions": list(CONDITION_NAMES),
-                     "process_run": "tirenet.sensing.dsp.process_run defaults, spectrogram=True"},
+                     "conditions": list(SIDE_NAMES),
+                     "process_run": "tirenet.sensing.dsp.process_run defaults, spectrogram=True, "
+                                    "spectrogram_source='raw'"},
         "model": {"arch": "SpectrogramCNN", "width": cfg.width, "hidden": cfg.hidden,
                   "parameters": count_parameters(wrapper.model)},
         "train_config": asdict(cfg),

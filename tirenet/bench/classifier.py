@@ -10,7 +10,10 @@ training runs), fresh runs are simulated with seeds the training never saw:
 
 each once under free rolling / low slip (|slip ratio| < 3 %, |slip angle| < 1 deg)
 and once at high slip (5-15 % slip ratio or 3-6 deg slip angle). Accuracy is per
-revolution; confusion matrices are pooled over the three held-out sets. The
+revolution; confusion matrices are pooled over the three held-out sets. Beside
+the per-revolution figures (the issue's
+targets), the CNN's accuracy with its probabilities averaged over the current and
+two previous revolutions of a run (causal, what a vehicle would act on) is shown. The
 sensitivity to sensor noise (extra white noise added to the recorded signals),
 speed and tire size is reported beside it, and the per-revolution costs:
 signal processing + CNN in ONNX Runtime (one thread), the fuzzy classifier, and
@@ -72,6 +75,18 @@ def _with_noise(runs, density_mg: float, rng: np.random.Generator):
     return out
 
 
+def _windowed(p: np.ndarray, run_ids: np.ndarray, k: int = 3) -> np.ndarray:
+    """Mean probabilities over each revolution and the ``k - 1`` before it in its run (causal)."""
+    out = np.empty_like(p)
+    for rid in np.unique(run_ids):
+        idx = np.flatnonzero(run_ids == rid)
+        c = np.cumsum(np.vstack([np.zeros((1, p.shape[1])), p[idx]]), axis=0)
+        j = np.arange(1, idx.size + 1)
+        lo = np.maximum(j - k, 0)
+        out[idx] = (c[j] - c[lo]) / (j - lo)[:, None]
+    return out
+
+
 def run_classifier_bench(checkpoint: str | Path, *, runs_per_class: int = 10, n_rev: int = 8,
                          seed: int = 10_000,
                          progress: Callable[[Iterable], Iterable] | None = None) -> dict:
@@ -94,10 +109,13 @@ def run_classifier_bench(checkpoint: str | Path, *, runs_per_class: int = 10, n_
         t_sim += time.perf_counter() - t0
         dur += sum(r.duration_s for r in runs)
         ds = revolutions_from_runs(runs, classes)
-        p_cnn = cnn.predict(ds)
+        prob = cnn.predict_proba(ds)
+        p_cnn = np.asarray(classes, dtype=object)[prob.argmax(1)]
         p_fz = fuzzy.predict(ds.fuzzy_table())
+        p_cnn3 = np.asarray(classes, dtype=object)[_windowed(prob, ds.run_ids).argmax(1)]
         acc[f"{name}/{slip}"] = {"cnn": float(np.mean(p_cnn == ds.labels)),
                                  "fuzzy": float(np.mean(p_fz == ds.labels)),
+                                 "cnn_3rev": float(np.mean(p_cnn3 == ds.labels)),
                                  "revolutions": len(ds), "rejected": dict(ds.rejected)}
         if name != "train-like":
             for clf, pred in (("cnn", p_cnn), ("fuzzy", p_fz)):
@@ -148,10 +166,10 @@ def _costs(cnn: OnnxSurfaceClassifier, fuzzy: FuzzyClassifier, runs) -> dict:
     for _ in range(5):
         t0 = time.perf_counter()
         res = process_run(run.radial, run.circumferential, run.fs_hz, speed_mps=run.meta.speed_mps,
-                          spectrogram=True)
+                          spectrogram=True, spectrogram_source="raw")
         t_dsp.append((time.perf_counter() - t0) / max(res.n_accepted, 1))
     ds = revolutions_from_runs(runs[:3], cnn.classes)
-    one = {"spectrogram": ds.spectrogram[:1], "conditions": ds.conditions[:1]}
+    one = {"spectrogram": ds.spectrogram[:1], "conditions": ds.side()[:1]}
     cnn.predict_proba(one)
     t_cnn = []
     for i in range(200):
@@ -172,10 +190,12 @@ def _costs(cnn: OnnxSurfaceClassifier, fuzzy: FuzzyClassifier, runs) -> dict:
 def format_classifier(res: dict) -> str:
     """Markdown tables of :func:`run_classifier_bench`."""
     t = res["targets"]
-    lines = ["| conditions | slip | CNN | fuzzy | revolutions |", "|---|---|---|---|---|"]
+    lines = ["| conditions | slip | CNN | fuzzy | CNN, mean of the last 3 revolutions | revolutions |",
+             "|---|---|---|---|---|---|"]
     for k, v in res["accuracy"].items():
         name, slip = k.split("/")
-        lines.append(f"| {name} | {slip} | {100 * v['cnn']:.1f} % | {100 * v['fuzzy']:.1f} % | {v['revolutions']} |")
+        lines.append(f"| {name} | {slip} | {100 * v['cnn']:.1f} % | {100 * v['fuzzy']:.1f} % | "
+                     f"{100 * v['cnn_3rev']:.1f} % | {v['revolutions']} |")
     s, c = res["summary"], res["costs"]
     ok = lambda b: "yes" if b else "NO"  # noqa: E731
     lines += [

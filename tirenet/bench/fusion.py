@@ -40,7 +40,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from tirenet.classify.dataset import condition_vector  # noqa: E402
+from tirenet.classify.dataset import condition_vector, side_features  # noqa: E402
 from tirenet.classify.onnx_cnn import OnnxSurfaceClassifier  # noqa: E402
 from tirenet.estimation import FrictionFusion, RealtimeEstimator  # noqa: E402
 from tirenet.estimation.fusion import class_friction_map  # noqa: E402
@@ -179,13 +179,14 @@ def run_fusion_bench(checkpoint: str | Path, cfg: CycleConfig = CycleConfig(),
                              slip_ratio=float(np.clip(np.mean(sr[i:j]), -0.85, 0.95)),
                              slip_angle_rad=float(np.clip(np.mean(sa[i:j]), -0.34, 0.34)), tire=tire)
         run, _truth = simulate_run(cond, rng, n_rev=cfg.chunk_rev + 1)
-        res = process_run(run.radial, run.circumferential, run.fs_hz, speed_mps=v, spectrogram=True)
+        res = process_run(run.radial, run.circumferential, run.fs_hz, speed_mps=v, spectrogram=True,
+                          spectrogram_source="raw")
         if res.n_accepted == 0:
             continue
         # conditions as the car measures them (slip from the measured streams)
         c = condition_vector(v, fz, cfg.pressure_pa, np.mean(sr_m[i:j]), np.mean(sa_m[i:j]))
-        p = clf.predict_proba({"spectrogram": res.spectrogram.astype(np.float32),
-                               "conditions": np.repeat(c[None].astype(np.float32), res.n_accepted, 0)})
+        side = side_features(np.repeat(c[None], res.n_accepted, 0), res.levels)
+        p = clf.predict_proba({"spectrogram": res.spectrogram.astype(np.float32), "conditions": side})
         for k in range(res.n_accepted):
             rev_t.append(t0 + res.trailing_idx[k] / run.fs_hz)
             rev_p.append(p[k])

@@ -7,9 +7,9 @@ Model (:class:`SpectrogramCNN`): the pre-trailing spectrogram (32 frequency x 16
 time bins, log10 power, standardised) goes through two 3x3 convolutions with
 ReLU and 2x2 max-pooling (8 and 16 channels), is averaged over time (the
 frequency axis keeps its order: where the energy sits is the surface's
-signature), and the 16x8 features are concatenated with the standardised
-operating conditions (:data:`~tirenet.classify.dataset.CONDITION_NAMES`) into a
-32-unit hidden layer and the class logits. About 6k parameters (field-notes: a
+signature), and the 16x8 features are concatenated with the standardised side
+inputs (:data:`~tirenet.classify.dataset.SIDE_NAMES`: operating conditions and
+log10 band levels of the window) into a 32-unit hidden layer and the class logits. About 6k parameters (field-notes: a
 6k-parameter 2-D CNN on a 64x32 spectrogram ran in 0.05 ms in onnxruntime).
 """
 
@@ -30,7 +30,7 @@ __all__ = ["SpectrogramCNN", "ExportWrapper", "TrainConfig", "train_cnn", "expor
 class SpectrogramCNN(nn.Module):
     """Small CNN: (spectrogram (n, 1, F, T), conditions (n, c)) -> logits (n, k)."""
 
-    def __init__(self, n_classes: int, n_freq: int = 32, n_time: int = 16, n_cond: int = 5,
+    def __init__(self, n_classes: int, n_freq: int = 32, n_time: int = 16, n_cond: int = 15,
                  width: int = 8, hidden: int = 32) -> None:
         super().__init__()
         if n_freq % 4 or n_time % 4:
@@ -83,7 +83,7 @@ def count_parameters(model: nn.Module) -> int:
 class TrainConfig:
     """Training settings (recorded on the card)."""
 
-    epochs: int = 40
+    epochs: int = 60
     batch_size: int = 128
     lr: float = 3e-3
     weight_decay: float = 1e-4
@@ -166,7 +166,7 @@ def train_cnn(
 
 
 def export_onnx(wrapper: ExportWrapper, path, n_freq: int = 32, n_time: int = 16,
-                n_cond: int = 5) -> None:
+                n_cond: int = 15) -> None:
     """Export ``wrapper`` to ONNX with a dynamic batch dimension (opset 20)."""
     spec = torch.zeros(2, n_freq, n_time)
     cond = torch.zeros(2, n_cond)

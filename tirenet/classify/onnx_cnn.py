@@ -6,7 +6,8 @@ A checkpoint is a folder ``checkpoints/<name>/`` with
   classes, feature settings, metrics) and the SHA-256 of every file;
 - ``model.safetensors``: the PyTorch weights (safe format, no pickle);
 - ``model.onnx``: the exported inference graph (standardisation and softmax
-  inside): inputs ``spectrogram`` (n, 32, 16) and ``conditions`` (n, 5),
+  inside): inputs ``spectrogram`` (n, 32, 16) and ``conditions`` (n, 15: the side
+  inputs, operating conditions and log10 band levels),
   output ``probabilities`` (n, k);
 - ``fuzzy.json``: the paper's fuzzy classifier fitted on the same data.
 
@@ -25,7 +26,7 @@ from typing import Mapping
 import numpy as np
 
 from tirenet.classify.base import BaseSurfaceClassifier
-from tirenet.classify.dataset import CONDITION_NAMES, RevolutionDataset
+from tirenet.classify.dataset import SIDE_NAMES, RevolutionDataset
 from tirenet.tire.surfaces import SURFACES
 
 __all__ = ["CARD_FORMAT", "CheckpointError", "read_card", "OnnxSurfaceClassifier", "sha256_file"]
@@ -104,8 +105,9 @@ class OnnxSurfaceClassifier(BaseSurfaceClassifier):
         ONNX Runtime intra-op threads (1 by default).
 
     ``predict_proba(features)`` takes a :class:`~tirenet.classify.dataset.RevolutionDataset`
-    or a mapping with ``spectrogram`` (n, 32, 16) and ``conditions`` (n, 5)
-    (:func:`~tirenet.classify.dataset.condition_vector`); returns (n, k).
+    or a mapping with ``spectrogram`` (n, 32, 16) and ``conditions`` (n, 15), the side
+    inputs of :data:`~tirenet.classify.dataset.SIDE_NAMES`
+    (:func:`~tirenet.classify.dataset.side_features`); returns (n, k).
     """
 
     def __init__(self, folder: str | Path, *, threads: int = 1) -> None:
@@ -125,7 +127,7 @@ class OnnxSurfaceClassifier(BaseSurfaceClassifier):
 
     def predict_proba(self, features: RevolutionDataset | Mapping[str, np.ndarray]) -> np.ndarray:
         if isinstance(features, RevolutionDataset):
-            spec, cond = features.spectrogram, features.conditions
+            spec, cond = features.spectrogram, features.side()
         else:
             try:
                 spec, cond = features["spectrogram"], features["conditions"]
@@ -138,7 +140,7 @@ class OnnxSurfaceClassifier(BaseSurfaceClassifier):
             spec, cond = spec[None], np.atleast_2d(cond)
         if spec.shape[1:] != self._shape or cond.shape != (spec.shape[0], self._n_cond):
             raise ValueError(f"expected spectrogram (n, {self._shape[0]}, {self._shape[1]}) and "
-                             f"conditions (n, {self._n_cond}) [{', '.join(CONDITION_NAMES)}]; got "
+                             f"conditions (n, {self._n_cond}) [{', '.join(SIDE_NAMES)}]; got "
                              f"{spec.shape} and {cond.shape}")
         if not (np.all(np.isfinite(spec)) and np.all(np.isfinite(cond))):
             raise ValueError("spectrogram and conditions must be finite")

@@ -40,7 +40,9 @@ Pipeline (:func:`process_run`), everything from the signal itself, never from a 
    ``R = high/low``, ``Rtop = top/high``; ``*_n`` = level / measured centripetal level,
    ``*_t`` = level / a_c^(1.75/2) (texture speed law, Sandberg & Ejsmont 2002).
 7. Optional fixed-size log-power spectrogram of the pre-trailing region (numpy STFT) of
-   the raw circumferential signal (unchanged by the synchronous average).
+   the circumferential residual after the synchronous average (``spectrogram_source=
+   "residual"``, the default: the deformation peaks no longer dominate it) or of the
+   raw circumferential signal (``"raw"``).
 """
 
 from __future__ import annotations
@@ -184,6 +186,7 @@ def _parabolic(y: np.ndarray, i: np.ndarray) -> np.ndarray:
 def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | None = None,
                 radius_m: float | None = None, bands=DEFAULT_BANDS, pre_deg: float = PRE_DEG,
                 post_deg: float = POST_DEG, spectrogram: bool = False, sync: bool = True,
+                spectrogram_source: str = "residual",
                 top_band=TOP_BAND,
                 spec_pre_deg: float = 30.0, spec_post_deg: float = 5.0) -> RevolutionFeatures:
     """Segment a run into revolutions, detect edges, compute pre-trailing band levels.
@@ -196,7 +199,11 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
     bands : ((lo, hi), (lo, hi)) low and high band [Hz]
     pre_deg, post_deg : pre-trailing window in wheel rotation angle [deg]
     spectrogram : also compute a (32, 16) log-power spectrogram per revolution
+    spectrogram_source : "residual" (after the synchronous average; the raw signal when
+        it could not be applied) or "raw"
     """
+    if spectrogram_source not in ("residual", "raw"):
+        raise ValueError(f"spectrogram_source must be 'residual' or 'raw', got {spectrogram_source!r}")
     r = np.asarray(radial, dtype=np.float64)
     c = np.asarray(circumferential, dtype=np.float64)
     if r.shape != c.shape or r.ndim != 1:
@@ -416,8 +423,13 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
     levels["edge_fixed"] = n_fixed
     spec = None
     if spectrogram:
-        spec = pretrailing_spectrogram(C, te, period, fs, pre_deg=spec_pre_deg,
-                                       post_deg=spec_post_deg)
+        if spectrogram_source == "residual":
+            # the aligned residual rows have the trailing edge at column -k_lo
+            spec = pretrailing_spectrogram(Cr, np.full(n_sync, -float(k_lo)), period, fs,
+                                           pre_deg=spec_pre_deg, post_deg=spec_post_deg)
+        else:
+            spec = pretrailing_spectrogram(C, te, period, fs, pre_deg=spec_pre_deg,
+                                           post_deg=spec_post_deg)
     return RevolutionFeatures(fs, le + a0s, te + a0s, period, tc, cent, levels, rej,
                               len(idx_major), spec)
 
