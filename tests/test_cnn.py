@@ -34,7 +34,7 @@ def test_onnx_runtime_classifier_gives_probabilities(ckpt):
     clf = OnnxSurfaceClassifier(ckpt)
     rng = np.random.default_rng(0)
     spec = rng.normal(4.0, 1.5, (7, 32, 16)).astype(np.float32)
-    cond = np.tile(np.array([3.0, 4.0, 2.3, 0.01, 0.5] + [-1.0] * 10, np.float32), (7, 1))
+    cond = np.tile(np.array([0.01, 0.5] + [-1.0] * 10, np.float32), (7, 1))
     p = clf.predict_proba({"spectrogram": spec, "conditions": cond})
     assert p.shape == (7, len(clf.classes))
     assert np.allclose(p.sum(axis=1), 1.0, atol=1e-5) and np.all(p >= 0)
@@ -68,7 +68,7 @@ def test_runtime_does_not_need_torch(ckpt):
         "from tirenet.classify.onnx_cnn import OnnxSurfaceClassifier\n"
         f"clf = OnnxSurfaceClassifier({str(ckpt)!r})\n"
         "p = clf.predict_proba({'spectrogram': np.zeros((2, 32, 16), np.float32) + 4,"
-        " 'conditions': np.ones((2, 15), np.float32)})\n"
+        " 'conditions': np.ones((2, 12), np.float32)})\n"
         "assert p.shape == (2, len(clf.classes))\n"
         "assert 'torch' not in sys.modules\n"
         "print('ok')\n"

@@ -88,9 +88,9 @@ def main(args: argparse.Namespace) -> dict:
     folder = out_root / args.name
     folder.mkdir(parents=True, exist_ok=True)
 
-    spec = None
+    data_spec = None
     if args.simulate:
-        spec = DatasetSpec(
+        data_spec = DatasetSpec(
             classes=tuple(args.classes),
             runs_per_class=8 if args.dry_run else args.runs_per_class,
             n_rev=8 if args.dry_run else args.n_rev,
@@ -98,7 +98,7 @@ def main(args: argparse.Namespace) -> dict:
             seed=args.seed if args.data_seed is None else args.data_seed,
         )
         data_path = Path(tempfile.mkdtemp(prefix="tirenet_rig_")) / "rig_train.h5"
-        simulate_rig_file(spec, data_path, progress=lambda it: tqdm(it, desc="simulate runs"))
+        simulate_rig_file(data_spec, data_path, progress=lambda it: tqdm(it, desc="simulate runs"))
     else:
         data_path = Path(args.data)
         if not data_path.is_file():
@@ -116,9 +116,8 @@ def main(args: argparse.Namespace) -> dict:
 
     cfg = TrainConfig(epochs=2 if args.dry_run else args.epochs, batch_size=args.batch_size,
                       lr=args.lr, seed=args.seed, threads=args.threads)
-    side = ds.side()
-    wrapper, hist = train_cnn(ds.spectrogram[tr], side[tr], y[tr],
-                              ds.spectrogram[val], side[val], y[val], len(classes), cfg,
+    spec, side = ds.cnn_inputs()
+    wrapper, hist = train_cnn(spec[tr], side[tr], y[tr], spec[val], side[val], y[val], len(classes), cfg,
                               progress=lambda it: tqdm(it, desc="train CNN"))
 
     # fuzzy classifier on the same training runs, low slip only (the paper's use)
@@ -131,7 +130,7 @@ def main(args: argparse.Namespace) -> dict:
 
     # files
     save_file({k: v.contiguous() for k, v in wrapper.state_dict().items()}, str(folder / "model.safetensors"))
-    export_onnx(wrapper, folder / "model.onnx", *ds.spectrogram.shape[1:], side.shape[1])
+    export_onnx(wrapper, folder / "model.onnx", *spec.shape[1:], side.shape[1])
     fuzzy.save_json(folder / "fuzzy.json")
 
     # ONNX parity against PyTorch on the validation revolutions
@@ -139,8 +138,8 @@ def main(args: argparse.Namespace) -> dict:
 
     sess = ort.InferenceSession(str(folder / "model.onnx"), providers=["CPUExecutionProvider"])
     with torch.no_grad():
-        p_torch = wrapper(torch.from_numpy(ds.spectrogram[val]), torch.from_numpy(side[val])).numpy()
-    p_onnx = sess.run(None, {"spectrogram": ds.spectrogram[val], "conditions": side[val]})[0]
+        p_torch = wrapper(torch.from_numpy(spec[val]), torch.from_numpy(side[val])).numpy()
+    p_onnx = sess.run(None, {"spectrogram": spec[val], "conditions": side[val]})[0]
     parity = float(np.max(np.abs(p_torch - p_onnx)))
     if parity > PARITY_TOL:
         raise SystemExit(f"error: ONNX differs from PyTorch by {parity:.2e} > {PARITY_TOL:g}")
@@ -178,12 +177,13 @@ def main(args: argparse.Namespace) -> dict:
         "command": "python -m train.classifier " + " ".join(shlex.quote(a) for a in args._argv),
         "seed": args.seed,
         "data": {"path": str(data_path) if not args.simulate else "(simulated, see spec)",
-                 "sha256": data_hash, "spec": asdict(spec) if spec else None},
+                 "sha256": data_hash, "spec": asdict(data_spec) if data_spec else None},
         "classes": classes,
         "features": {"spectrogram_shape": list(ds.spectrogram.shape[1:]),
                      "conditions": list(SIDE_NAMES),
                      "process_run": "tirenet.sensing.dsp.process_run defaults, spectrogram=True, "
-                                    "spectrogram_source='raw'"},
+                                    "spectrogram_source='raw'; inputs by "
+                                    "tirenet.classify.dataset.cnn_inputs"},
         "model": {"arch": "SpectrogramCNN", "width": cfg.width, "hidden": cfg.hidden,
                   "parameters": count_parameters(wrapper.model)},
         "train_config": asdict(cfg),

@@ -169,7 +169,8 @@ def _costs(cnn: OnnxSurfaceClassifier, fuzzy: FuzzyClassifier, runs) -> dict:
                           spectrogram=True, spectrogram_source="raw")
         t_dsp.append((time.perf_counter() - t0) / max(res.n_accepted, 1))
     ds = revolutions_from_runs(runs[:3], cnn.classes)
-    one = {"spectrogram": ds.spectrogram[:1], "conditions": ds.side()[:1]}
+    spec, side = ds.cnn_inputs()
+    one = {"spectrogram": spec[:1], "conditions": side[:1]}
     cnn.predict_proba(one)
     t_cnn = []
     for i in range(200):

@@ -40,7 +40,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from tirenet.classify.dataset import condition_vector, side_features  # noqa: E402
+from tirenet.classify.dataset import cnn_inputs  # noqa: E402
 from tirenet.classify.onnx_cnn import OnnxSurfaceClassifier  # noqa: E402
 from tirenet.estimation import FrictionFusion, RealtimeEstimator  # noqa: E402
 from tirenet.estimation.fusion import class_friction_map  # noqa: E402
@@ -184,9 +184,9 @@ def run_fusion_bench(checkpoint: str | Path, cfg: CycleConfig = CycleConfig(),
         if res.n_accepted == 0:
             continue
         # conditions as the car measures them (slip from the measured streams)
-        c = condition_vector(v, fz, cfg.pressure_pa, np.mean(sr_m[i:j]), np.mean(sa_m[i:j]))
-        side = side_features(np.repeat(c[None], res.n_accepted, 0), res.levels)
-        p = clf.predict_proba({"spectrogram": res.spectrogram.astype(np.float32), "conditions": side})
+        spec, side = cnn_inputs(res.spectrogram, res.centripetal_mps2, np.mean(sr_m[i:j]),
+                                np.mean(sa_m[i:j]), res.levels)
+        p = clf.predict_proba({"spectrogram": spec, "conditions": side})
         for k in range(res.n_accepted):
             rev_t.append(t0 + res.trailing_idx[k] / run.fs_hz)
             rev_p.append(p[k])

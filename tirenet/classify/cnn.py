@@ -30,7 +30,7 @@ __all__ = ["SpectrogramCNN", "ExportWrapper", "TrainConfig", "train_cnn", "expor
 class SpectrogramCNN(nn.Module):
     """Small CNN: (spectrogram (n, 1, F, T), conditions (n, c)) -> logits (n, k)."""
 
-    def __init__(self, n_classes: int, n_freq: int = 32, n_time: int = 16, n_cond: int = 15,
+    def __init__(self, n_classes: int, n_freq: int = 32, n_time: int = 16, n_cond: int = 12,
                  width: int = 8, hidden: int = 32) -> None:
         super().__init__()
         if n_freq % 4 or n_time % 4:
@@ -166,7 +166,7 @@ def train_cnn(
 
 
 def export_onnx(wrapper: ExportWrapper, path, n_freq: int = 32, n_time: int = 16,
-                n_cond: int = 15) -> None:
+                n_cond: int = 12) -> None:
     """Export ``wrapper`` to ONNX with a dynamic batch dimension (opset 20)."""
     spec = torch.zeros(2, n_freq, n_time)
     cond = torch.zeros(2, n_cond)

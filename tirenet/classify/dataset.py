@@ -39,7 +39,7 @@ __all__ = [
     "load_revolutions",
     "revolutions_from_runs",
     "condition_vector",
-    "side_features",
+    "cnn_inputs",
     "LEVEL_NAMES",
     "SIDE_NAMES",
     "file_sha256",
@@ -54,17 +54,52 @@ CONDITION_NAMES = ("log_speed", "load_kn", "pressure_bar", "abs_slip_ratio", "ab
 LEVEL_NAMES = ("c_low_t", "c_high_t", "c_top_t", "r_low_t", "r_high_t", "r_top_t",
                "c_R", "c_Rtop", "r_R", "r_Rtop")
 """Band levels of the pre-trailing window (:func:`~tirenet.sensing.dsp.process_run`, after
-the synchronous average) given to the CNN as log10 side inputs: a CNN on the spectrogram
-alone reached 87 % / 79 % (low / high slip) on validation runs, with these 91 % / 86 %."""
+the synchronous average, speed-law normalised) given to the CNN as log10 side inputs."""
 
-SIDE_NAMES = CONDITION_NAMES + tuple(f"log10_{n}" for n in LEVEL_NAMES)
-"""All side inputs of the CNN, in order: operating conditions, then log10 band levels."""
+SIDE_NAMES = ("abs_slip_ratio", "abs_slip_angle_deg") + tuple(f"log10_{n}" for n in LEVEL_NAMES)
+"""All side inputs of the CNN, in order: |slip ratio|, |slip angle| [deg], log10 band levels.
+
+Speed, load and pressure are deliberately *not* inputs: a CNN given them extrapolated
+badly outside the training ranges (held-out sets 71-75 %, second tire 73 %, against
+74-75 % and 93 % without them, the spectrogram normalised for speed instead, see
+:func:`cnn_inputs`)."""
 
 
-def side_features(conditions: np.ndarray, levels: dict) -> np.ndarray:
-    """Side inputs (n, len(SIDE_NAMES)) float32 from conditions (n, 5) and a levels dict."""
-    lv = np.column_stack([np.asarray(levels[n], dtype=float) for n in LEVEL_NAMES])
-    return np.hstack([np.asarray(conditions, dtype=float), np.log10(lv + 1e-9)]).astype(np.float32)
+def cnn_inputs(spectrogram: np.ndarray, centripetal_mps2: np.ndarray, slip_ratio, slip_angle_rad,
+               levels: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The CNN's two inputs from one run's processing results.
+
+    Parameters
+    ----------
+    spectrogram : ndarray, shape (n, 32, 16)
+        log10 power spectrogram of the pre-trailing region.
+    centripetal_mps2 : ndarray, shape (n,)
+        Centripetal level measured per revolution [m/s^2].
+    slip_ratio, slip_angle_rad : float or ndarray, shape (n,)
+        Measured slip of the wheel [-], [rad].
+    levels : dict
+        Band levels (``process_run(...).levels``).
+
+    Returns
+    -------
+    spec : ndarray (n, 32, 16) float32
+        The spectrogram minus ``log10(a_c**1.75)``: the texture excitation grows as
+        ``v**1.75`` (tire/road noise law, :data:`tirenet.sensing.dsp.TEXTURE_SPEED_EXP`)
+        and ``a_c ~ v**2``, so this removes the expected level change with speed.
+    side : ndarray (n, len(SIDE_NAMES)) float32
+    """
+    from tirenet.sensing.dsp import TEXTURE_SPEED_EXP
+
+    a_c = np.asarray(centripetal_mps2, dtype=float)
+    spec = np.asarray(spectrogram, dtype=float) - TEXTURE_SPEED_EXP * np.log10(a_c)[:, None, None]
+    n = spec.shape[0]
+    lv = np.column_stack([np.asarray(levels[k], dtype=float) for k in LEVEL_NAMES])
+    side = np.column_stack([
+        np.broadcast_to(np.abs(np.asarray(slip_ratio, dtype=float)), (n,)),
+        np.broadcast_to(np.degrees(np.abs(np.asarray(slip_angle_rad, dtype=float))), (n,)),
+        np.log10(lv + 1e-9),
+    ])
+    return spec.astype(np.float32), side.astype(np.float32)
 
 
 def condition_vector(speed_mps, fz_n, pressure_pa, slip_ratio, slip_angle_rad) -> np.ndarray:
@@ -190,7 +225,8 @@ class RevolutionDataset:
     conditions : ndarray, shape (n, 5), float32
         :data:`CONDITION_NAMES`.
     meta : dict of ndarray, each (n,)
-        ``speed_mps``, ``fz_n``, ``pressure_pa``, ``slip_ratio``, ``slip_angle_rad``.
+        ``speed_mps``, ``fz_n``, ``pressure_pa``, ``slip_ratio``, ``slip_angle_rad`` (run
+        metadata) and ``centripetal_mps2`` (measured per revolution by the signal chain).
     labels : ndarray of str, shape (n,)
     run_ids : ndarray of str, shape (n,)
     tire_ids : ndarray of str, shape (n,)
@@ -218,9 +254,10 @@ class RevolutionDataset:
             self.labels[mask], self.run_ids[mask], self.tire_ids[mask], Counter(self.rejected),
         )
 
-    def side(self) -> np.ndarray:
-        """The CNN's side inputs (n, len(SIDE_NAMES)): conditions and log10 band levels."""
-        return side_features(self.conditions, self.levels)
+    def cnn_inputs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The CNN's ``(spectrogram, side)`` inputs (see :func:`cnn_inputs`)."""
+        return cnn_inputs(self.spectrogram, self.meta["centripetal_mps2"], self.meta["slip_ratio"],
+                          self.meta["slip_angle_rad"], self.levels)
 
     def fuzzy_table(self) -> dict:
         """The column table the fuzzy classifier takes (levels + conditions)."""
@@ -242,7 +279,7 @@ def revolutions_from_runs(runs: Sequence[RigRun], classes: Sequence[str] | None 
     specs, conds, labels, rids, tids = [], [], [], [], []
     levels: dict[str, list] = {}
     meta: dict[str, list] = {k: [] for k in ("speed_mps", "fz_n", "pressure_pa", "slip_ratio",
-                                                "slip_angle_rad")}
+                                                "slip_angle_rad", "centripetal_mps2")}
     rejected: Counter = Counter()
     for run in (progress(runs) if progress else runs):
         m = run.meta
@@ -256,7 +293,10 @@ def revolutions_from_runs(runs: Sequence[RigRun], classes: Sequence[str] | None 
         for k, v in res.levels.items():
             levels.setdefault(k, []).append(np.asarray(v, dtype=float))
         for k in meta:
-            meta[k].append(np.full(n, float(getattr(m, k))))
+            if k == "centripetal_mps2":  # measured by the signal processing, per revolution
+                meta[k].append(np.asarray(res.centripetal_mps2, dtype=float))
+            else:
+                meta[k].append(np.full(n, float(getattr(m, k))))
         conds.append(np.repeat(condition_vector(m.speed_mps, m.fz_n, m.pressure_pa, m.slip_ratio,
                                                 m.slip_angle_rad)[None, :], n, axis=0))
         labels += [m.surface] * n

@@ -6,8 +6,8 @@ A checkpoint is a folder ``checkpoints/<name>/`` with
   classes, feature settings, metrics) and the SHA-256 of every file;
 - ``model.safetensors``: the PyTorch weights (safe format, no pickle);
 - ``model.onnx``: the exported inference graph (standardisation and softmax
-  inside): inputs ``spectrogram`` (n, 32, 16) and ``conditions`` (n, 15: the side
-  inputs, operating conditions and log10 band levels),
+  inside): inputs ``spectrogram`` (n, 32, 16) and ``conditions`` (n, 12: slip and
+  log10 band levels; see :func:`~tirenet.classify.dataset.cnn_inputs`),
   output ``probabilities`` (n, k);
 - ``fuzzy.json``: the paper's fuzzy classifier fitted on the same data.
 
@@ -105,9 +105,8 @@ class OnnxSurfaceClassifier(BaseSurfaceClassifier):
         ONNX Runtime intra-op threads (1 by default).
 
     ``predict_proba(features)`` takes a :class:`~tirenet.classify.dataset.RevolutionDataset`
-    or a mapping with ``spectrogram`` (n, 32, 16) and ``conditions`` (n, 15), the side
-    inputs of :data:`~tirenet.classify.dataset.SIDE_NAMES`
-    (:func:`~tirenet.classify.dataset.side_features`); returns (n, k).
+    or a mapping with ``spectrogram`` (n, 32, 16) and ``conditions`` (n, 12), the two
+    outputs of :func:`~tirenet.classify.dataset.cnn_inputs`; returns (n, k).
     """
 
     def __init__(self, folder: str | Path, *, threads: int = 1) -> None:
@@ -127,7 +126,7 @@ class OnnxSurfaceClassifier(BaseSurfaceClassifier):
 
     def predict_proba(self, features: RevolutionDataset | Mapping[str, np.ndarray]) -> np.ndarray:
         if isinstance(features, RevolutionDataset):
-            spec, cond = features.spectrogram, features.side()
+            spec, cond = features.cnn_inputs()
         else:
             try:
                 spec, cond = features["spectrogram"], features["conditions"]

@@ -1,0 +1,489 @@
+"""Train a learned ABS controller with stable-baselines3 on the batched ``tirenet/ABS-v0``.
+
+Usage::
+
+    python -m train.policy --env tirenet/ABS-v0 --algo ppo --config train/configs/abs_ppo_aware.yaml --seed 0
+    python -m train.policy --env tirenet/ABS-v0 --algo ppo --config train/configs/abs_ppo_unaware.yaml \\
+        --seed 0 --timesteps 500000 --name abs_ppo_unaware_s0      # override the budget / name
+    python -m train.policy --env tirenet/ABS-v0 --algo ppo --config train/configs/abs_ppo_aware.yaml --dry-run
+
+The environment is :class:`envs.abs_vec.ABSVecEnv` (one numba kernel for all vehicles)
+with domain randomisation drawn from the config's ``env.train`` ranges (surfaces,
+jump-mu roads, speed, mass; ranges may be unions of intervals so that conditions can be
+held out), the policy features of :func:`tirenet.control.learned.abs_features` (the
+observation plus per-axle slip; no friction column for an unaware policy) and SB3's
+``VecNormalize`` (observations and rewards). Every ``eval.freq`` env steps the
+deterministic policy stops once in each held-out condition (``env.heldout``: every
+surface and jump at speeds/masses/jump distances outside the training ranges); the
+stopping distance over the physical bound goes to TensorBoard (``--tb-dir``) and the card.
+
+Writes ``checkpoints/<name>/`` (default name ``<config name>_s<seed>``): ``model.zip``
+(SB3), ``normalization.json`` (observation statistics, JSON), ``actor.onnx`` (the
+deterministic actor on normalised features; checked against SB3's deterministic
+``predict``: max |difference| <= 1e-5) and ``card.json`` (command, seed, config,
+features, files + SHA-256, metrics: env steps, wall time, steps/s, held-out results,
+parity). Configs are plain YAML (``yaml.safe_load``; activation functions by name).
+``--dry-run``: a few thousand steps on 8 vehicles into ``<out-dir>/<name>`` (CI, < 1 min).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import datetime as _dt
+import json
+import math
+import shlex
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from tirenet.classify.onnx_cnn import CARD_FORMAT, sha256_file
+from tirenet.control.learned import (ABS_FEATURES, POLICY_CARD_VERSION, OnnxPolicy, abs_features,
+                                     normalize, read_policy_card)
+
+PARITY_TOL = 1e-5
+ENV_IDS = ("tirenet/ABS-v0",)
+_ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "silu")
+
+
+# -- config --------------------------------------------------------------------------------
+def load_config(path: str | Path) -> dict[str, Any]:
+    """Read a plain-YAML training config (``yaml.safe_load``) and check its sections."""
+    cfg = yaml.safe_load(Path(path).read_text())
+    if not isinstance(cfg, dict):
+        raise ValueError(f"{path}: a config is a YAML mapping")
+    for key in ("env", "algo"):
+        if key not in cfg:
+            raise ValueError(f"{path}: missing section {key!r}")
+    env = cfg["env"]
+    if env.get("friction_info") not in ("none", "oracle"):
+        raise ValueError(f"{path}: env.friction_info must be 'none' or 'oracle'")
+    for key in ("train", "heldout"):
+        if key not in env:
+            raise ValueError(f"{path}: missing env.{key}")
+    return cfg
+
+
+def _intervals(r: Any) -> list[tuple[float, float]] | None:
+    """A scalar, [lo, hi] or [[lo, hi], ...] -> list of intervals."""
+    if r is None:
+        return None
+    if isinstance(r, (int, float)):
+        return [(float(r), float(r))]
+    if len(r) == 2 and all(isinstance(x, (int, float)) for x in r):
+        return [(float(r[0]), float(r[1]))]
+    out = [(float(a), float(b)) for a, b in r]
+    if any(b < a for a, b in out):
+        raise ValueError(f"interval with hi < lo in {r}")
+    return out
+
+
+def _draw(rng: np.random.Generator, iv: list[tuple[float, float]] | None) -> float | None:
+    if iv is None:
+        return None
+    w = np.array([b - a for a, b in iv])
+    k = int(rng.choice(len(iv), p=w / w.sum())) if w.sum() > 0 else int(rng.integers(len(iv)))
+    a, b = iv[k]
+    return float(rng.uniform(a, b)) if b > a else a
+
+
+class TrainSampler:
+    """Per-episode conditions of the training env (``ABSVecEnv(sampler=...)``)."""
+
+    def __init__(self, spec: dict[str, Any]) -> None:
+        self.surfaces = list(spec["surfaces"])
+        self.after = list(spec.get("surfaces_after") or self.surfaces)
+        self.jump_prob = float(spec.get("jump_prob", 0.0))
+        self.v0 = _intervals(spec["v0_kmh"])
+        self.mass = _intervals(spec.get("mass_kg"))
+        self.jump_at = _intervals(spec.get("jump_at_m", [5.0, 30.0]))
+
+    def __call__(self, rng: np.random.Generator, i: int) -> dict[str, Any]:
+        s = self.surfaces[int(rng.integers(len(self.surfaces)))]
+        after = at = None
+        if self.jump_prob > 0 and rng.random() < self.jump_prob:
+            after = self.after[int(rng.integers(len(self.after)))]
+            at = _draw(rng, self.jump_at)
+        return {"surface": s, "surface_after": after, "jump_at_m": at, "v0_kmh": _draw(rng, self.v0),
+                "mass_kg": _draw(rng, self.mass)}
+
+    def max_mass(self) -> float | None:
+        return None if self.mass is None else max(b for _, b in self.mass)
+
+
+def heldout_conditions(spec: dict[str, Any]) -> list[dict[str, Any]]:
+    """Every (surface or jump) x v0 x mass of ``env.heldout``."""
+    roads = [(s, None) for s in spec.get("surfaces", [])] + [tuple(j) for j in spec.get("jumps", [])]
+    v0s = spec["v0_kmh"] if isinstance(spec["v0_kmh"], list) else [spec["v0_kmh"]]
+    masses = spec.get("mass_kg", [None])
+    masses = masses if isinstance(masses, list) else [masses]
+    out = []
+    for s, a in roads:
+        for v0 in v0s:
+            for m in masses:
+                out.append({"surface": s, "surface_after": a,
+                            "jump_at_m": None if a is None else float(spec.get("jump_at_m", 15.0)),
+                            "v0_kmh": float(v0), "mass_kg": None if m is None else float(m)})
+    return out
+
+
+def _case_name(c: dict[str, Any]) -> str:
+    road = c["surface"] if c["surface_after"] is None else f"{c['surface']}->{c['surface_after']}"
+    m = "" if c["mass_kg"] is None else f"/{c['mass_kg']:.0f}kg"
+    return f"{road}@{c['v0_kmh']:.0f}{m}"
+
+
+def _surfaces_of(cfg_env: dict[str, Any]) -> list[str]:
+    tr, ho = cfg_env["train"], cfg_env["heldout"]
+    names = set(tr["surfaces"]) | set(tr.get("surfaces_after") or []) | set(ho.get("surfaces", []))
+    for j in ho.get("jumps", []):
+        names |= set(j)
+    return sorted(names)
+
+
+def features_name(friction_info: str) -> str:
+    return "abs_slip_v1" if friction_info == "oracle" else "abs_slip_nomu_v1"
+
+
+# -- environments --------------------------------------------------------------------------
+def _feature_wrapper():
+    from gymnasium import spaces
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class AbsFeatures(VecEnvWrapper):
+        """Raw ABS-v0 observations -> :func:`abs_features` (terminal observations too)."""
+
+        def __init__(self, venv, features: str) -> None:
+            self.features = features
+            k = len(ABS_FEATURES[features])
+            space = spaces.Box(-np.inf, np.inf, (k,), np.float32)
+            super().__init__(venv, observation_space=space)
+
+        def reset(self):
+            return abs_features(self.venv.reset(), self.features)
+
+        def step_wait(self):
+            obs, rew, done, infos = self.venv.step_wait()
+            for info in infos:
+                if "terminal_observation" in info:
+                    info["terminal_observation"] = abs_features(info["terminal_observation"], self.features)[0]
+            return abs_features(obs, self.features), rew, done, infos
+
+    return AbsFeatures
+
+
+def make_vec_env(cfg_env: dict[str, Any], n_envs: int, seed: int, sampler, max_mass: float | None):
+    from envs.abs_vec import ABSVecEnv
+
+    return ABSVecEnv(n_envs, sampler=sampler, surfaces=_surfaces_of(cfg_env), friction_info=cfg_env["friction_info"],
+                     seed=seed, max_time_s=float(cfg_env.get("max_time_s", 40.0)),
+                     lock_penalty=float(cfg_env.get("lock_penalty", 0.5)), max_mass_kg=max_mass)
+
+
+def _bound(venv, c: dict[str, Any]) -> float:
+    from tirenet.vehicle.longitudinal import LongitudinalVehicle, RoadProfile, stopping_bound
+
+    road = (RoadProfile.uniform(c["surface"]) if c["surface_after"] is None
+            else RoadProfile.jump(c["surface"], c["surface_after"], float(c["jump_at_m"])))
+    params = venv.base_params if c["mass_kg"] is None else replace(venv.base_params, mass_kg=float(c["mass_kg"]))
+    one = LongitudinalVehicle(params, road, 1, tire=venv.vehicle.tire, dt=venv.vehicle.dt,
+                              v_stop_mps=venv.vehicle.v_stop_mps)
+    return stopping_bound(one, float(c["v0_kmh"]) / 3.6).distance_m
+
+
+def evaluate_heldout(act, cfg_env: dict[str, Any], conditions: list[dict[str, Any]], features: str,
+                     seed: int = 12345) -> dict[str, Any]:
+    """One deterministic stop per condition (all at once in one ABSVecEnv).
+
+    ``act(features (n, k)) -> actions (n, 2)``: raw features, normalisation is the caller's.
+    Returns per-case ratio to the bound (NaN: not stopped) and summary statistics.
+    """
+    from envs.abs import O_LOCKED
+
+    n = len(conditions)
+    max_mass = max([c["mass_kg"] or 1500.0 for c in conditions])
+    venv = make_vec_env(cfg_env, n, seed, lambda rng, i: conditions[i], max(max_mass, 1500.0))
+    obs = venv.reset()
+    result: list[float | None] = [None] * n
+    locked = np.zeros(n)
+    while any(r is None for r in result):
+        a = np.clip(act(abs_features(obs, features)), -1.0, 1.0)
+        obs, _, dones, infos = venv.step(a)
+        locked += (venv._out.reshape(n, -1)[:, O_LOCKED] > 0) * venv.dt * np.array([r is None for r in result])
+        for i in np.flatnonzero(dones):
+            if result[i] is None:
+                result[i] = infos[i]["stopping_distance_m"] / _bound(venv, conditions[i])
+    ratios = np.array(result, dtype=float)
+    cases = {_case_name(c): float(r) for c, r in zip(conditions, ratios)}
+    ok = np.isfinite(ratios)
+    return {"mean_ratio": float(np.mean(ratios[ok])) if ok.any() else float("nan"),
+            "max_ratio": float(np.max(ratios[ok])) if ok.any() else float("nan"),
+            "stopped_fraction": float(ok.mean()), "mean_locked_time_s": float(locked.mean()), "cases": cases}
+
+
+# -- training ------------------------------------------------------------------------------
+def _callbacks(total: int, cfg_env, conditions, features, vecnorm, eval_freq: int, history: list,
+               time_limit_s: float | None = None):
+    from stable_baselines3.common.callbacks import BaseCallback
+    from tqdm.auto import tqdm
+
+    class Progress(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.bar = tqdm(total=total, unit="step", unit_scale=True, desc="train", mininterval=2.0)
+            self.t0 = time.perf_counter()
+            self.stopped_early = False
+
+        def _on_step(self) -> bool:
+            self.bar.update(self.training_env.num_envs)
+            if time_limit_s is not None and time.perf_counter() - self.t0 > time_limit_s:
+                self.stopped_early = True
+                return False
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    class HeldOut(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.last = 0
+
+        def run(self) -> None:
+            model = self.model
+
+            def act(f):
+                return model.predict(normalize(f, _stats(vecnorm)), deterministic=True)[0]
+
+            t = time.perf_counter()
+            r = evaluate_heldout(act, cfg_env, conditions, features)
+            steps = int(self.num_timesteps)
+            for k in ("mean_ratio", "max_ratio", "stopped_fraction", "mean_locked_time_s"):
+                self.logger.record(f"heldout/{k}", r[k])
+            history.append({"timesteps": steps, **{k: r[k] for k in r if k != "cases"}})
+            tqdm.write(f"[{steps:>9d} steps] held-out ratio mean {r['mean_ratio']:.3f} "
+                       f"max {r['max_ratio']:.3f} stopped {r['stopped_fraction']:.2f} "
+                       f"({time.perf_counter() - t:.1f} s)")
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps - self.last >= eval_freq:
+                self.last = self.num_timesteps
+                self.run()
+            return True
+
+    return [Progress(), HeldOut()]
+
+
+def _stats(vecnorm) -> dict[str, Any]:
+    rms = vecnorm.obs_rms
+    return {"norm_obs": bool(vecnorm.norm_obs), "mean": rms.mean.tolist(), "var": rms.var.tolist(),
+            "count": float(rms.count), "epsilon": float(vecnorm.epsilon), "clip_obs": float(vecnorm.clip_obs),
+            "norm_reward": bool(vecnorm.norm_reward), "ret_var": float(vecnorm.ret_rms.var),
+            "clip_reward": float(vecnorm.clip_reward), "gamma": float(vecnorm.gamma)}
+
+
+def _activation(name: str):
+    import torch.nn as nn
+
+    table = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU, "silu": nn.SiLU}
+    if name not in table:
+        raise ValueError(f"activation_fn must be one of {_ACTIVATIONS}, got {name!r}")
+    return table[name]
+
+
+# -- ONNX export -----------------------------------------------------------------------------
+def export_actor(model, path: Path, n_features: int) -> None:
+    """Export the deterministic actor (normalised features -> action in [-1, 1]) to ONNX."""
+    import torch
+
+    class Actor(torch.nn.Module):
+        def __init__(self, policy, algo: str) -> None:
+            super().__init__()
+            self.policy, self.algo = policy, algo
+
+        def forward(self, obs):
+            if self.algo == "sac":
+                return self.policy.actor(obs, deterministic=True)   # tanh-squashed, in [-1, 1]
+            feat = self.policy.extract_features(obs, self.policy.pi_features_extractor)
+            mean = self.policy.action_net(self.policy.mlp_extractor.forward_actor(feat))
+            return torch.clamp(mean, -1.0, 1.0)
+
+    algo = "sac" if type(model).__name__ == "SAC" else "ppo"
+    actor = Actor(model.policy, algo).eval()
+    x = torch.zeros(2, n_features)
+    batch = torch.export.Dim("batch", min=1, max=65536)
+    with torch.no_grad():
+        prog = torch.onnx.export(actor, (x,), dynamo=True, opset_version=20, input_names=["obs"],
+                                 output_names=["action"], dynamic_shapes={"obs": {0: batch}})
+    prog.save(str(path))
+
+
+def parity(model, onnx_policy: OnnxPolicy, z: np.ndarray) -> float:
+    """Largest |a_onnx - a_sb3| of the deterministic action on normalised features ``z``."""
+    a_sb3 = model.predict(z, deterministic=True)[0]
+    a_onnx = onnx_policy.act_normalized(z)
+    return float(np.max(np.abs(a_sb3 - a_onnx)))
+
+
+# -- entry point ---------------------------------------------------------------------------
+def get_args_parser(add_help: bool = True) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__, add_help=add_help,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", default="tirenet/ABS-v0", choices=ENV_IDS)
+    p.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
+    p.add_argument("--config", required=True, help="plain-YAML config (train/configs/*.yaml)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--name", default=None, help="checkpoint name (default <config name>_s<seed>)")
+    p.add_argument("--out-dir", default="checkpoints")
+    p.add_argument("--tb-dir", default="runs", help="TensorBoard log folder ('' for none)")
+    p.add_argument("--timesteps", type=int, default=None, help="override algo.<algo>.total_timesteps")
+    p.add_argument("--n-envs", type=int, default=None, help="override env.n_envs")
+    p.add_argument("--eval-freq", type=int, default=None, help="override eval.freq (env steps)")
+    p.add_argument("--time-limit-min", type=float, default=None,
+                   help="stop training after this many minutes of wall time (the card records it)")
+    p.add_argument("--dry-run", action="store_true", help="tiny smoke run (CI, < 1 min)")
+    return p
+
+
+def train(args: argparse.Namespace) -> dict[str, Any]:
+    """Train, export and write the checkpoint; returns the card."""
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    cfg = load_config(args.config)
+    if args.algo not in cfg["algo"]:
+        raise SystemExit(f"{args.config}: no algo.{args.algo} section (has {sorted(cfg['algo'])})")
+    if cfg["env"].get("id", args.env) != args.env:
+        raise SystemExit(f"{args.config} is for {cfg['env']['id']}, not {args.env}")
+    acfg = copy.deepcopy(cfg["algo"][args.algo])
+    cfg_env = cfg["env"]
+    n_envs = args.n_envs or int(cfg_env.get("n_envs", 32))
+    total = int(args.timesteps or acfg["total_timesteps"])
+    eval_freq = int(args.eval_freq or cfg.get("eval", {}).get("freq", 100_000))
+    conditions = heldout_conditions(cfg_env["heldout"])
+    hyper = dict(acfg.get("hyperparams", {}))
+    if args.dry_run:
+        n_envs = min(n_envs, 8)
+        total = min(total, 4096)
+        eval_freq = total // 2
+        conditions = [c for c in conditions if c["surface_after"] is None][:1]
+        conditions = [dict(conditions[0], v0_kmh=40.0, mass_kg=None)]
+        if args.algo == "ppo":
+            hyper.update(n_steps=min(hyper.get("n_steps", 256), 128), batch_size=256, n_epochs=2)
+        else:
+            hyper.update(learning_starts=256, buffer_size=min(hyper.get("buffer_size", 10_000), 10_000))
+    name = args.name or f"{cfg.get('name', 'policy')}_s{args.seed}"
+    torch.set_num_threads(int(cfg.get("torch_threads", 1)))
+    features = features_name(cfg_env["friction_info"])
+
+    sampler = TrainSampler(cfg_env["train"])
+    max_mass = max([sampler.max_mass() or 1500.0] + [c["mass_kg"] or 1500.0 for c in conditions])
+    raw = make_vec_env(cfg_env, n_envs, args.seed, sampler, max_mass)
+    norm = acfg.get("normalize", {})
+    vecnorm = VecNormalize(_feature_wrapper()(VecMonitor(raw), features), norm_obs=bool(norm.get("norm_obs", True)),
+                           norm_reward=bool(norm.get("norm_reward", True)),
+                           clip_obs=float(norm.get("clip_obs", 10.0)), gamma=float(hyper.get("gamma", 0.99)))
+    pk = dict(acfg.get("policy_kwargs", {}))
+    if "activation_fn" in pk:
+        pk["activation_fn"] = _activation(pk["activation_fn"])
+    cls = {"ppo": PPO, "sac": SAC}[args.algo]
+    tb = (args.tb_dir or None) if not args.dry_run else None
+    model = cls(acfg.get("policy", "MlpPolicy"), vecnorm, seed=args.seed, device="cpu", verbose=0,
+                tensorboard_log=tb, policy_kwargs=pk, **hyper)
+    history: list[dict] = []
+    limit = None if args.time_limit_min is None else 60.0 * args.time_limit_min
+    cbs = _callbacks(total, cfg_env, conditions, features, vecnorm, eval_freq, history, limit)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=total, callback=cbs, tb_log_name=name, progress_bar=False)
+    wall = time.perf_counter() - t0
+    steps = int(model.num_timesteps)
+
+    # final held-out evaluation, frozen statistics
+    stats = _stats(vecnorm)
+    t1 = time.perf_counter()
+    final = evaluate_heldout(lambda f: model.predict(normalize(f, stats), deterministic=True)[0],
+                             cfg_env, conditions, features)
+    eval_s = time.perf_counter() - t1
+
+    folder = Path(args.out_dir) / name
+    folder.mkdir(parents=True, exist_ok=True)
+    files = {"sb3": "model.zip", "normalization": "normalization.json", "onnx": "actor.onnx"}
+    model.save(str(folder / files["sb3"]), exclude=["env", "replay_buffer"])
+    (folder / files["normalization"]).write_text(json.dumps({**stats, "features": features,
+                                                             "columns": list(ABS_FEATURES[features])}, indent=1))
+    export_actor(model, folder / files["onnx"], len(ABS_FEATURES[features]))
+    for extra in folder.glob("actor.onnx.data"):
+        extra.unlink()
+
+    card = {
+        "format": CARD_FORMAT, "version": POLICY_CARD_VERSION, "kind": "policy", "name": name,
+        "env_id": args.env, "algo": args.algo, "friction_info": cfg_env["friction_info"],
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "command": "python -m train.policy " + " ".join(shlex.quote(a) for a in args._argv),
+        "seed": args.seed, "dry_run": bool(args.dry_run),
+        "config": cfg, "config_file": str(args.config),
+        "observation": {"features": features, "columns": list(ABS_FEATURES[features]),
+                        "normalization": "VecNormalize obs statistics (normalization.json)"},
+        "action": {"shape": [2], "low": -1.0, "high": 1.0,
+                   "meaning": "brake pressure (front, rear): p = (a + 1)/2 * p_max"},
+        "files": files, "sha256": {},
+        "metrics": {"env_steps": steps, "train_wall_s": wall, "env_steps_per_s": steps / wall,
+                    "n_envs": n_envs, "total_timesteps_requested": total,
+                    "time_limit_min": args.time_limit_min, "stopped_by_time_limit": cbs[0].stopped_early,
+                    "heldout_final": final, "heldout_eval_s": eval_s,
+                    "heldout_history": history},
+        "versions": _versions(),
+    }
+    _write_card(folder, card)
+    # parity: deterministic SB3 action vs ONNX on features seen in a held-out stop + random ones
+    onnx_policy = OnnxPolicy(folder)
+    rng = np.random.default_rng(args.seed)
+    seen: list[np.ndarray] = []
+    evaluate_heldout(lambda f: (seen.append(f), model.predict(normalize(f, stats), deterministic=True)[0])[1],
+                     cfg_env, conditions[:4], features)
+    z = np.concatenate([normalize(np.concatenate(seen)[::7], stats),
+                        rng.normal(0, 2, (512, len(ABS_FEATURES[features]))).astype(np.float32)])
+    diff = parity(model, onnx_policy, z)
+    card["metrics"]["onnx_max_abs_diff"] = diff
+    card["metrics"]["onnx_parity_n"] = int(z.shape[0])
+    _write_card(folder, card)
+    read_policy_card(folder)
+    if not diff <= PARITY_TOL:
+        raise RuntimeError(f"ONNX parity failed: max |diff| {diff:.2e} > {PARITY_TOL}")
+    size = sum(p.stat().st_size for p in folder.iterdir())
+    print(f"{name}: {steps} env steps in {wall:.0f} s ({steps / wall:.0f} steps/s); held-out ratio mean "
+          f"{final['mean_ratio']:.3f} max {final['max_ratio']:.3f} stopped {final['stopped_fraction']:.2f}; "
+          f"ONNX parity {diff:.1e}; {folder} ({size / 1024:.0f} KiB)")
+    return card
+
+
+def _write_card(folder: Path, card: dict) -> None:
+    card["sha256"] = {n: sha256_file(folder / n) for n in card["files"].values()}
+    (folder / "card.json").write_text(json.dumps(card, indent=1, allow_nan=True))
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    return {"python": sys.version.split()[0], "stable_baselines3": stable_baselines3.__version__,
+            "torch": torch.__version__, "gymnasium": gymnasium.__version__, "numpy": np.__version__}
+
+
+def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = get_args_parser().parse_args(argv)
+    args._argv = argv
+    return train(args)
+
+
+if __name__ == "__main__":
+    main()
