@@ -195,12 +195,17 @@ class CMBSEnv(AbstractEnv):
         return self.mu_road if self.config["friction_info"] == "oracle" else float(self.config["assumed_mu"])
 
     def define_spaces(self) -> None:
+        # highway-env calls this at every reset: build the spaces once, so that a seeded
+        # action_space (env.action_space.seed(...)) keeps its generator
+        if getattr(self, "_spaces_built", False):
+            return
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         low = np.array([0, -1, 0, 0, 0, 0, 0, 0], dtype=np.float32)
         high = np.array([1, 1, 1, 1, 2, 1, 1, 1], dtype=np.float32)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.observation_type = self  # observe() below
         self.action_type = None
+        self._spaces_built = True
 
     # ------------------------------------------------------------------ scene
     def _reset(self) -> None:

@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 from envs.cmbs import CMBSEnv, run_cmbs_episode
 from tirenet.control.cmbs import CMBSController
@@ -42,23 +41,7 @@ def test_critical_distance_grows_when_less_friction_is_believed():
     assert d_low > d_high
 
 
-def test_env_passes_checker_and_is_deterministic():
-    env = CMBSEnv()
-    check_env(env, skip_render_check=True)
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-1, 1, (60, 1)).astype(np.float32)
-    runs = []
-    for _ in range(2):
-        e = CMBSEnv()
-        obs, _ = e.reset(seed=42)
-        seq = [obs]
-        for a in actions:
-            obs, r, term, trunc, _ = e.step(a)
-            seq.append(np.r_[obs, r])
-            if term or trunc:
-                break
-        runs.append(np.concatenate(seq))
-    assert np.array_equal(runs[0], runs[1])
+# check_env and same-seed determinism run for every registered id in tests/test_envs.py
 
 
 def test_knowing_mu_mitigates_the_paper_crash():

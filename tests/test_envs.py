@@ -21,24 +21,34 @@ def test_check_env(env_id):
     check_env(env.unwrapped, skip_render_check=True)
 
 
-@pytest.mark.parametrize("mode", ["none", "oracle", "estimated"])
-def test_same_seed_same_rollout(mode):
-    def rollout():
-        env = ABSEnv(friction_info=mode, surface="wet_asphalt", surface_after="ice", jump_at_m=10.0)
-        env.action_space.seed(3)
-        obs, _ = env.reset(seed=7)
-        out = [obs]
-        for _ in range(60):
-            obs, r, te, tr, _ = env.step(env.action_space.sample())
-            out.append(np.append(obs, r))
-            if te or tr:
-                break
-        return out
+def _rollout(env_id: str, steps: int = 60, **options):
+    env = gym.make(env_id, **options)
+    env.action_space.seed(3)
+    obs, _ = env.reset(seed=7)
+    out = [obs]
+    for _ in range(steps):
+        obs, r, te, tr, _ = env.step(env.action_space.sample())
+        out.append(np.append(obs, r))
+        if te or tr:
+            break
+    return out
 
-    a, b = rollout(), rollout()
+
+def _assert_same(a, b):
     assert len(a) == len(b)
     for x, y in zip(a, b):
         np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_same_seed_same_rollout_every_env(env_id):
+    _assert_same(_rollout(env_id), _rollout(env_id))
+
+
+@pytest.mark.parametrize("mode", ["none", "oracle", "estimated"])
+def test_same_seed_same_rollout_abs_modes(mode):
+    opts = dict(friction_info=mode, surface="wet_asphalt", surface_after="ice", jump_at_m=10.0)
+    _assert_same(_rollout("tirenet/ABS-v0", **opts), _rollout("tirenet/ABS-v0", **opts))
 
 
 def test_observation_inside_space_and_info():

@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 from envs.esc import (
     ESCEnv,
@@ -17,27 +16,7 @@ from tirenet.control.esc import ReferenceModel, make_controller
 from tirenet.vehicle.two_track import PlanarParams
 
 
-def test_check_env():
-    check_env(ESCEnv(), skip_render_check=True)
-
-
-def test_same_seed_same_rollout():
-    def rollout():
-        env = ESCEnv(surface="packed_snow", amplitude_factor=3.0, friction_info="oracle")
-        env.action_space.seed(3)
-        obs, _ = env.reset(seed=7)
-        out = [obs]
-        for _ in range(80):
-            obs, r, te, tr, _ = env.step(env.action_space.sample())
-            out.append(np.append(obs, r))
-            if te or tr:
-                break
-        return out
-
-    a, b = rollout(), rollout()
-    assert len(a) == len(b)
-    for x, y in zip(a, b):
-        np.testing.assert_array_equal(x, y)
+# check_env and same-seed determinism run for every registered id in tests/test_envs.py
 
 
 def test_sine_with_dwell_profile():

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from tirenet.classify.dataset import (DEFAULT_CLASSES, SIDE_NAMES, DatasetSpec, file_sha256,
-                                      load_revolutions, simulate_rig_file)
+from tirenet.classify.dataset import (DEFAULT_CLASSES, SIDE_NAMES, DatasetSpec, load_revolutions,
+                                      simulate_rig_file)
 from tirenet.classify.fuzzy import FuzzyClassifier
 from tirenet.classify.onnx_cnn import CARD_FORMAT, CARD_VERSION, OnnxSurfaceClassifier, sha256_file
 
@@ -103,7 +103,7 @@ def main(args: argparse.Namespace) -> dict:
         data_path = Path(args.data)
         if not data_path.is_file():
             raise SystemExit(f"error: rig file not found: {data_path}")
-    data_hash = file_sha256(data_path)
+    data_hash = sha256_file(data_path)
     ds = load_revolutions(data_path, args.classes, progress=lambda it: tqdm(it, desc="process runs"))
     classes = list(args.classes)
     present = sorted(set(ds.labels))

@@ -15,7 +15,6 @@ ones:
 
 from __future__ import annotations
 
-import hashlib
 import math
 from collections import Counter
 from dataclasses import asdict, dataclass, field
@@ -42,7 +41,6 @@ __all__ = [
     "cnn_inputs",
     "LEVEL_NAMES",
     "SIDE_NAMES",
-    "file_sha256",
 ]
 
 DEFAULT_CLASSES = ("smooth_asphalt", "regular_asphalt", "rough_asphalt", "wet_asphalt", "gravel")
@@ -317,12 +315,3 @@ def load_revolutions(path: str | Path, classes: Sequence[str] | None = None,
                      progress: Callable[[Iterable], Iterable] | None = None) -> RevolutionDataset:
     """Read a rig file (validated) and process every run (see :func:`revolutions_from_runs`)."""
     return revolutions_from_runs(read_rig(path), classes, progress)
-
-
-def file_sha256(path: str | Path) -> str:
-    """SHA-256 of a file (the data hash recorded on a checkpoint's card)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
