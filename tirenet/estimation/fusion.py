@@ -24,7 +24,8 @@ Algorithm (functional core :func:`fusion_step`, stateful wrapper :class:`Frictio
    held value loses weight within about a second and never locks the output
    on a stale surface; an estimate made below the friction peak is widened by
    its model bias, ``bias_per_headroom * (1 - utilization)``, and one from
-   barely bending data by ``nonlinearity_scale / (ratio - 1)``. A kept value that disagrees with the classifier by more
+   barely bending data by ``nonlinearity_scale / (ratio - 1)``, and one that is
+   still moving by ``settle_time_s`` times its rate of change. A kept value that disagrees with the classifier by more
    than ``reject_sigma`` combined standard deviations from the class friction
    at a low-slip revolution (gate > 0.5) is dropped (change detection).
 4. **Output**: the precision-weighted mean of the class friction and the kept
@@ -89,6 +90,11 @@ class FusionParams:
         with ``ratio`` its nonlinearity test statistic (line MSE over fit MSE):
         barely bending data (ratio near the 1.5 threshold) carry little
         information about the peak; strongly bending data (ratio > 5) a lot.
+    settle_time_s, rate_smoothing : float
+        A fresh estimate's std is at least ``settle_time_s * rate`` with ``rate`` the
+        exponentially smoothed (factor ``rate_smoothing`` per update) rate of change of
+        that source's fresh values [1/s]: an estimate still converging on a braking
+        ramp moves by tens of % per 0.1 s and is not yet trusted.
     drift_rate : float
         Growth of a held estimate's variance per second of age [1/s].
     reject_sigma : float
@@ -105,6 +111,8 @@ class FusionParams:
     std_floor: float = 0.03
     bias_per_headroom: float = 0.5
     nonlinearity_scale: float = 0.05
+    settle_time_s: float = 0.2
+    rate_smoothing: float = 0.3
     drift_rate: float = 0.09
     reject_sigma: float = 3.0
     prior_mu: float = 0.8
@@ -122,6 +130,7 @@ class FusionState:
     t: float = 0.0
     has_classifier: bool = False
     estimates: dict[str, tuple[float, float, float]] = field(default_factory=dict)  # name -> (mu, var, t)
+    rates: dict[str, tuple[float, float, float]] = field(default_factory=dict)  # name -> (mu, t, rate EMA)
 
 
 @dataclass(frozen=True)
@@ -292,6 +301,16 @@ def fusion_step(
             if fresh:
                 if not (math.isfinite(mu) and mu > 0) or math.isnan(sd) or sd < 0:
                     raise ValueError(f"bad estimate from {name}: mu={mu}, mu_std={sd}")
+                # a converging estimate moves; one that has settled does not: widen by
+                # the smoothed rate of change of the fresh values (times settle_time_s)
+                prev = state.rates.get(name)
+                if prev is not None and t > prev[1]:
+                    rate = abs(mu - prev[0]) / (t - prev[1])
+                    r_ema = prev[2] + params.rate_smoothing * (rate - prev[2])
+                else:
+                    r_ema = 0.0 if prev is None else prev[2]
+                state.rates[name] = (mu, t, r_ema)
+                sd = math.hypot(sd, params.settle_time_s * r_ema)
                 state.estimates[name] = (mu, max(sd, params.std_floor) ** 2, t)
     # 2. class friction (posterior mixture)
     cm, cv = state.class_mu, state.class_var
