@@ -312,8 +312,12 @@ def _methods(mf: MagicFormula, fz: float, cfg: Table3Config):
     out = [
         ("fx paper", "fx", lambda: RealtimeEstimator.paper("fx", window=w), None, None),
         ("fx tirenet", "fx", lambda: RealtimeEstimator("fx", window=w), None, None),
+        ("fx tirenet, origin line", "fx",
+         lambda: RealtimeEstimator("fx", window=w, line_intercept=False), None, None),
         ("fy paper", "fy", lambda: RealtimeEstimator.paper("fy", window=w), None, None),
         ("fy tirenet", "fy", lambda: RealtimeEstimator("fy", window=w), None, None),
+        ("fy tirenet, origin line", "fy",
+         lambda: RealtimeEstimator("fy", window=w, line_intercept=False), None, None),
     ]
     if a_geom is not None:
         a_g = float(a_geom)
