@@ -1,0 +1,79 @@
+"""Sensor models: gravity components, noise statistics, wheel-speed quantisation, faults."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tirenet.vehicle.longitudinal import G_MPS2
+from tirenet.vehicle.sensors import (IMU, IMUSpec, PressureSensors, SteeringSensor,
+                                     WheelSpeedSensors, WheelSpeedSpec, inject_fault,
+                                     specific_force)
+
+
+def test_specific_force_grade_bank_roll_pitch():
+    th, ph = math.radians(3.0), math.radians(2.0)
+    f = specific_force(0.0, 0.0, th, ph)
+    assert f[0] == pytest.approx(G_MPS2 * math.sin(th))            # uphill: +x
+    assert f[1] == pytest.approx(G_MPS2 * math.cos(th) * math.sin(ph))  # left side up: +y
+    assert np.linalg.norm(f) == pytest.approx(G_MPS2)
+    # body angles add to the road's
+    f2 = specific_force(-3.0, 1.0, 0.0, 0.0, pitch_rad=th, roll_rad=ph)
+    assert f2[0] == pytest.approx(-3.0 + G_MPS2 * math.sin(th))
+    assert f2[1] == pytest.approx(1.0 + G_MPS2 * math.cos(th) * math.sin(ph))
+
+
+def test_imu_ideal_and_iso_pitch_rate():
+    imu = IMU(IMUSpec.ideal(), rng=np.random.default_rng(0))
+    m = imu.measure(ax_kin=-2.0, ay_kin=0.5, yaw_rate=0.1, pitch_rate=0.2, roll_rate=-0.1)
+    np.testing.assert_allclose(m.gyro_radps, [-0.1, -0.2, 0.1])     # ISO q = -nose-up rate
+    np.testing.assert_allclose(m.accel_mps2, [-2.0, 0.5, G_MPS2])
+
+
+def test_imu_noise_bias_statistics_and_seed():
+    spec = IMUSpec()
+    a, b = IMU(spec, rng=np.random.default_rng(5)), IMU(spec, rng=np.random.default_rng(5))
+    xa = np.array([a.measure(ax_kin=0.0, ay_kin=0.0, yaw_rate=0.0).gyro_radps for _ in range(4000)])
+    xb = np.array([b.measure(ax_kin=0.0, ay_kin=0.0, yaw_rate=0.0).gyro_radps for _ in range(4000)])
+    np.testing.assert_array_equal(xa, xb)                           # Generator only
+    assert np.std(xa[:, 2]) == pytest.approx(spec.gyro_noise_radps, rel=0.1)
+    np.testing.assert_allclose(np.mean(xa, axis=0), a.gyro_bias, atol=5e-4)
+    with pytest.raises(ValueError):
+        IMU(spec, rng=np.random.RandomState(0))
+
+
+def _run_wheel(spec, omega, n_read=50, dt=1e-3, sub=10, seed=0):
+    s = WheelSpeedSensors(1, spec, rng=np.random.default_rng(seed))
+    s.reset(omega[0])
+    out = []
+    for k in range(n_read):
+        for j in range(sub):
+            s.advance(np.array([omega[min(k * sub + j, len(omega) - 1)]]), dt)
+        out.append(s.read()[0])
+    return np.array(out)
+
+
+def test_wheel_speed_quantisation_and_noise():
+    w = 50.0                                                       # ~19.5 m/s at R 0.39 m
+    ideal = _run_wheel(WheelSpeedSpec.ideal(48), [w])
+    np.testing.assert_allclose(ideal[2:], w, rtol=2e-3)
+    noisy = _run_wheel(WheelSpeedSpec(), [w])
+    err = noisy[2:] / w - 1.0
+    assert np.std(err) < 0.01 and abs(np.mean(err)) < 2e-3
+    # a very slow wheel (fewer edges than reads) is bounded by the edge gap, then 0
+    slow = _run_wheel(WheelSpeedSpec.ideal(48), [0.0], n_read=20)
+    assert slow[-1] == 0.0
+
+
+def test_steering_pressure_and_faults():
+    rng = np.random.default_rng(1)
+    st = SteeringSensor(rng=rng)
+    assert abs(st.measure(0.3) - 0.3) < math.radians(0.5)
+    pr = PressureSensors(rng=rng)
+    assert np.all(pr.measure(np.zeros(4)) >= 0.0)
+    x = np.array([1.0, 2.0, 3.0])
+    assert np.isnan(inject_fault(x, "nan", index=1)[1])
+    assert inject_fault(x, "dropout", index=0)[0] == 0.0
+    assert inject_fault(x, "stuck", held=np.array([9.0, 9.0, 9.0]), index=2)[2] == 9.0
+    with pytest.raises(ValueError):
+        inject_fault(x, "melted")

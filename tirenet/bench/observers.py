@@ -1,0 +1,370 @@
+"""Observer benchmark: the vehicle-state estimator against simulator truth.
+
+``run_observer_bench()`` drives the planar two-track car
+(:class:`~tirenet.vehicle.two_track.TwoTrackVehicle`, 1 kHz physics) through standard
+manoeuvres on dry asphalt and packed snow, feeds the sensor models of
+:mod:`tirenet.vehicle.sensors` (IMU with noise, bias, scale error and gravity from grade,
+bank and a body roll/pitch stand-in; 48-tooth wheel-speed sensors; steering and pressure
+sensors) to :class:`~tirenet.estimation.vehicle_state.VehicleStateEstimator` at 100 Hz,
+and scores the estimates against the simulator's truth (read for scoring only):
+
+- ``abs_stop``: straight stop from 25 m/s with the Bosch-style ABS of
+  :mod:`tirenet.control.abs` per axle, fed the *estimated* speed (closed loop);
+- ``sine_with_dwell``: FMVSS 126 profile of :func:`envs.esc.sine_with_dwell_angle`
+  (0.7 Hz, 500 ms dwell) at 80 km/h, amplitude ``swd_factor*A`` with A from
+  :func:`envs.esc.find_steering_amplitude`, no ESC;
+- ``lane_change``: the envs have none; ours: an open-loop double lane change (two opposite
+  0.5 Hz full sine periods of amplitude ``2A`` with 1 s between them) at 80 km/h;
+- ``grade_bank``: 20 m/s with a cruise-control drive torque (known to the estimator, as
+  from the powertrain CAN), grade 0 -> +6 % -> -4 %, bank 0 -> +5 deg -> 0, a 0.3 g brake
+  application and a gentle lane change. The planar simulator has no grade or bank in its
+  dynamics: the road angles enter the IMU (gravity) and the scoring loads (the analytic
+  road-gravity terms of :func:`tirenet.estimation.observers.normal_loads`).
+
+Targets (issue): sideslip RMS <= 0.5 deg (dry) / 1 deg (snow) in sine-with-dwell; speed
+error <= 2 % in a full ABS stop; force RMS <= 5 % of the load in braking and cornering;
+load error <= 5 %; one update <= 100 us.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from tirenet.control.abs import BoschABS, Measurements
+from tirenet.estimation.observers import ObserverParams, normal_loads
+from tirenet.estimation.vehicle_state import SensorFrame, VehicleStateEstimator
+from tirenet.vehicle.longitudinal import G_MPS2
+from tirenet.vehicle.sensors import (IMU, BodyAttitudeModel, IMUSpec, PressureSensors,
+                                     SteeringSensor, WheelSpeedSensors, WheelSpeedSpec)
+from tirenet.vehicle.two_track import TwoTrackVehicle
+
+__all__ = ["MANOEUVRES", "simulate", "run_observer_bench", "format_observers", "plot_observers",
+           "TARGETS"]
+
+MANOEUVRES = ("abs_stop", "sine_with_dwell", "lane_change", "grade_bank")
+DEG = math.pi / 180.0
+TARGETS = {"sideslip_rms_deg": {"dry_asphalt": 0.5, "packed_snow": 1.0},
+           "speed_err_pct": 2.0, "force_rms_pct_fz": 5.0, "load_err_pct": 5.0,
+           "update_us": 100.0}
+
+
+def _sw_profile(man: str, t: float, amp: float) -> float:
+    from envs.esc import sine_with_dwell_angle
+    if man == "sine_with_dwell":
+        return float(sine_with_dwell_angle(t, amp, t_start_s=2.0))
+    if man in ("lane_change", "grade_bank"):
+        t0 = 2.0 if man == "lane_change" else 9.0
+        a = amp if man == "lane_change" else 0.25 * amp
+        tau = t - t0
+        if 0 <= tau < 2.0:
+            return a * math.sin(math.pi * tau)
+        if 3.0 <= tau < 5.0:
+            return -a * math.sin(math.pi * (tau - 3.0))
+    return 0.0
+
+
+def _road(man: str, t: float) -> tuple[float, float]:
+    if man != "grade_bank":
+        return 0.0, 0.0
+    g = np.interp(t, [0, 2, 4, 7, 9, 13, 15], [0, 0, 0.06, 0.06, 0.0, -0.04, -0.04])
+    b = np.interp(t, [0, 5, 7, 11, 13], [0, 0, 5 * DEG, 5 * DEG, 0])
+    return float(math.atan(g)), float(b)
+
+
+def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noise: bool = True,
+             swd_factor: float = 5.0, mu0: float = 1.0, faults: dict | None = None,
+             with_esc: bool = True,
+             dt_ctrl: float = 0.01) -> dict[str, np.ndarray]:
+    """Run one manoeuvre; returns per-control-step arrays ``true_*`` and ``est_*``.
+
+    ``faults``: optional ``{"kind": "nan"|"stuck"|"dropout", "channel": ..., "t0": s,
+    "t1": s}`` applied to the readings (bench/test use).
+    """
+    if manoeuvre not in MANOEUVRES:
+        raise ValueError(f"unknown manoeuvre {manoeuvre!r}; expected one of {MANOEUVRES}")
+    rng = np.random.default_rng(seed)
+    veh = TwoTrackVehicle(surface=surface)
+    re = veh.rolling_radius_m
+    v0 = {"abs_stop": 25.0, "grade_bank": 20.0}.get(manoeuvre, 80.0 / 3.6)
+    veh.reset(v0)
+    imu = IMU(IMUSpec() if noise else IMUSpec.ideal(), rng=rng)
+    wss = WheelSpeedSensors(4, WheelSpeedSpec() if noise else WheelSpeedSpec.ideal(), rng=rng)
+    wss.reset(veh.omega_radps.copy())
+    sws = SteeringSensor(rng=rng) if noise else SteeringSensor(0.0, 0.0, rng=rng)
+    prs = PressureSensors(rng=rng) if noise else PressureSensors(noise_pa=0.0, scale_sigma=0.0, rng=rng)
+    body = BodyAttitudeModel()
+    est = VehicleStateEstimator(ObserverParams(veh.params, veh.tir_path, re), dt_ctrl, mu0=mu0)
+    amp = 0.0
+    if manoeuvre in ("sine_with_dwell", "lane_change", "grade_bank"):
+        from envs.esc import find_steering_amplitude
+        a_deg = _amp_cache(surface)
+        amp = math.radians(a_deg) * (swd_factor if manoeuvre == "sine_with_dwell" else 2.0)
+    t_end = {"abs_stop": 14.0, "sine_with_dwell": 6.5, "lane_change": 9.0, "grade_bank": 16.0}[manoeuvre]
+    abs_ctl = BoschABS(veh.params.vehicle, re_m=re) if manoeuvre == "abs_stop" else None
+    esc = None
+    if manoeuvre in ("sine_with_dwell", "lane_change") and with_esc:
+        from tirenet.control.esc import ESCMeasurements, ReferenceModel, RuleBasedESC
+        ref = ReferenceModel(veh.params, *veh.axle_cornering_stiffness_npr())
+        esc = RuleBasedESC(ref, fixed_mu=veh.surface.mu_peak, p_max_pa=veh.p_max_pa,
+                           rolling_radius_m=re)
+    afs = 0.0
+    n_sub = int(round(dt_ctrl / veh.dt))
+    p_cmd = np.zeros(4)
+    td = np.zeros(4)
+    rec: dict[str, list] = {}
+    cost = []
+    e = None
+    held: dict[str, float] = {}
+    t = 0.0
+    prev_grade, prev_bank = _road(manoeuvre, 0.0)
+    while t < t_end - 1e-9:
+        sw = _sw_profile(manoeuvre, t, amp)
+        # controls
+        if manoeuvre == "abs_stop":
+            if t >= 1.0:
+                w2 = np.array([0.5 * (rd[0] + rd[1]), 0.5 * (rd[2] + rd[3])]) if t > 0 else np.zeros(2)
+                m = Measurements(t, w2, e.speed_mps if e is not None else v0, acc_x,
+                                 np.array([pm[0], pm[2]]), 0.8)
+                pa = np.clip(abs_ctl.act(m), 0.0, veh.p_max_pa)
+                p_cmd = np.array([pa[0], pa[0], pa[1], pa[1]])
+        elif esc is not None and e is not None:
+            em = ESCMeasurements(float(gyro[2]), float(accm[1]), swm, e.speed_mps, rd * re, pm,
+                                 veh.surface.mu_peak)
+            afs, pe = esc(em, dt_ctrl)
+            p_cmd = np.clip(pe, 0.0, veh.p_max_pa)
+        elif manoeuvre == "grade_bank":
+            v_set = 20.0
+            if 6.0 <= t < 7.5:
+                p_cmd = np.full(4, 2.0e6)
+                td = np.zeros(4)
+            else:
+                p_cmd = np.zeros(4)
+                grade, _ = _road(manoeuvre, t)
+                ff = (veh.params.vehicle.mass_kg * G_MPS2 * math.sin(grade)) * re / 2.0
+                td = np.full(4, 0.0)
+                td[:2] = max(0.0, 300.0 * (v_set - veh.vx_mps) + ff)
+        for _ in range(n_sub):
+            veh.step(sw / veh.params.steering_ratio + afs, p_cmd, 1, td if manoeuvre == "grade_bank" else None)
+            wss.advance(veh.omega_radps, veh.dt)
+        t = veh.t_s
+        grade, bank = _road(manoeuvre, t)
+        roll, pitch, rr, pr = body.step(veh.ax_mps2, veh.ay_mps2, dt_ctrl)
+        rr += (bank - prev_bank) / dt_ctrl
+        pr += (grade - prev_grade) / dt_ctrl
+        prev_grade, prev_bank = grade, bank
+        im = imu.measure(ax_kin=veh.ax_mps2, ay_kin=veh.ay_mps2, yaw_rate=veh.yaw_rate_radps,
+                         grade_rad=grade, bank_rad=bank, pitch_rad=pitch, roll_rad=roll,
+                         roll_rate=rr, pitch_rate=pr)
+        rd = wss.read()
+        pm = prs.measure(veh.pressure_pa)
+        swm = sws.measure(sw)
+        gyro, accm = im.gyro_radps.copy(), im.accel_mps2.copy()
+        if faults and faults["t0"] <= t < faults["t1"]:
+            ch, kind = faults["channel"], faults["kind"]
+            arr, idx = {"gyro_r": (gyro, 2), "acc_x": (accm, 0), "acc_y": (accm, 1),
+                        "wheel_FL": (rd, 0), "wheel_FR": (rd, 1), "wheel_RL": (rd, 2),
+                        "wheel_RR": (rd, 3)}[ch]
+            if kind == "nan":
+                arr[idx] = np.nan
+            elif kind == "dropout":
+                arr[idx] = 0.0
+            elif kind == "stuck":
+                held.setdefault(ch, float(arr[idx]))
+                arr[idx] = held[ch]
+        acc_x = float(accm[0])
+        frame = SensorFrame(gyro, accm, rd, swm, pm, td.copy() if manoeuvre == "grade_bank" else None)
+        t0 = time.perf_counter()
+        e = est.step(frame)
+        cost.append(time.perf_counter() - t0)
+        # truth (scoring only)
+        fz_sim = veh.fz_n.copy()
+        corr = (normal_loads(veh.ax_mps2, veh.ay_mps2, grade, bank, est.prm)
+                - normal_loads(veh.ax_mps2, veh.ay_mps2, 0.0, 0.0, est.prm))
+        fx_t = np.empty(4)
+        fy_t = np.empty(4)
+        for k in range(4):
+            a, b = veh.table.lookup(veh.slip_ratio[k], veh.slip_angle_rad[k], fz_sim[k],
+                                    veh.left_mirrored and k % 2 == 0)
+            fx_t[k], fy_t[k] = float(a), float(b)
+        row = {
+            "t": t, "true_vx": veh.vx_mps, "est_vx": e.speed_mps,
+            "true_beta": veh.beta_rad, "est_beta": e.sideslip_rad,
+            "true_r": veh.yaw_rate_radps, "est_r": e.yaw_rate_radps,
+            "true_fz": fz_sim + corr, "est_fz": e.fz_n,
+            "true_fx": fx_t, "est_fx": e.fx_n, "true_fy": fy_t, "est_fy": e.fy_n,
+            "true_kappa": veh.slip_ratio.copy(), "est_kappa": e.slip_ratio,
+            "true_alpha": veh.slip_angle_rad.copy(), "est_alpha": e.slip_angle_rad,
+            "true_grade": grade, "est_grade": e.grade_rad, "true_bank": bank, "est_bank": e.bank_rad,
+            "true_roll": roll, "est_roll": e.roll_rad, "true_pitch": pitch, "est_pitch": e.pitch_rad,
+            "est_mu": e.mu_scale, "n_faults": len(e.faults), "wheel_valid": e.wheel_valid.copy(),
+            "pressure": veh.pressure_pa.copy(),
+        }
+        for k, v in row.items():
+            rec.setdefault(k, []).append(v)
+        if manoeuvre == "abs_stop" and veh.vx_mps < 1.0:
+            break
+    out = {k: np.array(v) for k, v in rec.items()}
+    out["cost_s"] = np.array(cost)
+    out["true_mu"] = veh.surface.mf_mu_scale
+    out["fault_counts"] = est.fault_counts
+    return out
+
+
+_AMP: dict[str, float] = {}
+
+
+def _amp_cache(surface: str) -> float:
+    if surface not in _AMP:
+        from envs.esc import find_steering_amplitude
+        _AMP[surface] = find_steering_amplitude(surface).a_deg
+    return _AMP[surface]
+
+
+def _rms(x: np.ndarray) -> float:
+    x = np.asarray(x, float)
+    return float(np.sqrt(np.mean(x ** 2))) if x.size else float("nan")
+
+
+def score(tr: dict, manoeuvre: str) -> dict[str, float]:
+    """Error metrics of one :func:`simulate` run (see the module docstring)."""
+    t = tr["t"]
+    v = tr["true_vx"]
+    mv = v > 3.0
+    if manoeuvre == "abs_stop":
+        win = (t >= 1.0) & mv
+    elif manoeuvre in ("sine_with_dwell", "lane_change"):
+        win = (t >= 2.0) & mv
+    else:
+        win = (t >= 1.0) & mv
+    fz = tr["true_fz"][win]
+    rel_v = (tr["est_vx"] - v) / np.maximum(v, 1e-3)
+    sv = (t >= 1.0) & (v > 1.0)
+    res = {
+        "sideslip_rms_deg": math.degrees(_rms((tr["est_beta"] - tr["true_beta"])[win])),
+        "sideslip_max_true_deg": math.degrees(float(np.max(np.abs(tr["true_beta"][win])))),
+        "yaw_rate_rms_dps": math.degrees(_rms((tr["est_r"] - tr["true_r"])[win])),
+        "speed_err_rms_pct": 100 * _rms(rel_v[sv]),
+        "speed_err_max_pct": 100 * float(np.max(np.abs(rel_v[(t >= 1.0) & (v > 5.0)]))),
+        "fx_rms_pct_fz": 100 * _rms(((tr["est_fx"] - tr["true_fx"])[win] / fz).ravel()),
+        "fy_rms_pct_fz": 100 * _rms(((tr["est_fy"] - tr["true_fy"])[win] / fz).ravel()),
+        "fy_axle_rms_pct_fz": 100 * _rms(np.stack([
+            (tr["est_fy"][win][:, :2].sum(1) - tr["true_fy"][win][:, :2].sum(1)) / fz[:, :2].sum(1),
+            (tr["est_fy"][win][:, 2:].sum(1) - tr["true_fy"][win][:, 2:].sum(1)) / fz[:, 2:].sum(1)]).ravel()),
+        "speed_err_rms_v3_pct": 100 * _rms(rel_v[(t >= 1.0) & (v > 3.0)]),
+        "load_err_rms_pct": 100 * _rms(((tr["est_fz"] - tr["true_fz"])[win] / fz).ravel()),
+        "load_err_max_pct": 100 * float(np.max(np.abs((tr["est_fz"] - tr["true_fz"])[win] / fz))),
+        "kappa_rms": _rms((tr["est_kappa"] - tr["true_kappa"])[win].ravel()),
+        "alpha_rms_deg": math.degrees(_rms((tr["est_alpha"] - tr["true_alpha"])[win].ravel())),
+        "grade_rms_deg": math.degrees(_rms((tr["est_grade"] - tr["true_grade"])[win])),
+        "bank_rms_deg": math.degrees(_rms((tr["est_bank"] - tr["true_bank"])[win])),
+        "roll_rms_deg": math.degrees(_rms((tr["est_roll"] - tr["true_roll"])[win])),
+        "mu_final": float(tr["est_mu"][-1]),
+        "mu_true": float(tr["true_mu"]),
+        "update_us_median": 1e6 * float(np.median(tr["cost_s"][5:])),
+        "update_us_p99": 1e6 * float(np.percentile(tr["cost_s"][5:], 99)),
+    }
+    return res
+
+
+def run_observer_bench(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
+                       manoeuvres: Sequence[str] = MANOEUVRES, *, seed: int = 0,
+                       keep_traces: bool = True) -> dict[str, Any]:
+    """Every manoeuvre on every surface (noisy sensors, one seed); scores and traces."""
+    res: dict[str, Any] = {"runs": {}, "targets": TARGETS, "seed": seed}
+    for s in surfaces:
+        for m in manoeuvres:
+            tr = simulate(m, s, seed=seed)
+            entry = {"surface": s, "manoeuvre": m, "metrics": score(tr, m),
+                     "fault_counts": tr["fault_counts"]}
+            if keep_traces:
+                entry["trace"] = tr
+            res["runs"][f"{m}/{s}"] = entry
+    res["checks"] = _checks(res)
+    return res
+
+
+def _checks(res: dict) -> dict[str, bool]:
+    c = {}
+    for key, e in res["runs"].items():
+        m, s = e["manoeuvre"], e["surface"]
+        mt = e["metrics"]
+        if m == "sine_with_dwell":
+            c[f"{key} sideslip"] = mt["sideslip_rms_deg"] <= TARGETS["sideslip_rms_deg"].get(s, 1.0)
+        if m == "abs_stop":
+            c[f"{key} speed"] = mt["speed_err_rms_pct"] <= TARGETS["speed_err_pct"]
+            c[f"{key} Fx"] = mt["fx_rms_pct_fz"] <= TARGETS["force_rms_pct_fz"]
+        if m in ("sine_with_dwell", "lane_change"):
+            c[f"{key} Fy"] = mt["fy_rms_pct_fz"] <= TARGETS["force_rms_pct_fz"]
+        c[f"{key} load"] = mt["load_err_rms_pct"] <= TARGETS["load_err_pct"]
+        c[f"{key} cost"] = mt["update_us_median"] <= TARGETS["update_us"]
+    return c
+
+
+def format_observers(res: dict) -> str:
+    """Markdown table of the metrics against the targets."""
+    cols = [("sideslip_rms_deg", "beta RMS [deg]"), ("sideslip_max_true_deg", "|beta| max [deg]"),
+            ("speed_err_rms_pct", "v RMS [%]"), ("speed_err_max_pct", "v max [%]"),
+            ("speed_err_rms_v3_pct", "v RMS v>3 [%]"),
+            ("fx_rms_pct_fz", "Fx RMS [%Fz]"), ("fy_rms_pct_fz", "Fy RMS [%Fz]"),
+            ("fy_axle_rms_pct_fz", "Fy axle RMS [%Fz]"),
+            ("load_err_rms_pct", "Fz RMS [%]"), ("kappa_rms", "kappa RMS"),
+            ("alpha_rms_deg", "alpha RMS [deg]"), ("grade_rms_deg", "grade RMS [deg]"),
+            ("bank_rms_deg", "bank RMS [deg]"), ("mu_final", "mu end"), ("mu_true", "mu true"),
+            ("update_us_median", "update [us] med"), ("update_us_p99", "p99")]
+    lines = ["| run | " + " | ".join(c[1] for c in cols) + " |",
+             "|" + "---|" * (len(cols) + 1)]
+    for key, e in res["runs"].items():
+        mt = e["metrics"]
+        lines.append(f"| {key} | " + " | ".join(f"{mt[c[0]]:.3g}" for c in cols) + " |")
+    lines.append("")
+    lines.append("Targets: beta RMS <= 0.5 deg dry / 1 deg snow (sine with dwell); v RMS <= 2 % "
+                 "(ABS stop); force RMS <= 5 % of Fz (braking, cornering); load <= 5 %; "
+                 "update <= 100 us.")
+    fails = [k for k, ok in res["checks"].items() if not ok]
+    lines.append("All checks pass." if not fails else "Failing: " + ", ".join(fails))
+    return "\n".join(lines)
+
+
+def plot_observers(res: dict, out_dir: str | Path) -> list[Path]:
+    """Estimate-vs-truth PNGs, one per run (speed, sideslip, Fx/Fy of FL, loads, road angles)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for key, e in res["runs"].items():
+        tr = e.get("trace")
+        if tr is None:
+            continue
+        t = tr["t"]
+        fig, ax = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
+        ax[0].plot(t, tr["true_vx"], "k", label="true")
+        ax[0].plot(t, tr["est_vx"], "r--", label="est")
+        ax[0].set_ylabel("vx [m/s]")
+        ax[0].legend()
+        ax[1].plot(t, np.degrees(tr["true_beta"]), "k")
+        ax[1].plot(t, np.degrees(tr["est_beta"]), "r--")
+        ax[1].set_ylabel("sideslip [deg]")
+        ax[2].plot(t, tr["true_fx"][:, 0], "k", t, tr["est_fx"][:, 0], "r--")
+        ax[2].plot(t, tr["true_fy"][:, 0], "b", t, tr["est_fy"][:, 0], "m--")
+        ax[2].set_ylabel("FL Fx (k/r), Fy (b/m) [N]")
+        ax[3].plot(t, tr["true_fz"], "k")
+        ax[3].plot(t, tr["est_fz"], "r--")
+        ax[3].set_ylabel("Fz [N]")
+        ax[4].plot(t, np.degrees(tr["true_grade"]), "k", t, np.degrees(tr["est_grade"]), "r--")
+        ax[4].plot(t, np.degrees(tr["true_bank"]), "b", t, np.degrees(tr["est_bank"]), "m--")
+        ax[4].set_ylabel("grade (k/r), bank (b/m) [deg]")
+        ax[4].set_xlabel("t [s]")
+        fig.suptitle(key)
+        fig.tight_layout()
+        p = out / f"observers_{key.replace('/', '_')}.png"
+        fig.savefig(p, dpi=80)
+        plt.close(fig)
+        paths.append(p)
+    return paths

@@ -1,0 +1,666 @@
+"""Vehicle-state observers (the paper's Figure 2 blocks), functional core + thin classes.
+
+Each block is a pure, numba-compiled function ``(state, covariance, inputs, params) ->
+new state`` (arrays updated in place and returned, filterpy style: ``x, P =
+speed_predict(x, P, ...)``), usable on its own; :class:`SideslipEKF`, :class:`SpeedObserver`,
+... wrap one block each, and :class:`tirenet.estimation.vehicle_state.VehicleStateEstimator`
+chains them in the paper's order (section 2, Figure 2):
+
+(a) road grade / bank (kinematic) and body roll / pitch (Kalman filters on the roll and
+    pitch gyros with quasi-static pseudo-measurements): :func:`tilt_kf_step`,
+    :func:`bank_kf_step`; the grade is the slow offset state of the speed filter (c).
+(b) gravity compensation of the accelerometers: :func:`gravity_compensate`.
+(c) longitudinal speed: Kalman filter on ``vx`` and the accelerometer offset
+    ``b = g*sin(grade) + bias`` driven by the compensated ``f_x``, corrected by the wheel
+    speeds mapped to the CG, gated by plausibility (under braking only the fastest wheel
+    counts, one-sided, robustly weighted by its slip): :func:`speed_predict`,
+    :func:`speed_update_wheels`.
+(d) normal loads from the compensated accelerations and the road angles:
+    :func:`normal_loads`.
+(e) tire forces: per wheel a Kalman filter on the spin balance
+    ``Iw*domega/dt = -Fx*Re - gain*p + T_drive`` with ``Fx`` a random walk
+    (:func:`wheel_kf_step`); axle lateral forces from a linear Kalman filter on
+    ``[r, Fy_front, Fy_rear]`` with ``m*ay`` and the yaw-moment balance
+    (:func:`lateral_kf_step`).
+(f) lateral velocity / sideslip: EKF on ``[vy, r, mu]`` with the combined-slip Magic
+    Formula of the car's ``.tir`` file (tables at several friction scales, interpolated:
+    friction adaptation), measurements yaw rate and compensated ``ay``:
+    :func:`ekf_predict`, :func:`ekf_update`, :class:`SideslipEKF`.
+(g) slip ratio and slip angle per wheel from the estimated motion: :func:`wheel_slips`.
+
+The paper (section 2) names a sliding-mode force observer, a UKF for the velocities and a
+Luenberger slip observer; here (e) and (f) are Kalman filters (the paper's Table 4 uses an
+EKF sideslip observer with friction adaptation) and (g) is the kinematic map.
+
+Signs and frames: :mod:`tirenet.vehicle.sensors` (ISO axes; grade + uphill, bank + left
+side up, roll + left side up, pitch + nose up) and the package convention for slips and
+forces (slip ratio ``(omega*Re - v)/v``; ``Fy`` opposes the slip angle).
+
+Parameters: :class:`ObserverParams` (design data of the car the control unit knows: mass,
+inertias, geometry, rolling radius, brake gains, roll/pitch gradients, the tire file).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+from numba import njit
+
+from tirenet.tire.magic_formula import MagicFormula
+from tirenet.tire.tir import SAMPLE_TIR_61, read_tir
+from tirenet.vehicle.longitudinal import G_MPS2
+from tirenet.vehicle.two_track import CombinedTireTable, PlanarParams, _tire_lookup
+
+__all__ = [
+    "ObserverParams",
+    "TireModelStack",
+    "tire_stack",
+    "tilt_kf_step",
+    "bank_kf_step",
+    "gravity_compensate",
+    "speed_predict",
+    "speed_update",
+    "speed_update_wheels",
+    "normal_loads",
+    "wheel_kf_step",
+    "lateral_kf_step",
+    "ekf_predict",
+    "ekf_update",
+    "wheel_slips",
+    "model_accels",
+    "SpeedObserver",
+    "SideslipEKF",
+    "MU_GRID",
+]
+
+DEG = math.pi / 180.0
+MU_GRID = (0.08, 0.15, 0.25, 0.35, 0.5, 0.65, 0.8, 1.0, 1.2)
+"""Friction scales (MF ``mu_scale`` relative to the ``.tir`` file) of the EKF's tire tables."""
+
+# parameter array layout
+(P_M, P_IZ, P_LF, P_LR, P_TF, P_TR, P_H, P_RE, P_IW, P_GF, P_GR, P_QF, P_KROLL, P_KPITCH,
+ P_G, P_FZF0, P_FZR0, P_VG, P_RATIO) = range(19)
+N_PRM = 19
+
+
+@dataclass(frozen=True)
+class ObserverParams:
+    """Design data of the car, as the control unit knows it.
+
+    ``roll_gradient`` / ``pitch_gradient`` [rad per m/s^2] are the quasi-static body roll
+    per lateral and pitch per longitudinal acceleration (defaults those of
+    :class:`tirenet.vehicle.sensors.BodyAttitudeModel`). ``rolling_radius_m`` None: the
+    tire's, as :class:`~tirenet.vehicle.two_track.TwoTrackVehicle` computes it.
+    """
+
+    planar: PlanarParams = field(default_factory=PlanarParams)
+    tir_path: str = str(SAMPLE_TIR_61)
+    rolling_radius_m: float | None = None
+    roll_gradient: float = 4.0 * DEG / G_MPS2
+    pitch_gradient: float = 1.5 * DEG / G_MPS2
+
+    def radius(self) -> float:
+        if self.rolling_radius_m is not None:
+            return float(self.rolling_radius_m)
+        return float(self.planar.vehicle.rolling_radius_m(MagicFormula.from_tir(self.tir_path)))
+
+    def array(self) -> np.ndarray:
+        """The numba kernels' parameter vector (layout ``P_*``)."""
+        p, v = self.planar, self.planar.vehicle
+        fzf0, fzr0 = v.static_axle_loads_n
+        return np.array([v.mass_kg, p.yaw_inertia_kgm2, v.cg_to_front_m, v.cg_to_rear_m,
+                         p.track_front_m, p.track_rear_m, v.cg_height_m, self.radius(),
+                         v.wheel_inertia_kgm2, v.brakes.gain_front_nm_per_pa,
+                         v.brakes.gain_rear_nm_per_pa, p.roll_share_front, self.roll_gradient,
+                         self.pitch_gradient, G_MPS2, fzf0, fzr0, p.v_guard_mps,
+                         p.steering_ratio])
+
+
+@dataclass(frozen=True)
+class TireModelStack:
+    """Combined-slip MF tables of one tire at the friction scales ``mu_grid`` (stacked)."""
+
+    fx: np.ndarray        # (n_mu, nk, na, nf)
+    fy: np.ndarray
+    grid: np.ndarray      # CombinedTireTable.grid_params
+    mu_grid: np.ndarray
+    left_mirrored: bool
+
+
+@lru_cache(maxsize=4)
+def tire_stack(tir_path: str = str(SAMPLE_TIR_61), mu_grid: tuple = MU_GRID) -> TireModelStack:
+    """Build (once per process) the EKF's tire tables (~0.2 s per friction scale)."""
+    tire = MagicFormula.from_tir(tir_path)
+    left_mirrored = read_tir(tir_path).tyreside != "LEFT"
+    tabs = [CombinedTireTable(tire, m, n_kappa=81, n_alpha=101, dfz_n=1000.0,
+                              kappa0=0.02, alpha0=0.02) for m in mu_grid]
+    fx = np.ascontiguousarray(np.stack([t.fx for t in tabs]))
+    fy = np.ascontiguousarray(np.stack([t.fy for t in tabs]))
+    return TireModelStack(fx, fy, tabs[0].grid_params, np.array(mu_grid, float), left_mirrored)
+
+
+# ---------------------------------------------------------------------------------------
+# (a) tilt and bank
+# ---------------------------------------------------------------------------------------
+@njit(cache=True)
+def tilt_kf_step(x, P, rate, z, dt, q_angle, q_bias, r_meas):
+    """Angle + gyro-bias Kalman filter: ``angle += (rate - bias)*dt``, measure ``z`` = angle.
+
+    ``x`` (2,) = (angle, bias), ``P`` (2, 2), in place; returns ``(x, P)``. Used for body
+    roll (roll gyro, quasi-static roll from ``f_y``) and pitch.
+    """
+    x[0] += (rate - x[1]) * dt
+    p00 = P[0, 0] - dt * (P[1, 0] + P[0, 1]) + dt * dt * P[1, 1] + q_angle * dt
+    p01 = P[0, 1] - dt * P[1, 1]
+    p11 = P[1, 1] + q_bias * dt
+    if math.isfinite(z):
+        s = p00 + r_meas
+        k0, k1 = p00 / s, p01 / s
+        y = z - x[0]
+        x[0] += k0 * y
+        x[1] += k1 * y
+        p00, p01, p11 = (1 - k0) * p00, (1 - k0) * p01, p11 - k1 * p01
+    P[0, 0], P[0, 1], P[1, 0], P[1, 1] = p00, p01, p01, p11
+    return x, P
+
+
+@njit(cache=True)
+def bank_kf_step(x, P, z, q, r):
+    """Random-walk bank angle filter (scalar arrays ``x``, ``P`` of shape (1,)), in place."""
+    P[0] += q
+    if math.isfinite(z) and math.isfinite(r):
+        k = P[0] / (P[0] + r)
+        x[0] += k * (z - x[0])
+        P[0] *= 1.0 - k
+    return x, P
+
+
+# ---------------------------------------------------------------------------------------
+# (b) gravity compensation
+# ---------------------------------------------------------------------------------------
+@njit(cache=True)
+def gravity_compensate(fx, fy, grade, bank, pitch, roll, g):
+    """Kinematic accelerations ``(ax, ay)`` from the specific force (sensors module)."""
+    th = grade + pitch
+    return fx - g * math.sin(th), fy - g * math.cos(th) * math.sin(bank + roll)
+
+
+# ---------------------------------------------------------------------------------------
+# (c) longitudinal speed
+# ---------------------------------------------------------------------------------------
+@njit(cache=True)
+def speed_predict(x, P, fx_comp, r, vy, dt, q_v, q_b):
+    """``x`` = (vx, b): ``vx += dt*(fx_comp - b + r*vy)``, ``b`` random walk; in place.
+
+    ``fx_comp`` is ``f_x`` with the body pitch removed (``f_x - g*sin(pitch)``).
+    """
+    x[0] += dt * (fx_comp - x[1] + r * vy)
+    p00 = P[0, 0] - dt * (P[0, 1] + P[1, 0]) + dt * dt * P[1, 1] + q_v * dt
+    p01 = P[0, 1] - dt * P[1, 1]
+    P[0, 0], P[0, 1], P[1, 0], P[1, 1] = p00, p01, p01, P[1, 1] + q_b * dt
+    return x, P
+
+
+@njit(cache=True)
+def speed_update(x, P, z, r):
+    """Scalar measurement of ``vx`` with variance ``r``; in place."""
+    s = P[0, 0] + r
+    k0, k1 = P[0, 0] / s, P[1, 0] / s
+    y = z - x[0]
+    x[0] += k0 * y
+    x[1] += k1 * y
+    p00, p01, p11 = P[0, 0], P[0, 1], P[1, 1]
+    P[0, 0] = (1 - k0) * p00
+    P[0, 1] = (1 - k0) * p01
+    P[1, 0] = P[0, 1]
+    P[1, 1] = p11 - k1 * p01
+    return x, P
+
+
+@njit(cache=True)
+def wheel_to_cg_speed(w_mps, r, vy, delta, xs, ys):
+    """Per wheel the CG ``vx`` a free-rolling wheel implies (4,)."""
+    out = np.empty(4)
+    cd, sd = math.cos(delta), math.sin(delta)
+    for k in range(4):
+        uy = vy + r * xs[k]
+        if k < 2:
+            out[k] = (w_mps[k] - uy * sd) / cd + r * ys[k]
+        else:
+            out[k] = w_mps[k] + r * ys[k]
+    return out
+
+
+@njit(cache=True)
+def speed_update_wheels(x, P, v_wheel, valid, braking, sigma_w, k_slip, gate):
+    """Wheel-speed correction of the speed filter; returns the number of wheels used.
+
+    ``v_wheel`` (n,) CG speeds implied by the wheels, ``valid`` (n,) bool. Not braking
+    (nor driving hard): every valid wheel within ``gate`` (relative, at least 0.5 m/s)
+    of the prediction, variance ``sigma_w^2 + (k_slip*innovation)^2`` (robust weighting).
+    Braking (``braking`` True): only the fastest valid wheel (braked wheels turn slower than
+    the car rolls), full weight if it is faster than the prediction, else down-weighted by
+    its deficit and rejected beyond the gate. Not braking and no wheel in the gate: a
+    down-weighted update with the median wheel (recovery; returns -1).
+    """
+    v = x[0]
+    tol = max(0.5, gate * abs(v))
+    used = 0
+    if braking:
+        best = -1.0
+        for k in range(v_wheel.shape[0]):
+            if valid[k] and v_wheel[k] > best:
+                best = v_wheel[k]
+        if best < 0.0:
+            return 0
+        d = best - v
+        if d >= 0.0:
+            speed_update(x, P, best, sigma_w * sigma_w)
+            return 1
+        if -d > tol:
+            return 0
+        rr = sigma_w * sigma_w + (k_slip * d) ** 2 + (4.0 * k_slip * d) ** 2
+        speed_update(x, P, best, rr)
+        return 1
+    for k in range(v_wheel.shape[0]):
+        if not valid[k]:
+            continue
+        d = v_wheel[k] - x[0]
+        if abs(d) > tol:
+            continue
+        speed_update(x, P, v_wheel[k], sigma_w * sigma_w + (k_slip * d) ** 2)
+        used += 1
+    if used == 0:
+        # every wheel outside the gate while not braking: the prediction has drifted
+        # (or all wheels spin); pull back towards the median wheel, down-weighted
+        vals = np.empty(v_wheel.shape[0])
+        n = 0
+        for k in range(v_wheel.shape[0]):
+            if valid[k]:
+                vals[n] = v_wheel[k]
+                n += 1
+        if n > 0:
+            med = np.median(vals[:n])
+            speed_update(x, P, med, sigma_w * sigma_w + (0.5 * (med - x[0])) ** 2)
+            used = -1
+    return used
+
+
+# ---------------------------------------------------------------------------------------
+# (d) normal loads
+# ---------------------------------------------------------------------------------------
+@njit(cache=True)
+def normal_loads(ax, ay, grade, bank, prm):
+    """Tire loads (FL, FR, RL, RR) [N], quasi-static, from kinematic accelerations.
+
+    Weight normal to the road ``m*g*cos(grade)*cos(bank)``; the load transfer follows the
+    accelerations plus the road's gravity components ``g*sin(grade)``, ``g*sin(bank)``
+    (the same lumped model as the two-track simulator, whose CG height includes the roll
+    and pitch of the body).
+    """
+    m, g, h = prm[P_M], prm[P_G], prm[P_H]
+    lf, lr = prm[P_LF], prm[P_LR]
+    L = lf + lr
+    w = m * g * math.cos(grade) * math.cos(bank)
+    fxs = ax + g * math.sin(grade)
+    fys = ay + g * math.sin(bank)
+    ff = w * lr / L - m * fxs * h / L
+    fr = w * lf / L + m * fxs * h / L
+    dlf = prm[P_QF] * m * fys * h / prm[P_TF]
+    dlr = (1.0 - prm[P_QF]) * m * fys * h / prm[P_TR]
+    out = np.empty(4)
+    out[0] = max(ff / 2.0 - dlf, 0.0)
+    out[1] = max(ff / 2.0 + dlf, 0.0)
+    out[2] = max(fr / 2.0 - dlr, 0.0)
+    out[3] = max(fr / 2.0 + dlr, 0.0)
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# (e) tire forces
+# ---------------------------------------------------------------------------------------
+@njit(cache=True)
+def wheel_kf_step(x, P, omega_meas, valid, p_brake, t_drive, dt, prm, q_fx, r_rel, r_abs):
+    """Per-wheel ``[omega, Fx]`` Kalman filters (``x`` (4, 2), ``P`` (4, 2, 2)), in place.
+
+    ``Iw*domega/dt = -Fx*Re - gain*p + T_drive`` (brake torque opposes the spin; a wheel at
+    rest stays at rest), ``Fx`` a random walk of intensity ``q_fx`` [N^2/s]. The
+    wheel-speed reading is the mean over the last period: it is compared with the state
+    half a period back. Invalid wheels are predicted only.
+    """
+    re, iw = prm[P_RE], prm[P_IW]
+    for k in range(4):
+        gain = prm[P_GF] if k < 2 else prm[P_GR]
+        tb = gain * p_brake[k]
+        om, fx = x[k, 0], x[k, 1]
+        acc = (-fx * re - tb + t_drive[k]) / iw
+        om_new = om + dt * acc
+        if om_new < 0.0:
+            om_new = 0.0
+        a = -dt * re / iw
+        p00, p01, p11 = P[k, 0, 0], P[k, 0, 1], P[k, 1, 1]
+        n00 = p00 + 2 * a * p01 + a * a * p11
+        n01 = p01 + a * p11
+        n11 = p11 + q_fx * dt
+        x[k, 0] = om_new
+        if valid[k] and math.isfinite(omega_meas[k]):
+            # h = omega - dt/2*domega/dt  ->  H = [1, dt/2*Re/Iw]
+            hb = 0.5 * dt * re / iw
+            zp = om_new - 0.5 * dt * acc
+            rr = (r_rel * omega_meas[k] + r_abs) ** 2
+            s = n00 + 2 * hb * n01 + hb * hb * n11 + rr
+            k0 = (n00 + hb * n01) / s
+            k1 = (n01 + hb * n11) / s
+            y = omega_meas[k] - zp
+            x[k, 0] = max(x[k, 0] + k0 * y, 0.0)
+            x[k, 1] += k1 * y
+            # P = (I - K H) P
+            h0, h1 = 1.0, hb
+            m00 = n00 - k0 * (h0 * n00 + h1 * n01)
+            m01 = n01 - k0 * (h0 * n01 + h1 * n11)
+            m11 = n11 - k1 * (h0 * n01 + h1 * n11)
+            n00, n01, n11 = m00, m01, m11
+        P[k, 0, 0], P[k, 0, 1], P[k, 1, 0], P[k, 1, 1] = n00, n01, n01, n11
+    return x, P
+
+
+@njit(cache=True)
+def lateral_kf_step(x, P, r_meas, ay_kin, mz_x, dt, prm, q_fy, r_r, r_ay, use_r, use_ay):
+    """``x`` = (r, Fy_front, Fy_rear) (body-frame axle forces): linear Kalman filter, in place.
+
+    ``Iz*dr/dt = lf*Fyf - lr*Fyr + mz_x`` (``mz_x``: yaw moment of the longitudinal
+    forces), ``Fy`` random walks (``q_fy`` [N^2/s]); measurements yaw rate
+    (``r_meas``, variance ``r_r``) and ``m*ay`` (``r_ay`` on ``ay``).
+    """
+    iz, lf, lr, m = prm[P_IZ], prm[P_LF], prm[P_LR], prm[P_M]
+    F = np.eye(3)
+    F[0, 1] = dt * lf / iz
+    F[0, 2] = -dt * lr / iz
+    x0 = x[0] + dt * (lf * x[1] - lr * x[2] + mz_x) / iz
+    x[0] = x0
+    Pn = F @ P @ F.T
+    Pn[1, 1] += q_fy * dt
+    Pn[2, 2] += q_fy * dt
+    Pn[0, 0] += 1e-6 * dt
+    if use_r:
+        s = Pn[0, 0] + r_r
+        K = Pn[:, 0] / s
+        y = r_meas - x[0]
+        x += K * y
+        Pn = Pn - np.outer(K, Pn[0, :])
+    if use_ay:
+        h = np.array([0.0, 1.0 / m, 1.0 / m])
+        ph = Pn @ h
+        s = h @ ph + r_ay
+        K = ph / s
+        y = ay_kin - (x[1] + x[2]) / m
+        x += K * y
+        Pn = Pn - np.outer(K, ph)
+    P[:, :] = 0.5 * (Pn + Pn.T)
+    return x, P
+
+
+# ---------------------------------------------------------------------------------------
+# (f) sideslip EKF with the tire model
+# ---------------------------------------------------------------------------------------
+@njit(cache=True)
+def _lookup_mu(tfx, tfy, g, mu_grid, kappa, alpha, fz, mirrored, mu):
+    n = mu_grid.shape[0]
+    if mu <= mu_grid[0]:
+        j, w = 0, 0.0
+    elif mu >= mu_grid[n - 1]:
+        j, w = n - 2, 1.0
+    else:
+        j = 0
+        while mu_grid[j + 1] < mu:
+            j += 1
+        w = (mu - mu_grid[j]) / (mu_grid[j + 1] - mu_grid[j])
+    fx0, fy0, _ = _tire_lookup(tfx[j], tfy[j], g, kappa, alpha, fz, mirrored)
+    fx1, fy1, _ = _tire_lookup(tfx[j + 1], tfy[j + 1], g, kappa, alpha, fz, mirrored)
+    return (1 - w) * fx0 + w * fx1, (1 - w) * fy0 + w * fy1
+
+
+@njit(cache=True)
+def model_accels(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, left_mirrored):
+    """Tire-model ``(sum Fy_body/m, yaw acceleration, sum Fx_body/m)`` at a state."""
+    re, vg = prm[P_RE], prm[P_VG]
+    lf, lr, tf2, tr2 = prm[P_LF], prm[P_LR], prm[P_TF] / 2.0, prm[P_TR] / 2.0
+    cd, sd = math.cos(delta), math.sin(delta)
+    sfx = 0.0
+    sfy = 0.0
+    mz = 0.0
+    for k in range(4):
+        xk = lf if k < 2 else -lr
+        yk = tf2 if k % 2 == 0 else -tf2
+        if k >= 2:
+            yk = tr2 if k % 2 == 0 else -tr2
+        ux = vx - r * yk
+        uy = vy + r * xk
+        if k < 2:
+            vwx = ux * cd + uy * sd
+            vwy = -ux * sd + uy * cd
+        else:
+            vwx, vwy = ux, uy
+        den = max(abs(vwx), vg)
+        kap = min(max((omega[k] * re - vwx) / den, -1.0), 1.0)
+        alp = math.atan2(vwy, max(vwx, vg))
+        fx, fy = _lookup_mu(tfx, tfy, g, mu_grid, kap, alp, fz[k],
+                            left_mirrored and (k % 2 == 0), mu)
+        if k < 2:
+            bx = fx * cd - fy * sd
+            by = fx * sd + fy * cd
+        else:
+            bx, by = fx, fy
+        sfx += bx
+        sfy += by
+        mz += xk * by - yk * bx
+    m = prm[P_M]
+    return sfy / m, mz / prm[P_IZ], sfx / m
+
+
+@njit(cache=True)
+def _ekf_jac(x, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lm):
+    a0, b0, _ = model_accels(x[0], x[1], x[2], vx, delta, omega, fz, prm, tfx, tfy, g,
+                             mu_grid, lm)
+    J = np.zeros((2, 3))
+    eps = (1e-3, 1e-4, 2e-3)
+    for i in range(3):
+        xp = x.copy()
+        xp[i] += eps[i]
+        a1, b1, _ = model_accels(xp[0], xp[1], xp[2], vx, delta, omega, fz, prm, tfx, tfy,
+                                 g, mu_grid, lm)
+        J[0, i] = (a1 - a0) / eps[i]
+        J[1, i] = (b1 - b0) / eps[i]
+    return a0, b0, J
+
+
+@njit(cache=True)
+def ekf_predict(x, P, vx, delta, omega, fz, dt, Q, prm, tfx, tfy, g, mu_grid, lm,
+                mu_lo, mu_hi):
+    """EKF time update of ``x`` = (vy, r, mu) (in place); returns ``(x, P)``.
+
+    ``dvy/dt = sum Fy_body/m - r*vx``, ``dr/dt = Mz/Iz`` with the combined-slip MF
+    forces of every wheel (slip from the wheel spins ``omega`` and the state),
+    ``mu`` a random walk bounded to ``[mu_lo, mu_hi]``. ``Q`` (3,) intensities per second.
+    """
+    ay, rdot, J = _ekf_jac(x, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lm)
+    F = np.eye(3)
+    F[0, 0] += dt * J[0, 0]
+    F[0, 1] += dt * (J[0, 1] - vx)
+    F[0, 2] += dt * J[0, 2]
+    F[1, 0] += dt * J[1, 0]
+    F[1, 1] += dt * J[1, 1]
+    F[1, 2] += dt * J[1, 2]
+    x[0] += dt * (ay - x[1] * vx)
+    x[1] += dt * rdot
+    x[2] = min(max(x[2], mu_lo), mu_hi)
+    Pn = F @ P @ F.T
+    for i in range(3):
+        Pn[i, i] += Q[i] * dt
+    P[:, :] = Pn
+    return x, P
+
+
+@njit(cache=True)
+def ekf_update(x, P, r_meas, ay_meas, R, use_r, use_ay, vx, delta, omega, fz, prm, tfx, tfy,
+               g, mu_grid, lm, mu_lo, mu_hi):
+    """EKF measurement update with the yaw rate and the compensated ``ay`` (in place).
+
+    ``h(x) = (r, sum Fy_body(x)/m)``; ``R`` (2,) variances; ``use_r``/``use_ay`` skip a
+    missing measurement. Returns ``(x, P, innovation (2,))``.
+    """
+    innov = np.zeros(2)
+    if use_r:
+        s = P[1, 1] + R[0]
+        K = P[:, 1] / s
+        y = r_meas - x[1]
+        innov[0] = y
+        x += K * y
+        P[:, :] = P - np.outer(K, P[1, :])
+    if use_ay:
+        ay, _, J = _ekf_jac(x, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lm)
+        h = J[0, :].copy()
+        ph = P @ h
+        s = h @ ph + R[1]
+        K = ph / s
+        y = ay_meas - ay
+        innov[1] = y
+        x += K * y
+        P[:, :] = P - np.outer(K, ph)
+    x[2] = min(max(x[2], mu_lo), mu_hi)
+    P[:, :] = 0.5 * (P + P.T)
+    return x, P, innov
+
+
+# ---------------------------------------------------------------------------------------
+# (g) slips
+# ---------------------------------------------------------------------------------------
+@njit(cache=True)
+def wheel_slips(vx, vy, r, delta, omega, prm):
+    """Slip ratio and slip angle (4,) each, as the two-track model defines them."""
+    re, vg = prm[P_RE], prm[P_VG]
+    lf, lr, tf2, tr2 = prm[P_LF], prm[P_LR], prm[P_TF] / 2.0, prm[P_TR] / 2.0
+    cd, sd = math.cos(delta), math.sin(delta)
+    kap = np.empty(4)
+    alp = np.empty(4)
+    for k in range(4):
+        xk = lf if k < 2 else -lr
+        yk = (tf2 if k % 2 == 0 else -tf2) if k < 2 else (tr2 if k % 2 == 0 else -tr2)
+        ux = vx - r * yk
+        uy = vy + r * xk
+        if k < 2:
+            vwx = ux * cd + uy * sd
+            vwy = -ux * sd + uy * cd
+        else:
+            vwx, vwy = ux, uy
+        den = max(abs(vwx), vg)
+        kap[k] = min(max((omega[k] * re - vwx) / den, -1.0), 1.0)
+        alp[k] = math.atan2(vwy, max(vwx, vg))
+    return kap, alp
+
+
+# ---------------------------------------------------------------------------------------
+# thin stateful wrappers
+# ---------------------------------------------------------------------------------------
+class SpeedObserver:
+    """Block (c) alone for ``n`` wheels on a straight road (e.g. the 2-axle ABS env).
+
+    Parameters
+    ----------
+    re_m : float
+        Rolling radius [m].
+    dt : float
+        Update period [s].
+    sigma_w : float
+        Wheel-speed measurement noise [m/s] (0.05).
+    accel_noise_mps2 : float
+        Accelerometer noise (drives the process noise) [m/s^2].
+    brake_threshold_pa : float
+        A wheel pressure above it means "braking" (only the fastest wheel counts).
+
+    :meth:`update` ``(wheel_speed_radps, accel_mps2, pressure_pa) -> speed [m/s]``.
+    """
+
+    def __init__(self, re_m: float, dt: float, *, sigma_w: float = 0.05,
+                 accel_noise_mps2: float = 0.15, bias_rate_mps2: float = 0.01,
+                 brake_threshold_pa: float = 0.3e6, k_slip: float = 2.0, gate: float = 0.15,
+                 v_min_mps: float = 0.5) -> None:
+        if not (re_m > 0 and dt > 0):
+            raise ValueError(f"re_m and dt must be > 0, got {re_m}, {dt}")
+        self.re_m, self.dt = float(re_m), float(dt)
+        self.sigma_w, self.k_slip, self.gate = float(sigma_w), float(k_slip), float(gate)
+        self.q_v = float(accel_noise_mps2) ** 2 * self.dt * 4.0
+        self.q_b = float(bias_rate_mps2) ** 2
+        self.p_brake = float(brake_threshold_pa)
+        self.v_min = float(v_min_mps)
+        self.reset()
+
+    def reset(self) -> None:
+        self.x = np.zeros(2)
+        self.P = np.diag([1.0, 0.05])
+        self._init = False
+        self.n_used = 0
+
+    def update(self, wheel_speed_radps, accel_mps2: float, pressure_pa=None) -> float:
+        w = np.asarray(wheel_speed_radps, float)
+        valid = np.isfinite(w) & (w >= 0)
+        v_w = np.where(valid, w * self.re_m, 0.0)
+        if not self._init:
+            if not valid.any():
+                raise ValueError("SpeedObserver: the first update needs a valid wheel speed")
+            self.x[0] = float(np.max(v_w[valid]))
+            self._init = True
+            return float(self.x[0])
+        a = float(accel_mps2)
+        speed_predict(self.x, self.P, a if math.isfinite(a) else self.x[1], 0.0, 0.0, self.dt,
+                      self.q_v if math.isfinite(a) else 25.0 * self.dt, self.q_b)
+        p = np.zeros(w.size) if pressure_pa is None else np.asarray(pressure_pa, float)
+        braking = bool(np.any(p > self.p_brake))
+        self.n_used = speed_update_wheels(self.x, self.P, v_w, valid, braking, self.sigma_w,
+                                          self.k_slip, self.gate)
+        self.x[0] = max(self.x[0], 0.0)
+        return float(self.x[0])
+
+    @property
+    def speed_mps(self) -> float:
+        return float(self.x[0])
+
+
+class SideslipEKF:
+    """Block (f) alone: EKF on ``(vy, r, mu)`` with the car's MF tires (see module).
+
+    :meth:`step` ``(vx, road_wheel_angle, omega (4,), fz (4,), r_meas, ay_kin) -> (vy, r, mu)``;
+    pass ``nan`` for a missing measurement.
+    """
+
+    def __init__(self, params: ObserverParams | None = None, dt: float = 0.01, *,
+                 mu0: float = 1.0, q=(0.5, 0.05, 0.02), r_std=(0.1 * DEG * 2, 0.2),
+                 mu_bounds=(0.08, 1.2)) -> None:
+        self.params = params or ObserverParams()
+        self.prm = self.params.array()
+        self.tires = tire_stack(self.params.tir_path)
+        self.dt = float(dt)
+        self.Q = np.array(q, float) ** 2
+        self.R = np.array(r_std, float) ** 2
+        self.mu_bounds = (float(mu_bounds[0]), float(mu_bounds[1]))
+        self.mu0 = float(mu0)
+        self.reset()
+
+    def reset(self) -> None:
+        self.x = np.array([0.0, 0.0, self.mu0])
+        self.P = np.diag([0.05, 1e-4, 0.05])
+
+    def step(self, vx, delta, omega, fz, r_meas, ay_kin):
+        t = self.tires
+        om = np.asarray(omega, float)
+        fzz = np.asarray(fz, float)
+        ekf_predict(self.x, self.P, float(vx), float(delta), om, fzz, self.dt, self.Q, self.prm,
+                    t.fx, t.fy, t.grid, t.mu_grid, t.left_mirrored, *self.mu_bounds)
+        ekf_update(self.x, self.P, float(r_meas), float(ay_kin), self.R,
+                   math.isfinite(r_meas), math.isfinite(ay_kin), float(vx), float(delta), om,
+                   fzz, self.prm, t.fx, t.fy, t.grid, t.mu_grid, t.left_mirrored,
+                   *self.mu_bounds)
+        return float(self.x[0]), float(self.x[1]), float(self.x[2])

@@ -1,0 +1,415 @@
+"""Integrated vehicle-state estimator (the paper's Figure 2 chain) on sensor readings only.
+
+:class:`VehicleStateEstimator` takes one :class:`SensorFrame` per control step (six-axis
+IMU, four wheel speeds, steering-wheel angle, four brake pressures, optionally the drive
+torques from the powertrain) and returns a :class:`StateEstimate`: speed, sideslip, yaw
+rate, road grade and bank, body roll and pitch, loads, tire forces, slip ratios and slip
+angles, the EKF's friction scale, and the sensor faults it detected.
+
+Order per step (blocks of :mod:`tirenet.estimation.observers`): signal checks -> (a) body
+roll / pitch -> (c) speed filter (with (b) pitch compensation) -> (b) gravity-compensated
+``ax``, ``ay`` -> (d) loads -> (e) wheel Fx filters and axle Fy filter -> (f) sideslip EKF
+-> (a) bank update -> (g) slips; yaw-rate-gyro offset learned against the rear wheel-speed
+difference in unbraked driving.
+
+Sensor checks (:func:`monitor_step`), each reported by name and reason in
+``StateEstimate.faults`` and counted in ``fault_counts``:
+
+- ``nan`` (not finite) and ``range`` (outside the sensor range) on every channel;
+- ``stuck`` (IMU and wheel-speed channels): a channel that was changing from sample to
+  sample (as a noisy sensor does) repeats exactly the same value for ``stuck_samples``
+  samples (wheel speeds: not at 0). Not applied to the steering angle and pressures, which
+  legitimately hold quantised values;
+- wheel ``jump``: a wheel-speed change faster than ``wheel_accel_max`` (800 m/s^2, more
+  than a wheel locking at full brake pressure);
+- wheel ``dropout``: reads 0 while unbraked and the car moves (> 3 m/s).
+
+Degraded modes: a bad wheel is left out of the speed filter and its force filter only
+predicts (its slip and Fx are reported but ``wheel_valid`` is False); bad ``f_x``: the
+speed filter follows the wheels with a random-walk acceleration; bad ``f_y``: the EKF and
+the lateral filter run on the yaw rate only, bank held; bad yaw-rate gyro: the rear
+wheel-speed yaw rate replaces it; bad steering angle or pressure: the last good value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from tirenet.estimation import observers as ob
+from tirenet.estimation.observers import ObserverParams
+from tirenet.vehicle.longitudinal import G_MPS2
+
+__all__ = ["SensorFrame", "StateEstimate", "VehicleStateEstimator", "EstimatorTuning",
+           "monitor_step", "CHANNELS", "REASONS"]
+
+DEG = math.pi / 180.0
+CHANNELS = ("gyro_p", "gyro_q", "gyro_r", "acc_x", "acc_y", "acc_z",
+            "wheel_FL", "wheel_FR", "wheel_RL", "wheel_RR", "steering",
+            "p_FL", "p_FR", "p_RL", "p_RR")
+
+
+@dataclass
+class SensorFrame:
+    """One control step of sensor readings (SI; signs: :mod:`tirenet.vehicle.sensors`).
+
+    gyro_radps (p, q, r); accel_mps2 (f_x, f_y, f_z); wheel_speed_radps (FL, FR, RL, RR);
+    steering_wheel_rad; pressure_pa (4,); drive_torque_nm (4,), default zeros (coasting).
+    """
+
+    gyro_radps: np.ndarray
+    accel_mps2: np.ndarray
+    wheel_speed_radps: np.ndarray
+    steering_wheel_rad: float
+    pressure_pa: np.ndarray
+    drive_torque_nm: np.ndarray | None = None
+
+
+@dataclass
+class StateEstimate:
+    """Output of one :meth:`VehicleStateEstimator.step` (SI units, wheel order FL, FR, RL, RR)."""
+
+    speed_mps: float
+    vy_mps: float
+    sideslip_rad: float
+    yaw_rate_radps: float
+    ax_mps2: float
+    ay_mps2: float
+    grade_rad: float
+    bank_rad: float
+    roll_rad: float
+    pitch_rad: float
+    fz_n: np.ndarray
+    fx_n: np.ndarray
+    fy_n: np.ndarray
+    fy_axle_n: np.ndarray
+    slip_ratio: np.ndarray
+    slip_angle_rad: np.ndarray
+    mu_scale: float
+    wheel_valid: np.ndarray
+    faults: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class EstimatorTuning:
+    """Noise levels / gates of the chain (defaults tuned in ``tirenet bench observers``)."""
+
+    accel_noise_mps2: float = 0.15
+    gyro_noise_radps: float = 0.1 * DEG
+    wheel_sigma_mps: float = 0.05
+    speed_bias_rate: float = 0.1
+    brake_threshold_pa: float = 0.3e6
+    wheel_q_fx: float = 4.0e5 ** 2
+    wheel_r_rel: float = 0.003
+    wheel_r_abs: float = 0.05
+    lat_q_fy: float = 3.0e4 ** 2
+    ekf_q: tuple = (0.3, 0.05, 0.01)
+    ekf_r_std: tuple = (0.2 * DEG, 0.25)
+    mu_bounds: tuple = (0.08, 1.2)
+    bank_q: float = (1.5 * DEG) ** 2
+    yaw_bias_tau_s: float = 2.0
+    stuck_samples: int = 25
+    wheel_accel_max: float = 800.0
+
+
+REASONS = ("", "nan", "range", "stuck", "jump", "dropout")
+# monitor array layout
+M_PREV, M_SAME, M_MOVING, M_WBAD, M_LAST, M_COUNT = 0, 15, 30, 45, 49, 64
+M_SIZE = M_COUNT + 15 * 6
+# scalar state layout
+SC_INIT, SC_YAWB, SC_VYP, SC_VYD, SC_RP, SC_RD, SC_AXK = range(7)
+N_SC = 7
+N_OUT = 33
+# tuning layout
+(T_ACC, T_GYR, T_WSIG, T_BRATE, T_PBRK, T_QFX, T_RREL, T_RABS, T_QFY, T_EQ0, T_EQ1, T_EQ2,
+ T_ER0, T_ER1, T_MULO, T_MUHI, T_BQ, T_YTAU, T_STUCK, T_WAMAX, T_DT, T_MU0) = range(22)
+
+
+@njit(cache=True)
+def monitor_step(raw, ms, reason, re, v_car, n_stuck, a_max, dt, acc_range, gyro_range):
+    """Signal checks (module docstring) in place: ``reason`` (15,) codes of ``REASONS``."""
+    for i in range(15):
+        v = raw[i]
+        reason[i] = 0
+        if not math.isfinite(v):
+            reason[i] = 1
+            continue
+        if (i < 3 and abs(v) >= gyro_range) or (3 <= i < 6 and abs(v) >= acc_range):
+            reason[i] = 2
+        prev = ms[M_PREV + i]
+        if v == prev:
+            ms[M_SAME + i] += 1
+        else:
+            if math.isfinite(prev):
+                ms[M_MOVING + i] = min(ms[M_MOVING + i] + 1, 1000.0)
+            ms[M_SAME + i] = 0
+        if (i < 10 and ms[M_SAME + i] >= n_stuck and ms[M_MOVING + i] >= 10
+                and not (6 <= i < 10 and v == 0.0)):
+            reason[i] = 3
+    for k in range(4):
+        i = 6 + k
+        w = raw[i]
+        if reason[i] != 0:
+            ms[M_WBAD + k] = reason[i]
+        else:
+            prev = ms[M_PREV + i]
+            jump = math.isfinite(prev) and abs(w - prev) * re > a_max * dt
+            drop = w == 0.0 and v_car > 3.0 and raw[11 + k] < 0.3e6
+            if jump or drop:
+                ms[M_WBAD + k] = 5 if w == 0.0 else 4
+            elif ms[M_WBAD + k] > 0 and w > 0.0 and abs(w * re - v_car) < 0.3 * v_car + 1.0:
+                ms[M_WBAD + k] = 0
+        reason[i] = int(ms[M_WBAD + k])
+    for i in range(15):
+        if math.isfinite(raw[i]):
+            ms[M_PREV + i] = raw[i]
+        if reason[i] != 0:
+            ms[M_COUNT + 6 * i + reason[i]] += 1
+    return reason
+
+
+@njit(cache=True)
+def _chain_step(raw, td, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpitch, Ppitch, xbank,
+                Pbank, sc, ms, out, reason, prm, tun, tfx, tfy, grid, mu_grid, lm, wx, wy):
+    """The whole chain (module docstring), in place; ``out`` layout: see ``step``."""
+    dt, g = tun[T_DT], prm[ob.P_G]
+    re = prm[ob.P_RE]
+    monitor_step(raw, ms, reason, re, xs[0], tun[T_STUCK], tun[T_WAMAX], dt, 5.0 * g, 300.0 * DEG)
+    clean = np.empty(15)
+    first = sc[SC_INIT] == 0.0
+    for i in range(15):
+        if reason[i] != 0:
+            clean[i] = ms[M_LAST + i] if not first else (raw[i] if math.isfinite(raw[i]) else 0.0)
+        else:
+            clean[i] = raw[i]
+        ms[M_LAST + i] = clean[i]
+    wvalid = np.empty(4, dtype=np.bool_)
+    w = np.empty(4)
+    p = np.empty(4)
+    for k in range(4):
+        wvalid[k] = reason[6 + k] == 0
+        w[k] = clean[6 + k]
+        p[k] = max(clean[11 + k], 0.0)
+    delta = clean[10] / prm[ob.P_RATIO]
+    ok_p, ok_q, ok_r = reason[0] == 0, reason[1] == 0, reason[2] == 0
+    ok_ax, ok_ay = reason[3] == 0, reason[4] == 0
+    fx_m, fy_m = clean[3], clean[4]
+    pbrk = tun[T_PBRK]
+    if first:
+        n, acc = 0, 0.0
+        vals = np.zeros(4)
+        for k in range(4):
+            if wvalid[k]:
+                vals[n] = w[k] * re
+                n += 1
+        xs[0] = np.median(vals[:n]) if n > 0 else 0.0
+        for k in range(4):
+            xw[k, 0] = w[k]
+        sc[SC_INIT] = 1.0
+    vx = xs[0]
+    vy, r_est = xe[0], xe[1]
+    # rear-wheel yaw rate (unbraked, undriven): gyro offset learning and fallback
+    r_wheel = math.nan
+    if (wvalid[2] and wvalid[3] and p[2] < pbrk and p[3] < pbrk and vx > 3.0
+            and abs(td[2]) + abs(td[3]) == 0.0):
+        r_wheel = (w[3] - w[2]) * re / prm[ob.P_TR]
+    if ok_r:
+        if math.isfinite(r_wheel) and abs(delta) < 0.2:
+            sc[SC_YAWB] += dt / tun[T_YTAU] * (clean[2] - r_wheel - sc[SC_YAWB])
+        r_meas = clean[2] - sc[SC_YAWB]
+        r_var = tun[T_GYR] ** 2 * 4.0
+    else:
+        r_meas = r_wheel
+        r_var = 0.03 ** 2
+    r_ok = math.isfinite(r_meas)
+    # (a) roll and pitch
+    kr, kp = prm[ob.P_KROLL], prm[ob.P_KPITCH]
+    bank = xbank[0]
+    sa = tun[T_ACC]
+    z_roll = kr * (fy_m - g * math.sin(bank)) / (1.0 + kr * g) if ok_ay else math.nan
+    ob.tilt_kf_step(xroll, Proll, clean[0] if ok_p else xroll[1], z_roll, dt, (0.5 * DEG) ** 2,
+                    (0.01 * DEG) ** 2, (1.0 * DEG) ** 2 + (kr * sa) ** 2)
+    z_pitch = kp * (fx_m - xs[1]) / (1.0 + kp * g) if ok_ax else math.nan
+    ob.tilt_kf_step(xpitch, Ppitch, -clean[1] if ok_q else xpitch[1], z_pitch, dt, (0.5 * DEG) ** 2,
+                    (0.01 * DEG) ** 2, (1.0 * DEG) ** 2 + (kp * sa) ** 2)
+    roll, pitch = xroll[0], xpitch[0]
+    # (c) speed
+    braking = False
+    drive = False
+    for k in range(4):
+        if p[k] > pbrk:
+            braking = True
+        if abs(td[k]) > 50.0:
+            drive = True
+    if ok_ax:
+        fxc = fx_m - g * math.sin(pitch)
+        qv = sa * sa * dt * 4.0 + (0.09 * dt if braking else 0.0)
+    else:
+        fxc = xs[1] + sc[SC_AXK]
+        qv = 25.0 * dt
+    ob.speed_predict(xs, Ps, fxc, r_est, vy, dt, qv, tun[T_BRATE] ** 2)
+    wm = np.empty(4)
+    for k in range(4):
+        wm[k] = w[k] * re
+    vcg = ob.wheel_to_cg_speed(wm, r_meas if r_ok else r_est, vy, delta, wx, wy)
+    ob.speed_update_wheels(xs, Ps, vcg, wvalid, braking, tun[T_WSIG], 4.0 if drive else 2.0, 0.15)
+    xs[0] = max(xs[0], 0.0)
+    vx = xs[0]
+    grade = math.asin(min(max(xs[1] / g, -0.5), 0.5))
+    # (b) gravity compensation
+    ax_kin, ay_kin = ob.gravity_compensate(fx_m, fy_m, grade, bank, pitch, roll, g)
+    sc[SC_AXK] = ax_kin
+    # (d) loads
+    fz = ob.normal_loads(ax_kin, ay_kin if ok_ay else r_est * vx, grade, bank, prm)
+    # (e) forces
+    ob.wheel_kf_step(xw, Pw, w, wvalid, p, td, dt, prm, tun[T_QFX], tun[T_RREL], tun[T_RABS])
+    cd, sd = math.cos(delta), math.sin(delta)
+    mz_x = 0.0
+    for k in range(4):
+        bxk = xw[k, 1] * cd if k < 2 else xw[k, 1]
+        mz_x -= wy[k] * bxk
+    ob.lateral_kf_step(xl, Pl, r_meas, ay_kin, mz_x, dt, prm, tun[T_QFY], r_var, sa * sa,
+                       r_ok, ok_ay)
+    fyf_b, fyr_b = xl[1], xl[2]
+    sf, sr = fz[0] + fz[1], fz[2] + fz[3]
+    for k in range(4):
+        fax = fyf_b if k < 2 else fyr_b
+        s_ax = sf if k < 2 else sr
+        by = fax * fz[k] / s_ax if s_ax > 0 else 0.0
+        out[19 + k] = (by - xw[k, 1] * sd) / cd if k < 2 else by
+    # (f) sideslip EKF
+    omega = xw[:, 0].copy()
+    if vx > 2.0:
+        Q = np.array([tun[T_EQ0] ** 2, tun[T_EQ1] ** 2, tun[T_EQ2] ** 2])
+        R = np.array([r_var, tun[T_ER1] ** 2])
+        ob.ekf_predict(xe, Pe, vx, delta, omega, fz, dt, Q, prm, tfx, tfy, grid, mu_grid, lm,
+                       tun[T_MULO], tun[T_MUHI])
+        ob.ekf_update(xe, Pe, r_meas, ay_kin, R, r_ok, ok_ay, vx, delta, omega, fz, prm, tfx,
+                      tfy, grid, mu_grid, lm, tun[T_MULO], tun[T_MUHI])
+    else:
+        xe[0] *= 0.9
+        xe[1] = r_meas if r_ok else 0.0
+    vy, r_est = xe[0], xe[1]
+    a = dt / 0.05
+    sc[SC_VYD] += a * ((vy - sc[SC_VYP]) / dt - sc[SC_VYD])
+    sc[SC_RD] += a * ((r_est - sc[SC_RP]) / dt - sc[SC_RD])
+    sc[SC_VYP], sc[SC_RP] = vy, r_est
+    # (a) bank, kinematic, gated on quasi-steady motion
+    if ok_ay and vx > 3.0:
+        ay_k = sc[SC_VYD] + r_est * vx
+        z = math.asin(min(max((fy_m - ay_k) / (g * math.cos(grade + pitch)), -0.5), 0.5)) - roll
+        rb = (0.02 + 0.5 * abs(sc[SC_VYD]) + 2.0 * abs(sc[SC_RD]) + 2.0 * abs(r_est)) ** 2
+        ob.bank_kf_step(xbank, Pbank, z, tun[T_BQ] * dt, rb)
+    # (g) slips
+    kap, alp = ob.wheel_slips(vx, vy, r_est, delta, omega, prm)
+    out[0], out[1], out[2], out[3] = vx, vy, math.atan2(vy, max(vx, 0.1)), r_est
+    out[4], out[5], out[6], out[7] = ax_kin, ay_kin, grade, xbank[0]
+    out[8], out[9], out[10] = roll, pitch, xe[2]
+    for k in range(4):
+        out[11 + k] = fz[k]
+        out[15 + k] = xw[k, 1]
+        out[25 + k] = kap[k]
+        out[29 + k] = alp[k]
+    out[23], out[24] = fyf_b, fyr_b
+    return out
+
+
+class VehicleStateEstimator:
+    """The chained observers (module docstring) at a fixed update period ``dt``.
+
+    Parameters
+    ----------
+    params : ObserverParams, optional
+        The car's design data (default: the two-track simulator's car and tire).
+    dt : float
+        Update period [s] (0.01: the 10 ms ESC loop).
+    mu0 : float
+        Initial friction scale of the EKF's tire model (relative to the ``.tir`` file).
+    tuning : EstimatorTuning, optional
+    """
+
+    def __init__(self, params: ObserverParams | None = None, dt: float = 0.01, *,
+                 mu0: float = 1.0, tuning: EstimatorTuning | None = None) -> None:
+        if not 0 < dt <= 0.05:
+            raise ValueError(f"dt must be in (0, 0.05] s, got {dt}")
+        self.params = params or ObserverParams()
+        self.tuning = tuning or EstimatorTuning()
+        self.prm = self.params.array()
+        self.re = float(self.prm[ob.P_RE])
+        self.tires = ob.tire_stack(self.params.tir_path)
+        self.dt = float(dt)
+        self.mu0 = float(mu0)
+        pl = self.params.planar
+        self._xs, self._ys = pl.wheel_x_m, pl.wheel_y_m
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything (the next frame initialises the speed from the wheels)."""
+        tu = self.tuning
+        self._tun = np.array([tu.accel_noise_mps2, tu.gyro_noise_radps, tu.wheel_sigma_mps,
+                              tu.speed_bias_rate, tu.brake_threshold_pa, tu.wheel_q_fx,
+                              tu.wheel_r_rel, tu.wheel_r_abs, tu.lat_q_fy, tu.ekf_q[0],
+                              tu.ekf_q[1], tu.ekf_q[2], tu.ekf_r_std[0], tu.ekf_r_std[1],
+                              tu.mu_bounds[0], tu.mu_bounds[1], tu.bank_q, tu.yaw_bias_tau_s,
+                              float(tu.stuck_samples), tu.wheel_accel_max, self.dt, self.mu0])
+        self._st = [
+            np.zeros(2), np.diag([1.0, 0.05]),                       # speed
+            np.zeros((4, 2)), np.tile(np.diag([1.0, 1e6]), (4, 1, 1)),  # wheels
+            np.zeros(3), np.diag([1e-4, 1e6, 1e6]),                  # lateral
+            np.array([0.0, 0.0, self.mu0]), np.diag([0.05, 1e-4, 0.05]),  # EKF
+            np.zeros(2), np.diag([1e-4, 1e-5]),                      # roll
+            np.zeros(2), np.diag([1e-4, 1e-5]),                      # pitch
+            np.zeros(1), np.array([(2 * DEG) ** 2]),                 # bank
+            np.zeros(N_SC),                                          # scalars
+        ]
+        self._ms = np.zeros(M_SIZE)
+        self._ms[M_PREV:M_PREV + 15] = np.nan
+        self._raw = np.zeros(15)
+        self._zero4 = np.zeros(4)
+        self._out = np.zeros(N_OUT)
+        self._reason = np.zeros(15, dtype=np.int64)
+        self.n_steps = 0
+
+    # ------------------------------------------------------------------------------------
+    def step(self, f: SensorFrame) -> StateEstimate:
+        """One update from one frame of readings (validated, see the module docstring)."""
+        raw = self._raw
+        raw[0:3] = f.gyro_radps
+        raw[3:6] = f.accel_mps2
+        raw[6:10] = f.wheel_speed_radps
+        raw[10] = f.steering_wheel_rad
+        raw[11:15] = f.pressure_pa
+        td = self._zero4 if f.drive_torque_nm is None else np.asarray(f.drive_torque_nm, float)
+        out, reason = self._out, self._reason
+        _chain_step(raw, td, *self._st, self._ms, out, reason, self.prm, self._tun,
+                    self.tires.fx, self.tires.fy, self.tires.grid, self.tires.mu_grid,
+                    self.tires.left_mirrored, self._xs, self._ys)
+        faults = {}
+        if reason.any():
+            for i in np.nonzero(reason)[0]:
+                faults[CHANNELS[i]] = REASONS[reason[i]]
+        self.n_steps += 1
+        return StateEstimate(
+            speed_mps=out[0], vy_mps=out[1], sideslip_rad=out[2], yaw_rate_radps=out[3],
+            ax_mps2=out[4], ay_mps2=out[5], grade_rad=out[6], bank_rad=out[7], roll_rad=out[8],
+            pitch_rad=out[9], mu_scale=out[10], fz_n=out[11:15].copy(), fx_n=out[15:19].copy(),
+            fy_n=out[19:23].copy(), fy_axle_n=out[23:25].copy(), slip_ratio=out[25:29].copy(),
+            slip_angle_rad=out[29:33].copy(), wheel_valid=reason[6:10] == 0, faults=faults)
+
+    @property
+    def fault_counts(self) -> dict:
+        """Samples flagged per ``channel:reason`` since :meth:`reset`."""
+        c = self._ms[M_COUNT:M_COUNT + 15 * 6].reshape(15, 6)
+        return {f"{CHANNELS[i]}:{REASONS[j]}": int(c[i, j]) for i in range(15) for j in range(1, 6)
+                if c[i, j] > 0}
+
+    @property
+    def state(self) -> dict:
+        """The filters' states and covariances (views)."""
+        st = self._st
+        return {"speed": (st[0], st[1]), "wheels": (st[2], st[3]), "lateral": (st[4], st[5]),
+                "ekf": (st[6], st[7]), "roll": (st[8], st[9]), "pitch": (st[10], st[11]),
+                "bank": (st[12], st[13]), "scalars": st[14]}

@@ -1,0 +1,370 @@
+"""Production-grade chassis sensor models: six-axis IMU, wheel-speed sensors, steering, pressure.
+
+They turn the *truth* of a simulator (:mod:`tirenet.vehicle.two_track`,
+:mod:`tirenet.vehicle.longitudinal`) into what an ESC/ABS control unit reads. Every random
+draw comes from the ``numpy.random.Generator`` given to the sensor; the constant errors
+(biases, scale errors) are drawn once at construction, the noise at every sample.
+
+Frames and signs (one place, used by :mod:`tirenet.estimation.observers`)
+--------------------------------------------------------------------------
+Body axes ISO 8855: x forward, y left, z up. Angles in this module and the observers:
+
+- ``grade_rad``: road slope along the car's x axis, **positive uphill** (nose up);
+- ``bank_rad``: road slope across the car, **positive when the left side is higher**;
+- ``pitch_rad``: body pitch relative to the road, **positive nose up** (braking gives a
+  negative pitch: dive);
+- ``roll_rad``: body roll relative to the road, **positive left side up** (a left turn,
+  ``ay > 0``, rolls the body to the right: ``roll > 0``).
+
+The accelerometer measures the specific force (kinematic acceleration minus gravity) in
+body axes; with ``theta = grade + pitch`` and ``phi = bank + roll``::
+
+    f_x = (dvx/dt - r*vy) + g*sin(theta)
+    f_y = (dvy/dt + r*vx) + g*cos(theta)*sin(phi)
+    f_z =  0              + g*cos(theta)*cos(phi)
+
+(the simulators' ``ax_mps2``, ``ay_mps2`` are the kinematic terms). The gyroscope
+measures ISO body rates ``(p, q, r)``: ``p = d(phi)/dt``, ``q = -d(theta)/dt`` (ISO
+pitch rate is positive nose *down*), ``r`` the yaw rate.
+
+The planar simulators have no roll or pitch degree of freedom: :class:`BodyAttitudeModel`
+is a truth-side stand-in (quasi-static roll and pitch gradients through a first-order lag)
+that gives the IMU a body attitude to see.
+
+Sensor values (defaults) and sources
+------------------------------------
+- IMU: gyro noise 0.1 deg/s rms, accelerometer noise 0.015 g rms per sample, gyro bias
+  (1 sigma) 0.3 deg/s, accelerometer bias (1 sigma) 0.01 g, scale error (1 sigma) 0.5 %,
+  100 Hz (the 10 ms ESC loop). These are the "production ESC sensor cluster" levels of
+  the issue (Bosch SMI-series combined inertial sensors: the SMI650 yaw-rate/acceleration
+  sensor of Bosch ESP generation 9, press release 16 Nov 2012; the SMI130 6-DoF datasheet
+  1 279 929 819, 2015). The datasheet numbers themselves were *not* re-read for this
+  module: the values are the issue's, chosen inside the ranges it cites.
+- Wheel-speed sensor: active (Hall / magnetoresistive) sensor on a 48-tooth encoder
+  ring (the issue: 48-100 teeth; 48 is common on passenger cars). The control unit times
+  the tooth edges (1 us timer, edge jitter 2 us rms, ours) and reports the mean angular
+  speed over the edges of the last sample period; with no edge in a period it reports
+  ``min(previous, pitch / time since the last edge)`` and 0 below one edge per
+  ``min_edge_rate`` period (the sensor's lower speed limit, about 0.1 m/s here). Tooth
+  pitch errors of the ring (0.1 % rms, ours) make a periodic error.
+- Steering-wheel angle: 0.1 deg resolution, 0.05 deg noise (typical optical steering
+  angle sensors, ours), no offset by default.
+- Brake pressure (per wheel, ESC hydraulic unit): noise 0.02 MPa rms, 0.5 % scale
+  (ours; the ABS env uses no pressure noise).
+
+Faults (:func:`inject_fault`) for the tests and the bench: ``"nan"``, ``"stuck"`` (the
+value freezes), ``"dropout"`` (wheel-speed signal reads 0), ``"spike"``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tirenet.vehicle.longitudinal import G_MPS2
+
+__all__ = [
+    "IMUSpec",
+    "IMUReading",
+    "IMU",
+    "WheelSpeedSpec",
+    "WheelSpeedSensors",
+    "SteeringSensor",
+    "PressureSensors",
+    "BodyAttitudeModel",
+    "specific_force",
+    "inject_fault",
+    "FAULT_KINDS",
+]
+
+DEG = math.pi / 180.0
+FAULT_KINDS = ("nan", "stuck", "dropout", "spike")
+
+
+def _check_rng(rng: np.random.Generator) -> np.random.Generator:
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    return rng
+
+
+@dataclass(frozen=True)
+class IMUSpec:
+    """Error budget of a six-axis automotive IMU (see the module docstring for sources).
+
+    ``*_noise`` are rms per sample, ``*_bias_sigma`` the 1-sigma of the constant bias drawn
+    at construction, ``scale_sigma`` the 1-sigma relative scale error, ``*_range`` the
+    saturation of the outputs.
+    """
+
+    gyro_noise_radps: float = 0.1 * DEG
+    gyro_bias_sigma_radps: float = 0.3 * DEG
+    accel_noise_mps2: float = 0.015 * G_MPS2
+    accel_bias_sigma_mps2: float = 0.01 * G_MPS2
+    scale_sigma: float = 0.005
+    gyro_range_radps: float = 300.0 * DEG
+    accel_range_mps2: float = 5.0 * G_MPS2
+
+    def __post_init__(self) -> None:
+        for k, v in self.__dict__.items():
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"IMUSpec.{k} must be finite and >= 0, got {v}")
+
+    @classmethod
+    def ideal(cls) -> "IMUSpec":
+        """No noise, no bias, no scale error (for convergence tests)."""
+        return cls(0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class IMUReading:
+    """One IMU sample: ``gyro_radps`` = (p, q, r), ``accel_mps2`` = (f_x, f_y, f_z)."""
+
+    gyro_radps: np.ndarray
+    accel_mps2: np.ndarray
+
+
+def specific_force(ax_kin: float, ay_kin: float, grade_rad: float, bank_rad: float,
+                   pitch_rad: float = 0.0, roll_rad: float = 0.0) -> np.ndarray:
+    """Ideal accelerometer output ``(f_x, f_y, f_z)`` [m/s^2] (module docstring formula)."""
+    th = grade_rad + pitch_rad
+    ph = bank_rad + roll_rad
+    return np.array([ax_kin + G_MPS2 * math.sin(th),
+                     ay_kin + G_MPS2 * math.cos(th) * math.sin(ph),
+                     G_MPS2 * math.cos(th) * math.cos(ph)])
+
+
+class IMU:
+    """Six-axis IMU at the centre of gravity.
+
+    Parameters
+    ----------
+    spec : IMUSpec
+    rng : numpy.random.Generator
+        Draws the biases and scale errors now and the noise per :meth:`measure`.
+    """
+
+    def __init__(self, spec: IMUSpec | None = None, *, rng: np.random.Generator) -> None:
+        self.spec = spec or IMUSpec()
+        self.rng = _check_rng(rng)
+        s = self.spec
+        self.gyro_bias = s.gyro_bias_sigma_radps * self.rng.standard_normal(3)
+        self.accel_bias = s.accel_bias_sigma_mps2 * self.rng.standard_normal(3)
+        self.gyro_scale = 1.0 + s.scale_sigma * self.rng.standard_normal(3)
+        self.accel_scale = 1.0 + s.scale_sigma * self.rng.standard_normal(3)
+
+    def measure(self, *, ax_kin: float, ay_kin: float, yaw_rate: float,
+                grade_rad: float = 0.0, bank_rad: float = 0.0, pitch_rad: float = 0.0,
+                roll_rad: float = 0.0, roll_rate: float = 0.0, pitch_rate: float = 0.0
+                ) -> IMUReading:
+        """One sample from the truth (kinematic accelerations, rates, angles: see module).
+
+        ``roll_rate`` and ``pitch_rate`` are the total rates of ``bank+roll`` and
+        ``grade+pitch`` (pitch rate positive nose up; the gyro reports ISO ``q = -rate``).
+        """
+        s = self.spec
+        f = specific_force(ax_kin, ay_kin, grade_rad, bank_rad, pitch_rad, roll_rad)
+        w = np.array([roll_rate, -pitch_rate, yaw_rate])
+        gyro = self.gyro_scale * w + self.gyro_bias + s.gyro_noise_radps * self.rng.standard_normal(3)
+        acc = self.accel_scale * f + self.accel_bias + s.accel_noise_mps2 * self.rng.standard_normal(3)
+        gyro = np.clip(gyro, -s.gyro_range_radps, s.gyro_range_radps)
+        acc = np.clip(acc, -s.accel_range_mps2, s.accel_range_mps2)
+        return IMUReading(gyro, acc)
+
+
+@dataclass(frozen=True)
+class WheelSpeedSpec:
+    """Tooth-timing wheel-speed sensor (see the module docstring).
+
+    teeth : encoder teeth per revolution (48); timer_s : edge timer resolution (1 us);
+    jitter_s : rms edge-timing jitter (2 us); pitch_error : rms relative tooth pitch error
+    of the ring (0.001); min_edge_rate_hz : below this many edges per second the sensor
+    reports 0 (10 Hz: 0.08 m/s at R 0.39 m with 48 teeth).
+    """
+
+    teeth: int = 48
+    timer_s: float = 1.0e-6
+    jitter_s: float = 2.0e-6
+    pitch_error: float = 0.001
+    min_edge_rate_hz: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.teeth, (int, np.integer)) and 4 <= self.teeth <= 1000):
+            raise ValueError(f"WheelSpeedSpec.teeth must be an integer in [4, 1000], got {self.teeth}")
+        for k in ("timer_s", "jitter_s", "pitch_error", "min_edge_rate_hz"):
+            v = getattr(self, k)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"WheelSpeedSpec.{k} must be finite and >= 0, got {v}")
+
+    @classmethod
+    def ideal(cls, teeth: int = 48) -> "WheelSpeedSpec":
+        return cls(teeth, 0.0, 0.0, 0.0, 0.0)
+
+
+class WheelSpeedSensors:
+    """``n`` tooth-timing wheel-speed sensors.
+
+    Feed the true spin at the physics rate with :meth:`advance` (angle integrated with the
+    step's mean spin, edge times interpolated inside the step), read at the control rate
+    with :meth:`read` (rad/s, one value per wheel: the mean speed over the tooth edges
+    since the previous read).
+    """
+
+    def __init__(self, n: int = 4, spec: WheelSpeedSpec | None = None, *,
+                 rng: np.random.Generator) -> None:
+        self.spec = spec or WheelSpeedSpec()
+        self.rng = _check_rng(rng)
+        self.n = int(n)
+        tz = self.spec.teeth
+        pitch = 2.0 * math.pi / tz
+        err = self.spec.pitch_error * self.rng.standard_normal((self.n, tz))
+        err -= err.mean(axis=1, keepdims=True)           # the ring closes: 2*pi per turn
+        self._edges = np.cumsum(pitch * (1.0 + err), axis=1)   # edge angles within a turn
+        self._edges -= self._edges[:, -1:] - 2.0 * math.pi
+        self.pitch = pitch
+        self.reset()
+
+    def reset(self, omega_radps: np.ndarray | float = 0.0) -> None:
+        """Start at ``t = 0`` with the wheels turning at ``omega_radps``."""
+        self.t = 0.0
+        self.angle = self.rng.uniform(0.0, 2.0 * math.pi, self.n)
+        self._turn = np.zeros(self.n, dtype=np.int64)
+        self._next = np.searchsorted(self._edges[0], 0.0) * np.ones(self.n, dtype=np.int64)
+        for i in range(self.n):
+            self._next[i] = int(np.searchsorted(self._edges[i], self.angle[i], side="right"))
+        self._last_edge_t = np.full(self.n, np.nan)
+        self._last_edge_a = np.full(self.n, np.nan)
+        self._read_edge_t = np.full(self.n, np.nan)
+        self._read_edge_a = np.full(self.n, np.nan)
+        w = np.broadcast_to(np.asarray(omega_radps, float), (self.n,)).copy()
+        self._omega0 = w
+        self._prev = w.copy()
+
+    def _edge_angle(self, i: int, k: int, turn: int) -> float:
+        return turn * 2.0 * math.pi + self._edges[i, k]
+
+    def advance(self, omega_radps: np.ndarray, dt: float) -> None:
+        """Integrate the true spin (rad/s, >= 0) over ``dt`` and time the tooth edges."""
+        w = np.asarray(omega_radps, float)
+        s = self.spec
+        for i in range(self.n):
+            wi = max(float(w[i]), 0.0)
+            a0 = self.angle[i] + self._turn[i] * 2.0 * math.pi
+            a1 = a0 + wi * dt
+            while True:
+                k, turn = int(self._next[i]), int(self._turn[i])
+                if k >= s.teeth:
+                    k, turn = 0, turn + 1
+                    self._next[i], self._turn[i] = 0, turn
+                ea = self._edge_angle(i, k, turn)
+                if ea > a1:
+                    break
+                te = self.t + (ea - a0) / wi if wi > 0 else self.t
+                if s.jitter_s > 0:
+                    te += s.jitter_s * float(self.rng.standard_normal())
+                if s.timer_s > 0:
+                    te = math.floor(te / s.timer_s) * s.timer_s
+                self._last_edge_t[i] = te
+                self._last_edge_a[i] = (turn * s.teeth + k) * self.pitch   # nominal angle
+                self._next[i] = k + 1
+            turn = int(self._turn[i])
+            self.angle[i] = a1 - turn * 2.0 * math.pi
+        self.t += dt
+
+    def read(self) -> np.ndarray:
+        """Mean spin over the edges since the previous read [rad/s], per wheel."""
+        out = np.empty(self.n)
+        s = self.spec
+        for i in range(self.n):
+            t1, a1 = self._last_edge_t[i], self._last_edge_a[i]
+            t0, a0 = self._read_edge_t[i], self._read_edge_a[i]
+            if not math.isnan(t0) and not math.isnan(t1) and t1 > t0 and a1 > a0:
+                w = (a1 - a0) / (t1 - t0)
+            elif math.isnan(t1):
+                w = self._omega0[i]                 # no edge yet: the initial speed
+            else:                                   # no new edge: bounded by the gap
+                gap = max(self.t - t1, 1e-9)
+                w = min(self._prev[i], self.pitch / gap)
+            if s.min_edge_rate_hz > 0 and w < self.pitch * s.min_edge_rate_hz:
+                w = 0.0
+            out[i] = w
+            self._prev[i] = w
+            if not math.isnan(t1):
+                self._read_edge_t[i], self._read_edge_a[i] = t1, a1
+        return out
+
+
+class SteeringSensor:
+    """Steering-wheel angle sensor: ``offset`` + quantisation + noise [rad]."""
+
+    def __init__(self, resolution_rad: float = 0.1 * DEG, noise_rad: float = 0.05 * DEG,
+                 offset_rad: float = 0.0, *, rng: np.random.Generator) -> None:
+        self.rng = _check_rng(rng)
+        self.resolution, self.noise, self.offset = float(resolution_rad), float(noise_rad), float(offset_rad)
+
+    def measure(self, angle_rad: float) -> float:
+        v = angle_rad + self.offset + self.noise * float(self.rng.standard_normal())
+        return round(v / self.resolution) * self.resolution if self.resolution > 0 else v
+
+
+class PressureSensors:
+    """Wheel brake-pressure sensors: scale error (drawn once) and noise [Pa], clipped at >= 0."""
+
+    def __init__(self, n: int = 4, noise_pa: float = 0.02e6, scale_sigma: float = 0.005, *,
+                 rng: np.random.Generator) -> None:
+        self.rng = _check_rng(rng)
+        self.noise = float(noise_pa)
+        self.scale = 1.0 + float(scale_sigma) * self.rng.standard_normal(int(n))
+
+    def measure(self, pressure_pa: np.ndarray) -> np.ndarray:
+        p = self.scale * np.asarray(pressure_pa, float) + self.noise * self.rng.standard_normal(self.scale.size)
+        return np.maximum(p, 0.0)
+
+
+@dataclass
+class BodyAttitudeModel:
+    """Truth-side body roll and pitch for the planar simulators (ours).
+
+    Quasi-static gradients through a first-order lag: ``roll -> roll_gradient*ay``
+    (4 deg/g, Gillespie 1992 gives 3-7 deg/g for passenger cars), ``pitch ->
+    pitch_gradient*ax`` (1.5 deg/g, so braking dives the nose), time constant ``tau_s``
+    (0.08 s, a ~2 Hz body mode). :meth:`step` returns ``(roll, pitch, roll_rate,
+    pitch_rate)``.
+    """
+
+    roll_gradient_rad_per_mps2: float = 4.0 * DEG / G_MPS2
+    pitch_gradient_rad_per_mps2: float = 1.5 * DEG / G_MPS2
+    tau_s: float = 0.08
+    roll: float = 0.0
+    pitch: float = 0.0
+
+    def step(self, ax_kin: float, ay_kin: float, dt: float) -> tuple[float, float, float, float]:
+        a = 1.0 - math.exp(-dt / self.tau_s) if self.tau_s > 0 else 1.0
+        r_new = self.roll + a * (self.roll_gradient_rad_per_mps2 * ay_kin - self.roll)
+        p_new = self.pitch + a * (self.pitch_gradient_rad_per_mps2 * ax_kin - self.pitch)
+        rr, pr = (r_new - self.roll) / dt, (p_new - self.pitch) / dt
+        self.roll, self.pitch = r_new, p_new
+        return r_new, p_new, rr, pr
+
+
+def inject_fault(value: np.ndarray | float, kind: str, *, held: np.ndarray | float | None = None,
+                 index: int | None = None) -> np.ndarray | float:
+    """Corrupt a reading: ``"nan"``, ``"stuck"`` (returns ``held``), ``"dropout"`` (0),
+    ``"spike"`` (x10). ``index`` selects one element of an array reading."""
+    if kind not in FAULT_KINDS:
+        raise ValueError(f"unknown fault kind {kind!r}; expected one of {FAULT_KINDS}")
+    if kind == "stuck" and held is None:
+        raise ValueError("a 'stuck' fault needs the held value (held=...)")
+    arr = np.array(value, dtype=float, copy=True)
+    tgt = arr if index is None else arr[index:index + 1]
+    if kind == "nan":
+        tgt[...] = np.nan
+    elif kind == "dropout":
+        tgt[...] = 0.0
+    elif kind == "spike":
+        tgt[...] *= 10.0
+    else:
+        h = np.asarray(held, float)
+        tgt[...] = h if index is None or h.ndim == 0 else h[index]
+    return float(arr) if np.ndim(value) == 0 else arr
