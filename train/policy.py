@@ -32,7 +32,6 @@ import argparse
 import copy
 import datetime as _dt
 import json
-import math
 import shlex
 import sys
 import time
@@ -177,6 +176,76 @@ def _feature_wrapper():
             return abs_features(obs, self.features), rew, done, infos
 
     return AbsFeatures
+
+
+def _decel_reward_wrapper():
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    from envs.abs import N_OUT, O_LOCKED
+    from tirenet.vehicle.longitudinal import G_MPS2, LongitudinalVehicle, RoadProfile, stopping_bound
+
+    class DecelReward(VecEnvWrapper):
+        """Training reward: the deceleration shortfall, weighted by speed.
+
+        ``r = -(1 - clip(dv/(dt*mu_peak*g), 0, 1.2)) * v/v0 - lock_coef * locked_axles``
+        with ``dv`` the speed lost in the control step and ``mu_peak`` the vehicle-level
+        peak friction of the surface under the car (of :func:`stopping_bound`, for the
+        episode's mass). A deceleration deficit at speed v costs about v/a of extra
+        distance per unit of deficit, hence the weight; unlike the env's reward
+        (-distance per step) its scale is the same on every surface, so ice is not
+        drowned by the discount. The last step of an episode gets 0.
+        """
+
+        def __init__(self, venv, lock_coef: float) -> None:
+            super().__init__(venv)
+            self.raw = venv.unwrapped
+            self.lock_coef = float(lock_coef)
+            n = self.num_envs
+            self._cache: dict[tuple[str, int], float] = {}
+            self.mu0, self.mu1, self.jump, self.v0 = (np.zeros(n), np.zeros(n), np.full(n, np.inf), np.ones(n))
+            self.v_prev = np.zeros(n)
+
+        def _mu(self, surface: str, mass: float | None) -> float:
+            key = (surface, int(round((mass or self.raw.base_params.mass_kg) / 25.0)))
+            if key not in self._cache:
+                raw = self.raw
+                params = raw.base_params if mass is None else replace(raw.base_params, mass_kg=25.0 * key[1])
+                one = LongitudinalVehicle(params, RoadProfile.uniform(surface), 1, tire=raw.vehicle.tire,
+                                          dt=raw.vehicle.dt, v_stop_mps=raw.vehicle.v_stop_mps)
+                self._cache[key] = float(stopping_bound(one, 20.0).mu_peak[0])
+            return self._cache[key]
+
+        def _new(self, idx) -> None:
+            for i in idx:
+                c = self.raw.conditions[i]
+                self.mu0[i] = self._mu(c["surface"], c["mass_kg"])
+                after = c["surface_after"]
+                self.mu1[i] = self.mu0[i] if after is None else self._mu(after, c["mass_kg"])
+                self.jump[i] = np.inf if after is None else float(c["jump_at_m"])
+                self.v0[i] = float(c["v0_kmh"]) / 3.6
+            self.v_prev[idx] = self.raw.vehicle.vx_mps[idx]
+
+        def reset(self):
+            obs = self.venv.reset()
+            self._new(range(self.num_envs))
+            return obs
+
+        def step_wait(self):
+            raw = self.raw
+            x_before = raw.vehicle.x_m.copy()
+            obs, _, dones, infos = self.venv.step_wait()
+            mu = np.where(x_before >= self.jump, self.mu1, self.mu0)
+            dv = self.v_prev - raw.vehicle.vx_mps
+            frac = np.clip(dv / (raw.dt * mu * G_MPS2), 0.0, 1.2)
+            locked = raw._out.reshape(self.num_envs, N_OUT)[:, O_LOCKED]
+            rew = -(1.0 - frac) * (self.v_prev / self.v0) - self.lock_coef * locked
+            rew[dones] = 0.0
+            self.v_prev = raw.vehicle.vx_mps.copy()
+            if dones.any():
+                self._new(np.flatnonzero(dones))
+            return obs, rew.astype(np.float32), dones, infos
+
+    return DecelReward
 
 
 def make_vec_env(cfg_env: dict[str, Any], n_envs: int, seed: int, sampler, max_mass: float | None):
@@ -387,7 +456,13 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     max_mass = max([sampler.max_mass() or 1500.0] + [c["mass_kg"] or 1500.0 for c in conditions])
     raw = make_vec_env(cfg_env, n_envs, args.seed, sampler, max_mass)
     norm = acfg.get("normalize", {})
-    vecnorm = VecNormalize(_feature_wrapper()(VecMonitor(raw), features), norm_obs=bool(norm.get("norm_obs", True)),
+    rcfg = cfg.get("reward", {"kind": "env"})
+    inner = VecMonitor(raw)       # episode statistics of the env's own reward (-distance)
+    if rcfg.get("kind", "env") == "decel":
+        inner = _decel_reward_wrapper()(inner, float(rcfg.get("lock_coef", 0.1)))
+    elif rcfg.get("kind", "env") != "env":
+        raise SystemExit(f"reward.kind must be 'env' or 'decel', got {rcfg.get('kind')!r}")
+    vecnorm = VecNormalize(_feature_wrapper()(inner, features), norm_obs=bool(norm.get("norm_obs", True)),
                            norm_reward=bool(norm.get("norm_reward", True)),
                            clip_obs=float(norm.get("clip_obs", 10.0)), gamma=float(hyper.get("gamma", 0.99)))
     pk = dict(acfg.get("policy_kwargs", {}))

@@ -12,7 +12,7 @@ time with an axle locked (true slip < -0.5) and whether the car stopped.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -88,7 +88,9 @@ def run_abs_eval(surfaces: Sequence[str] = ("dry_asphalt", "wet_asphalt", "grave
                  controllers: Sequence[str] = ("bosch", "friction_aware"),
                  friction_info: Sequence[str] = ("none", "oracle", "estimated"),
                  seeds: Sequence[int] = (0,), *, include_locked: bool = True,
-                 trace_case: str | None = None) -> dict[str, Any]:
+                 trace_case: str | None = None,
+                 extra_controllers: Mapping[str, tuple[str, Callable[[ABSEnv], Any]]] | None = None,
+                 ) -> dict[str, Any]:
     """Run every case; returns a JSON-ready dict.
 
     Parameters
@@ -98,7 +100,10 @@ def run_abs_eval(surfaces: Sequence[str] = ("dry_asphalt", "wet_asphalt", "grave
     friction-aware ABS (Bosch uses no friction information and runs once per case);
     seeds : sensor-noise seeds; include_locked : add the locked-wheel reference;
     trace_case : case name whose slip/speed traces are kept (default: the first jump, else
-    the first surface).
+    the first surface); extra_controllers : ``{label: (friction_info, factory(env) ->
+    controller)}`` run after ``controllers`` on every case (e.g. learned policies,
+    :mod:`tirenet.bench.policy_eval`); their rows have ``controller`` = label and
+    ``friction_info`` None.
 
     Returns
     -------
@@ -113,14 +118,17 @@ def run_abs_eval(surfaces: Sequence[str] = ("dry_asphalt", "wet_asphalt", "grave
     if trace_case is None:
         trace_case = names[len(surfaces)] if jumps else (names[0] if names else None)
     ctrls = list(controllers) + (["locked"] if include_locked and "locked" not in controllers else [])
+    extra = dict(extra_controllers or {})
+    ctrls += list(extra)
     rows, traces = [], {}
     for (surf, after), name in zip(cases, names):
         for ctrl in ctrls:
-            modes = list(friction_info) if ctrl == "friction_aware" else ["none"]
+            modes = (list(friction_info) if ctrl == "friction_aware"
+                     else [extra[ctrl][0]] if ctrl in extra else ["none"])
             for mode in modes:
                 kw = {} if after is None else {"surface_after": after, "jump_at_m": JUMP_AT_M}
                 env = ABSEnv(v0_kmh=V0_KMH, surface=surf, friction_info=mode, max_time_s=40.0, **kw)
-                c = _controller(ctrl, env)
+                c = extra[ctrl][1](env) if ctrl in extra else _controller(ctrl, env)
                 for seed in seeds:
                     label = ctrl if ctrl != "friction_aware" else f"{ctrl}/{mode}"
                     want = name == trace_case and seed == seeds[0] and label not in traces

@@ -25,7 +25,7 @@ env:
     jump_at_m: 15.0
 algo:
   ppo:
-    total_timesteps: 1500000
+    total_timesteps: 20000000     # ~25 min at ~13k steps/s on 2 idle cores; guard with --time-limit-min 30
     policy: MlpPolicy
     normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
     hyperparams:
@@ -59,6 +59,11 @@ algo:
     policy_kwargs:
       net_arch: [64, 64]
       activation_fn: relu
+# training reward (the env's reward, -distance per step, is what VecMonitor logs):
+# decel = -(1 - deceleration/(mu_peak*g)) * v/v0 - lock_coef*locked_axles (train/policy.py)
+reward:
+  kind: decel
+  lock_coef: 0.1
 eval:
   freq: 100000          # env steps between held-out evaluations
 torch_threads: 1

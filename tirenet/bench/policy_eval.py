@@ -1,0 +1,205 @@
+"""Learned ABS policies against the rule-based ABS: stopping distance over the physical bound.
+
+The cases and the episode code are :func:`tirenet.bench.abs_eval.run_abs_eval`'s (one stop
+from 100 km/h per surface and jump-mu road, jump at 15 m, default 1500 kg car; these
+speed, mass and jump distance are held out of the shipped policies' training ranges).
+Controllers: Bosch-style, the friction-aware rule-based ABS with the oracle friction,
+the learned friction-unaware policies (``friction_info`` none) and the learned
+friction-aware ones (oracle), each through :class:`tirenet.control.learned.LearnedABS`
+(ONNX Runtime, no SB3/torch). A learned controller is reported as mean +- std over its
+checkpoints (one per training seed; each checkpoint's value is its mean over the
+sensor-noise seeds); a rule-based one as mean +- std over the sensor-noise seeds.
+
+Targets checked (issue): learned aware within 2 % of the friction-aware rule-based ABS
+on every case, and shorter than Bosch-style on every jump-mu case.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from tirenet.bench.abs_eval import run_abs_eval  # noqa: E402
+from tirenet.control.learned import LearnedABS, OnnxPolicy  # noqa: E402
+
+__all__ = ["run_policy_eval", "format_policy_eval", "plot_policy_eval", "GROUPS"]
+
+GROUPS = ("bosch", "friction_aware/oracle", "learned_unaware", "learned_aware")
+_TOL = 0.02
+
+
+def _group(r: dict) -> tuple[str, str | None]:
+    """(group, checkpoint) of a row of run_abs_eval."""
+    c = r["controller"]
+    if c.startswith("learned_"):
+        g, _, ck = c.partition("@")
+        return g, ck
+    return (c if r["friction_info"] is None else f"{c}/{r['friction_info']}"), None
+
+
+def _mean_std(vals: Sequence[float]) -> tuple[float, float, int]:
+    v = np.asarray(vals, dtype=float)
+    if v.size == 0:
+        return float("nan"), float("nan"), 0
+    return float(np.mean(v)), float(np.std(v, ddof=1)) if v.size > 1 else 0.0, int(v.size)
+
+
+def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Path] = (),
+                    seeds: Sequence[int] = (0, 1, 2), **abs_eval_kw: Any) -> dict[str, Any]:
+    """Evaluate learned ABS checkpoints next to the rule-based controllers.
+
+    Parameters
+    ----------
+    aware, unaware : checkpoint folders (one per training seed) of friction-aware
+        (oracle) and friction-unaware (none) policies.
+    seeds : sensor-noise seeds of every case.
+    abs_eval_kw : passed to :func:`run_abs_eval` (``surfaces``, ``jumps``).
+
+    Returns
+    -------
+    dict
+        ``run_abs_eval``'s result (``cases`` rows, ``traces``) plus ``summary``:
+        ``{case: {group: {"ratio_mean", "ratio_std", "distance_mean", "distance_std",
+        "n", "stopped"}}}``, ``checkpoints`` ``{group: [names]}``, ``bound_m`` per case and
+        ``targets`` (per case and overall).
+    """
+    extra: dict[str, tuple[str, Any]] = {}
+    names: dict[str, list[str]] = {"learned_unaware": [], "learned_aware": []}
+    for group, mode, folders in (("learned_unaware", "none", unaware), ("learned_aware", "oracle", aware)):
+        for folder in folders:
+            pol = OnnxPolicy(folder)
+            if pol.friction_info != mode:
+                raise ValueError(f"{folder}: a {pol.friction_info!r} policy given as {group} ({mode!r})")
+            label = f"{group}@{Path(folder).name}"
+            if label in extra:
+                raise ValueError(f"checkpoint {Path(folder).name!r} given twice")
+            extra[label] = (mode, lambda env, p=pol: LearnedABS(p, env))
+            names[group].append(Path(folder).name)
+    res = run_abs_eval(controllers=("bosch", "friction_aware"), friction_info=("oracle",), seeds=tuple(seeds),
+                       include_locked=False, extra_controllers=extra, **abs_eval_kw)
+    rows = res["cases"]
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    summary: dict[str, dict[str, dict[str, float]]] = {}
+    bounds = {}
+    for case in cases:
+        cr = [r for r in rows if r["case"] == case]
+        bounds[case] = cr[0]["bound_m"]
+        summary[case] = {}
+        for g in GROUPS:
+            gr = [r for r in cr if _group(r)[0] == g]
+            if not gr:
+                continue
+            if g.startswith("learned_"):     # per checkpoint: mean over noise seeds
+                cks = list(dict.fromkeys(_group(r)[1] for r in gr))
+                ratio = [float(np.mean([r["ratio"] for r in gr if _group(r)[1] == ck])) for ck in cks]
+                dist = [float(np.mean([r["stopping_distance_m"] for r in gr if _group(r)[1] == ck])) for ck in cks]
+            else:
+                ratio = [r["ratio"] for r in gr]
+                dist = [r["stopping_distance_m"] for r in gr]
+            rm, rs, n = _mean_std(ratio)
+            dm, ds, _ = _mean_std(dist)
+            summary[case][g] = {"ratio_mean": rm, "ratio_std": rs, "distance_mean": dm, "distance_std": ds,
+                                "n": n, "stopped": float(np.mean([r["stopped"] for r in gr])),
+                                "locked_time_s": float(np.mean([r["locked_time_s"] for r in gr]))}
+    targets = {}
+    for case, s in summary.items():
+        la, fa, bo = s.get("learned_aware"), s.get("friction_aware/oracle"), s.get("bosch")
+        t: dict[str, Any] = {}
+        if la and fa:
+            t["within_2pct_of_friction_aware"] = bool(la["ratio_mean"] <= fa["ratio_mean"] * (1 + _TOL))
+            t["gap_to_friction_aware_pct"] = 100.0 * (la["ratio_mean"] / fa["ratio_mean"] - 1.0)
+        if la and bo and "->" in case:
+            t["shorter_than_bosch"] = bool(la["distance_mean"] < bo["distance_mean"])
+            t["vs_bosch_pct"] = 100.0 * (bo["distance_mean"] - la["distance_mean"]) / bo["distance_mean"]
+        targets[case] = t
+    flags = [(k, v) for t in targets.values() for k, v in t.items() if isinstance(v, bool)]
+    overall = {k: all(v for kk, v in flags if kk == k) for k in dict.fromkeys(k for k, _ in flags)}
+    res.update(summary=summary, checkpoints=names, bound_m=bounds, seeds=list(seeds),
+               targets={"cases": targets, "all": overall})
+    return res
+
+
+def _cell(s: dict | None, digits: int = 3) -> str:
+    if s is None:
+        return ""
+    if not math.isfinite(s["ratio_mean"]):
+        return f"no stop ({s['stopped']:.0%} stopped)"
+    return f"{s['ratio_mean']:.{digits}f} ± {s['ratio_std']:.{digits}f}"
+
+
+def format_policy_eval(res: dict) -> str:
+    """Markdown: ratio to the bound (mean ± std) per case and controller, then the targets."""
+    summ = res["summary"]
+    groups = [g for g in GROUPS if any(g in s for s in summ.values())]
+    ck = res.get("checkpoints", {})
+    head = []
+    for g in groups:
+        n = len(ck.get(g, [])) if g.startswith("learned_") else len(res.get("seeds", []))
+        head.append(f"{g} (n={n})")
+    out = [f"Stopping distance / physical bound, {res['v0_kmh']:.0f} km/h, jump at {res['jump_at_m']:.0f} m; "
+           "learned: mean ± std over training seeds (checkpoints); rule-based: over sensor-noise seeds", ""]
+    out.append("| case | bound [m] | " + " | ".join(head) + " |")
+    out.append("|---|---|" + "---|" * len(groups))
+    for case, s in summ.items():
+        out.append(f"| {case} | {res['bound_m'][case]:.1f} | " + " | ".join(_cell(s.get(g)) for g in groups) + " |")
+    tg = res["targets"]["cases"]
+    if any(tg.values()):
+        out += ["", "Targets (learned aware): within 2 % of friction-aware rule-based; jump-mu shorter than Bosch", ""]
+        out.append("| case | gap to friction-aware [%] | within 2 % | vs Bosch [% shorter] | shorter than Bosch |")
+        out.append("|---|---|---|---|---|")
+        for case, t in tg.items():
+            gap = t.get("gap_to_friction_aware_pct")
+            vb = t.get("vs_bosch_pct")
+            out.append(f"| {case} | {'' if gap is None else f'{gap:+.1f}'} | "
+                       f"{'' if 'within_2pct_of_friction_aware' not in t else ('yes' if t['within_2pct_of_friction_aware'] else 'NO')} | "
+                       f"{'' if vb is None else f'{vb:+.1f}'} | "
+                       f"{'' if 'shorter_than_bosch' not in t else ('yes' if t['shorter_than_bosch'] else 'NO')} |")
+        out += ["", "All met: " + ", ".join(f"{k}: {'yes' if v else 'NO'}" for k, v in res["targets"]["all"].items())]
+    return "\n".join(out) + "\n"
+
+
+def plot_policy_eval(res: dict, out_dir: Path | str) -> list[Path]:
+    """Bar chart of the ratio to the bound (error bars: std) per case and controller group."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summ = res["summary"]
+    cases = list(summ)
+    groups = [g for g in GROUPS if any(g in s for s in summ.values())]
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    w = 0.8 / max(len(groups), 1)
+    x = np.arange(len(cases))
+    for j, g in enumerate(groups):
+        m = [summ[c].get(g, {}).get("ratio_mean", np.nan) for c in cases]
+        s = [summ[c].get(g, {}).get("ratio_std", 0.0) for c in cases]
+        ax.bar(x + j * w, m, w, yerr=s, capsize=2, label=g)
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xticks(x + 0.4 - w / 2)
+    ax.set_xticklabels(cases, rotation=20, fontsize=8)
+    ax.set_ylabel("stopping distance / bound [-]")
+    finite = [v for c in cases for g in groups
+              if math.isfinite(v := summ[c].get(g, {}).get("ratio_mean", np.nan))]
+    ax.set_ylim(0.9, max(finite + [1.1]) * 1.05)
+    ax.legend(fontsize=8, ncol=2)
+    ax.set_title(f"ABS-v0, {res['v0_kmh']:.0f} km/h: learned vs rule-based")
+    fig.tight_layout()
+    p = out_dir / "abs_policy_ratio.png"
+    fig.savefig(p, dpi=120)
+    plt.close(fig)
+    paths = [p]
+    from tirenet.bench.abs_eval import plot_abs
+
+    for q in plot_abs(res, out_dir):       # its slip/speed traces; its bar chart is dropped
+        if q.name == "abs_traces.png":
+            q = q.rename(out_dir / "abs_policy_traces.png")
+            paths.append(q)
+        else:
+            q.unlink()
+    return paths
