@@ -91,6 +91,19 @@ def _write_json(path: Path, res: dict, drop: tuple[str, ...] = ("traces", "trace
 def _cmd_eval_abs(args: argparse.Namespace) -> int:
     from tirenet.bench.abs_eval import format_abs, plot_abs, run_abs_eval
 
+    if args.learned_aware or args.learned_unaware:
+        from tirenet.bench.policy_eval import format_policy_eval, plot_policy_eval, run_policy_eval
+
+        res = run_policy_eval(aware=args.learned_aware or (), unaware=args.learned_unaware or (),
+                              seeds=tuple(args.seeds), surfaces=tuple(args.surfaces))
+        print(format_policy_eval(res))
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        plot_policy_eval(res, out)
+        _write_json(out / "abs_policies.json", res)
+        print(f"\nresults in {out}/ (abs_policies.json, PNG figures)")
+        return 0
+
     res = run_abs_eval(surfaces=args.surfaces, controllers=tuple(args.controllers),
                        friction_info=tuple(args.friction_info), seeds=tuple(args.seeds))
     print(format_abs(res))
@@ -153,6 +166,19 @@ def _cmd_bench_fusion(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench_observers(args: argparse.Namespace) -> int:
+    from tirenet.bench.observers import format_observers, plot_observers, run_observer_bench
+
+    res = run_observer_bench(surfaces=tuple(args.surfaces), seed=args.seed)
+    print(format_observers(res))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    plot_observers(res, out)
+    _write_json(out / "observers.json", res, drop=("traces", "trace"))
+    print(f"\nresults in {out}/ (observers.json, PNG figures)")
+    return 0
+
+
 def _cmd_tire_info(args: argparse.Namespace) -> int:
     from tirenet.tire.magic_formula import MagicFormula
 
@@ -205,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--only", nargs="+", metavar="SECTION", help="run only these sections")
     r.set_defaults(func=_cmd_reproduce)
 
-    b = sub.add_parser("bench", help="benchmarks (Table 3, speed, classifier, fusion)",
+    b = sub.add_parser("bench", help="benchmarks (Table 3, speed, classifier, fusion, observers)",
                        description="Benchmarks; results are recorded in BENCHMARKS.md.")
     bsub = b.add_subparsers(dest="bench", required=True, metavar="BENCH")
     t3 = bsub.add_parser(
@@ -257,6 +283,14 @@ def build_parser() -> argparse.ArgumentParser:
     bf.add_argument("--seed", type=int, help="seed (default 0)")
     bf.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     bf.set_defaults(func=_cmd_bench_fusion)
+    bo = bsub.add_parser("observers", help="vehicle-state observers on standard manoeuvres",
+                         description="Estimation error of the vehicle-state observer chain (speed, "
+                         "sideslip, tire forces and loads) from simulated production sensors over "
+                         "an ABS stop, sine with dwell, a lane change and a grade/bank drive.")
+    bo.add_argument("--surfaces", nargs="+", default=["dry_asphalt", "packed_snow"])
+    bo.add_argument("--seed", type=int, default=0)
+    bo.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
+    bo.set_defaults(func=_cmd_bench_observers)
 
     ev = sub.add_parser("eval", help="evaluate controllers in the gym environments",
                         description="Run controllers in the tirenet environments and compare them.")
@@ -271,6 +305,11 @@ def build_parser() -> argparse.ArgumentParser:
     ea.add_argument("--friction-info", nargs="+", default=["none", "oracle", "estimated"],
                     help="friction modes of the friction-aware ABS")
     ea.add_argument("--seeds", type=int, nargs="+", default=[0], help="sensor-noise seeds")
+    ea.add_argument("--learned-aware", nargs="+", metavar="CKPT",
+                    help="friction-aware learned policies (one checkpoint per training seed): "
+                    "compare them with the rule-based controllers")
+    ea.add_argument("--learned-unaware", nargs="+", metavar="CKPT",
+                    help="friction-unaware learned policies (one checkpoint per training seed)")
     ea.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     ea.set_defaults(func=_cmd_eval_abs)
     ee = esub.add_parser("esc", help="ESC: FMVSS 126 sine-with-dwell, dry and packed snow",

@@ -191,14 +191,46 @@ def _esc_section(out: Path, quick: bool) -> str:
                       format_esc(res), ""] + [f"![esc]({Path(f).name})" for f in figs] + [""])
 
 
+def _policy_section(out: Path, quick: bool) -> str:
+    from tirenet.bench.policy_eval import format_policy_eval, plot_policy_eval, run_policy_eval
+    from tirenet.cli import DEFAULT_CNN
+
+    root = DEFAULT_CNN.parent
+    aware = sorted(str(p) for p in root.glob("abs_ppo_aware_s*") if (p / "card.json").is_file())
+    unaware = sorted(str(p) for p in root.glob("abs_ppo_unaware_s*") if (p / "card.json").is_file())
+    if not aware and not unaware:
+        return "## Learned ABS\n\nNo learned checkpoints under `checkpoints/`.\n"
+    res = run_policy_eval(aware=aware, unaware=unaware, seeds=(0,) if quick else (0, 1, 2))
+    figs = plot_policy_eval(res, out)
+    _write(out, "abs_policies.json", res)
+    return "\n".join(["## Learned ABS (stable-baselines3) against rule-based", "",
+                      f"Policies: {', '.join(Path(p).name for p in aware + unaware)} "
+                      "(`tirenet eval abs --learned-aware ... --learned-unaware ...`).", "",
+                      format_policy_eval(res), ""] + [f"![policies]({Path(f).name})" for f in figs] + [""])
+
+
+def _observer_section(out: Path, quick: bool) -> str:
+    from tirenet.bench.observers import format_observers, plot_observers, run_observer_bench
+
+    res = run_observer_bench(surfaces=("dry_asphalt",) if quick else ("dry_asphalt", "packed_snow"))
+    figs = plot_observers(res, out)
+    _write(out, "observers.json", {k: v for k, v in res.items() if k != "runs"} | {
+        "runs": {k: {kk: vv for kk, vv in v.items() if kk != "trace"} for k, v in res["runs"].items()}})
+    return "\n".join(["## Vehicle-state observers", "",
+                      "Production-grade simulated sensors -> observer chain (`tirenet bench observers`).", "",
+                      format_observers(res), ""] + [f"![observers]({Path(f).name})" for f in figs[:4]] + [""])
+
+
 SECTIONS: dict[str, Section] = {
     "table3": _table3_section,
     "speed": _speed_section,
     "classifier": _classifier_section,
     "fusion": _fusion_section,
     "abs": _abs_section,
+    "policies": _policy_section,
     "esc": _esc_section,
     "cmbs": _cmbs_section,
+    "observers": _observer_section,
 }
 """Report sections in order: name -> function(out_dir, quick) returning Markdown."""
 
