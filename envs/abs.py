@@ -12,7 +12,7 @@ from numba import njit
 
 from tirenet.control.abs import Measurements
 from tirenet.estimation.realtime import RealtimeEstimator
-from tirenet.tire.surfaces import SURFACES, get_surface
+from tirenet.tire.surfaces import SURFACES
 from tirenet.vehicle.longitudinal import (
     G_MPS2,
     LongitudinalVehicle,

@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from tirenet.classify.onnx_cnn import CARD_FORMAT, sha256_file
+from tirenet.checkpoint import CARD_FORMAT, sha256_file
 from tirenet.control.learned import (ABS_FEATURES, POLICY_CARD_VERSION, OnnxPolicy, abs_features,
                                      normalize, read_policy_card)
 

@@ -101,7 +101,6 @@ def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noi
     est = VehicleStateEstimator(ObserverParams(veh.params, veh.tir_path, re), dt_ctrl, mu0=mu0)
     amp = 0.0
     if manoeuvre in ("sine_with_dwell", "lane_change", "grade_bank"):
-        from envs.esc import find_steering_amplitude
         a_deg = _amp_cache(surface)
         amp = math.radians(a_deg) * (swd_factor if manoeuvre == "sine_with_dwell" else 2.0)
     t_end = {"abs_stop": 14.0, "sine_with_dwell": 6.5, "lane_change": 9.0, "grade_bank": 16.0}[manoeuvre]

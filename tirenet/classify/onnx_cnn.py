@@ -18,39 +18,29 @@ thread by default: two threads gave a 4 ms p99, field-notes).
 
 from __future__ import annotations
 
-import hashlib
-import json
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
+from tirenet.checkpoint import CARD_FORMAT, CheckpointError, sha256_file
+from tirenet.checkpoint import read_card as _read_card
 from tirenet.classify.base import BaseSurfaceClassifier
 from tirenet.classify.dataset import SIDE_NAMES, RevolutionDataset
 from tirenet.tire.surfaces import SURFACES
 
 __all__ = ["CARD_FORMAT", "CheckpointError", "read_card", "OnnxSurfaceClassifier", "sha256_file"]
 
-CARD_FORMAT = "tirenet-checkpoint"
 CARD_VERSION = 1
 _REQUIRED = ("format", "version", "kind", "name", "command", "seed", "data", "classes",
              "features", "files", "sha256", "metrics")
 
 
-class CheckpointError(ValueError):
-    """A checkpoint folder or card is malformed; the message says what and where."""
-
-
-def sha256_file(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def read_card(folder: str | Path, *, kind: str = "surface-cnn", verify: bool = True) -> dict:
     """Read and validate ``<folder>/card.json`` (and the listed files' SHA-256).
+
+    The checks shared by every checkpoint (:func:`tirenet.checkpoint.read_card`), plus:
+    the classes are catalogue surfaces.
 
     Raises
     ------
@@ -58,39 +48,10 @@ def read_card(folder: str | Path, *, kind: str = "surface-cnn", verify: bool = T
         Missing folder/card/file, invalid JSON, a missing key, wrong format, kind
         or version, classes outside the surface catalogue, or a hash mismatch.
     """
-    folder = Path(folder)
-    card_path = folder / "card.json"
-    if not card_path.is_file():
-        raise CheckpointError(f"{folder}: no card.json (is this a tirenet checkpoint folder?)")
-    try:
-        card = json.loads(card_path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise CheckpointError(f"{card_path}: not valid JSON ({exc})") from None
-    if not isinstance(card, dict):
-        raise CheckpointError(f"{card_path}: the card must be a JSON object")
-    missing = [k for k in _REQUIRED if k not in card]
-    if missing:
-        raise CheckpointError(f"{card_path}: missing key(s) {missing}")
-    if card["format"] != CARD_FORMAT or card["version"] != CARD_VERSION:
-        raise CheckpointError(f"{card_path}: format {card['format']!r} v{card['version']}, "
-                              f"expected {CARD_FORMAT!r} v{CARD_VERSION}")
-    if card["kind"] != kind:
-        raise CheckpointError(f"{card_path}: kind {card['kind']!r}, expected {kind!r}")
+    card = _read_card(folder, kind=kind, version=CARD_VERSION, required=_REQUIRED, verify=verify)
     unknown = [c for c in card["classes"] if c not in SURFACES]
     if unknown:
-        raise CheckpointError(f"{card_path}: classes not in the surface catalogue: {unknown}")
-    for role, name in card["files"].items():
-        p = folder / name
-        if not p.is_file():
-            raise CheckpointError(f"{folder}: file {name!r} ({role}) listed on the card is missing")
-        if verify:
-            want = card["sha256"].get(name)
-            if want is None:
-                raise CheckpointError(f"{card_path}: no sha256 recorded for {name!r}")
-            got = sha256_file(p)
-            if got != want:
-                raise CheckpointError(f"{p}: SHA-256 {got[:12]}... does not match the card "
-                                      f"({want[:12]}...): the file was changed or corrupted")
+        raise CheckpointError(f"{Path(folder) / 'card.json'}: classes not in the surface catalogue: {unknown}")
     return card
 
 

@@ -35,7 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from tirenet.classify.onnx_cnn import CARD_FORMAT, CheckpointError, sha256_file
+from tirenet.checkpoint import CheckpointError
+from tirenet.checkpoint import read_card as _read_card
 from tirenet.control.abs import Measurements
 from tirenet.vehicle.longitudinal import G_MPS2
 
@@ -85,44 +86,15 @@ def read_policy_card(folder: str | Path, *, verify: bool = True) -> dict:
     """
     folder = Path(folder)
     card_path = folder / "card.json"
-    if not card_path.is_file():
-        raise CheckpointError(f"{folder}: no card.json (is this a tirenet policy checkpoint folder?)")
-    try:
-        card = json.loads(card_path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise CheckpointError(f"{card_path}: not valid JSON ({exc})") from None
-    if not isinstance(card, dict):
-        raise CheckpointError(f"{card_path}: the card must be a JSON object")
-    missing = [k for k in _REQUIRED if k not in card]
-    if missing:
-        raise CheckpointError(f"{card_path}: missing key(s) {missing}")
-    if card["format"] != CARD_FORMAT or card["version"] != POLICY_CARD_VERSION:
-        raise CheckpointError(f"{card_path}: format {card['format']!r} v{card['version']}, "
-                              f"expected {CARD_FORMAT!r} v{POLICY_CARD_VERSION}")
-    if card["kind"] != "policy":
-        raise CheckpointError(f"{card_path}: kind {card['kind']!r}, expected 'policy'")
+    card = _read_card(folder, kind="policy", version=POLICY_CARD_VERSION, required=_REQUIRED,
+                      verify=verify)
     if card["friction_info"] not in _MODES:
         raise CheckpointError(f"{card_path}: friction_info {card['friction_info']!r} not in {_MODES}")
     feats = card["observation"].get("features") if isinstance(card["observation"], dict) else None
     if feats not in ABS_FEATURES:
         raise CheckpointError(f"{card_path}: unknown observation features {feats!r}")
-    files = card["files"]
-    if not isinstance(files, dict) or any(r not in files for r in _ROLES[:2]):
+    if any(r not in card["files"] for r in _ROLES[:2]):
         raise CheckpointError(f"{card_path}: files must name at least {list(_ROLES[:2])}")
-    for role, name in files.items():
-        p = folder / name
-        if Path(name).name != name:
-            raise CheckpointError(f"{card_path}: file {name!r} ({role}) must be a plain name in the folder")
-        if not p.is_file():
-            raise CheckpointError(f"{folder}: file {name!r} ({role}) listed on the card is missing")
-        if verify:
-            want = card["sha256"].get(name)
-            if want is None:
-                raise CheckpointError(f"{card_path}: no sha256 recorded for {name!r}")
-            got = sha256_file(p)
-            if got != want:
-                raise CheckpointError(f"{p}: SHA-256 {got[:12]}... does not match the card "
-                                      f"({want[:12]}...): the file was changed or corrupted")
     return card
 
 

@@ -41,7 +41,6 @@ from numba import njit
 
 from tirenet.estimation import observers as ob
 from tirenet.estimation.observers import ObserverParams
-from tirenet.vehicle.longitudinal import G_MPS2
 
 __all__ = ["SensorFrame", "StateEstimate", "VehicleStateEstimator", "EstimatorTuning",
            "monitor_step", "CHANNELS", "REASONS"]
