@@ -1,7 +1,9 @@
 """Friction estimation: batch LM fit, the paper's real-time scheme, fusion.
 
 Public names: :func:`fit_brush`, :class:`BrushFit`, :class:`RealtimeEstimator`,
-:class:`Estimate`, :class:`FrictionFusion` (functional core :func:`fusion_step`).
+:class:`Estimate`, :class:`FrictionFusion` (functional core :func:`fusion_step`),
+:class:`VehicleStateEstimator` (sensor readings -> speed, slips, loads, forces, sideslip;
+the observer blocks are in :mod:`tirenet.estimation.observers`).
 """
 
 from tirenet.estimation.fit import MODES, BrushFit, fit_brush
@@ -14,6 +16,7 @@ from tirenet.estimation.fusion import (
     fusion_step,
 )
 from tirenet.estimation.realtime import PAPER_SLIP_THRESHOLDS, Estimate, RealtimeEstimator
+from tirenet.estimation.vehicle_state import SensorFrame, StateEstimate, VehicleStateEstimator
 
 __all__ = [
     "MODES",
@@ -28,4 +31,7 @@ __all__ = [
     "class_friction_map",
     "fusion_init",
     "fusion_step",
+    "VehicleStateEstimator",
+    "SensorFrame",
+    "StateEstimate",
 ]
