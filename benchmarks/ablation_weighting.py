@@ -4,7 +4,8 @@
     python benchmarks/ablation_weighting.py --signal fy --weight-power 0
 
 Prints, per setting, the median/worst utilisation [%] over the seeds for
-MF 6.1 high/low and MF 5.2 high/low friction (no fixed slip threshold).
+MF 6.1 high/low and MF 5.2 high/low friction (no fixed slip threshold; the paper's
+line through the origin in the nonlinearity test unless --intercept).
 """
 
 from __future__ import annotations
@@ -24,6 +25,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--weight-power", type=float, nargs="+", default=[0.0, 2.0, 4.0, 8.0])
     p.add_argument("--window", type=int, nargs="+", default=[200])
     p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--intercept", action="store_true",
+                   help="linear reference with an intercept (the estimator's default); "
+                   "without it the paper's line through the origin, as in BENCHMARKS.md")
     args = p.parse_args(argv)
     cfg = Table3Config()
     levels = (("high", get_surface(cfg.high_surface).mf_mu_scale),
@@ -37,7 +41,8 @@ def main(argv: list[str] | None = None) -> None:
                     us = []
                     for seed in range(args.seeds):
                         d = make_sweep(mf, args.signal, scale, mf.fnomin_n, np.random.default_rng([seed, 7]), cfg)
-                        mu, valid = _stream(lambda: RealtimeEstimator(args.signal, weight_power=wp, window=w), d, None)
+                        mu, valid = _stream(lambda: RealtimeEstimator(args.signal, weight_power=wp, window=w,
+                                                                          line_intercept=args.intercept), d, None)
                         u = score_utilization(mu, valid, d.mu_true, d.utilization, cfg.band)
                         us.append(np.inf if u is None else 100 * u)
                     cells.append(f"{name} {lvl}: {np.median(us):.0f}/{max(us):.0f}")
