@@ -84,8 +84,18 @@ def _cmd_eval_cmbs(args: argparse.Namespace) -> int:
     return 0
 
 
+def _json_default(o):
+    return o.tolist() if hasattr(o, "tolist") else float(o)
+
+
 def _write_json(path: Path, res: dict, drop: tuple[str, ...] = ("traces", "trace")) -> None:
-    path.write_text(json.dumps({k: v for k, v in res.items() if k not in drop}, indent=1, default=float))
+    """Write a result dict as JSON without its (large) traces, at any nesting depth."""
+    def strip(x):
+        if isinstance(x, dict):
+            return {k: strip(v) for k, v in x.items() if k not in drop}
+        return x
+
+    path.write_text(json.dumps(strip(res), indent=1, default=_json_default))
 
 
 def _cmd_eval_abs(args: argparse.Namespace) -> int:

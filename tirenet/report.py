@@ -104,8 +104,9 @@ def _cmbs_section(out: Path, quick: bool) -> str:
 
 
 def _write(out: Path, name: str, res: dict) -> None:
-    (out / name).write_text(json.dumps({k: v for k, v in res.items() if k not in ("trace", "traces")},
-                                       indent=1, default=float))
+    from tirenet.cli import _write_json
+
+    _write_json(out / name, res)
 
 
 def _checkpoint() -> Path:
@@ -214,8 +215,7 @@ def _observer_section(out: Path, quick: bool) -> str:
 
     res = run_observer_bench(surfaces=("dry_asphalt",) if quick else ("dry_asphalt", "packed_snow"))
     figs = plot_observers(res, out)
-    _write(out, "observers.json", {k: v for k, v in res.items() if k != "runs"} | {
-        "runs": {k: {kk: vv for kk, vv in v.items() if kk != "trace"} for k, v in res["runs"].items()}})
+    _write(out, "observers.json", res)
     return "\n".join(["## Vehicle-state observers", "",
                       "Production-grade simulated sensors -> observer chain (`tirenet bench observers`).", "",
                       format_observers(res), ""] + [f"![observers]({Path(f).name})" for f in figs[:4]] + [""])
