@@ -12,6 +12,7 @@ from numba import njit
 
 from tirenet.control.abs import Measurements
 from tirenet.estimation.realtime import RealtimeEstimator
+from tirenet.estimation.observers import SpeedObserver
 from tirenet.tire.surfaces import SURFACES
 from tirenet.vehicle.longitudinal import (
     G_MPS2,
@@ -67,9 +68,13 @@ class ABSEnv(gym.Env):
     | 7-9 | one-hot friction mode (none, oracle, estimated)      | 0   | 1    |
 
     The signals saturate at these bounds like sensors at the end of their range.
-    The **vehicle-speed signal is the true speed plus Gaussian noise**
-    (``speed_noise_mps``): a stand-in for the vehicle-state observer of a later
-    issue. The accelerometer has ``accel_noise_mps2`` noise.
+    The vehicle-speed signal (``speed_signal``) is either ``"noisy_truth"`` (default:
+    the true speed plus Gaussian noise ``speed_noise_mps``, what the shipped learned
+    policies were trained on) or ``"observer"``: tirenet's speed observer
+    (:class:`tirenet.estimation.observers.SpeedObserver`, a Kalman filter on the
+    accelerometer with plausibility-gated wheel speeds), which reads only the wheel
+    speeds, the accelerometer and the brake pressures. The accelerometer has
+    ``accel_noise_mps2`` noise.
 
     Friction information (``friction_info``):
 
@@ -109,7 +114,7 @@ class ABSEnv(gym.Env):
 
     ``gymnasium.make("tirenet/ABS-v0", v0_kmh=100.0, surface="dry_asphalt",
     surface_after=None, jump_at_m=None, friction_info="none", assumed_mu=0.8,
-    speed_noise_mps=0.05, accel_noise_mps2=0.05, substeps=10, physics_dt=1e-3,
+    speed_noise_mps=0.05, speed_signal="noisy_truth", accel_noise_mps2=0.05, substeps=10, physics_dt=1e-3,
     max_time_s=10.0, lock_penalty=0.5, vehicle=None, tire=None)``; see
     :meth:`default_config`. Unknown surfaces, non-positive speeds, unknown friction
     modes raise ValueError.
@@ -138,6 +143,7 @@ class ABSEnv(gym.Env):
             "friction_info": "none",
             "assumed_mu": 0.8,
             "speed_noise_mps": 0.05,
+            "speed_signal": "noisy_truth",
             "accel_noise_mps2": 0.05,
             "substeps": 10,
             "physics_dt": 1.0e-3,
@@ -165,6 +171,8 @@ class ABSEnv(gym.Env):
                 and cfg["v0_kmh"] * (1 / 3.6) > cfg["v_stop_mps"]):
             raise ValueError(f"v0_kmh must be a finite speed above v_stop "
                              f"({cfg['v_stop_mps'] * 3.6:.1f} km/h), got {cfg['v0_kmh']}")
+        if cfg["speed_signal"] not in ("noisy_truth", "observer"):
+            raise ValueError(f"speed_signal must be 'noisy_truth' or 'observer', got {cfg['speed_signal']!r}")
         if cfg["friction_info"] not in FRICTION_MODES:
             raise ValueError(f"friction_info must be one of {FRICTION_MODES}, got {cfg['friction_info']!r}")
         if (cfg["surface_after"] is None) != (cfg["jump_at_m"] is None):
@@ -238,6 +246,10 @@ class ABSEnv(gym.Env):
             raise ValueError(f"a tire load exceeded the tire table's {veh.tire_table.fz_max_n:.0f} N")
         self._o = o = self._out.tolist()
         self._meas = None
+        if self._speed_obs is not None:
+            v_hat = self._speed_obs.update(o[O_W:O_W + 2], o[O_AMEAS], o[O_P:O_P + 2])
+            o[O_VMEAS] = v_hat
+            obs[2] = min(v_hat / self.v0_mps, _SPEED_RANGE)
         if self.mode == "estimated":
             mu = self._estimated_mu(o)
             o[O_MU] = mu
@@ -300,6 +312,10 @@ class ABSEnv(gym.Env):
             self._estimator = RealtimeEstimator("fx", mu0=float(self.config["assumed_mu"]))
         self._prev_w = None
         self._last_mu = float(self.config["assumed_mu"])
+        self._speed_obs = None
+        if self.config["speed_signal"] == "observer":
+            self._speed_obs = SpeedObserver(self.vehicle.re_m, self.dt,
+                                            accel_noise_mps2=max(self.config["accel_noise_mps2"], 0.05))
         # the sensor noise of a whole episode at once (same stream as one draw per signal)
         self._noise = self.np_random.standard_normal((self._noise_rows, 2))
         self._k = 0

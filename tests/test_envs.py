@@ -100,3 +100,25 @@ def test_stepping_past_the_noise_block():
     for _ in range(20):                                       # beyond max_time_s: more noise
         obs, *_ = env.step(np.zeros(2, dtype=np.float32))
     assert env.observation_space.contains(obs)
+
+
+def test_observer_speed_signal_tracks_the_car_without_reading_its_speed():
+    """speed_signal="observer": the speed observer (wheel speeds, accelerometer, pressures)."""
+    from tirenet.control.abs import FrictionAwareABS
+
+    env = ABSEnv(surface="wet_asphalt", friction_info="estimated", speed_signal="observer")
+    ctrl = FrictionAwareABS(env.params, re_m=env.vehicle.re_m)
+    env.reset(seed=1)
+    ctrl.reset()
+    errs = []
+    done = False
+    while not done:
+        p = ctrl.act(env.measurements())
+        _, _, te, tr, info = env.step(env.pressure_to_action(np.clip(p, 0.0, env.p_max)))
+        done = te or tr
+        if info["speed_mps"] > 5.0:
+            errs.append(env.measurements().speed_mps / info["speed_mps"] - 1.0)
+    assert te and len(errs) > 50
+    assert np.sqrt(np.mean(np.square(errs))) < 0.03
+    with pytest.raises(ValueError, match="speed_signal"):
+        ABSEnv(speed_signal="radar")
