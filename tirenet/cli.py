@@ -115,7 +115,8 @@ def _cmd_eval_abs(args: argparse.Namespace) -> int:
         return 0
 
     res = run_abs_eval(surfaces=args.surfaces, controllers=tuple(args.controllers),
-                       friction_info=tuple(args.friction_info), seeds=tuple(args.seeds))
+                       friction_info=tuple(args.friction_info), seeds=tuple(args.seeds),
+                       env_options={"speed_signal": args.speed_signal})
     print(format_abs(res))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -315,6 +316,8 @@ def build_parser() -> argparse.ArgumentParser:
     ea.add_argument("--friction-info", nargs="+", default=["none", "oracle", "estimated"],
                     help="friction modes of the friction-aware ABS")
     ea.add_argument("--seeds", type=int, nargs="+", default=[0], help="sensor-noise seeds")
+    ea.add_argument("--speed-signal", choices=("noisy_truth", "observer"), default="noisy_truth",
+                    help="vehicle-speed signal: true speed + noise, or tirenet's speed observer")
     ea.add_argument("--learned-aware", nargs="+", metavar="CKPT",
                     help="friction-aware learned policies (one checkpoint per training seed): "
                     "compare them with the rule-based controllers")

@@ -89,6 +89,7 @@ def run_abs_eval(surfaces: Sequence[str] = ("dry_asphalt", "wet_asphalt", "grave
                  friction_info: Sequence[str] = ("none", "oracle", "estimated"),
                  seeds: Sequence[int] = (0,), *, include_locked: bool = True,
                  trace_case: str | None = None,
+                 env_options: dict[str, Any] | None = None,
                  extra_controllers: Mapping[str, tuple[str, Callable[[ABSEnv], Any]]] | None = None,
                  ) -> dict[str, Any]:
     """Run every case; returns a JSON-ready dict.
@@ -99,6 +100,7 @@ def run_abs_eval(surfaces: Sequence[str] = ("dry_asphalt", "wet_asphalt", "grave
     controllers : "bosch", "friction_aware" (and "locked"); friction_info : modes of the
     friction-aware ABS (Bosch uses no friction information and runs once per case);
     seeds : sensor-noise seeds; include_locked : add the locked-wheel reference;
+    env_options : extra ABSEnv options for every case (e.g. ``{"speed_signal": "observer"}``);
     trace_case : case name whose slip/speed traces are kept (default: the first jump, else
     the first surface); extra_controllers : ``{label: (friction_info, factory(env) ->
     controller)}`` run after ``controllers`` on every case (e.g. learned policies,
@@ -127,7 +129,8 @@ def run_abs_eval(surfaces: Sequence[str] = ("dry_asphalt", "wet_asphalt", "grave
                      else [extra[ctrl][0]] if ctrl in extra else ["none"])
             for mode in modes:
                 kw = {} if after is None else {"surface_after": after, "jump_at_m": JUMP_AT_M}
-                env = ABSEnv(v0_kmh=V0_KMH, surface=surf, friction_info=mode, max_time_s=40.0, **kw)
+                env = ABSEnv(v0_kmh=V0_KMH, surface=surf, friction_info=mode, max_time_s=40.0,
+                             **kw, **(env_options or {}))
                 c = extra[ctrl][1](env) if ctrl in extra else _controller(ctrl, env)
                 for seed in seeds:
                     label = ctrl if ctrl != "friction_aware" else f"{ctrl}/{mode}"
