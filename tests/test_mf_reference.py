@@ -367,14 +367,14 @@ def test_mf52_pure_and_lateral_match_mfeval(mf52, camber):
 
 
 @pytest.mark.parametrize("camber", [0.0, 0.05])
-def test_mf52_combined_fx_exa_uncapped(mf52, camber):
-    """Combined Fx (and, through s*Fx, Mz) follow the current MFeval where Exa > 1.
+def test_mf52_combined_fx_exa_cap(mf52, camber):
+    """Combined Fx (and, through s*Fx, Mz) differ from current MFeval where Exa > 1.
 
     The MF 5.2 sample has REX1 = -1.9815, REX2 = -4.552, so Exa = REX1 + REX2*dfz > 1
-    for Fz < ~3250 N (here Fz = 2000 N: Exa = 1.604). The current Solver.m has the
-    4.E56 ``Exa <= 1`` clip commented out (an older release applied it under
-    useLimitsCheck); tirenet follows the current one, and the capped variant really
-    differs there (by up to ~200 N, ~23 % of Fx, on this grid).
+    for Fz < ~3250 N (here Fz = 2000 N: Exa = 1.604). tirenet caps Exa at 1 (book
+    4.E56 "Exa <= 1", and an older MFeval Solver.m under useLimitsCheck); the current
+    Solver.m has that clip commented out. tirenet is encoded here as: identical to
+    MFeval with the cap, identical to current MFeval wherever Exa <= 1.
     """
     k, a, f = _grid()
     vx = 15.0
@@ -382,9 +382,13 @@ def test_mf52_combined_fx_exa_uncapped(mf52, camber):
     current = _ref_table(MFevalRef(SAMPLE_TIR_52), k, a, f, gamma=camber, vcx=vx)
     got = mf52.forces(k, a, f, camber=camber, speed_mps=vx)
     for arr, name in ((got.fx, "Fx"), (got.fy, "Fy"), (got.mz, "Mz")):
-        np.testing.assert_allclose(arr, current[name], rtol=RTOL, atol=ATOL, err_msg=name)
+        np.testing.assert_allclose(arr, capped[name], rtol=RTOL, atol=ATOL, err_msg=name)
     c = mf52.coefficients
     dfz = (f - c["LFZO"] * c["FNOMIN"]) / (c["LFZO"] * c["FNOMIN"])
-    above = c["REX1"] + c["REX2"] * dfz > 1.0
-    assert above.any()
-    assert np.abs(got.fx - capped["Fx"])[above].max() > 100.0
+    ok = c["REX1"] + c["REX2"] * dfz <= 1.0
+    assert ok.any() and (~ok).any()
+    for arr, name in ((got.fx, "Fx"), (got.mz, "Mz")):
+        np.testing.assert_allclose(arr[ok], current[name][ok], rtol=RTOL, atol=ATOL, err_msg=name)
+    # where Exa > 1 the two really differ (by up to ~200 N, ~23 % of Fx, on this grid)
+    diff = np.abs(got.fx - current["Fx"])[~ok]
+    assert diff.max() > 100.0

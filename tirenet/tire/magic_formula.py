@@ -36,11 +36,13 @@ Departures from the book, as in MFeval
   defaults to 2 when a file does not give it). The MF 5.2 camber scale factors
   ``LGAX``, ``LGAY``, ``LGAZ`` are not applied (as in MFeval); a warning is issued when
   a file sets one to a value other than 1.
-- Curvature factors ``Ey, Et, Eyk`` are capped at 1 (4.E24, 4.E44, 4.E64), as the book
-  states and MFeval does; ``Ex`` and ``Exa`` (4.E14, 4.E56) are not, as in the current
-  MFeval ``Solver.m``, whose clips on them are commented out (an older release applied
-  them). This matters only where they exceed 1: for the MF 5.2 sample, ``Exa > 1`` below
-  Fz ~ 3250 N, changing combined Fx by up to ~200 N there (``tests/test_mf_reference.py``).
+- All curvature factors are capped at 1 (``Ex, Ey, Et, Exa, Eyk <= 1``), as the book
+  states for 4.E14, 4.E24, 4.E44, 4.E56, 4.E64 and an older MFeval release applied.
+  The current MFeval ``Solver.m`` has the clips on ``Ex`` and ``Exa`` commented out; we
+  keep them because without them the curve is not physical where they exceed 1: the
+  MF 5.2 sample's Fx changes sign at a locked wheel under twice its nominal load
+  (``Ex = 1.31``), and its combined Fx differs by up to ~200 N below Fz ~ 3250 N
+  (``Exa > 1``); ``tests/test_mf_reference.py`` pins both behaviours.
 
 Simplifications (stated, not hidden)
 ------------------------------------
@@ -649,10 +651,9 @@ class MagicFormula:
         svx = fz * (c["PVX1"] + c["PVX2"] * dfz) * c["LVX"] * s.lmux_prime
         # 4.E10  kappa_x = kappa + SHx
         kappa_x = s.kappa + shx
-        # 4.E14  Ex = (pEx1 + pEx2*dfz + pEx3*dfz^2)*(1 - pEx4*sgn(kappa_x))*lEx
-        # (not capped at 1: current MFeval has that clip commented out, see the module docstring)
-        ex = ((c["PEX1"] + c["PEX2"] * dfz + c["PEX3"] * dfz**2)
-              * (1.0 - c["PEX4"] * np.sign(kappa_x)) * c["LEX"])
+        # 4.E14  Ex = (pEx1 + pEx2*dfz + pEx3*dfz^2)*(1 - pEx4*sgn(kappa_x))*lEx  (<= 1)
+        ex = np.minimum((c["PEX1"] + c["PEX2"] * dfz + c["PEX3"] * dfz**2)
+                        * (1.0 - c["PEX4"] * np.sign(kappa_x)) * c["LEX"], 1.0)
         # 4.E9   Fx0 = Dx*sin[Cx*arctan{Bx*kappa_x - Ex*(Bx*kappa_x - arctan(Bx*kappa_x))}] + SVx
         fx0 = _mf_sine(bx, cx, dx, ex, kappa_x) + svx
         return _Longitudinal(fx0=fx0, kxk=kxk, mux=mux, svx=svx)
@@ -769,8 +770,8 @@ class MagicFormula:
         c = self._c
         # 4.E55  Cxa = rCx1
         cxa = c["RCX1"]
-        # 4.E56  Exa = rEx1 + rEx2*dfz  (not capped: as current MFeval)
-        exa = c["REX1"] + c["REX2"] * s.dfz
+        # 4.E56  Exa = rEx1 + rEx2*dfz  (<= 1)
+        exa = np.minimum(c["REX1"] + c["REX2"] * s.dfz, 1.0)
         # 4.E57  SHxa = rHx1
         shxa = c["RHX1"]
         # 4.E54  Bxa = (rBx1 + rBx3*gamma*^2)*cos[arctan(rBx2*kappa)]*lxal
