@@ -88,7 +88,9 @@ class ABSEnv(gym.Env):
       ``Fz`` = static load + load transfer from the measured deceleration, slip from
       the wheel speed and the vehicle-speed signal. Points from a wheel turning
       slower than 10% of the vehicle-speed signal (brake torque not transmitted) are
-      not fed.
+      not fed. The friction given is at least the friction the tires are using now
+      (``|Fx|/Fz``, smoothed over about 3 steps): the road must be able to give it, so
+      a held estimate below it (after a jump to a grippier surface) is raised.
 
     ## Rewards
 
@@ -272,9 +274,15 @@ class ABSEnv(gym.Env):
             fx = -(self.params.brakes.gains_nm_per_pa * p + self.params.wheel_inertia_kgm2 * domega) / re
             fz = self.params.axle_loads_n(min(a_meas, 0.0)) / 2.0
             slip = (w * re - v_meas) / v_meas
+            util = 0.0
             for a in range(2):
                 if w[a] * re > 0.1 * v_meas and fz[a] > 0:
                     mu = est.update(float(slip[a]), float(fx[a]), float(fz[a])).mu
+                    util = max(util, abs(float(fx[a])) / float(fz[a]))
+            # the road gives at least the friction the tires are using now: a held
+            # estimate below it (e.g. after a jump to a grippier surface) is raised
+            self._util_ema += 0.3 * (util - self._util_ema)
+            mu = max(mu, self._util_ema)
         self._last_mu = float(mu)
         return float(mu)
 
@@ -311,6 +319,7 @@ class ABSEnv(gym.Env):
         if self.mode == "estimated":
             self._estimator = RealtimeEstimator("fx", mu0=float(self.config["assumed_mu"]))
         self._prev_w = None
+        self._util_ema = 0.0
         self._last_mu = float(self.config["assumed_mu"])
         self._speed_obs = None
         if self.config["speed_signal"] == "observer":
