@@ -255,8 +255,10 @@ class ESCEnv(gym.Env):
     Friction information (``friction_info``): ``"none"``: ``assumed_mu`` (0.8);
     ``"oracle"``: the tire's true lateral peak friction on the surface at the static
     mean tire load, ``MagicFormula.peak_friction(m*g/4, direction="y")`` with the
-    catalogue scaling; ``"estimated"``: not implemented (raises ValueError; an honest
-    estimate from measurable signals needs the sideslip observer of a later issue).
+    catalogue scaling; ``"estimated"``: the friction adapted by the sideslip EKF of
+    :class:`~tirenet.estimation.VehicleStateEstimator` from production-grade sensor
+    models (IMU, 48-tooth wheel speeds, steering, pressures), which also gives the
+    speed, yaw-rate, lateral-acceleration and wheel-speed signals of the observation.
 
     ## Rewards
 
@@ -339,10 +341,6 @@ class ESCEnv(gym.Env):
         if cfg["friction_info"] not in FRICTION_MODES:
             raise ValueError(f"friction_info must be one of {FRICTION_MODES}, "
                              f"got {cfg['friction_info']!r}")
-        if cfg["friction_info"] == "estimated":
-            raise ValueError("friction_info='estimated' is not implemented for ESC-v0: an honest "
-                             "estimate from measurable signals needs a sideslip observer; "
-                             "use 'none' or 'oracle'")
         af = cfg["amplitude_factor"]
         if not (isinstance(af, (int, float)) and 0.0 < af <= 6.5):
             raise ValueError(f"amplitude_factor must be a number in (0, 6.5], got {af!r}")
@@ -391,6 +389,16 @@ class ESCEnv(gym.Env):
         self.mu_info = self.mu_true if cfg["friction_info"] == "oracle" else float(cfg["assumed_mu"])
         self.t_cos = STEER_START_S + 1.0 / SWD_FREQ_HZ + SWD_DWELL_S
         self.n_steps = int(round((self.t_cos + TAIL_S) / self.dt_control))
+        self._vse = None
+        if cfg["friction_info"] == "estimated":
+            from tirenet.estimation.observers import ObserverParams
+            from tirenet.estimation.vehicle_state import VehicleStateEstimator
+
+            self._vse = VehicleStateEstimator(
+                ObserverParams(self.params, self.vehicle.tir_path, self.vehicle.rolling_radius_m),
+                dt=self.dt_control)
+            # the estimator's friction is a scale on the tire file's own: mu = scale * mu_y(file)
+            self._mu_y_file = float(self.vehicle.tire.peak_friction(fz_mean, direction="y"))
         self._mode_onehot = np.zeros(3)
         self._mode_onehot[FRICTION_MODES.index(cfg["friction_info"])] = 1.0
 
@@ -413,10 +421,19 @@ class ESCEnv(gym.Env):
         return float(sine_with_dwell_angle(t, self.amplitude_rad))
 
     def measurements(self) -> ESCMeasurements:
-        """The noisy sensor signals of the current state (draws from ``np_random``)."""
+        """The noisy sensor signals of the current state (draws from ``np_random``).
+
+        With ``friction_info="estimated"`` the sensors are the production-grade models of
+        :mod:`tirenet.vehicle.sensors` and the speed and friction come from
+        :class:`~tirenet.estimation.VehicleStateEstimator` (its sideslip EKF adapts the
+        friction); call it once per control step (a wheel-speed read consumes the
+        period's tooth edges).
+        """
         c = self.config
         v = self.vehicle
         rng = self.np_random
+        if self._vse is not None:
+            return self._estimated_measurements()
         return ESCMeasurements(
             yaw_rate_radps=v.yaw_rate_radps + c["yaw_rate_noise_radps"] * rng.standard_normal(),
             ay_mps2=v.ay_mps2 + c["accel_noise_mps2"] * rng.standard_normal(),
@@ -424,6 +441,28 @@ class ESCEnv(gym.Env):
             speed_mps=max(0.0, v.vx_mps + c["speed_noise_mps"] * rng.standard_normal()),
             wheel_speeds_mps=v.omega_radps * v.rolling_radius_m,
             pressures_pa=v.pressure_pa.copy(),
+            mu=self.mu_info,
+        )
+
+    def _estimated_measurements(self) -> ESCMeasurements:
+        from tirenet.estimation.vehicle_state import SensorFrame
+
+        v = self.vehicle
+        roll, pitch, rr, pr = self._body.step(v.ax_mps2, v.ay_mps2, self.dt_control)
+        imu = self._imu.measure(ax_kin=v.ax_mps2, ay_kin=v.ay_mps2, yaw_rate=v.yaw_rate_radps,
+                                pitch_rad=pitch, roll_rad=roll, roll_rate=rr, pitch_rate=pr)
+        frame = SensorFrame(imu.gyro_radps, imu.accel_mps2, self._wss.read(),
+                            self._steer_sensor.measure(self._steer(v.t_s)),
+                            self._press.measure(v.pressure_pa))
+        e = self._vse.step(frame)
+        self.mu_info = float(e.mu_scale) * self._mu_y_file
+        return ESCMeasurements(
+            yaw_rate_radps=float(frame.gyro_radps[2]),
+            ay_mps2=float(frame.accel_mps2[1]),
+            steering_wheel_rad=float(frame.steering_wheel_rad),
+            speed_mps=float(e.speed_mps),
+            wheel_speeds_mps=frame.wheel_speed_radps * v.rolling_radius_m,
+            pressures_pa=frame.pressure_pa,
             mu=self.mu_info,
         )
 
@@ -455,6 +494,18 @@ class ESCEnv(gym.Env):
             raise ValueError(f"ESCEnv.reset takes no options (set them in the constructor), "
                              f"got {options}")
         self.vehicle.reset(self.v0)
+        if self._vse is not None:
+            from tirenet.vehicle.sensors import (IMU, BodyAttitudeModel, PressureSensors,
+                                                 SteeringSensor, WheelSpeedSensors)
+
+            rng = self.np_random
+            self._imu = IMU(rng=rng)
+            self._wss = WheelSpeedSensors(4, rng=rng)
+            self._wss.reset(self.vehicle.omega_radps)
+            self._press = PressureSensors(rng=rng)
+            self._steer_sensor = SteeringSensor(rng=rng)
+            self._body = BodyAttitudeModel()
+            self._vse.reset()
         self._k = 0
         self._done = False
         self._trace = {"t_s": [0.0], "yaw_rate_radps": [0.0], "steering_wheel_rad": [0.0],
@@ -477,6 +528,8 @@ class ESCEnv(gym.Env):
         for _ in range(sub):
             delta = self._steer(v.t_s) / self.params.steering_ratio + afs
             v.step(delta, p_cmd, 1)
+            if self._vse is not None:
+                self._wss.advance(v.omega_radps, v.dt)
         self._k += 1
         tr = self._trace
         tr["t_s"].append(v.t_s)

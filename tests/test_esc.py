@@ -107,7 +107,7 @@ def test_episode_info_and_observation_space():
 
 
 @pytest.mark.parametrize("kwargs", [
-    dict(surface="tarmac"), dict(friction_info="psychic"), dict(friction_info="estimated"),
+    dict(surface="tarmac"), dict(friction_info="psychic"),
     dict(amplitude_factor=0.0), dict(amplitude_factor=7.0), dict(manoeuvre="iso3888_2"),
     dict(speed_kmh=-5.0), dict(substeps=0), dict(vehicle="sedan"), dict(colour="red"),
     dict(steering_amplitude_deg=-1.0), dict(physics_dt=0.01),
@@ -126,3 +126,17 @@ def test_bad_action():
         env.step(np.zeros(4))
     with pytest.raises(ValueError):
         make_controller("magic", env.reference)
+
+
+def test_estimated_friction_comes_from_the_state_estimator_and_is_deterministic():
+    """friction_info="estimated": production-grade sensors -> VehicleStateEstimator (EKF mu)."""
+    def run():
+        env = ESCEnv(surface="packed_snow", friction_info="estimated", amplitude_factor=4.0)
+        ctl = make_controller("aware", env.reference, p_max_pa=env.p_max)
+        info = run_esc_episode(env, ctl, seed=3)
+        return info, env
+    (a, env), (b, _) = run(), run()
+    assert a["fmvss126"] == b["fmvss126"]
+    assert a["fmvss126"]["pass_yrr_1_0"] and a["fmvss126"]["pass_yrr_1_75"]
+    # the adapted friction moved from the prior towards the snow's (0.3 x the file's)
+    assert 0.1 < env.mu_info < 0.7 * env._mu_y_file

@@ -329,7 +329,9 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Sine-with-dwell series (1.5A..6.5A) at 80 km/h per surface and "
                          "controller (none, friction-unaware, friction-aware) with the FMVSS 126 criteria.")
     ee.add_argument("--surfaces", nargs="+", default=["dry_asphalt", "packed_snow"])
-    ee.add_argument("--controllers", nargs="+", default=["none", "unaware", "aware"])
+    ee.add_argument("--controllers", nargs="+", default=["none", "unaware", "aware", "aware_estimated"],
+                    help="none, unaware (assumes 0.8), aware (oracle friction), aware_estimated "
+                    "(friction from the vehicle-state estimator)")
     ee.add_argument("--seed", type=int, default=0)
     ee.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     ee.set_defaults(func=_cmd_eval_esc)

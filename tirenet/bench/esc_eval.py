@@ -3,7 +3,9 @@
 ``run_esc_eval`` runs every (surface, controller, amplitude factor) case once
 (seed 0: the sensor noise), ``format_esc`` makes the Markdown summary, ``plot_esc`` the
 yaw-rate traces at the largest amplitude. The friction-aware controller is told the
-oracle friction (``friction_info="oracle"``); the unaware one and "no ESC" run with
+oracle friction (``friction_info="oracle"``), ``aware_estimated`` is the same controller
+told the friction the vehicle-state estimator adapts from production-grade sensors
+(``friction_info="estimated"``); the unaware one and "no ESC" run with
 ``friction_info="none"`` (assumed 0.8).
 """
 
@@ -31,7 +33,7 @@ def _num(x: Any) -> float | None:
 
 
 def run_esc_eval(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
-                 controllers: Sequence[str] = ("none", "unaware", "aware"),
+                 controllers: Sequence[str] = ("none", "unaware", "aware", "aware_estimated"),
                  amplitude_factors: Sequence[float] = AMPLITUDE_FACTORS, *,
                  seed: int = 0, keep_traces: bool = True) -> dict[str, Any]:
     """Run the sine-with-dwell series; returns a JSON-ready dict.
@@ -50,8 +52,9 @@ def run_esc_eval(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
         ``runtime_s``.
     """
     for c in controllers:
-        if c not in CONTROLLERS:
-            raise ValueError(f"unknown controller {c!r}; expected some of {CONTROLLERS}")
+        if c not in CONTROLLERS + ("aware_estimated",):
+            raise ValueError(f"unknown controller {c!r}; expected some of "
+                             f"{CONTROLLERS + ('aware_estimated',)}")
     if not amplitude_factors:
         raise ValueError("amplitude_factors must not be empty")
     t_all = time.perf_counter()
@@ -63,10 +66,11 @@ def run_esc_eval(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
         traces[s] = {}
         for c in controllers:
             for af in amplitude_factors:
-                mode = "oracle" if c == "aware" else "none"
+                mode = {"aware": "oracle", "aware_estimated": "estimated"}.get(c, "none")
                 env = ESCEnv(surface=s, amplitude_factor=float(af), friction_info=mode)
                 a_info[s] = {"A_deg": env.a_deg, "target_g": env.a_target_g}
-                ctl = make_controller(c, env.reference, p_max_pa=env.p_max,
+                ctl = make_controller("aware" if c == "aware_estimated" else c, env.reference,
+                                      p_max_pa=env.p_max,
                                       rolling_radius_m=env.vehicle.rolling_radius_m)
                 t0 = time.perf_counter()
                 info = run_esc_episode(env, ctl, seed=seed)
