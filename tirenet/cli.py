@@ -75,13 +75,8 @@ def _cmd_eval_cmbs(args: argparse.Namespace) -> int:
     from tirenet.bench.cmbs import format_cmbs, plot_cmbs, run_cmbs_eval
 
     res = run_cmbs_eval(seed=args.seed)
-    print(format_cmbs(res))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    plot_cmbs(res, out / "cmbs_paper_scenario.png")
-    (out / "cmbs.json").write_text(json.dumps({k: v for k, v in res.items() if k != "traces"}, indent=1))
-    print(f"\nresults in {out}/ (cmbs.json, cmbs_paper_scenario.png)")
-    return 0
+    return _emit(res, format_cmbs(res), args.out, "cmbs.json",
+                 lambda r, out: plot_cmbs(r, out / "cmbs_paper_scenario.png"))
 
 
 def _json_default(o):
@@ -98,6 +93,18 @@ def _write_json(path: Path, res: dict, drop: tuple[str, ...] = ("traces", "trace
     path.write_text(json.dumps(strip(res), indent=1, default=_json_default))
 
 
+def _emit(res: dict, text: str, out_dir: str, json_name: str, plot=None) -> int:
+    """Print a result's table, write its JSON (without traces) and figures under ``out_dir``."""
+    print(text)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if plot is not None:
+        plot(res, out)
+    _write_json(out / json_name, res)
+    print(f"\nresults in {out}/ ({json_name}{', PNG figures' if plot else ''})")
+    return 0
+
+
 def _cmd_eval_abs(args: argparse.Namespace) -> int:
     from tirenet.bench.abs_eval import format_abs, plot_abs, run_abs_eval
 
@@ -106,24 +113,12 @@ def _cmd_eval_abs(args: argparse.Namespace) -> int:
 
         res = run_policy_eval(aware=args.learned_aware or (), unaware=args.learned_unaware or (),
                               seeds=tuple(args.seeds), surfaces=tuple(args.surfaces))
-        print(format_policy_eval(res))
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        plot_policy_eval(res, out)
-        _write_json(out / "abs_policies.json", res)
-        print(f"\nresults in {out}/ (abs_policies.json, PNG figures)")
-        return 0
+        return _emit(res, format_policy_eval(res), args.out, "abs_policies.json", plot_policy_eval)
 
     res = run_abs_eval(surfaces=args.surfaces, controllers=tuple(args.controllers),
                        friction_info=tuple(args.friction_info), seeds=tuple(args.seeds),
                        env_options={"speed_signal": args.speed_signal})
-    print(format_abs(res))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    plot_abs(res, out)
-    _write_json(out / "abs.json", res)
-    print(f"\nresults in {out}/ (abs.json, PNG figures)")
-    return 0
+    return _emit(res, format_abs(res), args.out, "abs.json", plot_abs)
 
 
 def _cmd_eval_esc(args: argparse.Namespace) -> int:
@@ -131,13 +126,7 @@ def _cmd_eval_esc(args: argparse.Namespace) -> int:
 
     res = run_esc_eval(surfaces=tuple(args.surfaces), controllers=tuple(args.controllers),
                        seed=args.seed)
-    print(format_esc(res))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    plot_esc(res, out)
-    _write_json(out / "esc.json", res)
-    print(f"\nresults in {out}/ (esc.json, PNG figures)")
-    return 0
+    return _emit(res, format_esc(res), args.out, "esc.json", plot_esc)
 
 
 def _cmd_bench_classifier(args: argparse.Namespace) -> int:
@@ -147,13 +136,7 @@ def _cmd_bench_classifier(args: argparse.Namespace) -> int:
 
     res = run_classifier_bench(args.checkpoint, runs_per_class=args.runs_per_class, n_rev=args.n_rev,
                                progress=lambda it: tqdm(it, desc="held-out sets"))
-    print(format_classifier(res))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    plot_confusions(res, out)
-    _write_json(out / "classifier.json", res)
-    print(f"\nresults in {out}/ (classifier.json, classifier_confusion.png)")
-    return 0
+    return _emit(res, format_classifier(res), args.out, "classifier.json", plot_confusions)
 
 
 def _cmd_bench_fusion(args: argparse.Namespace) -> int:
@@ -168,26 +151,15 @@ def _cmd_bench_fusion(args: argparse.Namespace) -> int:
             "segment_s": args.segment_s, "force_noise_frac": args.force_noise_frac, "seed": args.seed}
     cfg = replace(cfg, **{k: v for k, v in over.items() if v is not None})
     res = run_fusion_bench(args.checkpoint, cfg, progress=lambda it: tqdm(it, desc="accelerometer"))
-    print(format_fusion(res))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    plot_fusion(res, out / "fusion_cycle.png")
-    _write_json(out / "fusion.json", res)
-    print(f"\nresults in {out}/ (fusion.json, fusion_cycle.png)")
-    return 0
+    return _emit(res, format_fusion(res), args.out, "fusion.json",
+                 lambda r, out: plot_fusion(r, out / "fusion_cycle.png"))
 
 
 def _cmd_bench_observers(args: argparse.Namespace) -> int:
     from tirenet.bench.observers import format_observers, plot_observers, run_observer_bench
 
     res = run_observer_bench(surfaces=tuple(args.surfaces), seed=args.seed)
-    print(format_observers(res))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    plot_observers(res, out)
-    _write_json(out / "observers.json", res, drop=("traces", "trace"))
-    print(f"\nresults in {out}/ (observers.json, PNG figures)")
-    return 0
+    return _emit(res, format_observers(res), args.out, "observers.json", plot_observers)
 
 
 def _cmd_tire_info(args: argparse.Namespace) -> int:
