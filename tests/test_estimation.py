@@ -57,6 +57,43 @@ def test_noisy_fit_within_bounds_and_std_is_calibrated():
     assert 0.6 < np.mean(stds) / spread < 1.6
 
 
+def test_weighted_fit_std_is_calibrated():
+    """(|s|/max|s|)^2 weights are not inverse variances: the sandwich covariance keeps
+    mu_std honest (the plain weighted formula read ~0.7 of the spread)."""
+    slip, clean = _data("fx", n=200)
+    w = (slip / slip.min()) ** 2
+    mus, stds = [], []
+    for seed in range(60):
+        y = clean + np.random.default_rng(100 + seed).normal(0, 0.01 * FZ, clean.size)
+        r = fit_brush("fx", slip, y, FZ, weights=w)
+        mus.append(r.mu)
+        stds.append(r.mu_std)
+    assert 0.75 < np.mean(stds) / np.std(mus, ddof=1) < 1.33
+
+
+def test_realtime_zero_slip_window_carries_no_information():
+    """A window without slip must not produce a fresh (or re-emitted) estimate."""
+    est = RealtimeEstimator("fx")
+    for _ in range(30):
+        e = est.update(0.0, 0.0, FZ)
+    assert not e.valid and not e.updated and e.mu == est.mu0
+    slip, y = _data("fx", n=300)
+    est = RealtimeEstimator("fy", window=30)
+    rng = np.random.default_rng(2)
+    s_fy, y_fy = _data("fy", n=300)
+    for s, f in zip(s_fy, y_fy):
+        est.update(float(s), float(f) + rng.normal(0, 0.01 * FZ), FZ)
+    held = est.estimate
+    for _ in range(40):
+        e = est.update(0.0, 0.0, FZ)
+        assert not e.updated
+    assert e.mu == held.mu and e.mu_std == held.mu_std
+    est.reset()
+    for _ in range(15):
+        e = est.update(0.0, 0.0, FZ)
+    assert not e.valid and not e.updated
+
+
 def test_unbounded_fit_on_near_linear_data_is_unreliable():
     """The pitfall behind the real-time hold: at ~7 % utilisation the peak is not
     observable, and across noise seeds the unbounded fit scatters or runs away."""

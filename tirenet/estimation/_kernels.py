@@ -82,6 +82,29 @@ def _normal_equations(kind, s, y, fz, a, sw, p, jtj, jtr):
 
 
 @numba.njit(cache=True)
+def sandwich_terms(kind, s, y, fz, a, sw, p):
+    """``(B00, B01, B11, sse)``: ``B = J^T W^2 J`` (``W = sw**2``) and the *unweighted*
+    residual sum of squares at ``p``, for the sandwich covariance of a weighted fit
+    whose weights are not inverse variances (see :func:`tirenet.estimation.fit.covariance_std`)."""
+    mu = math.exp(p[0])
+    c = math.exp(p[1])
+    b00 = b01 = b11 = sse = 0.0
+    for i in range(s.shape[0]):
+        m = mu * fz[i]
+        f, dfdc, dfdm = _model(kind, s[i], c, m, a[i])
+        w2 = sw[i] * sw[i]
+        w2 *= w2
+        d0 = dfdm * m
+        d1 = dfdc * c
+        b00 += w2 * d0 * d0
+        b01 += w2 * d0 * d1
+        b11 += w2 * d1 * d1
+        r = y[i] - f
+        sse += r * r
+    return b00, b01, b11, sse
+
+
+@numba.njit(cache=True)
 def lm_solve(kind, s, y, fz, a, sw, p, lo, hi, max_iter, xtol, lam0, jtj_out):
     """Bounded Levenberg-Marquardt (Marquardt's diagonal scaling) on two parameters.
 
@@ -143,6 +166,8 @@ def lm_solve(kind, s, y, fz, a, sw, p, lo, hi, max_iter, xtol, lam0, jtj_out):
 ROW_S, ROW_Y, ROW_FZ, ROW_A, ROW_SW = 0, 1, 2, 3, 4
 XTOL_REALTIME = 1e-5  # step in log(mu), log(C): 1e-5 relative, far below the noise
 ST_P0, ST_P1, ST_LO0, ST_LO1, ST_HI0, ST_HI1, ST_J00, ST_J01, ST_J11 = range(9)
+ST_B00, ST_B01, ST_B11, ST_SSE = range(9, 13)
+N_STATE = 13
 
 
 @numba.njit(cache=True)
@@ -150,7 +175,9 @@ def realtime_step(kind, buf, n, weight_power, state, max_iter, intercept):
     """One real-time estimator step on the first ``n`` window points.
 
     ``buf`` (5, N) holds the rows ``s, y, fz, a, sw`` (see ``ROW_*``); ``state``
-    (9,) the parameters, their box and ``J^T J`` (see ``ST_*``), updated in place.
+    (``N_STATE``,) the parameters, their box, ``J^T W J``, ``J^T W^2 J`` and the
+    unweighted residual sum of squares (see ``ST_*``), updated in place. A window
+    without any slip carries no information: ``mse_fit`` is then NaN.
     Computes the square-root weights ``(|s|/max|s|)**(weight_power/2)`` into the
     ``sw`` row, the weighted least-squares line through the origin ``y = k*s``
     and its mean squared error, then the warm-started bounded LM fit and its
@@ -167,7 +194,7 @@ def realtime_step(kind, buf, n, weight_power, state, max_iter, intercept):
         if v > smax:
             smax = v
     if smax <= 0.0:
-        return 0.0, 0.0, 0.0, 0.0, 0.0
+        return 0.0, math.nan, 0.0, 0.0, 0.0
     half = 0.5 * weight_power
     inv = 1.0 / smax
     sxx = sxy = wsum = sx = sy = 0.0
@@ -207,6 +234,11 @@ def realtime_step(kind, buf, n, weight_power, state, max_iter, intercept):
     state[ST_J00] = jtj[0, 0]
     state[ST_J01] = jtj[0, 1]
     state[ST_J11] = jtj[1, 1]
+    b00, b01, b11, sse = sandwich_terms(kind, s, y, buf[ROW_FZ, :n], buf[ROW_A, :n], sw, p)
+    state[ST_B00] = b00
+    state[ST_B01] = b01
+    state[ST_B11] = b11
+    state[ST_SSE] = sse
     # friction utilisation the window reached under the fitted mu: max |y| / (mu*Fz)
     mu = math.exp(p[0])
     fz = buf[ROW_FZ, :n]

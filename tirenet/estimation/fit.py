@@ -44,9 +44,9 @@ class BrushFit:
     stiffness : float
         Estimated slip stiffness: ``Cx`` [N] for ``fx``, ``Cy`` [N/rad] otherwise.
     mu_std, stiffness_std : float
-        One-sigma uncertainties from the Jacobian at the solution,
-        ``cov = s^2 (J^T J)^-1`` in log space mapped by the delta method
-        (``inf`` where the problem is singular).
+        One-sigma uncertainties from the Jacobian at the solution (the sandwich
+        covariance of :func:`covariance_std`, in log space mapped by the delta
+        method; ``inf`` where the problem is singular).
     converged : bool
         The solver reported convergence (MINPACK ``status > 0``).
     rmse : float
@@ -137,21 +137,48 @@ def prepare_brush_data(
 
 
 def covariance_std(
-    j00: float, j01: float, j11: float, cost: float, n: int, mu: float, c: float
+    j00: float, j01: float, j11: float, b00: float, b01: float, b11: float,
+    sse: float, n: int, mu: float, c: float,
 ) -> tuple[float, float]:
-    """One-sigma ``(mu_std, C_std)`` from the 2x2 ``J^T J`` in log space (delta method).
+    """One-sigma ``(mu_std, C_std)`` of a (weighted) fit in log space, mapped by the delta method.
 
-    ``cov = s^2 (J^T J)^-1`` with ``s^2 = 2*cost/(n-2)``. Where the stiffness is
-    not identifiable (every point in full sliding, ``dF/dC = 0``) the friction is
-    still determined: its conditional variance ``s^2/J00`` is returned and the
-    stiffness std is ``inf``.
+    The weights ``w`` of tirenet's fits down-weight the low-slip points; they are not
+    inverse noise variances (the noise is the same on every point). The covariance is
+    therefore the sandwich ``s^2 A B A`` with ``A = (J^T W J)^-1``, ``B = J^T W^2 J``
+    and ``s^2 = sum(y - f)^2 / (n - 2)`` from the unweighted residuals; with ``w = 1`` it
+    is the usual ``s^2 (J^T J)^-1``. (The plain weighted formula understated the
+    spread by ~30 % for ``(|s|/max|s|)^2`` weights, measured over 100 noise seeds.)
+
+    Parameters
+    ----------
+    j00, j01, j11 : float
+        ``J^T W J`` (symmetric 2x2), ``J`` the Jacobian in ``(log mu, log C)``.
+    b00, b01, b11 : float
+        ``J^T W^2 J``.
+    sse : float
+        Unweighted residual sum of squares.
+    n : int
+        Number of points.
+    mu, c : float
+        The estimates (for the delta method).
+
+    Returns
+    -------
+    mu_std, c_std : float
+        ``inf`` where not identifiable. Where the stiffness is not identifiable (every
+        point in full sliding, ``dF/dC = 0``) the friction still is: its variance
+        ``s^2 b00 / j00^2`` is returned and the stiffness std is ``inf``.
     """
-    s2 = 2.0 * cost / max(n - 2, 1)
+    s2 = sse / max(n - 2, 1)
     det = j00 * j11 - j01 * j01
     if det > 1e-10 * j00 * j11 and det > 0.0:
-        return mu * math.sqrt(s2 * j11 / det), c * math.sqrt(s2 * j00 / det)
+        a00, a01, a11 = j11 / det, -j01 / det, j00 / det
+        # (A B A) diagonal
+        v0 = a00 * (a00 * b00 + a01 * b01) + a01 * (a00 * b01 + a01 * b11)
+        v1 = a01 * (a01 * b00 + a11 * b01) + a11 * (a01 * b01 + a11 * b11)
+        return mu * math.sqrt(max(s2 * v0, 0.0)), c * math.sqrt(max(s2 * v1, 0.0))
     if j00 > 0.0:
-        return mu * math.sqrt(s2 / j00), math.inf
+        return mu * math.sqrt(s2 * b00) / j00, math.inf
     return math.inf, math.inf
 
 
@@ -242,9 +269,11 @@ def fit_brush(
             max_nfev=max_nfev,
         )
     p = res.x
-    jtj = jacobian(p).T @ jacobian(p) if jac == "analytic" else res.jac.T @ res.jac
+    jw = jacobian(p)  # sqrt(w) * J at the solution
+    jtj = jw.T @ jw
+    b00, b01, b11, sse = K.sandwich_terms(kind, s, y, fz_a, a_a, sw, p)
     mu_std, c_std = covariance_std(
-        jtj[0, 0], jtj[0, 1], jtj[1, 1], float(res.cost), n, math.exp(p[0]), math.exp(p[1])
+        jtj[0, 0], jtj[0, 1], jtj[1, 1], b00, b01, b11, sse, n, math.exp(p[0]), math.exp(p[1])
     )
     wsum = float(np.sum(sw * sw))
     return BrushFit(

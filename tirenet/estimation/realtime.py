@@ -177,7 +177,7 @@ class RealtimeEstimator:
         # rows s, y, fz, a, sw (see _kernels.ROW_*); raw slip kept for the threshold
         self._buf = np.ones((5, self.window))
         self._slip = np.zeros(self.window)
-        self._state = np.zeros(9)
+        self._state = np.zeros(K.N_STATE)
         self._state[K.ST_LO0:K.ST_LO1 + 1] = np.log([mu_bounds[0], c_bounds[0]])
         self._state[K.ST_HI0:K.ST_HI1 + 1] = np.log([mu_bounds[1], c_bounds[1]])
         self._lo_mu = float(self._state[K.ST_LO0])
@@ -197,6 +197,7 @@ class RealtimeEstimator:
         self._count = 0
         self._head = 0
         self._buf[:] = 1.0
+        self._state[K.ST_J00:] = 0.0  # no curvature information left from before
         self._state[K.ST_P0] = math.log(self.mu0)
         self._state[K.ST_P1] = math.log(self.c0)
         self._estimate = Estimate(self.mu0, math.inf, False, False, self.c0, 0.0, 0)
@@ -263,12 +264,18 @@ class RealtimeEstimator:
         mse_line, mse_fit, _k, wsum, util = K.realtime_step(
             self._kind, buf, n, self.weight_power, st, self.max_iter, self.line_intercept
         )
-        ratio = mse_line / mse_fit if mse_fit > 0 else math.inf
+        if not mse_fit >= 0.0:  # NaN: no slip in the window, no information
+            ratio = 0.0
+        elif mse_fit > 0.0:
+            ratio = mse_line / mse_fit
+        else:  # an exact fit: informative only if the line does not fit too
+            ratio = math.inf if mse_line > 0.0 else 0.0
         p0 = st[0]
         if ratio > self.nonlinearity_ratio and lo + 1e-9 < p0 < hi - 1e-9:
             mu, c = math.exp(p0), math.exp(st[1])
             mu_std, _ = covariance_std(
-                st[K.ST_J00], st[K.ST_J01], st[K.ST_J11], 0.5 * mse_fit * wsum, n, mu, c
+                st[K.ST_J00], st[K.ST_J01], st[K.ST_J11], st[K.ST_B00], st[K.ST_B01],
+                st[K.ST_B11], st[K.ST_SSE], n, mu, c,
             )
             if self._kind != K.KIND_FORCE:
                 util = math.nan
