@@ -69,6 +69,8 @@ def read_card(folder: str | Path, *, kind: str, version: int, required: Sequence
     files = card.get("files")
     if not isinstance(files, dict):
         raise CheckpointError(f"{card_path}: 'files' must map roles to file names")
+    if not isinstance(card.get("sha256", {}), dict):
+        raise CheckpointError(f"{card_path}: 'sha256' must map file names to hashes")
     for role, name in files.items():
         if not isinstance(name, str) or Path(name).name != name:
             raise CheckpointError(f"{card_path}: file {name!r} ({role}) must be a plain name in the folder")

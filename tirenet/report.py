@@ -130,10 +130,10 @@ def _classifier_section(out: Path, quick: bool) -> str:
         "## Intelligent tire: road-surface classifiers",
         "",
         f"Checkpoint `{ckpt.name}` (CNN on pre-trailing spectrograms, and the paper's fuzzy "
-        f"classifier fitted on the same training runs; card: CNN validation accuracy "
-        f"{100 * card['cnn_val_accuracy_low_slip']:.1f} % low slip / "
-        f"{100 * card['cnn_val_accuracy_high_slip']:.1f} % high slip). Freshly simulated held-out "
-        "conditions, per revolution (`tirenet bench classifier`).",
+        f"classifier fitted on the same training runs; card: CNN accuracy on the validation "
+        f"runs that chose its epoch, {100 * card['cnn_selection_accuracy_low_slip']:.1f} % low slip / "
+        f"{100 * card['cnn_selection_accuracy_high_slip']:.1f} % high slip, optimistic). Freshly "
+        "simulated held-out conditions, per revolution (`tirenet bench classifier`):",
         "",
         format_classifier(res),
         "",

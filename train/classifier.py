@@ -10,7 +10,9 @@ Writes ``checkpoints/<name>/``: ``model.safetensors``, ``model.onnx`` (checked
 against PyTorch: max |difference| <= 1e-5), ``fuzzy.json`` and ``card.json``
 (command, seed, data hash and spec, classes, feature settings, metrics). The
 validation split is held out **by run**, never by revolution (revolutions of
-one run share their conditions and nuisance draw).
+one run share their conditions and nuisance draw); it selects the epoch (early
+stopping), so the card's ``cnn_selection_accuracy*`` is optimistic: the held-out
+figures are those of ``tirenet bench classifier`` on freshly simulated runs.
 """
 
 from __future__ import annotations
@@ -156,9 +158,11 @@ def main(args: argparse.Namespace) -> dict:
         "val_revolutions": int(val.sum()),
         "train_revolutions": int(tr.sum()),
         "val_runs": int(len(np.unique(ds.run_ids[val]))),
-        "cnn_val_accuracy": acc(pred_cnn, np.ones_like(lv)),
-        "cnn_val_accuracy_low_slip": acc(pred_cnn, lv),
-        "cnn_val_accuracy_high_slip": acc(pred_cnn, hv),
+        # the epoch is chosen on these runs (early stopping): an optimistic figure; the
+        # held-out figures are `tirenet bench classifier`'s, on freshly simulated runs
+        "cnn_selection_accuracy": acc(pred_cnn, np.ones_like(lv)),
+        "cnn_selection_accuracy_low_slip": acc(pred_cnn, lv),
+        "cnn_selection_accuracy_high_slip": acc(pred_cnn, hv),
         "fuzzy_val_accuracy_low_slip": acc(pred_fz, lv),
         "fuzzy_val_accuracy_high_slip": acc(pred_fz, hv),
         "onnx_max_abs_diff": parity,

@@ -49,7 +49,16 @@ def read_card(folder: str | Path, *, kind: str = "surface-cnn", verify: bool = T
         or version, classes outside the surface catalogue, or a hash mismatch.
     """
     card = _read_card(folder, kind=kind, version=CARD_VERSION, required=_REQUIRED, verify=verify)
-    unknown = [c for c in card["classes"] if c not in SURFACES]
+    where = Path(folder) / "card.json"
+    classes = card["classes"]
+    if not (isinstance(classes, list) and classes and all(isinstance(c, str) for c in classes)):
+        raise CheckpointError(f"{where}: 'classes' must be a non-empty list of surface names")
+    feats = card["features"]
+    if not (isinstance(feats, dict) and "spectrogram_shape" in feats and "conditions" in feats):
+        raise CheckpointError(f"{where}: 'features' must give spectrogram_shape and conditions")
+    if "onnx" not in card["files"]:
+        raise CheckpointError(f"{where}: 'files' must name the 'onnx' model")
+    unknown = [c for c in classes if c not in SURFACES]
     if unknown:
         raise CheckpointError(f"{Path(folder) / 'card.json'}: classes not in the surface catalogue: {unknown}")
     return card
