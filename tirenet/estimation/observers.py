@@ -423,10 +423,29 @@ def _lookup_mu(tfx, tfy, g, mu_grid, kappa, alpha, fz, mirrored, mu):
     return (1 - w) * fx0 + w * fx1, (1 - w) * fy0 + w * fy1
 
 
+@njit(cache=True, inline="always")
+def _wheel_slip(k, vx, vy, r, cd, sd, omega_k, prm):
+    """Slip ratio and slip angle of wheel ``k`` (FL, FR, RL, RR) as the two-track model
+    defines them; ``cd, sd`` the cosine and sine of the front road-wheel angle."""
+    re, vg = prm[P_RE], prm[P_VG]
+    xk = prm[P_LF] if k < 2 else -prm[P_LR]
+    half = (prm[P_TF] if k < 2 else prm[P_TR]) / 2.0
+    yk = half if k % 2 == 0 else -half
+    ux = vx - r * yk
+    uy = vy + r * xk
+    if k < 2:
+        vwx = ux * cd + uy * sd
+        vwy = -ux * sd + uy * cd
+    else:
+        vwx, vwy = ux, uy
+    den = max(abs(vwx), vg)
+    kap = min(max((omega_k * re - vwx) / den, -1.0), 1.0)
+    return kap, math.atan2(vwy, max(vwx, vg))
+
+
 @njit(cache=True)
 def model_accels(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, left_mirrored):
     """Tire-model ``(sum Fy_body/m, yaw acceleration, sum Fx_body/m)`` at a state."""
-    re, vg = prm[P_RE], prm[P_VG]
     lf, lr, tf2, tr2 = prm[P_LF], prm[P_LR], prm[P_TF] / 2.0, prm[P_TR] / 2.0
     cd, sd = math.cos(delta), math.sin(delta)
     sfx = 0.0
@@ -434,19 +453,8 @@ def model_accels(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lef
     mz = 0.0
     for k in range(4):
         xk = lf if k < 2 else -lr
-        yk = tf2 if k % 2 == 0 else -tf2
-        if k >= 2:
-            yk = tr2 if k % 2 == 0 else -tr2
-        ux = vx - r * yk
-        uy = vy + r * xk
-        if k < 2:
-            vwx = ux * cd + uy * sd
-            vwy = -ux * sd + uy * cd
-        else:
-            vwx, vwy = ux, uy
-        den = max(abs(vwx), vg)
-        kap = min(max((omega[k] * re - vwx) / den, -1.0), 1.0)
-        alp = math.atan2(vwy, max(vwx, vg))
+        yk = (tf2 if k % 2 == 0 else -tf2) if k < 2 else (tr2 if k % 2 == 0 else -tr2)
+        kap, alp = _wheel_slip(k, vx, vy, r, cd, sd, omega[k], prm)
         fx, fy = _lookup_mu(tfx, tfy, g, mu_grid, kap, alp, fz[k],
                             left_mirrored and (k % 2 == 0), mu)
         if k < 2:
@@ -541,24 +549,11 @@ def ekf_update(x, P, r_meas, ay_meas, R, use_r, use_ay, vx, delta, omega, fz, pr
 @njit(cache=True)
 def wheel_slips(vx, vy, r, delta, omega, prm):
     """Slip ratio and slip angle (4,) each, as the two-track model defines them."""
-    re, vg = prm[P_RE], prm[P_VG]
-    lf, lr, tf2, tr2 = prm[P_LF], prm[P_LR], prm[P_TF] / 2.0, prm[P_TR] / 2.0
     cd, sd = math.cos(delta), math.sin(delta)
     kap = np.empty(4)
     alp = np.empty(4)
     for k in range(4):
-        xk = lf if k < 2 else -lr
-        yk = (tf2 if k % 2 == 0 else -tf2) if k < 2 else (tr2 if k % 2 == 0 else -tr2)
-        ux = vx - r * yk
-        uy = vy + r * xk
-        if k < 2:
-            vwx = ux * cd + uy * sd
-            vwy = -ux * sd + uy * cd
-        else:
-            vwx, vwy = ux, uy
-        den = max(abs(vwx), vg)
-        kap[k] = min(max((omega[k] * re - vwx) / den, -1.0), 1.0)
-        alp[k] = math.atan2(vwy, max(vwx, vg))
+        kap[k], alp[k] = _wheel_slip(k, vx, vy, r, cd, sd, omega[k], prm)
     return kap, alp
 
 
