@@ -240,33 +240,23 @@ def _cached_table(tir_path: str, mu_scale: float) -> tuple[CombinedTireTable, bo
 
 
 @njit(cache=True, inline="always")
+def _cell(u, n):
+    """Cell index and fraction of a grid coordinate ``u``, clamped to ``[0, n-1]``."""
+    u = min(max(u, 0.0), n - 1.0)
+    i = min(int(u), n - 2)
+    return i, u - i
+
+
+@njit(cache=True, inline="always")
 def _tire_lookup(tfx, tfy, g, kappa, alpha, fz, mirrored):
     """Trilinear interpolation: returns (Fx, Fy, dFx/dkappa)."""
     if mirrored:
         alpha = -alpha
     k0, umax, du, a0, wmax, dw, dfz = g[0], g[1], g[2], g[3], g[4], g[5], g[6]
     nk, na, nf = tfx.shape
-    u = (math.asinh(kappa / k0) + umax) / du
-    if u < 0.0:
-        u = 0.0
-    if u > nk - 1.0:
-        u = nk - 1.0
-    i = min(int(u), nk - 2)
-    wu = u - i
-    w = (math.asinh(alpha / a0) + wmax) / dw
-    if w < 0.0:
-        w = 0.0
-    if w > na - 1.0:
-        w = na - 1.0
-    j = min(int(w), na - 2)
-    ww = w - j
-    v = fz / dfz
-    if v < 0.0:
-        v = 0.0
-    if v > nf - 1.0:
-        v = nf - 1.0
-    m = min(int(v), nf - 2)
-    wv = v - m
+    i, wu = _cell((math.asinh(kappa / k0) + umax) / du, nk)
+    j, ww = _cell((math.asinh(alpha / a0) + wmax) / dw, na)
+    m, wv = _cell(fz / dfz, nf)
     fx = 0.0
     fy = 0.0
     fx_i0 = 0.0
