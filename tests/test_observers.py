@@ -365,3 +365,46 @@ def test_speed_bound_needs_both_tire_and_gains():
         ob.SpeedObserver(0.39, 0.01, brake_gain_nm_per_pa=[2e-4, 1e-4])
     with pytest.raises(ValueError, match="static_load_n"):
         ob.SpeedObserver(0.39, 0.01, tire=load_tire(None), brake_gain_nm_per_pa=[2e-4, 1e-4])
+
+
+def test_reconcile_wheel_forces_moves_the_uncertain_wheels_onto_the_sum():
+    """The second-stage reconciliation: a consistent set is left alone; a residual goes
+    to the wheels in proportion to their error variance; the constraint is met when the
+    sum is exact (r = 0) and the result never moves a wheel with zero uncertainty."""
+    import numpy as np
+    from tirenet.estimation import observers as ob
+    c = np.array([1.0, 1.0, 1.0, 1.0])
+    fx = np.array([-3000.0, -3000.0, -1500.0, -1500.0])
+    same = fx.copy()
+    assert ob.reconcile_wheel_forces(same, np.full(4, 100.0), fx.sum(), 100.0 ** 2, c) == 0.0
+    np.testing.assert_array_equal(same, fx)
+    # a locked front wheel whose force the filters lost: only it is uncertain
+    out = fx.copy()
+    out[0] = -1000.0
+    y = ob.reconcile_wheel_forces(out, np.array([1200.0, 0.0, 0.0, 0.0]), fx.sum(), 0.0, c)
+    assert y == pytest.approx(-2000.0)
+    np.testing.assert_allclose(out, fx, atol=1e-9)
+    # two equally uncertain wheels share the residual; a noisy sum moves them less
+    out = fx.copy()
+    ob.reconcile_wheel_forces(out, np.array([100.0, 100.0, 0.0, 0.0]), fx.sum() - 400.0,
+                              100.0 ** 2, c)
+    np.testing.assert_allclose(out[:2], fx[:2] - 400.0 / 3.0)
+    np.testing.assert_array_equal(out[2:], fx[2:])
+
+
+def test_force_reconciliation_lowers_the_abs_stop_fx_error():
+    """Issue 7: with the accelerometer's force sum the dry ABS stop's wheel Fx error is
+    below the 5 % target on seed 6 (5.48 % of Fz without it, the worst of seeds 0-7)."""
+    import functools
+    import tirenet.bench.observers as bo
+    from tirenet.estimation.vehicle_state import EstimatorTuning, VehicleStateEstimator
+    s = bo.score(bo.simulate("abs_stop", "dry_asphalt", seed=6), "abs_stop")
+    assert s["fx_rms_pct_fz"] <= 5.0
+    orig = bo.VehicleStateEstimator
+    try:
+        bo.VehicleStateEstimator = functools.partial(
+            VehicleStateEstimator, tuning=EstimatorTuning(wheel_force_rel=0.0))
+        s_off = bo.score(bo.simulate("abs_stop", "dry_asphalt", seed=6), "abs_stop")
+    finally:
+        bo.VehicleStateEstimator = orig
+    assert s["fx_rms_pct_fz"] < s_off["fx_rms_pct_fz"] - 1.0

@@ -79,6 +79,7 @@ __all__ = [
     "speed_update_wheels_chain",
     "normal_loads",
     "wheel_kf_step",
+    "reconcile_wheel_forces",
     "lateral_kf_step",
     "ekf_predict",
     "ekf_update",
@@ -96,8 +97,8 @@ MU_GRID = (0.08, 0.15, 0.25, 0.35, 0.5, 0.65, 0.8, 1.0, 1.2)
 
 # parameter array layout
 (P_M, P_IZ, P_LF, P_LR, P_TF, P_TR, P_H, P_RE, P_IW, P_GF, P_GR, P_QF, P_KROLL, P_KPITCH,
- P_G, P_FZF0, P_FZR0, P_VG, P_RATIO, P_PITCH) = range(20)
-N_PRM = 20
+ P_G, P_FZF0, P_FZR0, P_VG, P_RATIO, P_PITCH, P_KDRAG, P_CRR) = range(22)
+N_PRM = 22
 
 
 @dataclass(frozen=True)
@@ -138,7 +139,8 @@ class ObserverParams:
                          v.wheel_inertia_kgm2, v.brakes.gain_front_nm_per_pa,
                          v.brakes.gain_rear_nm_per_pa, p.roll_share_front, self.roll_gradient,
                          self.pitch_gradient, G_MPS2, fzf0, fzr0, p.v_guard_mps,
-                         p.steering_ratio, 2.0 * math.pi / self.wheel_teeth])
+                         p.steering_ratio, 2.0 * math.pi / self.wheel_teeth,
+                         0.5 * v.air_density_kgm3 * v.drag_area_m2, v.rolling_resistance])
 
 
 @dataclass(frozen=True)
@@ -601,11 +603,13 @@ def wheel_kf_step(x, P, omega_meas, valid, p_brake, p_prev, t_drive, a_car, v, f
     h = dt / m
     a = -h * re / iw
     vv = max(v, 1.0)
+    fzn = 0.25 * (prm[P_FZF0] + prm[P_FZR0])
     for k in range(4):
         gain = prm[P_GF] if k < 2 else prm[P_GR]
         om, fx = x[k, 0], x[k, 1]
         p00, p01, p11 = P[k, 0, 0], P[k, 0, 1], P[k, 1, 1]
         c = max(slope_n[k], 0.0) * max(fz[k], 0.0) * re * re / (iw * vv)
+        qs = (max(fz[k], 0.0) / fzn) ** 2
         e = math.exp(-h * c)
         om_mid = om
         half = 0.5 * m
@@ -623,7 +627,7 @@ def wheel_kf_step(x, P, omega_meas, valid, p_brake, p_prev, t_drive, a_car, v, f
             # P <- A P A' + Q, A = [[1, a], [0, e]]
             n00 = p00 + 2 * a * p01 + a * a * p11
             n01 = e * (p01 + a * p11)
-            n11 = e * e * p11 + q_fx * h
+            n11 = e * e * p11 + q_fx * h * qs
             p00, p01, p11 = n00, n01, n11
             if s + 1 >= half and s < half:
                 # state half a period back (linear between sub-steps)
@@ -649,6 +653,38 @@ def wheel_kf_step(x, P, omega_meas, valid, p_brake, p_prev, t_drive, a_car, v, f
             p00, p01, p11 = m00, m01, m11
         P[k, 0, 0], P[k, 0, 1], P[k, 1, 0], P[k, 1, 1] = p00, p01, p01, p11
     return x, P
+
+
+@njit(cache=True)
+def reconcile_wheel_forces(fx, sigma, z, r, c):
+    """Reconcile the wheel forces with their sum measured by the accelerometer, in place.
+
+    Newton on the body weighs every tire at once: ``sum_k c[k]*Fx[k] = z`` [N], variance
+    ``r`` [N^2], with ``z = m*ax_kin + drag + rolling resistance (+ the front lateral
+    forces' share through the steering angle)`` and ``c`` (4,) the wheels' projections
+    on the body x axis (``cos(delta)`` front, 1 rear). The wheel filters' forces ``fx``
+    (4,) [N] with error standard deviations ``sigma`` (4,) [N] are moved to the
+    minimum-variance estimate under that constraint (weighted least squares, a
+    second stage after the per-wheel filters): ``Fx[k] += sigma[k]^2*c[k]*y/S``, ``y =
+    z - sum c*Fx``, ``S = sum sigma^2*c^2 + r``. The correction goes to the wheels whose
+    force the spin balance knows least: braked wheels (brake gain and pressure), and
+    wheels locked or spun past the force peak, where the spin balance says nothing (a
+    locked wheel at rest: the brake holds whatever the tire transmits); an unbraked
+    rolling wheel's force is known to a few newtons and keeps it. ``sigma`` comes from
+    the caller's error model, not from the wheel filters' covariances, which are
+    deliberately loose (their force random walk is sized for ABS pressure steps).
+    Returns the residual ``y`` [N].
+    """
+    s = r
+    y = z
+    for k in range(4):
+        s += c[k] * c[k] * sigma[k] * sigma[k]
+        y -= c[k] * fx[k]
+    if not (s > 0.0) or not math.isfinite(y):
+        return 0.0
+    for k in range(4):
+        fx[k] += sigma[k] * sigma[k] * c[k] * y / s
+    return y
 
 
 @njit(cache=True)

@@ -8,7 +8,8 @@ angles, the EKF's friction scale, and the sensor faults it detected.
 
 Order per step (blocks of :mod:`tirenet.estimation.observers`): signal checks -> (a) body
 roll / pitch -> (c) speed filter (with (b) pitch compensation) -> (b) gravity-compensated
-``ax``, ``ay`` -> (d) loads -> (e) wheel Fx filters and axle Fy filter -> (f) sideslip EKF
+``ax``, ``ay`` -> (d) loads -> (e) wheel Fx filters, reconciled with their sum from the
+accelerometer, and axle Fy filter -> (f) sideslip EKF
 -> (e) per-wheel Fy (axle force split by the tire model's shares at the EKF state) ->
 (a) bank update -> (g) slips; yaw-rate-gyro offset learned against the rear wheel-speed
 difference in unbraked driving.
@@ -125,6 +126,26 @@ class EstimatorTuning:
     snow without the gate: 4.9 % instead of 1.2-1.4 %). ``wheel_slope_n`` 0 and
     ``wheel_substeps`` 1 give the previous random-walk force filter.
 
+    ``wheel_force_rel`` [1/1 of Fz] is the error level assumed for a *braked* wheel's
+    filtered force when the four forces are reconciled with their sum from the
+    accelerometer (:func:`~tirenet.estimation.observers.reconcile_wheel_forces`; 0 turns
+    the reconciliation off). Unbraked wheels rolling freely are taken at 1 % and wheels
+    past the slip gate (locked, spun up) at 30 % of their load (ours), so the correction
+    goes to the braked and the unobserved wheels. ``wheel_sum_sigma_mps2`` is the noise of
+    that sum in acceleration units (the IMU's 0.015 g per sample,
+    :class:`tirenet.vehicle.sensors.IMUSpec`). Chosen on the bench (seeds 0 and 2 of the
+    dry ABS stop, seed 0 of the other runs): 0.03 / 0.05 / 0.1 gave dry ABS 3.67 / 3.60 /
+    3.63 % of Fz on seed 0 (4.47 % without). Driven wheels count as rolling freely: their
+    torque comes from the powertrain, and weighting them as braked put the grade
+    estimate's error into their force (dry grade/bank drive 1.34 % instead of 0.62 %).
+
+    ``lat_q_fy`` [N^2/s] is the random-walk intensity of the axle lateral forces. It was
+    (3e4 N)^2, which passed the lateral accelerometer's noise (about 220 N per sample on
+    this car) nearly unfiltered into the forces (straight ABS stop: Fy 5.9 % of Fz per
+    wheel, mostly on the lightly loaded rear). (5.5e3 N)^2 was chosen on seed 0 (1e7 / 3e7
+    / 1e8 / 3e8 / 9e8: dry sine with dwell Fy 3.50 / 3.37 / 3.54 / 3.90 / 4.30 %, dry ABS
+    stop 2.93 / 3.51 / 4.32 / 5.17 / 5.88 %); sideslip is unchanged.
+
     ``ekf_q`` are the sideslip EKF's random-walk intensities of ``(vy [m/s], r [rad/s],
     mu [-])`` per square-root second. The friction term is 0.02 (was 0.01): at 0.01 the
     friction scale lagged a dry -> wet change by several seconds, and through the tire
@@ -142,9 +163,11 @@ class EstimatorTuning:
     wheel_slope_n: float = 3.0
     wheel_substeps: int = 5
     wheel_slip_gate: float = 2.0
+    wheel_force_rel: float = 0.05
+    wheel_sum_sigma_mps2: float = 0.15
     wheel_r_rel: float = 0.003
     wheel_r_abs: float = 0.05
-    lat_q_fy: float = 3.0e4 ** 2
+    lat_q_fy: float = 5.5e3 ** 2
     ekf_q: tuple = (0.3, 0.05, 0.02)
     ekf_r_std: tuple = (0.2 * DEG, 0.25)
     mu_bounds: tuple = (0.08, 1.2)
@@ -170,7 +193,7 @@ N_OUT = 33
 # tuning layout
 (T_ACC, T_GYR, T_WSIG, T_BRATE, T_PBRK, T_QFX, T_RREL, T_RABS, T_QFY, T_EQ0, T_EQ1, T_EQ2,
  T_ER0, T_ER1, T_MULO, T_MUHI, T_BQ, T_YTAU, T_STUCK, T_WAMAX, T_DT, T_MU0, T_WSLOPE,
- T_WSUB, T_WGATE) = range(25)
+ T_WSUB, T_WGATE, T_WSUM, T_WSUMA) = range(27)
 
 
 @njit(cache=True)
@@ -382,6 +405,31 @@ def _chain_step(raw, td, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpitch, P
     ob.wheel_kf_step(xw, Pw, w, wvalid, p, p_prev, td, ax_kin, vx, fz, dt, prm, tun[T_QFX],
                      tun[T_RREL], tun[T_RABS], slope, tun[T_WSUB])
     cd, sd = math.cos(delta), math.sin(delta)
+    if ok_ax and not first and tun[T_WSUM] > 0.0:
+        # second stage: the wheel forces reconciled with their sum from the
+        # accelerometer, sum_k bx_k = m*ax + drag + rolling resistance (front bx = Fx*cos
+        # - Fy*sin(delta), last step's front Fy). Error model of the wheel filters (per
+        # unit load): wheel_force_rel braked or driven, 1 % (ours) rolling freely, 30 %
+        # past the slip gate (locked or spun up: unobserved by the spin balance)
+        mass = prm[ob.P_M]
+        z = mass * ax_kin + prm[ob.P_KDRAG] * vx * abs(vx)
+        if vx > 0.1:
+            z += prm[ob.P_CRR] * mass * g
+        z += sd * (out[19] + out[20])
+        csum = np.array([cd, cd, 1.0, 1.0])
+        sig = np.empty(4)
+        for k in range(4):
+            if slope[k] == 0.0 and tun[T_WSLOPE] > 0.0:
+                rel = 0.3
+            elif p[k] > pbrk:
+                rel = tun[T_WSUM]
+            else:
+                rel = 0.01
+            sig[k] = rel * max(fz[k], 0.0)
+        rsum = (mass * tun[T_WSUMA]) ** 2
+        fxr = xw[:, 1].copy()
+        ob.reconcile_wheel_forces(fxr, sig, z, rsum, csum)
+        xw[:, 1] = fxr
     mz_x = 0.0
     for k in range(4):
         bxk = xw[k, 1] * cd if k < 2 else xw[k, 1]
@@ -478,7 +526,8 @@ class VehicleStateEstimator:
                               tu.ekf_q[1], tu.ekf_q[2], tu.ekf_r_std[0], tu.ekf_r_std[1],
                               tu.mu_bounds[0], tu.mu_bounds[1], tu.bank_q, tu.yaw_bias_tau_s,
                               float(tu.stuck_samples), tu.wheel_accel_max, self.dt, self.mu0,
-                              tu.wheel_slope_n, float(tu.wheel_substeps), tu.wheel_slip_gate])
+                              tu.wheel_slope_n, float(tu.wheel_substeps), tu.wheel_slip_gate,
+                              tu.wheel_force_rel, tu.wheel_sum_sigma_mps2])
         self._st = [
             np.zeros(2), np.diag([1.0, 0.05]),                       # speed
             np.zeros((4, 2)), np.tile(np.diag([1.0, 1e6]), (4, 1, 1)),  # wheels
