@@ -22,8 +22,9 @@ and scores the estimates against the simulator's truth (read for scoring only):
   road-gravity terms of :func:`tirenet.estimation.observers.normal_loads`).
 
 Targets (issue): sideslip RMS <= 0.5 deg (dry) / 1 deg (snow) in sine-with-dwell; speed
-error <= 2 % in a full ABS stop; force RMS <= 5 % of the load in braking and cornering;
-load error <= 5 %; one update <= 100 us.
+error <= 2 % in a full ABS stop; force RMS <= 5 % of the load in braking and cornering
+(checked for Fx and Fy of every wheel in the ABS stop, the sine with dwell and the lane
+change); load error <= 5 %; one update <= 100 us.
 """
 
 from __future__ import annotations
@@ -296,8 +297,9 @@ def _checks(res: dict) -> dict[str, bool]:
             c[f"{key} sideslip"] = mt["sideslip_rms_deg"] <= TARGETS["sideslip_rms_deg"].get(s, 1.0)
         if m == "abs_stop":
             c[f"{key} speed"] = mt["speed_err_rms_pct"] <= TARGETS["speed_err_pct"]
+        if m in ("abs_stop", "sine_with_dwell", "lane_change"):
+            # braking and cornering: both force components of every wheel
             c[f"{key} Fx"] = mt["fx_rms_pct_fz"] <= TARGETS["force_rms_pct_fz"]
-        if m in ("sine_with_dwell", "lane_change"):
             c[f"{key} Fy"] = mt["fy_rms_pct_fz"] <= TARGETS["force_rms_pct_fz"]
         c[f"{key} load"] = mt["load_err_rms_pct"] <= TARGETS["load_err_pct"]
         c[f"{key} cost"] = mt["update_us_median"] <= TARGETS["update_us"]

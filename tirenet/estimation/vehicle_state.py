@@ -142,9 +142,13 @@ class EstimatorTuning:
     ``lat_q_fy`` [N^2/s] is the random-walk intensity of the axle lateral forces. It was
     (3e4 N)^2, which passed the lateral accelerometer's noise (about 220 N per sample on
     this car) nearly unfiltered into the forces (straight ABS stop: Fy 5.9 % of Fz per
-    wheel, mostly on the lightly loaded rear). (5.5e3 N)^2 was chosen on seed 0 (1e7 / 3e7
+    wheel, mostly on the lightly loaded rear). (1e4 N)^2 was chosen on seed 0 (1e7 / 3e7
     / 1e8 / 3e8 / 9e8: dry sine with dwell Fy 3.50 / 3.37 / 3.54 / 3.90 / 4.30 %, dry ABS
-    stop 2.93 / 3.51 / 4.32 / 5.17 / 5.88 %); sideslip is unchanged.
+    stop 2.93 / 3.51 / 4.32 / 5.17 / 5.88 %; sideslip unchanged). Pitfall: a smoother Fy
+    lags the slip angle in a bend entry, which the Fy-slip friction fit of ``tirenet
+    bench fusion`` pays for (its Fy-only RMSE 0.39 at 9e8, 0.57 at 1e8, 0.64 at 3e7; the
+    fused estimate 96.6-96.9 % within 10 % at all of them, 96.7 % at 1e8); 1e8 keeps Fy within 5 % of
+    Fz in straight braking and in the sine with dwell.
 
     ``ekf_q`` are the sideslip EKF's random-walk intensities of ``(vy [m/s], r [rad/s],
     mu [-])`` per square-root second. The friction term is 0.02 (was 0.01): at 0.01 the
@@ -167,7 +171,7 @@ class EstimatorTuning:
     wheel_sum_sigma_mps2: float = 0.15
     wheel_r_rel: float = 0.003
     wheel_r_abs: float = 0.05
-    lat_q_fy: float = 5.5e3 ** 2
+    lat_q_fy: float = 1.0e4 ** 2
     ekf_q: tuple = (0.3, 0.05, 0.02)
     ekf_r_std: tuple = (0.2 * DEG, 0.25)
     mu_bounds: tuple = (0.08, 1.2)
