@@ -163,3 +163,24 @@ def test_legacy_and_bad_feature_settings(ckpt, tmp_path):
         (dst / "card.json").write_text(json.dumps({**card, "features": feats}))
         with pytest.raises(CheckpointError, match=match):
             read_card(dst)
+
+
+def test_dry_run_with_the_noise_floor_records_it_and_the_runtime_applies_it(tmp_path):
+    """``--noise-floor``: the card's settings say so, and the ONNX classifier builds its
+    inputs from a raw run with the compensation (inputs made without it are refused)."""
+    from tirenet.classify.dataset import FeatureSettings
+    from tirenet.sensing.rig import RunConditions, simulate_run
+    from train.classifier import cli
+
+    cli(["--simulate", "--dry-run", "--name", "nf", "--out-dir", str(tmp_path), "--seed", "1",
+         "--noise-floor"])
+    clf = OnnxSurfaceClassifier(tmp_path / "nf")
+    assert clf.features == FeatureSettings(spec_noise_floor=True)
+    run, _ = simulate_run(RunConditions("regular_asphalt", 25 / 3.6), np.random.default_rng(2), n_rev=6)
+    inputs, res = clf.inputs_from_run(run.radial, run.circumferential, run.fs_hz,
+                                      speed_mps=run.meta.speed_mps)
+    assert res.n_accepted >= 3
+    p = clf.predict_proba(inputs)
+    assert p.shape == (res.n_accepted, len(clf.classes))
+    with pytest.raises(ValueError, match="trained on features"):
+        clf.predict_proba({**inputs, "settings": FeatureSettings()})

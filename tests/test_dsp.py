@@ -143,6 +143,42 @@ def test_distance_spectrogram_errors():
         distance_spectrogram(seg, np.full(2, 3000.0), np.full(2, 0.1), 25600.0, travel_m=0.0)
 
 
+def test_noise_floor_compensation_removes_white_noise_and_keeps_the_texture():
+    """``floor_deg``: a floor measured in the quiet part of the revolution is subtracted:
+    white noise alone goes to the kept fraction of the floor, and a band-limited pattern
+    confined to the spectrogram's region keeps its power above the floor."""
+    from tirenet.sensing.dsp import FLOOR_KEEP, NOISE_FLOOR_DEG, distance_spectrogram
+
+    rng = np.random.default_rng(0)
+    fs, t_rev, travel = 25600.0, 0.1, 2.0          # 20 m/s, 2 m per revolution
+    L = int(t_rev * fs)
+    te = np.full(12, 0.55 * L)
+    noise = rng.normal(0.0, 1.0, (12, L))
+    kw = dict(travel_m=travel, floor_deg=NOISE_FLOOR_DEG)
+    plain = 10 ** distance_spectrogram(noise, te, np.full(12, t_rev), fs, travel_m=travel)
+    comp = 10 ** distance_spectrogram(noise, te, np.full(12, t_rev), fs, **kw)
+    # white noise: the compensated power is at most the kept fraction of the floor
+    # for most cells (the rest are the noise's own fluctuations above its mean)
+    assert np.median(comp / plain.mean(axis=(0, 2))[None, :, None]) <= 1.5 * FLOOR_KEEP
+    # a 100 cycles/m line in the pre-trailing region only: the noise's share of its bin
+    # (as much as the line's own power there) is mostly taken out; the clipped noise
+    # cells keep a bias of about 0.4 floor
+    from tirenet.sensing.dsp import wavenumbers_cpm
+    s = np.arange(L) / L * travel
+    region = (np.arange(L) > te[0] - 0.1 * L) & (np.arange(L) < te[0] + 0.02 * L)
+    line = np.tile(np.where(region, 0.3 * np.sin(2 * np.pi * 100.0 * s), 0.0), (12, 1))
+    ref = 10 ** distance_spectrogram(line, te, np.full(12, t_rev), fs, travel_m=travel)
+    k = int(np.argmax(ref.mean(axis=(0, 2))))
+    assert abs(wavenumbers_cpm()[k] - 100.0) < 10.0
+    raw = 10 ** distance_spectrogram(noise + line, te, np.full(12, t_rev), fs, travel_m=travel)
+    both = 10 ** distance_spectrogram(noise + line, te, np.full(12, t_rev), fs, **kw)
+    assert np.mean(raw[:, k]) / np.mean(ref[:, k]) > 1.7
+    assert 0.8 < np.mean(both[:, k]) / np.mean(ref[:, k]) < 1.4
+    with pytest.raises(ValueError, match="distance"):
+        process_run(np.zeros(1000), np.zeros(1000), fs, spectrogram=True,
+                    spectrogram_domain="time", spec_noise_floor=True)
+
+
 def test_pre_leading_window_sees_the_water_wedge():
     # the water wedge in front of the patch (rig model, after Hanatsuka et al. 2013) shows
     # in the pre-leading window more than in the pre-trailing one

@@ -281,7 +281,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "simulated held-out conditions (speeds, loads, second tire) at low and high "
                          "slip, confusion matrices, sensitivity to noise and speed, per-revolution costs.")
     bc.add_argument("--checkpoint", default=str(DEFAULT_CNN), help=f"checkpoint folder (default {DEFAULT_CNN})")
-    bc.add_argument("--runs-per-class", type=int, default=10, help="runs per class and set (default 10)")
+    bc.add_argument("--runs-per-class", type=int, default=30,
+                    help="runs per class and set (default 30; per-class recalls move by about +-10 points at 30, +-17 at 10)")
     bc.add_argument("--n-rev", type=int, default=8, help="revolutions per run (default 8)")
     bc.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     bc.set_defaults(func=_cmd_bench_classifier)

@@ -123,7 +123,7 @@ def _classifier_section(out: Path, quick: bool) -> str:
     from tirenet.bench.classifier import format_classifier, plot_confusions, run_classifier_bench
 
     ckpt = _checkpoint()
-    res = run_classifier_bench(ckpt, runs_per_class=4 if quick else 10, n_rev=6 if quick else 8,
+    res = run_classifier_bench(ckpt, runs_per_class=4 if quick else 30, n_rev=6 if quick else 8,
                                progress=lambda it: tqdm(it, desc="classifier sets", leave=False))
     plot_confusions(res, out)
     _write(out, "classifier.json", res)

@@ -62,6 +62,9 @@ def get_args_parser(add_help: bool = True) -> argparse.ArgumentParser:
                         "synchronous-average residual")
     p.add_argument("--centripetal-input", action="store_true",
                    help="also give the CNN log10 of the measured centripetal level (speed)")
+    p.add_argument("--noise-floor", action="store_true",
+                   help="distance axis: subtract the run's noise floor (measured in the quiet "
+                        "quarter revolution before the leading edge) from the spectrogram")
     p.add_argument("--spec-norm-exponent", type=float, default=None,
                    help="spectrogram minus this x log10(centripetal level) (default: 2 for the "
                         "distance axis, 1.75 for the time axis; see FeatureSettings)")
@@ -129,7 +132,8 @@ def main(args: argparse.Namespace) -> dict:
     source = base.spectrogram_source if args.spectrogram_source is None else args.spectrogram_source
     features = FeatureSettings(**{**base.to_dict(), "spec_norm_exponent": exponent,
                                   "spectrogram_source": source,
-                                  "centripetal_input": args.centripetal_input})
+                                  "centripetal_input": args.centripetal_input,
+                                  "spec_noise_floor": args.noise_floor})
     ds = load_revolutions(data_path, args.classes, progress=lambda it: tqdm(it, desc="process runs"),
                           features=features)
     classes = list(args.classes)

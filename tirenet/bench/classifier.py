@@ -92,7 +92,7 @@ def _windowed(p: np.ndarray, run_ids: np.ndarray, k: int = 3) -> np.ndarray:
     return out
 
 
-def run_classifier_bench(checkpoint: str | Path, *, runs_per_class: int = 10, n_rev: int = 8,
+def run_classifier_bench(checkpoint: str | Path, *, runs_per_class: int = 30, n_rev: int = 8,
                          seed: int = 10_000,
                          progress: Callable[[Iterable], Iterable] | None = None) -> dict:
     """Evaluate the checkpoint's CNN and fuzzy classifiers; returns a JSON-ready dict."""

@@ -95,6 +95,10 @@ class FeatureSettings:
         (:data:`LEAD_LEVEL_NAMES`).
     centripetal_input : bool
         Also give the CNN ``log10(a_c)`` (the measured centripetal level, i.e. the speed).
+    spec_noise_floor : bool
+        Distance domain: subtract the run's noise floor, measured in the quiet quarter
+        revolution before the leading edge, from the spectrogram's power
+        (``floor_deg`` of :func:`tirenet.sensing.dsp.distance_spectrogram`).
     """
 
     spectrogram_domain: str = "distance"
@@ -104,6 +108,7 @@ class FeatureSettings:
     spec_norm_exponent: float = TEXTURE_SPEED_EXP
     lead_levels: bool = True
     centripetal_input: bool = False
+    spec_noise_floor: bool = False
 
     @property
     def level_names(self) -> tuple[str, ...]:
@@ -127,7 +132,9 @@ class FeatureSettings:
             raise ValueError("spec_frame_m and spec_max_cpm must be > 0")
         if not math.isfinite(self.spec_norm_exponent):
             raise ValueError("spec_norm_exponent must be finite")
-        for k in ("lead_levels", "centripetal_input"):
+        if self.spec_noise_floor is True and self.spectrogram_domain != "distance":
+            raise ValueError("spec_noise_floor needs spectrogram_domain='distance'")
+        for k in ("lead_levels", "centripetal_input", "spec_noise_floor"):
             if not isinstance(getattr(self, k), bool):
                 raise ValueError(f"{k} must be True or False, got {getattr(self, k)!r}")
 
@@ -135,7 +142,7 @@ class FeatureSettings:
         """Keyword arguments of :func:`tirenet.sensing.dsp.process_run` for these features."""
         return dict(spectrogram=True, spectrogram_source=self.spectrogram_source,
                     spectrogram_domain=self.spectrogram_domain, spec_frame_m=self.spec_frame_m,
-                    spec_max_cpm=self.spec_max_cpm)
+                    spec_max_cpm=self.spec_max_cpm, spec_noise_floor=self.spec_noise_floor)
 
     def to_dict(self) -> dict:
         return asdict(self)

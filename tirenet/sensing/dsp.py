@@ -365,7 +365,8 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
                 top_band=TOP_BAND,
                 spec_pre_deg: float = 30.0, spec_post_deg: float = 5.0,
                 spectrogram_domain: str = "distance", spec_frame_m: float = SPEC_FRAME_M,
-                spec_max_cpm: float = SPEC_MAX_CPM) -> RevolutionFeatures:
+                spec_max_cpm: float = SPEC_MAX_CPM,
+                spec_noise_floor: bool = False) -> RevolutionFeatures:
     """Segment a run into revolutions, detect edges, compute pre-trailing band levels.
 
     Parameters
@@ -384,6 +385,8 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
         :func:`distance_spectrogram`) or "time" (Hz axis, :func:`pretrailing_spectrogram`)
     spec_frame_m, spec_max_cpm : distance domain: frame length [m] and top wavenumber
         [cycles/m]
+    spec_noise_floor : distance domain: subtract the run's noise floor, measured in the
+        quiet part of the revolution (``floor_deg`` of :func:`distance_spectrogram`)
 
     Raises
     ------
@@ -398,6 +401,8 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
     if spectrogram_domain not in SPECTROGRAM_DOMAINS:
         raise ValueError(f"spectrogram_domain must be one of {SPECTROGRAM_DOMAINS}, "
                          f"got {spectrogram_domain!r}")
+    if spec_noise_floor and spectrogram_domain != "distance":
+        raise ValueError("spec_noise_floor needs spectrogram_domain='distance'")
     if spectrogram and spectrogram_domain == "distance" and not (speed_mps or radius_m):
         raise ValueError("a distance-domain spectrogram needs speed_mps (the car's speed "
                          "signal) or radius_m (the tire's rolling radius) to convert wheel "
@@ -668,7 +673,8 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
             travel = speed_mps * t_rev if speed_mps else 2 * np.pi * radius_m
             spec = distance_spectrogram(segs, te_s, period, fs, travel_m=travel,
                                         pre_deg=spec_pre_deg, post_deg=spec_post_deg,
-                                        frame_m=spec_frame_m, max_cpm=spec_max_cpm)
+                                        frame_m=spec_frame_m, max_cpm=spec_max_cpm,
+                                        floor_deg=NOISE_FLOOR_DEG if spec_noise_floor else None)
     return RevolutionFeatures(fs, le + a0s, te + a0s, period, tc, cent, levels, rej,
                               len(idx_major), spec)
 
@@ -705,10 +711,23 @@ def wavenumbers_cpm(n_freq: int = 32, max_cpm: float = SPEC_MAX_CPM) -> np.ndarr
 _DFT_CACHE: dict = {}
 
 
+NOISE_FLOOR_DEG = (-165.0, -75.0)
+"""Noise-floor region of :func:`distance_spectrogram` relative to the trailing edge [deg]:
+about 60-150 deg ahead of the leading edge (ours: the revolution's own quiet part; the
+patch's mode ringing has decayed for most of a revolution there)."""
+FLOOR_FRAMES = 8
+"""Frames of the noise-floor region per revolution (its 90 deg hold about 8 frames of
+64 mm on a 0.31 m tire)."""
+FLOOR_KEEP = 0.1
+"""The compensated power is kept at least at this fraction of the floor (ours: where the
+texture is below the noise its estimate is noise; 0.1 bounds the log at -1 decade)."""
+
+
 def distance_spectrogram(segments: np.ndarray, te: np.ndarray, period_s: np.ndarray, fs: float, *,
                          travel_m: float, pre_deg: float = 30.0, post_deg: float = 5.0,
                          n_freq: int = 32, n_time: int = 16, frame_m: float = SPEC_FRAME_M,
-                         max_cpm: float = SPEC_MAX_CPM) -> np.ndarray:
+                         max_cpm: float = SPEC_MAX_CPM,
+                         floor_deg: tuple[float, float] | None = None) -> np.ndarray:
     """Log10 power spectrogram on a spatial-frequency (road wavenumber) axis.
 
     Order tracking by wheel angle: the region ``[TE - pre_deg, TE + post_deg]`` of each
@@ -742,11 +761,23 @@ def distance_spectrogram(segments: np.ndarray, te: np.ndarray, period_s: np.ndar
         Frame length [m of road].
     max_cpm : float
         Top wavenumber [cycles/m].
+    floor_deg : (float, float), optional
+        Noise-floor compensation: a region ``[TE + floor_deg[0], TE + floor_deg[1]]``
+        [deg] far from the contact patch (:data:`NOISE_FLOOR_DEG`, the quarter
+        revolution before the leading edge, where the patch's vibration has died out
+        and the texture reaches the liner only weakly) is framed the same way (8
+        frames per revolution); its power, averaged over the frames and the run's
+        revolutions, is the run's floor per wavenumber (sensor noise, road and tire
+        background) and is subtracted from the spectrogram's power, which is kept at
+        least at ``FLOOR_KEEP`` times the floor. At low speed the texture falls
+        towards the sensor's noise, which stays fixed in Hz: without it a classifier
+        trained at higher speeds reads the noise as texture.
 
     Returns
     -------
     ndarray, shape (n_rev, n_freq, n_time)
-        ``log10(|X|^2 + 1e-12)`` with ``X`` in (m/s^2) m.
+        ``log10(|X|^2 + 1e-12)`` with ``X`` in (m/s^2) m (``|X|^2`` less the floor with
+        ``floor_deg``).
 
     Raises
     ------
@@ -801,6 +832,17 @@ def distance_spectrogram(segments: np.ndarray, te: np.ndarray, period_s: np.ndar
     # path: 18 ms per call measured on the 2 loaded cores, against 0.1 ms for these
     re, im = frames @ basis[0], frames @ basis[1]
     spec = re * re + im * im                      # |X|^2, (n_rev, n_time, n_freq)
+    if floor_deg is not None:
+        f0, f1 = floor_deg
+        fa = te + f0 / 360.0 * t_rev * fs
+        fb = np.maximum(te + f1 / 360.0 * t_rev * fs - nper, fa)
+        fst = np.round(fa[:, None] + (fb - fa)[:, None] * np.linspace(0, 1, FLOOR_FRAMES)[None, :])
+        fst = np.clip(fst.astype(int), 0, L - nper)
+        fr = segments[np.arange(n_rev)[:, None, None], fst[:, :, None] + np.arange(nper)[None, None, :]]
+        fr = fr - fr.mean(axis=-1, keepdims=True)
+        fre, fim = fr @ basis[0], fr @ basis[1]
+        floor = np.mean(fre * fre + fim * fim, axis=(0, 1))     # (n_freq,), the run's floor
+        spec = np.maximum(spec - floor, FLOOR_KEEP * floor)
     return np.log10(spec + 1e-12).transpose(0, 2, 1)
 
 

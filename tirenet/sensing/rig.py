@@ -517,6 +517,6 @@ def simulate_run(cond: RunConditions, rng: np.random.Generator, *, n_rev: int = 
                       mpd_mm=float(mpd), water_film_mm=float(film), k_circ=float(k_circ),
                       k_edge=(float(k_edge_l), float(k_edge_t)), texture_slope=float(tex_slope),
                       snow_density_mg_m3=float(snow_rho), snow_layer_mm=float(snow_h_mm),
-                      snow_sinkage_m=float(z_snow)),
+                      snow_sinkage_m=float(z_snow), texture_rms_mps2=float(tex_level)),
     )
     return run, truth
