@@ -12,8 +12,9 @@ temperature scale that level. A classifier that measured each run's texture leve
 still not tell two surfaces apart where their level distributions overlap. This script
 estimates that Bayes limit: it simulates ``--runs`` runs per class at one fixed operating
 point (60 km/h, 4 kN, 2.3 bar, 205/55R16, free rolling), reads the true texture rms
-level of each run from the simulator's truth (``RigTruth.nuisance["texture_rms_mps2"]``,
-an analysis of the simulator, never a classifier input), and classifies it with the
+level of each run from the simulator's truth (its nuisance draws through
+:func:`tirenet.sensing.rig.texture_rms_level`, an analysis of the simulator, never a
+classifier input), and classifies it with the
 Bayes rule (equal priors, class densities by histogram of ``log`` level, fitted on one
 half of the runs, scored on the other). It is an upper bound for the surfaces that
 differ only by texture; other cues (water, stones, stick-slip at high slip, the snow
@@ -27,18 +28,21 @@ import time
 
 import numpy as np
 
-from tirenet.sensing.rig import RunConditions, TIRES, simulate_run
+from tirenet.sensing.rig import LINER_OFFSET_M, TIRES, RunConditions, simulate_run, texture_rms_level
 
 DEFAULT_CLASSES = ("smooth_asphalt", "regular_asphalt", "rough_asphalt", "packed_snow")
 
 
 def texture_levels(surface: str, n: int, rng: np.random.Generator) -> np.ndarray:
     """True texture rms level [m/s^2] of ``n`` simulated runs (one revolution each)."""
-    cond = RunConditions(surface, 60 / 3.6, 4000.0, 2.3e5, tire=TIRES["205/55R16"])
+    tire = TIRES["205/55R16"]
+    cond = RunConditions(surface, 60 / 3.6, 4000.0, 2.3e5, tire=tire)
     out = np.empty(n)
     for i in range(n):
         _, truth = simulate_run(cond, rng, n_rev=1)
-        out[i] = truth.nuisance["texture_rms_mps2"]
+        nz = truth.nuisance
+        out[i] = texture_rms_level(nz["mpd_mm"], nz["temperature_c"], cond.speed_mps,
+                                   tire.radius_m - LINER_OFFSET_M)
     return out
 
 

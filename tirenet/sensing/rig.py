@@ -98,7 +98,7 @@ from tirenet.tire.surfaces import Surface, get_surface
 
 __all__ = ["TireSpec", "RunConditions", "RigTruth", "simulate_run", "TIRES",
            "DEFAULT_FS_HZ", "G", "snow_final_density", "snow_sinkage_m",
-           "snow_entry_half_length"]
+           "snow_entry_half_length", "texture_rms_level"]
 
 G = 9.80665  # standard gravity [m/s^2]
 DEFAULT_FS_HZ = 25600.0  # a common DAQ rate (>= 20 kHz asked for)
@@ -264,6 +264,21 @@ def _shaped_noise(rng: np.random.Generator, n: int, fs: float, shape, k: int = 2
     return x / np.where(s > 0, s, 1.0)
 
 
+def texture_rms_level(mpd_mm: float, temp_c: float, speed_mps: float, liner_radius_m: float) -> float:
+    """RMS level [m/s^2] of the texture excitation at the liner (before its envelopes).
+
+    ``TEXTURE_GAIN`` times the centripetal level at 60 km/h at MPD 0.8 mm, proportional to
+    the macrotexture depth ``mpd_mm`` [mm], ``~ v^TEXTURE_SPEED_EXP`` with the speed
+    [m/s], and 0.4 % lower per degree of tread temperature ``temp_c`` above 25 C (a
+    warmer tread transmits less; ours). ``liner_radius_m`` [m] sets the centripetal
+    reference. The per-run draws of :func:`simulate_run` (MPD, temperature) enter here;
+    ``benchmarks/classifier_ceiling.py`` uses it on the run truth's nuisance draws.
+    """
+    v_ref = 60 / 3.6
+    level = TEXTURE_GAIN * (mpd_mm / 0.8) * (v_ref ** 2 / liner_radius_m) * (speed_mps / v_ref) ** TEXTURE_SPEED_EXP
+    return level * (1.0 + 0.004 * (25.0 - temp_c))
+
+
 def _band(f, lo, hi, order=4):
     """Butterworth-like band magnitude (ours: smooth band shaping)."""
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -411,9 +426,7 @@ def simulate_run(cond: RunConditions, rng: np.random.Generator, *, n_rev: int = 
 
     # level: TEXTURE_GAIN at MPD 0.8 mm and 60 km/h, ~ MPD, rms ~ sqrt(v)*f-shape;
     # relative to centripetal it falls with speed (texture power ~ v, centripetal ~ v^2)
-    v_ref = 60 / 3.6
-    tex_level = TEXTURE_GAIN * (mpd / 0.8) * (v_ref ** 2 / r_s) * (v / v_ref) ** TEXTURE_SPEED_EXP
-    tex_level *= (1.0 + 0.004 * (25.0 - temp_c))  # warmer tread transmits less (ours)
+    tex_level = texture_rms_level(mpd, temp_c, v, r_s)
     tex, tex_r = _shaped_noise(rng, n, fs, tex_shape) * tex_level
     tex_force = tex * near  # texture force in the patch, drives the modes too
     sig_c = tex * env_tex
@@ -517,6 +530,6 @@ def simulate_run(cond: RunConditions, rng: np.random.Generator, *, n_rev: int = 
                       mpd_mm=float(mpd), water_film_mm=float(film), k_circ=float(k_circ),
                       k_edge=(float(k_edge_l), float(k_edge_t)), texture_slope=float(tex_slope),
                       snow_density_mg_m3=float(snow_rho), snow_layer_mm=float(snow_h_mm),
-                      snow_sinkage_m=float(z_snow), texture_rms_mps2=float(tex_level)),
+                      snow_sinkage_m=float(z_snow)),
     )
     return run, truth
