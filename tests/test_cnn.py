@@ -166,8 +166,9 @@ def test_legacy_and_bad_feature_settings(ckpt, tmp_path):
 
 
 def test_dry_run_with_the_noise_floor_records_it_and_the_runtime_applies_it(tmp_path):
-    """``--noise-floor``: the card's settings say so, and the ONNX classifier builds its
-    inputs from a raw run with the compensation (inputs made without it are refused)."""
+    """``--noise-floor``: the card's settings say so, the ONNX classifier builds its inputs
+    from a raw run with the compensation (its spectrogram differs from one made without
+    it), and inputs made without it are refused."""
     from tirenet.classify.dataset import FeatureSettings
     from tirenet.sensing.rig import RunConditions, simulate_run
     from train.classifier import cli
@@ -182,5 +183,12 @@ def test_dry_run_with_the_noise_floor_records_it_and_the_runtime_applies_it(tmp_
     assert res.n_accepted >= 3
     p = clf.predict_proba(inputs)
     assert p.shape == (res.n_accepted, len(clf.classes))
+    from tirenet.sensing.dsp import process_run
+    plain = process_run(run.radial, run.circumferential, run.fs_hz, speed_mps=run.meta.speed_mps,
+                        **FeatureSettings().process_kwargs())
+    assert plain.n_accepted == res.n_accepted
+    assert not np.allclose(plain.spectrogram, res.spectrogram)
     with pytest.raises(ValueError, match="trained on features"):
         clf.predict_proba({**inputs, "settings": FeatureSettings()})
+    with pytest.raises(ValueError, match="raw"):
+        FeatureSettings(spec_noise_floor=True, spectrogram_source="residual")

@@ -394,7 +394,8 @@ def test_reconcile_wheel_forces_moves_the_uncertain_wheels_onto_the_sum():
 
 def test_force_reconciliation_lowers_the_abs_stop_fx_error():
     """Issue 7: with the accelerometer's force sum the dry ABS stop's wheel Fx error is
-    below the 5 % target on seed 6 (5.48 % of Fz without it, the worst of seeds 0-7)."""
+    below the 5 % target on seed 6 (session 3, before the reconciliation: 5.48 % of Fz,
+    the worst of seeds 0-7), and more than a point below the same chain without it."""
     import functools
     import tirenet.bench.observers as bo
     from tirenet.estimation.vehicle_state import EstimatorTuning, VehicleStateEstimator

@@ -123,3 +123,41 @@ def test_reuses_vehicle_params():
     p = PlanarParams(vehicle=VehicleParams(mass_kg=1600.0))
     assert p.static_wheel_loads_n.sum() == pytest.approx(1600.0 * G_MPS2)
     assert p.wheel_y_m[0] == -p.wheel_y_m[1] == p.track_front_m / 2
+
+
+def test_road_grade_and_bank_act_on_the_car():
+    """set_road: coasting uphill loses g*sin(grade) more than on the flat; the weight's
+    normal part shrinks and shifts to the rear uphill; across a bank the low-side wheels
+    carry more load and the tires hold the car against the slope's gravity; a flat road
+    is bit-identical to the default."""
+    import math
+
+    def coast(grade=0.0, bank=0.0, t_s=2.0):
+        veh = TwoTrackVehicle()
+        veh.reset(20.0)
+        veh.set_road(grade, bank)
+        for _ in range(int(t_s / 0.01)):
+            veh.step(0.0, None, 10)
+        return veh
+
+    flat, up = coast(), coast(grade=0.06)
+    dv = (flat.vx_mps - up.vx_mps) / 2.0           # extra deceleration [m/s^2]
+    vp = flat.params.vehicle                       # the wheels' spin adds to the mass
+    m_eff = vp.mass_kg + 4.0 * vp.wheel_inertia_kgm2 / flat.rolling_radius_m ** 2
+    # less drag on the slower car uphill (about 1 % of it), mean speeds of the 2 s
+    k_drag = 0.5 * vp.air_density_kgm3 * vp.drag_area_m2
+    vf, vu = 0.5 * (20.0 + flat.vx_mps), 0.5 * (20.0 + up.vx_mps)
+    expect = (G_MPS2 * math.sin(0.06) * vp.mass_kg - k_drag * (vf ** 2 - vu ** 2)) / m_eff
+    assert dv == pytest.approx(expect, rel=0.03)      # measured 1.4 % low (slip transient)
+    assert up.fz_n.sum() == pytest.approx(flat.fz_n.sum() * math.cos(0.06), rel=1e-3)
+    assert up.fz_n[2:].sum() > flat.fz_n[2:].sum()   # uphill: load to the rear axle
+    banked = coast(bank=math.radians(5.0))
+    # bank positive: gravity along -y; the right (y < 0, low side) wheels carry more
+    assert banked.fz_n[1] > banked.fz_n[0] and banked.fz_n[3] > banked.fz_n[2]
+    assert banked.vy_mps < 0.0                        # the car slides down the slope
+    fy_sum = banked.ay_mps2 + G_MPS2 * math.sin(math.radians(5.0))
+    assert fy_sum > 0.5                               # tires push up the slope [m/s^2]
+    zero = coast(0.0, 0.0)
+    assert zero.vx_mps == flat.vx_mps and np.array_equal(zero.fz_n, flat.fz_n)
+    with pytest.raises(ValueError, match="grade and bank"):
+        flat.set_road(0.5, 0.0)

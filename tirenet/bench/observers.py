@@ -17,9 +17,9 @@ and scores the estimates against the simulator's truth (read for scoring only):
   0.5 Hz full sine periods of amplitude ``2A`` with 1 s between them) at 80 km/h;
 - ``grade_bank``: 20 m/s with a cruise-control drive torque (known to the estimator, as
   from the powertrain CAN), grade 0 -> +6 % -> -4 %, bank 0 -> +5 deg -> 0, a 0.3 g brake
-  application and a gentle lane change. The planar simulator has no grade or bank in its
-  dynamics: the road angles enter the IMU (gravity) and the scoring loads (the analytic
-  road-gravity terms of :func:`tirenet.estimation.observers.normal_loads`).
+  application and a gentle lane change. The road angles act on the car
+  (:meth:`~tirenet.vehicle.two_track.TwoTrackVehicle.set_road`: gravity along the road
+  and across it, loads) and enter the IMU (gravity).
 
 Targets (issue): sideslip RMS <= 0.5 deg (dry) / 1 deg (snow) in sine-with-dwell; speed
 error <= 2 % in a full ABS stop; force RMS <= 5 % of the load in braking and cornering
@@ -37,7 +37,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from tirenet.control.abs import BoschABS, Measurements
-from tirenet.estimation.observers import ObserverParams, normal_loads
+from tirenet.estimation.observers import ObserverParams
 from tirenet.estimation.vehicle_state import SensorFrame, VehicleStateEstimator
 from tirenet.vehicle.longitudinal import G_MPS2
 from tirenet.vehicle.sensors import (IMU, BodyAttitudeModel, IMUSpec, PressureSensors,
@@ -149,6 +149,8 @@ def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noi
                 td = np.full(4, 0.0)
                 td[:2] = max(0.0, 300.0 * (v_set - veh.vx_mps) + ff)
         for _ in range(n_sub):
+            if manoeuvre == "grade_bank":
+                veh.set_road(*_road(manoeuvre, veh.t_s))
             veh.step(sw / veh.params.steering_ratio + afs, p_cmd, 1, td if manoeuvre == "grade_bank" else None)
             wss.advance(veh.omega_radps, veh.dt)
         t = veh.t_s
@@ -183,8 +185,6 @@ def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noi
         cost.append(time.perf_counter() - t0)
         # truth (scoring only)
         fz_sim = veh.fz_n.copy()
-        corr = (normal_loads(veh.ax_mps2, veh.ay_mps2, grade, bank, est.prm)
-                - normal_loads(veh.ax_mps2, veh.ay_mps2, 0.0, 0.0, est.prm))
         fx_t = np.empty(4)
         fy_t = np.empty(4)
         for k in range(4):
@@ -195,7 +195,7 @@ def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noi
             "t": t, "true_vx": veh.vx_mps, "est_vx": e.speed_mps,
             "true_beta": veh.beta_rad, "est_beta": e.sideslip_rad,
             "true_r": veh.yaw_rate_radps, "est_r": e.yaw_rate_radps,
-            "true_fz": fz_sim + corr, "est_fz": e.fz_n,
+            "true_fz": fz_sim, "est_fz": e.fz_n,
             "true_fx": fx_t, "est_fx": e.fx_n, "true_fy": fy_t, "est_fy": e.fy_n,
             "true_kappa": veh.slip_ratio.copy(), "est_kappa": e.slip_ratio,
             "true_alpha": veh.slip_angle_rad.copy(), "est_alpha": e.slip_angle_rad,

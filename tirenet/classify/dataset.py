@@ -132,8 +132,10 @@ class FeatureSettings:
             raise ValueError("spec_frame_m and spec_max_cpm must be > 0")
         if not math.isfinite(self.spec_norm_exponent):
             raise ValueError("spec_norm_exponent must be finite")
-        if self.spec_noise_floor is True and self.spectrogram_domain != "distance":
-            raise ValueError("spec_noise_floor needs spectrogram_domain='distance'")
+        if self.spec_noise_floor is True and (self.spectrogram_domain != "distance"
+                                              or self.spectrogram_source != "raw"):
+            raise ValueError("spec_noise_floor needs spectrogram_domain='distance' and "
+                             "spectrogram_source='raw'")
         for k in ("lead_levels", "centripetal_input", "spec_noise_floor"):
             if not isinstance(getattr(self, k), bool):
                 raise ValueError(f"{k} must be True or False, got {getattr(self, k)!r}")

@@ -593,7 +593,9 @@ def wheel_kf_step(x, P, omega_meas, valid, p_brake, p_prev, t_drive, a_car, v, f
     ``Fx`` a pure random walk) the force is only learned from the wheel-speed readings,
     whose tooth-timing means are 5-10 ms old: the estimate lagged the true force by
     ~8 ms through every ABS pressure step (dry ABS stop, 6.7 % of Fz RMS). ``q_fx``
-    [N^2/s] is the random-walk intensity on top of the lag (unmodelled force changes).
+    [N^2/s] is the random-walk intensity on top of the lag (unmodelled force changes) at
+    the mean static wheel load; it scales with ``(fz[k]/fz_static_mean)^2`` (a force
+    error grows with the load the tire carries: the front wheels in braking).
 
     The wheel-speed reading is the mean over the last period: it is compared with the
     state half a period back. Invalid wheels are predicted only.
@@ -693,7 +695,9 @@ def lateral_kf_step(x, P, r_meas, ay_kin, mz_x, dt, prm, q_fy, r_r, r_ay, use_r,
 
     ``Iz*dr/dt = lf*Fyf - lr*Fyr + mz_x`` (``mz_x``: yaw moment of the longitudinal
     forces), ``Fy`` random walks (``q_fy`` [N^2/s]); measurements yaw rate
-    (``r_meas``, variance ``r_r``) and ``m*ay`` (``r_ay`` on ``ay``).
+    (``r_meas``, variance ``r_r``) and ``m*ay`` (``r_ay`` on ``ay``), ``ay_kin`` being the
+    axle forces' acceleration ``(Fyf + Fyr)/m``: the kinematic lateral acceleration plus
+    the road's lateral gravity on a banked road.
     """
     iz, lf, lr, m = prm[P_IZ], prm[P_LF], prm[P_LR], prm[P_M]
     F = np.eye(3)
@@ -833,12 +837,14 @@ def _ekf_jac(x, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lm):
 
 @njit(cache=True)
 def ekf_predict(x, P, vx, delta, omega, fz, dt, Q, prm, tfx, tfy, g, mu_grid, lm,
-                mu_lo, mu_hi):
+                mu_lo, mu_hi, road_gy):
     """EKF time update of ``x`` = (vy, r, mu) (in place); returns ``(x, P)``.
 
-    ``dvy/dt = sum Fy_body/m - r*vx``, ``dr/dt = Mz/Iz`` with the combined-slip MF
-    forces of every wheel (slip from the wheel spins ``omega`` and the state),
-    ``mu`` a random walk bounded to ``[mu_lo, mu_hi]``. ``Q`` (3,) intensities per second.
+    ``dvy/dt = sum Fy_body/m - road_gy - r*vx``, ``dr/dt = Mz/Iz`` with the
+    combined-slip MF forces of every wheel (slip from the wheel spins ``omega`` and the
+    state), ``road_gy = g*cos(grade)*sin(bank)`` [m/s^2] the road's lateral gravity (0
+    on a flat road), ``mu`` a random walk bounded to ``[mu_lo, mu_hi]``. ``Q`` (3,)
+    intensities per second.
     """
     ay, rdot, J = _ekf_jac(x, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lm)
     F = np.eye(3)
@@ -848,7 +854,7 @@ def ekf_predict(x, P, vx, delta, omega, fz, dt, Q, prm, tfx, tfy, g, mu_grid, lm
     F[1, 0] += dt * J[1, 0]
     F[1, 1] += dt * J[1, 1]
     F[1, 2] += dt * J[1, 2]
-    x[0] += dt * (ay - x[1] * vx)
+    x[0] += dt * (ay - road_gy - x[1] * vx)
     x[1] += dt * rdot
     x[2] = min(max(x[2], mu_lo), mu_hi)
     Pn = F @ P @ F.T
@@ -861,9 +867,11 @@ def ekf_predict(x, P, vx, delta, omega, fz, dt, Q, prm, tfx, tfy, g, mu_grid, lm
 @njit(cache=True)
 def ekf_update(x, P, r_meas, ay_meas, R, use_r, use_ay, vx, delta, omega, fz, prm, tfx, tfy,
                g, mu_grid, lm, mu_lo, mu_hi):
-    """EKF measurement update with the yaw rate and the compensated ``ay`` (in place).
+    """EKF measurement update with the yaw rate and the lateral tire-force acceleration.
 
-    ``h(x) = (r, sum Fy_body(x)/m)``; ``R`` (2,) variances; ``use_r``/``use_ay`` skip a
+    ``h(x) = (r, sum Fy_body(x)/m)``; ``ay_meas`` is the measured ``sum Fy_body/m``, the
+    kinematic lateral acceleration plus the road's lateral gravity (on a flat road the
+    kinematic one); ``R`` (2,) variances; ``use_r``/``use_ay`` skip a
     missing measurement. Returns ``(x, P, innovation (2,))``.
     """
     innov = np.zeros(2)
@@ -1251,7 +1259,9 @@ class SideslipEKF:
     """Block (f) alone: EKF on ``(vy, r, mu)`` with the car's MF tires (see module).
 
     :meth:`step` ``(vx, road_wheel_angle, omega (4,), fz (4,), r_meas, ay_kin) -> (vy, r, mu)``;
-    pass ``nan`` for a missing measurement.
+    pass ``nan`` for a missing measurement. On a banked road pass ``road_gy_mps2 =
+    g*cos(grade)*sin(bank)``; ``ay_kin`` is then the kinematic lateral acceleration (the
+    filter adds ``road_gy_mps2`` to compare it with the tire forces).
     """
 
     def __init__(self, params: ObserverParams | None = None, dt: float = 0.01, *,
@@ -1271,13 +1281,14 @@ class SideslipEKF:
         self.x = np.array([0.0, 0.0, self.mu0])
         self.P = np.diag([0.05, 1e-4, 0.05])
 
-    def step(self, vx, delta, omega, fz, r_meas, ay_kin):
+    def step(self, vx, delta, omega, fz, r_meas, ay_kin, road_gy_mps2: float = 0.0):
         t = self.tires
         om = np.asarray(omega, float)
         fzz = np.asarray(fz, float)
+        gy = float(road_gy_mps2)
         ekf_predict(self.x, self.P, float(vx), float(delta), om, fzz, self.dt, self.Q, self.prm,
-                    t.fx, t.fy, t.grid, t.mu_grid, t.left_mirrored, *self.mu_bounds)
-        ekf_update(self.x, self.P, float(r_meas), float(ay_kin), self.R,
+                    t.fx, t.fy, t.grid, t.mu_grid, t.left_mirrored, *self.mu_bounds, gy)
+        ekf_update(self.x, self.P, float(r_meas), float(ay_kin) + gy, self.R,
                    math.isfinite(r_meas), math.isfinite(ay_kin), float(vx), float(delta), om,
                    fzz, self.prm, t.fx, t.fy, t.grid, t.mu_grid, t.left_mirrored,
                    *self.mu_bounds)

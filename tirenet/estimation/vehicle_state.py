@@ -136,8 +136,14 @@ class EstimatorTuning:
     :class:`tirenet.vehicle.sensors.IMUSpec`). Chosen on the bench (seeds 0 and 2 of the
     dry ABS stop, seed 0 of the other runs): 0.03 / 0.05 / 0.1 gave dry ABS 3.67 / 3.60 /
     3.63 % of Fz on seed 0 (4.47 % without). Driven wheels count as rolling freely: their
-    torque comes from the powertrain, and weighting them as braked put the grade
-    estimate's error into their force (dry grade/bank drive 1.34 % instead of 0.62 %).
+    torque comes from the powertrain (weighted as braked, before the road gravity was
+    in the bench, the dry grade/bank drive gave 1.34 % instead of 0.62 %). Wheels with
+    an invalid speed reading take the 30 % weight (their force is only predicted).
+
+    The sum uses the tire forces' acceleration ``ax_kin + g*sin(grade)`` (the road's
+    gravity is carried by the tires; the estimated grade cancels, the accelerometer's
+    bias does not), as do the lateral filter and the EKF with ``ay_kin +
+    g*cos(grade)*sin(bank)``.
 
     ``lat_q_fy`` [N^2/s] is the random-walk intensity of the axle lateral forces. It was
     (3e4 N)^2, which passed the lateral accelerometer's noise (about 220 N per sample on
@@ -390,6 +396,12 @@ def _chain_step(raw, td, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpitch, P
     # (b) gravity compensation
     ax_kin, ay_kin = ob.gravity_compensate(fx_m, fy_m, grade, bank, pitch, roll, g)
     sc[SC_AXK] = ax_kin
+    # the tire forces' accelerations (sum F_body / m): kinematic plus the road's gravity
+    # (the estimated grade and bank cancel to first order: what the body axes feel)
+    gx_road = g * math.sin(grade)
+    gy_road = g * math.cos(grade) * math.sin(bank)
+    ax_tire = ax_kin + gx_road
+    ay_tire = ay_kin + gy_road
     # (d) loads
     fz = ob.normal_loads(ax_kin, ay_kin if ok_ay else r_est * vx, grade, bank, prm)
     # (e) forces
@@ -411,19 +423,20 @@ def _chain_step(raw, td, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpitch, P
     cd, sd = math.cos(delta), math.sin(delta)
     if ok_ax and not first and tun[T_WSUM] > 0.0:
         # second stage: the wheel forces reconciled with their sum from the
-        # accelerometer, sum_k bx_k = m*ax + drag + rolling resistance (front bx = Fx*cos
-        # - Fy*sin(delta), last step's front Fy). Error model of the wheel filters (per
-        # unit load): wheel_force_rel braked or driven, 1 % (ours) rolling freely, 30 %
-        # past the slip gate (locked or spun up: unobserved by the spin balance)
+        # accelerometer, sum_k bx_k = m*(ax + g*sin(grade)) + drag + rolling resistance
+        # (front bx = Fx*cos - Fy*sin(delta), last step's front Fy). Error model of the
+        # wheel filters (per unit load): wheel_force_rel braked, 1 % (ours) rolling freely
+        # or driven, 30 % past the slip gate (locked or spun up: unobserved by the spin
+        # balance) or with an invalid wheel-speed reading (force only predicted)
         mass = prm[ob.P_M]
-        z = mass * ax_kin + prm[ob.P_KDRAG] * vx * abs(vx)
+        z = mass * ax_tire + prm[ob.P_KDRAG] * vx * abs(vx)
         if vx > 0.1:
             z += prm[ob.P_CRR] * mass * g
         z += sd * (out[19] + out[20])
         csum = np.array([cd, cd, 1.0, 1.0])
         sig = np.empty(4)
         for k in range(4):
-            if slope[k] == 0.0 and tun[T_WSLOPE] > 0.0:
+            if (slope[k] == 0.0 and tun[T_WSLOPE] > 0.0) or not wvalid[k]:
                 rel = 0.3
             elif p[k] > pbrk:
                 rel = tun[T_WSUM]
@@ -438,7 +451,7 @@ def _chain_step(raw, td, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpitch, P
     for k in range(4):
         bxk = xw[k, 1] * cd if k < 2 else xw[k, 1]
         mz_x -= wy[k] * bxk
-    ob.lateral_kf_step(xl, Pl, r_meas, ay_kin, mz_x, dt, prm, tun[T_QFY], r_var, sa * sa,
+    ob.lateral_kf_step(xl, Pl, r_meas, ay_tire, mz_x, dt, prm, tun[T_QFY], r_var, sa * sa,
                        r_ok, ok_ay)
     fyf_b, fyr_b = xl[1], xl[2]
     # (f) sideslip EKF
@@ -447,8 +460,8 @@ def _chain_step(raw, td, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpitch, P
         Q = np.array([tun[T_EQ0] ** 2, tun[T_EQ1] ** 2, tun[T_EQ2] ** 2])
         R = np.array([r_var, tun[T_ER1] ** 2])
         ob.ekf_predict(xe, Pe, vx, delta, omega, fz, dt, Q, prm, tfx, tfy, grid, mu_grid, lm,
-                       tun[T_MULO], tun[T_MUHI])
-        ob.ekf_update(xe, Pe, r_meas, ay_kin, R, r_ok, ok_ay, vx, delta, omega, fz, prm, tfx,
+                       tun[T_MULO], tun[T_MUHI], gy_road)
+        ob.ekf_update(xe, Pe, r_meas, ay_tire, R, r_ok, ok_ay, vx, delta, omega, fz, prm, tfx,
                       tfy, grid, mu_grid, lm, tun[T_MULO], tun[T_MUHI])
     else:
         xe[0] *= 0.9

@@ -401,8 +401,10 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
     if spectrogram_domain not in SPECTROGRAM_DOMAINS:
         raise ValueError(f"spectrogram_domain must be one of {SPECTROGRAM_DOMAINS}, "
                          f"got {spectrogram_domain!r}")
-    if spec_noise_floor and spectrogram_domain != "distance":
-        raise ValueError("spec_noise_floor needs spectrogram_domain='distance'")
+    if spec_noise_floor and (spectrogram_domain != "distance" or spectrogram_source != "raw"):
+        raise ValueError("spec_noise_floor needs spectrogram_domain='distance' and "
+                         "spectrogram_source='raw' (the residual rows do not reach the "
+                         "quiet part of the revolution)")
     if spectrogram and spectrogram_domain == "distance" and not (speed_mps or radius_m):
         raise ValueError("a distance-domain spectrogram needs speed_mps (the car's speed "
                          "signal) or radius_m (the tire's rolling radius) to convert wheel "
@@ -712,9 +714,11 @@ _DFT_CACHE: dict = {}
 
 
 NOISE_FLOOR_DEG = (-165.0, -75.0)
-"""Noise-floor region of :func:`distance_spectrogram` relative to the trailing edge [deg]:
-about 60-150 deg ahead of the leading edge (ours: the revolution's own quiet part; the
-patch's mode ringing has decayed for most of a revolution there)."""
+"""Noise-floor region of :func:`distance_spectrogram` relative to the trailing edge [deg]
+(ours): 45-135 deg ahead of the leading edge at 6.5 kN, 53-143 deg at 4 kN on the
+205/55R16, the revolution's quiet part (the patch's mode ringing has decayed for most of
+a revolution there). It needs rows of a whole revolution centred on the patch (the raw
+segments of :func:`process_run`); rows that do not reach it are clipped at their start."""
 FLOOR_FRAMES = 8
 """Frames of the noise-floor region per revolution (its 90 deg hold about 8 frames of
 64 mm on a 0.31 m tire)."""

@@ -33,9 +33,16 @@ Per physics step ``dt`` (default 1 ms, sub-stepped under the caller's control st
   running; aligning moments are not used (the steering is angle-controlled);
 - body, explicit Euler::
 
-      m*(dvx/dt - vy*r) = sum Fx_body - 0.5*rho*CdA*vx*|vx| - f_r*m*g
-      m*(dvy/dt + vx*r) = sum Fy_body
+      m*(dvx/dt - vy*r) = sum Fx_body - 0.5*rho*CdA*vx*|vx| - f_r*m*g - m*g*sin(grade)
+      m*(dvy/dt + vx*r) = sum Fy_body - m*g*cos(grade)*sin(bank)
       Iz*dr/dt          = sum (x_i*Fy_body_i - y_i*Fx_body_i)
+
+  with the road grade (nose up positive) and bank set by :meth:`TwoTrackVehicle.set_road`
+  (default 0: a flat road); the quasi-static loads carry the weight normal to the road,
+  ``m*g*cos(grade)*cos(bank)``, and their transfer follows the accelerations plus the
+  road's gravity components ``g*sin(grade)``, ``g*cos(grade)*sin(bank)`` (the specific
+  forces an accelerometer on the body reads, :func:`tirenet.vehicle.sensors.specific_force`
+  without body roll and pitch);
 
 - wheel spin, linearly implicit as in :mod:`tirenet.vehicle.longitudinal`::
 
@@ -291,7 +298,7 @@ _AX, _AY, _T = 14, 15, 16
 _N_STATE = 17
 # prm layout
 (_M, _IZ, _LF, _LR, _TF, _TR, _H, _RE, _IW, _G0, _G1, _ALAG, _DPUP, _DPDN, _PMAX, _CD, _FR,
- _GRAV, _QF, _VG, _FZF0, _FZR0) = range(22)
+ _GRAV, _QF, _VG, _FZF0, _FZR0, _GRADE, _BANK) = range(24)
 
 
 @njit(cache=True)
@@ -305,6 +312,10 @@ def _integrate(state, buf, head, n_steps, dt, delta, p_cmd, t_drive, prm, tfx, t
     xs = (lf, lf, -lr, -lr)
     ys = (tf2, -tf2, tr2, -tr2)
     cd, cs = math.cos(delta), math.sin(delta)
+    # road gravity: components along the body axes [m/s^2] and the normal-load factor
+    gx = prm[_GRAV] * math.sin(prm[_GRADE])
+    gy = prm[_GRAV] * math.cos(prm[_GRADE]) * math.sin(prm[_BANK])
+    cw = math.cos(prm[_GRADE]) * math.cos(prm[_BANK])
     fxb = np.zeros(4)
     fyb = np.zeros(4)
     for _ in range(n_steps):
@@ -315,14 +326,14 @@ def _integrate(state, buf, head, n_steps, dt, delta, p_cmd, t_drive, prm, tfx, t
             buf[head, k] = p_cmd[k]
         rd = (head + 1) % nbuf
         head = rd
-        # quasi-static loads
-        dlon = m * ax * h / (2.0 * L)
-        dlf = prm[_QF] * m * ay * h / prm[_TF]
-        dlr = (1.0 - prm[_QF]) * m * ay * h / prm[_TR]
-        fz_out[0] = max(prm[_FZF0] / 2.0 - dlon - dlf, 0.0)
-        fz_out[1] = max(prm[_FZF0] / 2.0 - dlon + dlf, 0.0)
-        fz_out[2] = max(prm[_FZR0] / 2.0 + dlon - dlr, 0.0)
-        fz_out[3] = max(prm[_FZR0] / 2.0 + dlon + dlr, 0.0)
+        # quasi-static loads (weight normal to the road, transfer by the specific forces)
+        dlon = m * (ax + gx) * h / (2.0 * L)
+        dlf = prm[_QF] * m * (ay + gy) * h / prm[_TF]
+        dlr = (1.0 - prm[_QF]) * m * (ay + gy) * h / prm[_TR]
+        fz_out[0] = max(cw * prm[_FZF0] / 2.0 - dlon - dlf, 0.0)
+        fz_out[1] = max(cw * prm[_FZF0] / 2.0 - dlon + dlf, 0.0)
+        fz_out[2] = max(cw * prm[_FZR0] / 2.0 + dlon - dlr, 0.0)
+        fz_out[3] = max(cw * prm[_FZR0] / 2.0 + dlon + dlr, 0.0)
         sfx = 0.0
         sfy = 0.0
         smz = 0.0
@@ -369,8 +380,8 @@ def _integrate(state, buf, head, n_steps, dt, delta, p_cmd, t_drive, prm, tfx, t
         res = prm[_CD] * vx * abs(vx)
         if vx > 0.1:
             res += prm[_FR] * m * prm[_GRAV]
-        ax_new = (sfx - res) / m
-        ay_new = sfy / m
+        ax_new = (sfx - res) / m - gx
+        ay_new = sfy / m - gy
         psi = state[_PSI]
         state[_X] += dt * (vx * math.cos(psi) - vy * math.sin(psi))
         state[_Y] += dt * (vx * math.sin(psi) + vy * math.cos(psi))
@@ -432,7 +443,7 @@ class TwoTrackVehicle:
             b.gain_rear_nm_per_pa, 1.0 - math.exp(-self.dt / b.lag_s), self.dt * b.rate_up_pa_s,
             self.dt * b.rate_down_pa_s, b.p_max_pa, 0.5 * v.air_density_kgm3 * v.drag_area_m2,
             v.rolling_resistance, G_MPS2, self.params.roll_share_front, self.params.v_guard_mps,
-            fzf0, fzr0])
+            fzf0, fzr0, 0.0, 0.0])
         self._g = self.table.grid_params
         self._delay_steps = int(round(b.delay_s / self.dt))
         self.state = np.zeros(_N_STATE)
@@ -454,6 +465,19 @@ class TwoTrackVehicle:
         self._buf[:] = 0.0
         self._head = 0
         self.fz_n[:] = self.params.static_wheel_loads_n
+
+    def set_road(self, grade_rad: float = 0.0, bank_rad: float = 0.0) -> None:
+        """Road grade (nose up positive) and bank [rad] under the car from now on.
+
+        Kept by :meth:`reset`; ``|grade|, |bank| < 0.35`` rad (35 % grade, 20 deg bank).
+        """
+        g, b = float(grade_rad), float(bank_rad)
+        if not (math.isfinite(g) and math.isfinite(b) and abs(g) < 0.35 and abs(b) < 0.35):
+            raise ValueError(f"grade and bank must be finite and |.| < 0.35 rad, got {g}, {b}")
+        self._prm[_GRADE], self._prm[_BANK] = g, b
+
+    grade_rad = property(lambda self: float(self._prm[_GRADE]))
+    bank_rad = property(lambda self: float(self._prm[_BANK]))
 
     def step(self, road_wheel_angle_rad: float, pressure_cmd_pa: np.ndarray | None = None,
              n_steps: int = 10, drive_torque_nm: np.ndarray | None = None) -> None:
