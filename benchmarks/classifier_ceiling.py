@@ -54,7 +54,7 @@ def bayes_accuracy(levels: dict[str, np.ndarray], bins: int = 80) -> dict[str, f
     hi = max(x.max() for x in logs.values())
     edges = np.linspace(lo, hi + 1e-9, bins + 1)
     dens = np.array([np.histogram(logs[k][0::2], bins=edges, density=True)[0] for k in names])
-    dens += 1e-9 * np.arange(len(names))[:, None]  # ties: a fixed order, not the first class
+    dens += 1e-9 * np.arange(len(names))[:, None]  # ties (empty bins): the last class
     rec = {}
     for i, k in enumerate(names):
         test = logs[k][1::2]
