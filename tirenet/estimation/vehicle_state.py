@@ -153,8 +153,8 @@ class EstimatorTuning:
     stop 2.93 / 3.51 / 4.32 / 5.17 / 5.88 %; sideslip unchanged). Pitfall: a smoother Fy
     lags the slip angle in a bend entry, which the Fy-slip friction fit of ``tirenet
     bench fusion`` pays for (its Fy-only RMSE 0.39 at 9e8, 0.57 at 1e8, 0.64 at 3e7; the
-    fused estimate 96.6-96.9 % within 10 % at all of them, 96.7 % at 1e8); 1e8 keeps Fy within 5 % of
-    Fz in straight braking and in the sine with dwell.
+    fused estimate 96.6-96.9 % within 10 % at all of them, 96.7 % at 1e8); 1e8 keeps Fy
+    within 5 % of Fz in straight braking and in the sine with dwell on seed 0.
 
     ``ekf_q`` are the sideslip EKF's random-walk intensities of ``(vy [m/s], r [rad/s],
     mu [-])`` per square-root second. The friction term is 0.02 (was 0.01): at 0.01 the
