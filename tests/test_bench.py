@@ -103,3 +103,16 @@ def test_speed_benchmark_smoke():
     r = run_speed(repeat=50, baseline_repeat=5)
     assert r["update"]["median_us"] > 0 and r["update_speedup"] > 1
     assert "RealtimeEstimator.update" in format_speed(r)
+
+
+def test_report_classifier_section_benches_both_shipped_checkpoints(tmp_path):
+    """``tirenet reproduce --quick --only classifier``: the 7-class and the paper's
+    five-surface checkpoints, each with its table, JSON and confusion PNG."""
+    from tirenet.cli import main
+
+    assert main(["reproduce", "--quick", "--only", "classifier", "--out", str(tmp_path)]) in (0, None)
+    text = (tmp_path / "README.md").read_text()
+    assert "cnn_surface_v4" in text and "cnn_surface_paper5_v1" in text
+    assert text.count("| conditions | slip | CNN | fuzzy |") == 2
+    for sub in (tmp_path, tmp_path / "classifier_paper5"):
+        assert (sub / "classifier.json").is_file() and (sub / "classifier_confusion.png").is_file()

@@ -142,7 +142,37 @@ def _classifier_section(out: Path, quick: bool) -> str:
         "",
         "![confusion matrices](classifier_confusion.png)",
         "",
-    ])
+    ] + _paper5_classifier_lines(out, quick))
+
+
+def _paper5_classifier_lines(out: Path, quick: bool) -> list[str]:
+    """The same bench on the checkpoint trained on the paper's five surfaces only."""
+    from tirenet.bench.classifier import format_classifier, plot_confusions, run_classifier_bench
+    from tirenet.checkpoint import PAPER5_SURFACE_CNN
+
+    if not (PAPER5_SURFACE_CNN / "card.json").is_file():
+        raise FileNotFoundError(f"the shipped CNN checkpoint is missing: {PAPER5_SURFACE_CNN}")
+    sub = out / "classifier_paper5"
+    sub.mkdir(parents=True, exist_ok=True)
+    res = run_classifier_bench(PAPER5_SURFACE_CNN, runs_per_class=4 if quick else 30,
+                               n_rev=6 if quick else 8,
+                               progress=lambda it: tqdm(it, desc="classifier sets (paper's 5)",
+                                                        leave=False))
+    plot_confusions(res, sub)
+    _write(sub, "classifier.json", res)
+    return [
+        f"### The paper's own problem: `{PAPER5_SURFACE_CNN.name}` (its five surfaces only)",
+        "",
+        "The same bench on the checkpoint trained on smooth, regular and rough asphalt, wet "
+        "asphalt and gravel (the paper's section 7). `benchmarks/classifier_ceiling.py` bounds "
+        "the three dry asphalts, which the rig separates only by texture level, at about 96 % "
+        "for a classifier that knew each run's texture level exactly (BENCHMARKS.md).",
+        "",
+        format_classifier(res),
+        "",
+        "![confusion matrices](classifier_paper5/classifier_confusion.png)",
+        "",
+    ]
 
 
 def _fusion_section(out: Path, quick: bool) -> str:
