@@ -111,22 +111,33 @@ def _write(out: Path, name: str, res: dict) -> None:
     _write_json(out / name, res)
 
 
-def _checkpoint() -> Path:
+def _checkpoint(folder: Path | None = None) -> Path:
+    """A shipped CNN checkpoint (default: the default one), checked to be there."""
     from tirenet.cli import DEFAULT_CNN
 
-    if not (DEFAULT_CNN / "card.json").is_file():
-        raise FileNotFoundError(f"the shipped CNN checkpoint is missing: {DEFAULT_CNN}")
-    return DEFAULT_CNN
+    folder = DEFAULT_CNN if folder is None else folder
+    if not (folder / "card.json").is_file():
+        raise FileNotFoundError(f"the shipped CNN checkpoint is missing: {folder}")
+    return folder
+
+
+def _bench_classifier(ckpt: Path, out: Path, quick: bool, desc: str) -> dict:
+    """``tirenet bench classifier`` on ``ckpt``: JSON and confusion PNG into ``out``."""
+    from tirenet.bench.classifier import plot_confusions, run_classifier_bench
+
+    out.mkdir(parents=True, exist_ok=True)
+    res = run_classifier_bench(ckpt, runs_per_class=4 if quick else 30, n_rev=6 if quick else 8,
+                               progress=lambda it: tqdm(it, desc=desc, leave=False))
+    plot_confusions(res, out)
+    _write(out, "classifier.json", res)
+    return res
 
 
 def _classifier_section(out: Path, quick: bool) -> str:
-    from tirenet.bench.classifier import format_classifier, plot_confusions, run_classifier_bench
+    from tirenet.bench.classifier import format_classifier
 
     ckpt = _checkpoint()
-    res = run_classifier_bench(ckpt, runs_per_class=4 if quick else 30, n_rev=6 if quick else 8,
-                               progress=lambda it: tqdm(it, desc="classifier sets", leave=False))
-    plot_confusions(res, out)
-    _write(out, "classifier.json", res)
+    res = _bench_classifier(ckpt, out, quick, "classifier sets")
     card = res["card_metrics"]
     return "\n".join([
         "## Intelligent tire: road-surface classifiers",
@@ -147,19 +158,11 @@ def _classifier_section(out: Path, quick: bool) -> str:
 
 def _paper5_classifier_lines(out: Path, quick: bool) -> list[str]:
     """The same bench on the checkpoint trained on the paper's five surfaces only."""
-    from tirenet.bench.classifier import format_classifier, plot_confusions, run_classifier_bench
+    from tirenet.bench.classifier import format_classifier
     from tirenet.checkpoint import PAPER5_SURFACE_CNN
 
-    if not (PAPER5_SURFACE_CNN / "card.json").is_file():
-        raise FileNotFoundError(f"the shipped CNN checkpoint is missing: {PAPER5_SURFACE_CNN}")
-    sub = out / "classifier_paper5"
-    sub.mkdir(parents=True, exist_ok=True)
-    res = run_classifier_bench(PAPER5_SURFACE_CNN, runs_per_class=4 if quick else 30,
-                               n_rev=6 if quick else 8,
-                               progress=lambda it: tqdm(it, desc="classifier sets (paper's 5)",
-                                                        leave=False))
-    plot_confusions(res, sub)
-    _write(sub, "classifier.json", res)
+    res = _bench_classifier(_checkpoint(PAPER5_SURFACE_CNN), out / "classifier_paper5", quick,
+                            "classifier sets (paper's 5)")
     return [
         f"### The paper's own problem: `{PAPER5_SURFACE_CNN.name}` (its five surfaces only)",
         "",

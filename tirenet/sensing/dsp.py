@@ -67,9 +67,10 @@ input, and their backward pass stops at the first sample a window uses
 (:func:`_filtfilt_many`).  The small medians/percentiles avoid numpy's per-call overhead
 with the same arithmetic (:func:`_median`, :func:`_percentile`), and the candidate checks
 run on all revolutions at once.  Edges, periods, levels and rejection counts are
-bit-identical to the straightforward code (``benchmarks/_dsp_reference.py``); the
-distance spectrogram differs by <= 1e-12 in log10 power (two real products instead of
-one complex).  ``benchmarks/bench_dsp.py`` times both.
+bit-identical to the straightforward code (the module at git revision 052eb26, which
+``benchmarks/bench_dsp.py`` reads with ``git show``, compares and times against this one);
+the distance spectrogram differs by <= 1e-12 in log10 power (two real products instead of
+one complex).
 """
 
 from __future__ import annotations
@@ -170,23 +171,7 @@ def _filtfilt(filt, x):
     length), the same arithmetic, with the filter's initial conditions and padding
     length precomputed (:func:`_filter`; ``sosfilt_zi`` dominated the cost) and all rows
     of ``x`` (any leading shape) in one kernel call per direction."""
-    sos, zi, edge = filt
-    x = np.asarray(x, dtype=np.float64)
-    n = x.shape[-1]
-    if n <= edge:
-        raise ValueError(f"The length of the input vector x must be greater than padlen, "
-                         f"which is {edge}.")
-    shape = x.shape
-    x2 = x.reshape(-1, n)
-    ext = np.empty((x2.shape[0], n + 2 * edge))
-    # odd extension (scipy.signal._arraytools.odd_ext)
-    np.subtract(2 * x2[:, :1], x2[:, edge:0:-1], out=ext[:, :edge])
-    ext[:, edge:edge + n] = x2
-    np.subtract(2 * x2[:, -1:], x2[:, -2:-(edge + 2):-1], out=ext[:, edge + n:])
-    y = _sosfilt_rows(sos, ext, np.ascontiguousarray(zi[None, :, :] * ext[:, :1, None]))
-    y = np.ascontiguousarray(y[:, ::-1])
-    y = _sosfilt_rows(sos, y, np.ascontiguousarray(zi[None, :, :] * y[:, :1, None]))
-    return y[:, ::-1][:, edge:edge + n].reshape(shape)
+    return _filtfilt_many([filt], x)[0]
 
 
 def _filtfilt_many(filts, x, keep_from: int = 0) -> np.ndarray:
@@ -727,6 +712,24 @@ FLOOR_KEEP = 0.1
 texture is below the noise its estimate is noise; 0.1 bounds the log at -1 decade)."""
 
 
+def _frame_power(segments, a, b, n_frames, nper, basis):
+    """``|X|^2`` (n_rev, n_frames, n_freq) of ``n_frames`` frames of ``nper`` samples per
+    row of ``segments``, spread evenly from sample ``a`` to the last start ``b - nper``
+    (per row, clipped to the row), mean removed, transformed with the real/imaginary
+    ``basis`` of :func:`distance_spectrogram`."""
+    n_rev, L = segments.shape
+    b = np.maximum(b - nper, a)
+    starts = np.round(a[:, None] + (b - a)[:, None] * np.linspace(0, 1, n_frames)[None, :]).astype(int)
+    starts = np.clip(starts, 0, L - nper)
+    frames = segments[np.arange(n_rev)[:, None, None], starts[:, :, None] + np.arange(nper)[None, None, :]]
+    frames = frames - frames.mean(axis=-1, keepdims=True)
+    # two real stacked products (n_rev, n_frames, nper) @ (nper, n_freq).  The complex one
+    # they replace was slower and, at low speeds (nper ~ 170), took OpenBLAS's threaded
+    # path: 18 ms per call measured on the 2 loaded cores, against 0.1 ms for these
+    re, im = frames @ basis[0], frames @ basis[1]
+    return re * re + im * im
+
+
 def distance_spectrogram(segments: np.ndarray, te: np.ndarray, period_s: np.ndarray, fs: float, *,
                          travel_m: float, pre_deg: float = 30.0, post_deg: float = 5.0,
                          n_freq: int = 32, n_time: int = 16, frame_m: float = SPEC_FRAME_M,
@@ -808,13 +811,8 @@ def distance_spectrogram(segments: np.ndarray, te: np.ndarray, period_s: np.ndar
         raise ValueError(f"top wavenumber {max_cpm} cycles/m is {f_top:.0f} Hz at "
                          f"{travel_m / t_rev:.1f} m/s, at or above Nyquist ({fs / 2:.0f} Hz): "
                          "lower spec_max_cpm or record at a higher rate")
-    a = te - pre_deg / 360.0 * t_rev * fs
-    b = te + post_deg / 360.0 * t_rev * fs - nper
-    b = np.maximum(b, a)
-    starts = np.round(a[:, None] + (b - a)[:, None] * np.linspace(0, 1, n_time)[None, :]).astype(int)
     if L < nper:
         raise ValueError(f"segments of {L} samples are shorter than one frame ({nper})")
-    starts = np.clip(starts, 0, L - nper)
     key = (nper, round(spm, 6), n_freq, float(max_cpm))
     basis = _DFT_CACHE.get(key)
     if basis is None:
@@ -828,24 +826,12 @@ def distance_spectrogram(segments: np.ndarray, te: np.ndarray, period_s: np.ndar
         if len(_DFT_CACHE) > 256:
             _DFT_CACHE.clear()
         _DFT_CACHE[key] = basis
-    idx = starts[:, :, None] + np.arange(nper)[None, None, :]
-    frames = segments[np.arange(n_rev)[:, None, None], idx]
-    frames = frames - frames.mean(axis=-1, keepdims=True)
-    # two real stacked products (n_rev, n_time, nper) @ (nper, n_freq).  The complex one
-    # they replace was slower and, at low speeds (nper ~ 170), took OpenBLAS's threaded
-    # path: 18 ms per call measured on the 2 loaded cores, against 0.1 ms for these
-    re, im = frames @ basis[0], frames @ basis[1]
-    spec = re * re + im * im                      # |X|^2, (n_rev, n_time, n_freq)
+    spec = _frame_power(segments, te - pre_deg / 360.0 * t_rev * fs,
+                        te + post_deg / 360.0 * t_rev * fs, n_time, nper, basis)
     if floor_deg is not None:
-        f0, f1 = floor_deg
-        fa = te + f0 / 360.0 * t_rev * fs
-        fb = np.maximum(te + f1 / 360.0 * t_rev * fs - nper, fa)
-        fst = np.round(fa[:, None] + (fb - fa)[:, None] * np.linspace(0, 1, FLOOR_FRAMES)[None, :])
-        fst = np.clip(fst.astype(int), 0, L - nper)
-        fr = segments[np.arange(n_rev)[:, None, None], fst[:, :, None] + np.arange(nper)[None, None, :]]
-        fr = fr - fr.mean(axis=-1, keepdims=True)
-        fre, fim = fr @ basis[0], fr @ basis[1]
-        floor = np.mean(fre * fre + fim * fim, axis=(0, 1))     # (n_freq,), the run's floor
+        fp = _frame_power(segments, te + floor_deg[0] / 360.0 * t_rev * fs,
+                          te + floor_deg[1] / 360.0 * t_rev * fs, FLOOR_FRAMES, nper, basis)
+        floor = np.mean(fp, axis=(0, 1))          # (n_freq,), the run's floor
         spec = np.maximum(spec - floor, FLOOR_KEEP * floor)
     return np.log10(spec + 1e-12).transpose(0, 2, 1)
 
