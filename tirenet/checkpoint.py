@@ -27,7 +27,7 @@ CHECKPOINTS_DIR = Path(__file__).resolve().parent.parent / "checkpoints"
 DEFAULT_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_v4"
 """The shipped road-surface CNN: the default of ``tirenet bench classifier|fusion`` and CMBS-v0."""
 
-PAPER5_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_paper5_v1"
+PAPER5_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_paper5_v2"
 """The shipped CNN on the paper's five surfaces only (its own problem; in the report)."""
 
 CARD_FORMAT = "tirenet-checkpoint"

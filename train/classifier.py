@@ -3,7 +3,7 @@
 Usage::
 
     python -m train.classifier --data rig.h5 --name my_cnn            # a rig file (yours or simulated)
-    python -m train.classifier --simulate --name cnn_surface_v4 --seed 0 --runs-per-class 200   # the shipped checkpoint
+    python -m train.classifier --simulate --name cnn_surface_v4 --seed 0 --runs-per-class 200   # the shipped 7-class checkpoint
     python -m train.classifier --simulate --dry-run                    # tiny smoke run (CI)
 
 Writes ``checkpoints/<name>/``: ``model.safetensors``, ``model.onnx`` (checked
@@ -17,6 +17,11 @@ validation split is held out **by run**, never by revolution (revolutions of
 one run share their conditions and nuisance draw); it selects the epoch (early
 stopping), so the card's ``cnn_selection_accuracy*`` is optimistic: the held-out
 figures are those of ``tirenet bench classifier`` on freshly simulated runs.
+The card records the operating ranges the training runs span (``data.ranges``), so
+the bench can tell which of its sets are really held out for the checkpoint.
+``--augment-noise MG`` adds one copy of each training run with extra white sensor
+noise (density drawn per run from U(0, MG) mg/sqrt(Hz)); it made the CNN more robust
+at low speed, where the texture falls towards the sensor's noise (BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -34,10 +39,12 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from tirenet.classify.dataset import (DEFAULT_CLASSES, DatasetSpec, FeatureSettings,
-                                      load_revolutions, simulate_rig_file)
+from tirenet.classify.dataset import (DEFAULT_CLASSES, DatasetSpec, FeatureSettings, add_sensor_noise,
+                                      load_revolutions, revolutions_from_runs, simulate_rig_file)
 from tirenet.classify.fuzzy import FuzzyClassifier
 from tirenet.classify.onnx_cnn import CARD_FORMAT, CARD_VERSION, OnnxSurfaceClassifier, sha256_file
+from tirenet.sensing.rig import TIRES
+from tirenet.sensing.rigdata import read_rig
 
 PARITY_TOL = 1e-5
 
@@ -72,6 +79,21 @@ def get_args_parser(add_help: bool = True) -> argparse.ArgumentParser:
                    help="--simulate: runs per class")
     p.add_argument("--n-rev", type=int, default=DatasetSpec.n_rev, help="--simulate: revolutions per run")
     p.add_argument("--data-seed", type=int, default=None, help="--simulate: seed (default: --seed)")
+    p.add_argument("--speed-kmh", type=float, nargs=2, metavar=("LO", "HI"), default=DatasetSpec.speed_kmh,
+                   help="--simulate: uniform speed range [km/h] (default %(default)s; the bench's "
+                        "held-out sets lie outside it)")
+    p.add_argument("--fz-n", type=float, nargs=2, metavar=("LO", "HI"), default=DatasetSpec.fz_n,
+                   help="--simulate: uniform wheel-load range [N] (default %(default)s)")
+    p.add_argument("--pressure-bar", type=float, nargs=2, metavar=("LO", "HI"),
+                   default=DatasetSpec.pressure_bar,
+                   help="--simulate: uniform inflation-pressure range [bar] (default %(default)s)")
+    p.add_argument("--tire", default=DatasetSpec.tire, choices=sorted(TIRES),
+                   help="--simulate: tire size (default %(default)s)")
+    p.add_argument("--augment-noise", type=float, default=0.0, metavar="MG",
+                   help="add one copy of every training run with extra white sensor noise of "
+                        "density U(0, MG) mg/sqrt(Hz) (robustness to a noisier sensor and to the "
+                        "lower texture-to-noise ratio at low speed; validation runs are never "
+                        "augmented; default 0: off)")
     p.add_argument("--epochs", type=int, default=60)
     p.add_argument("--batch-size", type=int, default=128)
     p.add_argument("--lr", type=float, default=3e-3)
@@ -103,6 +125,8 @@ def main(args: argparse.Namespace) -> dict:
     from tirenet.classify.cnn import TrainConfig, count_parameters, export_onnx, train_cnn
 
     t_start = time.perf_counter()
+    if args.augment_noise < 0 or not np.isfinite(args.augment_noise):
+        raise SystemExit(f"error: --augment-noise must be >= 0 mg/sqrt(Hz), got {args.augment_noise}")
     out_root = Path(args.out_dir)
     if args.dry_run and args.out_dir == "checkpoints":
         out_root = Path(tempfile.mkdtemp(prefix="tirenet_dry_run_"))
@@ -117,6 +141,8 @@ def main(args: argparse.Namespace) -> dict:
             n_rev=8 if args.dry_run else args.n_rev,
             high_slip_fraction=0.25 if args.dry_run else DatasetSpec.high_slip_fraction,
             seed=args.seed if args.data_seed is None else args.data_seed,
+            speed_kmh=tuple(args.speed_kmh), fz_n=tuple(args.fz_n),
+            pressure_bar=tuple(args.pressure_bar), tire=args.tire,
         )
         data_path = Path(tempfile.mkdtemp(prefix="tirenet_rig_")) / "rig_train.h5"
         simulate_rig_file(data_spec, data_path, progress=lambda it: tqdm(it, desc="simulate runs"))
@@ -145,10 +171,25 @@ def main(args: argparse.Namespace) -> dict:
     tr = ~val
     low = ds.low_slip()
 
+    spec, side = ds.cnn_inputs()
+    spec_tr, side_tr, y_tr = spec[tr], side[tr], y[tr]
+    n_aug = 0
+    if args.augment_noise > 0:
+        train_ids = set(ds.run_ids[tr])
+        src = [r for r in read_rig(data_path) if r.run_id in train_ids]
+        rng_aug = np.random.default_rng([args.seed, 7])
+        aug = add_sensor_noise(src, rng_aug.uniform(0.0, args.augment_noise, len(src)), rng_aug,
+                               suffix="+noise")
+        ds_aug = revolutions_from_runs(aug, classes, progress=lambda it: tqdm(it, desc="augment runs"),
+                                       features=features)
+        s_aug, c_aug = ds_aug.cnn_inputs()
+        spec_tr, side_tr = np.concatenate([spec_tr, s_aug]), np.concatenate([side_tr, c_aug])
+        y_tr = np.concatenate([y_tr, [classes.index(c) for c in ds_aug.labels]])
+        n_aug = len(ds_aug)
+
     cfg = TrainConfig(epochs=2 if args.dry_run else args.epochs, batch_size=args.batch_size,
                       lr=args.lr, seed=args.seed, threads=args.threads)
-    spec, side = ds.cnn_inputs()
-    wrapper, hist = train_cnn(spec[tr], side[tr], y[tr], spec[val], side[val], y[val], len(classes), cfg,
+    wrapper, hist = train_cnn(spec_tr, side_tr, y_tr, spec[val], side[val], y[val], len(classes), cfg,
                               progress=lambda it: tqdm(it, desc="train CNN"))
 
     # fuzzy classifier on the same training runs, low slip only (the paper's use)
@@ -186,6 +227,7 @@ def main(args: argparse.Namespace) -> dict:
     metrics = {
         "val_revolutions": int(val.sum()),
         "train_revolutions": int(tr.sum()),
+        "augmented_revolutions": n_aug,
         "val_runs": int(len(np.unique(ds.run_ids[val]))),
         # the epoch is chosen on these runs (early stopping): an optimistic figure; the
         # held-out figures are `tirenet bench classifier`'s, on freshly simulated runs
@@ -210,7 +252,9 @@ def main(args: argparse.Namespace) -> dict:
         "command": "python -m train.classifier " + " ".join(shlex.quote(a) for a in args._argv),
         "seed": args.seed,
         "data": {"path": str(data_path) if not args.simulate else "(simulated, see spec)",
-                 "sha256": data_hash, "spec": asdict(data_spec) if data_spec else None},
+                 "sha256": data_hash, "spec": asdict(data_spec) if data_spec else None,
+                 # what the training runs span (read by `tirenet bench classifier`)
+                 "ranges": ds.subset(tr).operating_ranges()},
         "classes": classes,
         "features": {"spectrogram_shape": list(ds.spectrogram.shape[1:]),
                      "conditions": list(features.side_names),

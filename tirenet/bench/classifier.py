@@ -8,6 +8,9 @@ training runs), fresh runs are simulated with seeds the training never saw:
 - ``held-out low speed``: 20-40 km/h, 5-6.5 kN;
 - ``second tire``: 255/55R19 at 40-100 km/h, 4-7 kN;
 
+(the three sets after the first are held out for the shipped checkpoints; for any
+checkpoint, a set that its card's training ranges cover, see :func:`is_held_out`, is
+marked "not held out" and left out of the targets and the pooled confusions),
 each once under free rolling / low slip (|slip ratio| < 3 %, |slip angle| < 1 deg)
 and once at high slip (5-15 % slip ratio or 3-6 deg slip angle). Accuracy is per
 revolution over all the checkpoint's classes; confusion matrices and the per-class
@@ -27,7 +30,6 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Callable, Iterable
 
@@ -37,13 +39,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from tirenet.classify.dataset import (PAPER_CLASSES, DatasetSpec, revolutions_from_runs,  # noqa: E402
-                                      simulate_runs)
+from tirenet.classify.dataset import (PAPER_CLASSES, DatasetSpec, add_sensor_noise,  # noqa: E402
+                                      revolutions_from_runs, simulate_runs)
 from tirenet.classify.fuzzy import FuzzyClassifier  # noqa: E402
 from tirenet.classify.onnx_cnn import OnnxSurfaceClassifier  # noqa: E402
 from tirenet.sensing.dsp import process_run  # noqa: E402
+from tirenet.tire.surfaces import get_surface  # noqa: E402
 
-__all__ = ["HELD_OUT_SETS", "TARGETS", "run_classifier_bench", "format_classifier", "plot_confusions"]
+__all__ = ["HELD_OUT_SETS", "TARGETS", "run_classifier_bench", "format_classifier", "plot_confusions",
+           "training_ranges", "is_held_out", "mu_overestimate_rate"]
 
 HELD_OUT_SETS = {
     "train-like": {},
@@ -59,6 +63,42 @@ TARGETS = {"cnn_low": 0.97, "cnn_high": 0.90, "fuzzy_low": 0.85, "dsp_cnn_ms": 2
 NOISE_LEVELS_MG = (0.0, 20.0, 60.0)  # extra sensor noise density [mg/sqrt(Hz)] on top of the simulator's 5
 
 
+def training_ranges(card: dict) -> dict | None:
+    """The operating ranges a checkpoint was trained on, from its card.
+
+    ``card["data"]["ranges"]`` (written since session 5 from the training revolutions)
+    or, on older cards of simulated data, the ranges of ``card["data"]["spec"]``; None
+    when the card records neither (a user's rig file before ranges were recorded).
+    """
+    data = card.get("data") or {}
+    if data.get("ranges"):
+        return data["ranges"]
+    spec = data.get("spec")
+    if spec:
+        return {"speed_kmh": list(spec["speed_kmh"]), "fz_n": list(spec["fz_n"]),
+                "pressure_bar": list(spec["pressure_bar"]), "tires": [spec["tire"]]}
+    return None
+
+
+def is_held_out(set_kwargs: dict, ranges: dict | None) -> bool | None:
+    """Whether a bench set lies outside the training ranges (None: ranges unknown).
+
+    A set is held out when its tire was not trained on, or its speed or its load range
+    does not overlap the training range (touching at one end counts as outside).
+    Pressure is not used: the held-out sets widen it on purpose, inside and outside.
+    """
+    if ranges is None:
+        return None
+    spec = DatasetSpec(**set_kwargs)
+    if spec.tire not in ranges["tires"]:
+        return True
+
+    def overlap(a, b):
+        return min(a[1], b[1]) - max(a[0], b[0]) > 0.0
+
+    return not (overlap(spec.speed_kmh, ranges["speed_kmh"]) and overlap(spec.fz_n, ranges["fz_n"]))
+
+
 def _confusion(y_true: np.ndarray, y_pred: np.ndarray, classes: list[str]) -> np.ndarray:
     k = len(classes)
     idx = {c: i for i, c in enumerate(classes)}
@@ -68,16 +108,23 @@ def _confusion(y_true: np.ndarray, y_pred: np.ndarray, classes: list[str]) -> np
     return m
 
 
-def _with_noise(runs, density_mg: float, rng: np.random.Generator):
-    if density_mg <= 0:
-        return runs
-    out = []
-    for r in runs:
-        rms = density_mg * 1e-3 * 9.81 * np.sqrt(r.fs_hz / 2)
-        out.append(replace(r, radial=(r.radial + rms * rng.standard_normal(r.radial.size)).astype(np.float32),
-                           circumferential=(r.circumferential + rms * rng.standard_normal(r.radial.size)
-                                            ).astype(np.float32)))
-    return out
+MU_OVER_MARGIN = 0.2
+"""A confusion is counted as dangerous when the predicted surface's nominal peak friction
+exceeds the true surface's by more than this (e.g. packed snow 0.3 taken for smooth asphalt
+0.9, wet asphalt 0.7 for regular 1.0): a controller would brake or steer for grip the road
+does not have. Catalogue values, :data:`tirenet.tire.surfaces.SURFACES`."""
+
+
+def mu_overestimate_rate(confusion: np.ndarray, classes: list[str],
+                         margin: float = MU_OVER_MARGIN) -> float:
+    """Fraction of revolutions whose predicted surface's ``mu_peak`` exceeds the truth's by > ``margin``.
+
+    ``confusion[i, j]`` counts true class ``i`` predicted as ``j`` (:func:`_confusion`).
+    """
+    mu = np.array([get_surface(c).mu_peak for c in classes])
+    bad = (mu[None, :] - mu[:, None]) > margin + 1e-9  # 0.9 - 0.7 is not "more than 0.2"
+    m = np.asarray(confusion, dtype=float)
+    return float(m[bad].sum() / m.sum()) if m.sum() else float("nan")
 
 
 def _windowed(p: np.ndarray, run_ids: np.ndarray, k: int = 3) -> np.ndarray:
@@ -100,6 +147,8 @@ def run_classifier_bench(checkpoint: str | Path, *, runs_per_class: int = 30, n_
     cnn = OnnxSurfaceClassifier(ckpt)
     fuzzy = FuzzyClassifier.load_json(ckpt / cnn.card["files"]["fuzzy"])
     classes = list(cnn.classes)
+    ranges = training_ranges(cnn.card)
+    held_out = {name: is_held_out(kw, ranges) for name, kw in HELD_OUT_SETS.items() if name != "train-like"}
     acc: dict = {}
     pooled: dict = {}
     speed_rows = []
@@ -128,6 +177,8 @@ def run_classifier_bench(checkpoint: str | Path, *, runs_per_class: int = 30, n_
             acc[f"{name}/{slip}"].update(cnn_paper5=float(np.mean(p_cnn[paper] == ds.labels[paper])),
                                          fuzzy_paper5=float(np.mean(p_fz[paper] == ds.labels[paper])))
         if name != "train-like":
+            acc[f"{name}/{slip}"]["held_out"] = held_out[name]
+        if name != "train-like" and held_out[name] is not False:
             for clf, pred in (("cnn", p_cnn), ("fuzzy", p_fz)):
                 m = _confusion(ds.labels, pred, classes)
                 key = f"{clf}/{slip}"
@@ -150,7 +201,7 @@ def run_classifier_bench(checkpoint: str | Path, *, runs_per_class: int = 30, n_
                                              n_rev=n_rev, high_slip_fraction=0.0, seed=seed + 50))
     by_noise = []
     for dens in NOISE_LEVELS_MG:
-        ds = revolutions_from_runs(_with_noise(base_runs, dens, rng), classes, features=cnn.features)
+        ds = revolutions_from_runs(add_sensor_noise(base_runs, dens, rng), classes, features=cnn.features)
         by_noise.append({"extra_noise_mg_per_rthz": dens,
                          "cnn": float(np.mean(cnn.predict(ds) == ds.labels)),
                          "fuzzy": float(np.mean(fuzzy.predict(ds.fuzzy_table()) == ds.labels))})
@@ -159,21 +210,26 @@ def run_classifier_bench(checkpoint: str | Path, *, runs_per_class: int = 30, n_
     # CPU time of this process too: on a shared machine the wall clock also counts other jobs
     costs["sim_x_realtime_cpu"] = dur / cpu_sim if cpu_sim > 0 else float("nan")
     costs["load_average_1min"] = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    held = [k for k in acc if not k.startswith("train-like")]
+    # the targets are on held-out conditions: sets inside the training ranges do not count
+    held = [k for k in acc if not k.startswith("train-like") and acc[k]["held_out"] is not False]
+    worst = lambda key, slip: min((acc[k][key] for k in held if k.endswith(slip)), default=None)  # noqa: E731
     summary = {
-        "cnn_low_min": min(acc[k]["cnn"] for k in held if k.endswith("/low")),
-        "cnn_high_min": min(acc[k]["cnn"] for k in held if k.endswith("/high")),
-        "fuzzy_low_min": min(acc[k]["fuzzy"] for k in held if k.endswith("/low")),
-        "fuzzy_high_min": min(acc[k]["fuzzy"] for k in held if k.endswith("/high")),
+        "cnn_low_min": worst("cnn", "/low"),
+        "cnn_high_min": worst("cnn", "/high"),
+        "fuzzy_low_min": worst("fuzzy", "/low"),
+        "fuzzy_high_min": worst("fuzzy", "/high"),
+        "training_ranges": ranges,
+        "sets_not_held_out": sorted(n for n, h in held_out.items() if h is False),
     }
-    if all("fuzzy_paper5" in acc[k] for k in held):
+    if held and all("fuzzy_paper5" in acc[k] for k in held):
         summary["fuzzy_paper5_low_min"] = min(acc[k]["fuzzy_paper5"] for k in held if k.endswith("/low"))
         summary["cnn_paper5_low_min"] = min(acc[k]["cnn_paper5"] for k in held if k.endswith("/low"))
+    mu_over = {k: mu_overestimate_rate(m, classes) for k, m in pooled.items()}
     per_class = {k: {c: (float(m[i, i] / m[i].sum()) if m[i].sum() else None)
                      for i, c in enumerate(classes)} for k, m in pooled.items()}
     return {"checkpoint": str(ckpt), "classes": classes, "accuracy": acc, "summary": summary,
             "targets": TARGETS, "confusion": {k: v.tolist() for k, v in pooled.items()},
-            "per_class": per_class, "features": cnn.features.to_dict(),
+            "per_class": per_class, "mu_overestimate": mu_over, "features": cnn.features.to_dict(),
             "by_speed": by_speed, "by_noise": by_noise, "costs": costs,
             "card_metrics": cnn.card["metrics"]}
 
@@ -214,24 +270,33 @@ def format_classifier(res: dict) -> str:
              "|---|---|---|---|---|---|"]
     for k, v in res["accuracy"].items():
         name, slip = k.split("/")
+        if v.get("held_out") is False:
+            name += " (inside the training ranges: not held out)"
         lines.append(f"| {name} | {slip} | {100 * v['cnn']:.1f} % | {100 * v['fuzzy']:.1f} % | "
                      f"{100 * v['cnn_3rev']:.1f} % | {v['revolutions']} |")
     s, c = res["summary"], res["costs"]
     ok = lambda b: "yes" if b else "NO"  # noqa: E731
+
+    def acc_row(label: str, key: str, target: str | None) -> str:
+        v = s.get(key)
+        if v is None:
+            return f"| {label} | no held-out set | - | - |"
+        if target is None:
+            return f"| {label} | {100 * v:.1f} % | (drop shown) | - |"
+        return f"| {label} | {100 * v:.1f} % | >= {100 * t[target]:.0f} % | {ok(v >= t[target])} |"
+
     lines += [
         "",
         "| target (held-out conditions) | measured | target | met |",
         "|---|---|---|---|",
-        f"| CNN, low slip (worst set) | {100 * s['cnn_low_min']:.1f} % | >= {100 * t['cnn_low']:.0f} % | {ok(s['cnn_low_min'] >= t['cnn_low'])} |",
-        f"| CNN, high slip (worst set) | {100 * s['cnn_high_min']:.1f} % | >= {100 * t['cnn_high']:.0f} % | {ok(s['cnn_high_min'] >= t['cnn_high'])} |",
-        f"| fuzzy, low slip (worst set) | {100 * s['fuzzy_low_min']:.1f} % | >= {100 * t['fuzzy_low']:.0f} % | {ok(s['fuzzy_low_min'] >= t['fuzzy_low'])} |",
-        f"| fuzzy, high slip (worst set) | {100 * s['fuzzy_high_min']:.1f} % | (drop shown) | - |",
-        *([f"| fuzzy, low slip, the paper's five surfaces only (worst set) | "
-           f"{100 * s['fuzzy_paper5_low_min']:.1f} % | >= {100 * t['fuzzy_low']:.0f} % | "
-           f"{ok(s['fuzzy_paper5_low_min'] >= t['fuzzy_low'])} |",
-           f"| CNN, low slip, the paper's five surfaces only (worst set) | "
-           f"{100 * s['cnn_paper5_low_min']:.1f} % | >= {100 * t['cnn_low']:.0f} % | "
-           f"{ok(s['cnn_paper5_low_min'] >= t['cnn_low'])} |"] if "fuzzy_paper5_low_min" in s else []),
+        acc_row("CNN, low slip (worst set)", "cnn_low_min", "cnn_low"),
+        acc_row("CNN, high slip (worst set)", "cnn_high_min", "cnn_high"),
+        acc_row("fuzzy, low slip (worst set)", "fuzzy_low_min", "fuzzy_low"),
+        acc_row("fuzzy, high slip (worst set)", "fuzzy_high_min", None),
+        *([acc_row("fuzzy, low slip, the paper's five surfaces only (worst set)", "fuzzy_paper5_low_min",
+                   "fuzzy_low"),
+           acc_row("CNN, low slip, the paper's five surfaces only (worst set)", "cnn_paper5_low_min",
+                   "cnn_low")] if "fuzzy_paper5_low_min" in s else []),
         f"| DSP + CNN (ONNX, 1 thread) per revolution | {c['dsp_cnn_ms_per_rev']:.2f} ms | <= {t['dsp_cnn_ms']:.0f} ms | {ok(c['dsp_cnn_ms_per_rev'] <= t['dsp_cnn_ms'])} |",
         f"| fuzzy per revolution | {c['fuzzy_ms_per_rev']:.3f} ms | <= {t['fuzzy_ms']} ms | {ok(c['fuzzy_ms_per_rev'] <= t['fuzzy_ms'])} |",
         f"| simulator speed | {c['sim_x_realtime']:.0f}x real time (wall clock) | >= {t['sim_x_realtime']:.0f}x | {ok(c['sim_x_realtime'] >= t['sim_x_realtime'])} |",
@@ -247,6 +312,18 @@ def format_classifier(res: dict) -> str:
         + ", ".join(f"+{b['extra_noise_mg_per_rthz']:.0f} mg/sqrt(Hz): CNN {100 * b['cnn']:.0f} % / "
                     f"fuzzy {100 * b['fuzzy']:.0f} %" for b in res["by_noise"]),
     ]
+    if res.get("mu_overestimate"):
+        mo = res["mu_overestimate"]
+        lines += ["", f"Dangerous errors (held-out sets pooled): predicted surface's peak friction above "
+                  f"the true one's by more than {MU_OVER_MARGIN} in "
+                  + ", ".join(f"{k.replace('/', ' ')} slip {100 * v:.1f} %" for k, v in mo.items())
+                  + " of revolutions."]
+    if s.get("sets_not_held_out"):
+        lines += ["", "Not held out for this checkpoint (its training ranges "
+                  f"{s['training_ranges']} cover them), so left out of the targets and the "
+                  "pooled confusions: " + ", ".join(s["sets_not_held_out"]) + "."]
+    elif s.get("training_ranges") is None:
+        lines += ["", "The card records no training ranges: the sets are assumed held out."]
     if res.get("per_class"):
         keys = [k for k in ("cnn/low", "cnn/high", "fuzzy/low", "fuzzy/high") if k in res["per_class"]]
         lines += ["", "Per class (held-out sets pooled, recall):", "",
@@ -263,6 +340,10 @@ def plot_confusions(res: dict, out_dir: Path) -> list[Path]:
     short = [c.replace("_asphalt", "").replace("_", " ") for c in classes]
     fig, axes = plt.subplots(1, 4, figsize=(18, 4.6))
     for ax, key in zip(axes, ("cnn/low", "cnn/high", "fuzzy/low", "fuzzy/high")):
+        if key not in res["confusion"]:
+            ax.set_axis_off()
+            ax.set_title(f"{key}: no held-out set")
+            continue
         m = np.asarray(res["confusion"][key], dtype=float)
         norm = m / np.maximum(m.sum(axis=1, keepdims=True), 1)
         ax.imshow(norm, vmin=0, vmax=1, cmap="Blues")

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
@@ -32,7 +32,7 @@ import numpy as np
 
 from tirenet.sensing.dsp import (SPEC_FRAME_M, SPEC_MAX_CPM, SPECTROGRAM_DOMAINS,
                                   TEXTURE_SPEED_EXP, process_run)
-from tirenet.sensing.rig import TIRES, RunConditions, simulate_run
+from tirenet.sensing.rig import G, TIRES, RunConditions, simulate_run
 from tirenet.sensing.rigdata import RigRun, read_rig, write_rig
 from tirenet.tire.surfaces import PAPER_SURFACES, get_surface
 
@@ -48,6 +48,7 @@ __all__ = [
     "simulate_runs",
     "load_revolutions",
     "revolutions_from_runs",
+    "add_sensor_noise",
     "condition_vector",
     "cnn_inputs",
     "LEVEL_NAMES",
@@ -301,6 +302,10 @@ class DatasetSpec:
             raise ValueError("runs_per_class must be >= 1 and n_rev >= 3")
         if not 0.0 <= self.high_slip_fraction <= 1.0:
             raise ValueError("high_slip_fraction must lie in [0, 1]")
+        for name in ("speed_kmh", "fz_n", "pressure_bar"):
+            lo, hi = getattr(self, name)
+            if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo <= hi):
+                raise ValueError(f"{name} must be a range 0 < lo <= hi, got ({lo}, {hi})")
 
 
 def _draw_slip(rng: np.random.Generator, high: bool) -> tuple[float, float]:
@@ -412,10 +417,63 @@ class RevolutionDataset:
         """The column table the fuzzy classifier takes (levels + conditions)."""
         return {**self.levels, **self.meta}
 
+    def operating_ranges(self) -> dict:
+        """The operating conditions these revolutions span (JSON-ready).
+
+        Returns ``{"speed_kmh": [lo, hi], "fz_n": [lo, hi], "pressure_bar": [lo, hi],
+        "tires": [...]}``; the training entry point writes it on the checkpoint's card so
+        that ``tirenet bench classifier`` can tell which of its sets are really held out.
+        """
+        if len(self) == 0:
+            raise ValueError("no revolutions: no operating ranges")
+        out = {}
+        for key, col, scale in (("speed_kmh", "speed_mps", 3.6), ("fz_n", "fz_n", 1.0),
+                                ("pressure_bar", "pressure_pa", 1e-5)):
+            v = self.meta[col] * scale
+            out[key] = [round(float(v.min()), 3), round(float(v.max()), 3)]
+        out["tires"] = sorted({str(t) for t in self.tire_ids})
+        return out
+
     def low_slip(self, slip_ratio_max: float = 0.03, slip_angle_max_deg: float = 1.0) -> np.ndarray:
         """Mask of low-slip revolutions (|slip ratio| < 3 %, |slip angle| < 1 deg by default)."""
         return (np.abs(self.meta["slip_ratio"]) < slip_ratio_max) & (
             np.abs(np.degrees(self.meta["slip_angle_rad"])) < slip_angle_max_deg)
+
+
+def add_sensor_noise(runs: Sequence[RigRun], density_mg, rng: np.random.Generator, *,
+                     suffix: str = "") -> list[RigRun]:
+    """Copies of ``runs`` with extra white sensor noise on both channels.
+
+    Parameters
+    ----------
+    runs : sequence of RigRun
+    density_mg : float or array_like, shape (len(runs),)
+        Noise density [mg/sqrt(Hz)] (1 mg = 9.80665e-3 m/s^2), one for all runs or one per run;
+        white up to the Nyquist frequency, so its rms is ``density * sqrt(fs / 2)``. Added
+        on top of what the recording holds (the simulator's own sensor noise is
+        :data:`tirenet.sensing.rig.NOISE_DENSITY`).
+    rng : numpy.random.Generator
+    suffix : str
+        Appended to each copy's ``run_id`` (keeps augmented copies apart from their source).
+
+    Returns
+    -------
+    list of RigRun
+        Runs with a density <= 0 are returned unchanged (same object, or renamed copy).
+    """
+    dens = np.broadcast_to(np.asarray(density_mg, dtype=float), (len(runs),))
+    if not np.all(np.isfinite(dens)):
+        raise ValueError("noise densities must be finite")
+    out = []
+    for r, d in zip(runs, dens):
+        new = {"run_id": r.run_id + suffix} if suffix else {}
+        if d > 0:
+            rms = d * 1e-3 * G * np.sqrt(r.fs_hz / 2)
+            new["radial"] = (r.radial + rms * rng.standard_normal(r.radial.size)).astype(np.float32)
+            new["circumferential"] = (r.circumferential + rms * rng.standard_normal(r.radial.size)
+                                      ).astype(np.float32)
+        out.append(replace(r, **new) if new else r)
+    return out
 
 
 def revolutions_from_runs(runs: Sequence[RigRun], classes: Sequence[str] | None = None,
