@@ -112,7 +112,7 @@ def test_report_classifier_section_benches_both_shipped_checkpoints(tmp_path):
 
     assert main(["reproduce", "--quick", "--only", "classifier", "--out", str(tmp_path)]) in (0, None)
     text = (tmp_path / "README.md").read_text()
-    assert "cnn_surface_v4" in text and "cnn_surface_paper5_v2" in text
+    assert "cnn_surface_v5" in text and "cnn_surface_paper5_v3" in text
     assert text.count("| conditions | slip | CNN | fuzzy |") == 2
     for sub in (tmp_path, tmp_path / "classifier_paper5"):
         assert (sub / "classifier.json").is_file() and (sub / "classifier_confusion.png").is_file()

@@ -32,7 +32,9 @@ def test_dry_run_writes_a_complete_checkpoint(ckpt):
 
     assert card["classes"] == list(DEFAULT_CLASSES)  # the paper's five + packed snow and ice
     feats = FeatureSettings.from_dict(card["features"]["settings"])
-    assert feats == FeatureSettings() and feats.spectrogram_domain == "distance"
+    # the trainer's defaults: the dataclass's (what old cards mean) with the levels'
+    # noise floor taken out
+    assert feats == FeatureSettings(level_noise_floor=True) and feats.spectrogram_domain == "distance"
     assert card["features"]["conditions"] == list(feats.side_names)
 
 
@@ -176,7 +178,7 @@ def test_dry_run_with_the_noise_floor_records_it_and_the_runtime_applies_it(tmp_
     cli(["--simulate", "--dry-run", "--name", "nf", "--out-dir", str(tmp_path), "--seed", "1",
          "--noise-floor"])
     clf = OnnxSurfaceClassifier(tmp_path / "nf")
-    assert clf.features == FeatureSettings(spec_noise_floor=True)
+    assert clf.features == FeatureSettings(spec_noise_floor=True, level_noise_floor=True)
     run, _ = simulate_run(RunConditions("regular_asphalt", 25 / 3.6), np.random.default_rng(2), n_rev=6)
     inputs, res = clf.inputs_from_run(run.radial, run.circumferential, run.fs_hz,
                                       speed_mps=run.meta.speed_mps)
@@ -192,3 +194,22 @@ def test_dry_run_with_the_noise_floor_records_it_and_the_runtime_applies_it(tmp_
         clf.predict_proba({**inputs, "settings": FeatureSettings()})
     with pytest.raises(ValueError, match="raw"):
         FeatureSettings(spec_noise_floor=True, spectrogram_source="residual")
+
+
+def test_dry_run_without_the_level_noise_floor_keeps_the_plain_levels(tmp_path):
+    """``--no-level-noise-floor``: the settings of checkpoints before it, plain level inputs
+    for both classifiers (the fuzzy rules name them)."""
+    from tirenet.classify.dataset import FeatureSettings
+    from tirenet.classify.fuzzy import DEFAULT_INPUTS, FuzzyClassifier
+    from train.classifier import cli
+
+    cli(["--simulate", "--dry-run", "--name", "plain", "--out-dir", str(tmp_path), "--seed", "1",
+         "--classes", "wet_asphalt", "gravel", "--no-level-noise-floor"])
+    clf = OnnxSurfaceClassifier(tmp_path / "plain")
+    assert clf.features == FeatureSettings()
+    fz = FuzzyClassifier.load_json(tmp_path / "plain" / "fuzzy.json")
+    assert tuple(fz.rules.inputs) == DEFAULT_INPUTS
+    cli(["--simulate", "--dry-run", "--name", "lnf", "--out-dir", str(tmp_path), "--seed", "1",
+         "--classes", "wet_asphalt", "gravel"])
+    fz = FuzzyClassifier.load_json(tmp_path / "lnf" / "fuzzy.json")
+    assert tuple(fz.rules.inputs) == FeatureSettings(level_noise_floor=True).fuzzy_inputs

@@ -193,3 +193,46 @@ def test_pre_leading_window_sees_the_water_wedge():
     rise_lead = med("wet_asphalt", "c_top_lead_n") / med("regular_asphalt", "c_top_lead_n")
     rise_pre = med("wet_asphalt", "c_top_n") / med("regular_asphalt", "c_top_n")
     assert rise_lead > rise_pre > 0
+
+
+def test_level_noise_floor_takes_added_sensor_noise_out_of_the_band_levels():
+    """``level_noise_floor``: on a slow smooth-asphalt run, where the sensor noise is a large
+    part of the high band, extra white noise raises the plain level a lot and the
+    compensated one much less; without the option there are no ``*_nf``/``*_tf`` levels."""
+    from tirenet.classify.dataset import add_sensor_noise
+
+    cond = RunConditions("smooth_asphalt", 30 / 3.6, 5500.0, 2.3e5)
+    run, _ = simulate_run(cond, np.random.default_rng(3), n_rev=10)
+    noisy = add_sensor_noise([run], 15.0, np.random.default_rng(1))[0]
+    kw = dict(speed_mps=cond.speed_mps, level_noise_floor=True)
+    clean = process_run(run.radial, run.circumferential, run.fs_hz, **kw)
+    dirty = process_run(noisy.radial, noisy.circumferential, run.fs_hz, **kw)
+    assert clean.n_accepted >= 6 and dirty.n_accepted >= 6
+    for band in ("c_high", "r_high"):
+        rise_plain = np.median(dirty.levels[f"{band}_n"]) / np.median(clean.levels[f"{band}_n"])
+        rise_comp = np.median(dirty.levels[f"{band}_nf"]) / np.median(clean.levels[f"{band}_nf"])
+        assert rise_plain > 1.5, band          # the noise dominates the plain level
+        assert abs(np.log(rise_comp)) < 0.5 * np.log(rise_plain), band
+        assert np.all(clean.levels[f"{band}_tf"] > 0)
+    plain = process_run(run.radial, run.circumferential, run.fs_hz, speed_mps=cond.speed_mps)
+    assert not any(k.endswith(("_nf", "_tf")) for k in plain.levels)
+    assert "c_low_nf" not in clean.levels   # the low band's quiet region is not noise
+
+
+def test_feature_settings_route_the_compensated_levels_to_both_classifiers():
+    from tirenet.classify.dataset import FeatureSettings
+    from tirenet.classify.fuzzy import DEFAULT_INPUTS
+
+    on = FeatureSettings(level_noise_floor=True)
+    off = FeatureSettings()
+    # the high and top bands switch to the compensated levels; the low band and the ratios stay
+    assert [a for a, b in zip(on.level_names, off.level_names) if a != b] == [
+        "c_high_tf", "c_top_tf", "r_high_tf", "r_top_tf",
+        "c_high_lead_tf", "c_top_lead_tf", "r_high_lead_tf", "r_top_lead_tf"]
+    assert on.fuzzy_inputs == tuple(n if "_low" in n else n + "f" for n in DEFAULT_INPUTS)
+    assert on.process_kwargs()["level_noise_floor"] is True
+    assert FeatureSettings().fuzzy_inputs == DEFAULT_INPUTS
+    old_card = {k: v for k, v in FeatureSettings().to_dict().items() if k != "level_noise_floor"}
+    assert FeatureSettings.from_dict(old_card).level_noise_floor is False   # cards before the key
+    with pytest.raises(ValueError, match="level_noise_floor"):
+        FeatureSettings(level_noise_floor=1)

@@ -24,10 +24,10 @@ __all__ = ["CARD_FORMAT", "CheckpointError", "sha256_file", "read_card", "CHECKP
 CHECKPOINTS_DIR = Path(__file__).resolve().parent.parent / "checkpoints"
 """The repository's shipped checkpoints (each folder has a card.json with its command)."""
 
-DEFAULT_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_v4"
+DEFAULT_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_v5"
 """The shipped road-surface CNN: the default of ``tirenet bench classifier|fusion`` and CMBS-v0."""
 
-PAPER5_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_paper5_v2"
+PAPER5_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_paper5_v3"
 """The shipped CNN on the paper's five surfaces only (its own problem; in the report)."""
 
 CARD_FORMAT = "tirenet-checkpoint"

@@ -74,7 +74,7 @@ def _cmd_speed(args: argparse.Namespace) -> int:
 def _cmd_eval_cmbs(args: argparse.Namespace) -> int:
     from tirenet.bench.cmbs import format_cmbs, plot_cmbs, run_cmbs_eval
 
-    res = run_cmbs_eval(seed=args.seed)
+    res = run_cmbs_eval(seed=args.seed, classifier=args.classifier)
     return _emit(res, format_cmbs(res), args.out, "cmbs.json",
                  lambda r, out: plot_cmbs(r, out / "cmbs_paper_scenario.png"))
 
@@ -368,6 +368,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "known; prints impact speeds and writes a gap/speed plot.")
     ec.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     ec.add_argument("--seed", type=int, default=0, help="radar-noise seed (default 0)")
+    ec.add_argument("--classifier", default=None,
+                    help="surface-CNN checkpoint folder for the estimated friction "
+                         "(default: CMBS-v0's, the shipped one)")
     ec.set_defaults(func=_cmd_eval_cmbs)
 
     tire = sub.add_parser("tire", help="tire property files", description="Inspect .tir files.")

@@ -3,7 +3,7 @@
 Usage::
 
     python -m train.classifier --data rig.h5 --name my_cnn            # a rig file (yours or simulated)
-    python -m train.classifier --simulate --name cnn_surface_v4 --seed 0 --runs-per-class 200   # the shipped 7-class checkpoint
+    python -m train.classifier --simulate --name cnn_surface_v5 --seed 0 --runs-per-class 200 --level-noise-floor   # the shipped 7-class checkpoint
     python -m train.classifier --simulate --dry-run                    # tiny smoke run (CI)
 
 Writes ``checkpoints/<name>/``: ``model.safetensors``, ``model.onnx`` (checked
@@ -19,9 +19,12 @@ stopping), so the card's ``cnn_selection_accuracy*`` is optimistic: the held-out
 figures are those of ``tirenet bench classifier`` on freshly simulated runs.
 The card records the operating ranges the training runs span (``data.ranges``), so
 the bench can tell which of its sets are really held out for the checkpoint.
-``--augment-noise MG`` adds one copy of each training run with extra white sensor
-noise (density drawn per run from U(0, MG) mg/sqrt(Hz)); it made the CNN more robust
-at low speed, where the texture falls towards the sensor's noise (BENCHMARKS.md).
+At low speed the texture falls towards the sensor's noise. Two options act on it
+(figures in BENCHMARKS.md): ``--level-noise-floor`` (on by default) takes each run's
+noise floor out of the high-band levels both classifiers read, and ``--augment-noise
+MG`` adds one copy of each training run with extra white sensor noise (density drawn
+per run from U(0, MG) mg/sqrt(Hz)); on seven classes the augmentation cost packed snow,
+so it is off by default.
 """
 
 from __future__ import annotations
@@ -72,6 +75,12 @@ def get_args_parser(add_help: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--noise-floor", action="store_true",
                    help="distance axis: subtract the run's noise floor (measured in the quiet "
                         "quarter revolution before the leading edge) from the spectrogram")
+    p.add_argument("--level-noise-floor", action=argparse.BooleanOptionalAction, default=True,
+                   help="band levels (high and top bands) with the run's noise floor, measured "
+                        "in the quiet quarter revolution before the leading edge, taken out, for "
+                        "the CNN's level inputs and the fuzzy classifier's "
+                        "(FeatureSettings.level_noise_floor; default on, --no-level-noise-floor "
+                        "for the plain levels of checkpoints before it)")
     p.add_argument("--spec-norm-exponent", type=float, default=None,
                    help="spectrogram minus this x log10(centripetal level) (default: 2 for the "
                         "distance axis, 1.75 for the time axis; see FeatureSettings)")
@@ -159,7 +168,8 @@ def main(args: argparse.Namespace) -> dict:
     features = FeatureSettings(**{**base.to_dict(), "spec_norm_exponent": exponent,
                                   "spectrogram_source": source,
                                   "centripetal_input": args.centripetal_input,
-                                  "spec_noise_floor": args.noise_floor})
+                                  "spec_noise_floor": args.noise_floor,
+                                  "level_noise_floor": args.level_noise_floor})
     ds = load_revolutions(data_path, args.classes, progress=lambda it: tqdm(it, desc="process runs"),
                           features=features)
     classes = list(args.classes)
@@ -198,7 +208,7 @@ def main(args: argparse.Namespace) -> dict:
         raise SystemExit(f"error: too few low-slip training revolutions (< 10) for {short}: "
                          "simulate or record more runs")
     fuzzy = FuzzyClassifier.fit({k: v[tr & low] for k, v in ds.fuzzy_table().items()},
-                                ds.labels[tr & low], classes=classes)
+                                ds.labels[tr & low], classes=classes, inputs=features.fuzzy_inputs)
 
     # files
     save_file({k: v.contiguous() for k, v in wrapper.state_dict().items()}, str(folder / "model.safetensors"))

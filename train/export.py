@@ -2,7 +2,7 @@
 
 Usage::
 
-    python -m train.export --checkpoint checkpoints/cnn_surface_v4 [--out model.onnx]
+    python -m train.export --checkpoint checkpoints/cnn_surface_v5 [--out model.onnx]
 
 Loads ``model.safetensors`` (safe format, no pickle) into the architecture the
 card names, exports it (opset 20, dynamic batch), and compares ONNX Runtime with

@@ -35,13 +35,18 @@ SCENARIOS = (("paper mu = 0.25", {"mu_road": PAPER_CMBS["mu_road"]}),
              ("ice", {"surface": "ice"}))
 
 
-def run_cmbs_eval(seed: int = 0) -> dict:
-    """Every scenario x friction mode; returns a JSON-ready dict (traces for the paper case)."""
+def run_cmbs_eval(seed: int = 0, classifier: str | Path | None = None) -> dict:
+    """Every scenario x friction mode; returns a JSON-ready dict (traces for the paper case).
+
+    ``classifier``: the surface-CNN checkpoint folder of the "estimated" mode (default:
+    CMBS-v0's, :data:`tirenet.checkpoint.DEFAULT_SURFACE_CNN`).
+    """
     rows = []
     traces = {}
     for name, cfg in SCENARIOS:
         for mode in ("none", "oracle", "estimated"):
-            env = CMBSEnv(config={**cfg, "friction_info": mode})
+            extra = {"classifier": str(classifier)} if classifier and mode == "estimated" else {}
+            env = CMBSEnv(config={**cfg, "friction_info": mode, **extra})
             info = run_cmbs_episode(env, CMBSController(), seed=seed)
             trace = info.pop("trace")
             if name.startswith("paper"):
@@ -60,6 +65,7 @@ def run_cmbs_eval(seed: int = 0) -> dict:
         "reduction": reduction,
         "reduction_estimated": reduction_est,
         "traces": traces,
+        "classifier": str(classifier) if classifier else None,
     }
 
 

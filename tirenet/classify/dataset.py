@@ -30,7 +30,8 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from tirenet.sensing.dsp import (SPEC_FRAME_M, SPEC_MAX_CPM, SPECTROGRAM_DOMAINS,
+from tirenet.classify.fuzzy import DEFAULT_INPUTS as FUZZY_DEFAULT_INPUTS
+from tirenet.sensing.dsp import (LEVEL_FLOOR_BANDS, SPEC_FRAME_M, SPEC_MAX_CPM, SPECTROGRAM_DOMAINS,
                                   TEXTURE_SPEED_EXP, process_run)
 from tirenet.sensing.rig import G, TIRES, RunConditions, simulate_run
 from tirenet.sensing.rigdata import RigRun, read_rig, write_rig
@@ -62,6 +63,15 @@ PAPER_CLASSES = PAPER_SURFACES
 DEFAULT_CLASSES = PAPER_CLASSES + ("packed_snow", "ice")
 """Default training classes: the paper's five plus packed snow and ice (the winter
 surfaces that friction-aware control needs to recognise, e.g. CMBS-v0's estimated mode)."""
+
+
+def _floor_name(name: str, suffix: str) -> str:
+    """``c_high_t`` -> ``c_high_tf`` for the bands the DSP compensates for the noise floor
+    (:data:`tirenet.sensing.dsp.LEVEL_FLOOR_BANDS`); other names unchanged."""
+    parts = name.split("_")
+    if name.endswith(suffix) and len(parts) >= 3 and parts[1] in LEVEL_FLOOR_BANDS:
+        return name + "f"
+    return name
 
 
 @dataclass(frozen=True)
@@ -100,6 +110,13 @@ class FeatureSettings:
         Distance domain: subtract the run's noise floor, measured in the quiet quarter
         revolution before the leading edge, from the spectrogram's power
         (``floor_deg`` of :func:`tirenet.sensing.dsp.distance_spectrogram`).
+    level_noise_floor : bool
+        Band levels with the run's noise floor taken out (``level_noise_floor`` of
+        :func:`tirenet.sensing.dsp.process_run`): the CNN's level inputs become the
+        ``*_tf`` levels and the fuzzy classifier's the ``*_nf`` ones
+        (:attr:`fuzzy_inputs`), for the bands :data:`tirenet.sensing.dsp.LEVEL_FLOOR_BANDS`. At low speed the texture falls towards the sensor noise,
+        which a plain band level cannot tell from texture. False (the default, and what
+        cards without the key mean) keeps the plain levels.
     """
 
     spectrogram_domain: str = "distance"
@@ -110,11 +127,20 @@ class FeatureSettings:
     lead_levels: bool = True
     centripetal_input: bool = False
     spec_noise_floor: bool = False
+    level_noise_floor: bool = False
 
     @property
     def level_names(self) -> tuple[str, ...]:
         """Band levels given to the CNN (log10 side inputs after the slip inputs)."""
-        return LEVEL_NAMES + (LEAD_LEVEL_NAMES if self.lead_levels else ())
+        names = LEVEL_NAMES + (LEAD_LEVEL_NAMES if self.lead_levels else ())
+        return tuple(_floor_name(n, "_t") for n in names) if self.level_noise_floor else names
+
+    @property
+    def fuzzy_inputs(self) -> tuple[str, ...]:
+        """Level inputs of the fuzzy classifier fitted beside the CNN."""
+        if self.level_noise_floor:
+            return tuple(_floor_name(n, "_n") for n in FUZZY_DEFAULT_INPUTS)
+        return FUZZY_DEFAULT_INPUTS
 
     @property
     def side_names(self) -> tuple[str, ...]:
@@ -137,7 +163,7 @@ class FeatureSettings:
                                               or self.spectrogram_source != "raw"):
             raise ValueError("spec_noise_floor needs spectrogram_domain='distance' and "
                              "spectrogram_source='raw'")
-        for k in ("lead_levels", "centripetal_input", "spec_noise_floor"):
+        for k in ("lead_levels", "centripetal_input", "spec_noise_floor", "level_noise_floor"):
             if not isinstance(getattr(self, k), bool):
                 raise ValueError(f"{k} must be True or False, got {getattr(self, k)!r}")
 
@@ -145,7 +171,8 @@ class FeatureSettings:
         """Keyword arguments of :func:`tirenet.sensing.dsp.process_run` for these features."""
         return dict(spectrogram=True, spectrogram_source=self.spectrogram_source,
                     spectrogram_domain=self.spectrogram_domain, spec_frame_m=self.spec_frame_m,
-                    spec_max_cpm=self.spec_max_cpm, spec_noise_floor=self.spec_noise_floor)
+                    spec_max_cpm=self.spec_max_cpm, spec_noise_floor=self.spec_noise_floor,
+                    level_noise_floor=self.level_noise_floor)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -351,7 +351,8 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
                 spec_pre_deg: float = 30.0, spec_post_deg: float = 5.0,
                 spectrogram_domain: str = "distance", spec_frame_m: float = SPEC_FRAME_M,
                 spec_max_cpm: float = SPEC_MAX_CPM,
-                spec_noise_floor: bool = False) -> RevolutionFeatures:
+                spec_noise_floor: bool = False,
+                level_noise_floor: bool = False) -> RevolutionFeatures:
     """Segment a run into revolutions, detect edges, compute pre-trailing band levels.
 
     Parameters
@@ -372,6 +373,13 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
         [cycles/m]
     spec_noise_floor : distance domain: subtract the run's noise floor, measured in the
         quiet part of the revolution (``floor_deg`` of :func:`distance_spectrogram`)
+    level_noise_floor : also give noise-floor compensated levels of the
+        :data:`LEVEL_FLOOR_BANDS` (``*_nf``: the
+        window's mean square less the run's mean square of the same band in the quiet
+        region :data:`NOISE_FLOOR_DEG`, kept at least at ``FLOOR_KEEP`` times it, square
+        root, divided by the centripetal level like ``*_n``; ``*_tf`` divided like
+        ``*_t``), for both windows. Filters a longer stretch
+        of each revolution (the quiet region too).
 
     Raises
     ------
@@ -580,7 +588,10 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
     # residual has no deterministic part left, so cropping adds no edge transients worth
     # the cost of filtering the whole revolution)
     p_med = _median(period) * fs
-    k_lo = int(max(-half, np.floor(-(max(pre_deg, spec_pre_deg) + 90.0) / 360.0 * p_med)))
+    reach_deg = max(pre_deg, spec_pre_deg) + 90.0
+    if level_noise_floor:
+        reach_deg = max(reach_deg, -NOISE_FLOOR_DEG[0])
+    k_lo = int(max(-half, np.floor(-reach_deg / 360.0 * p_med)))
     k_hi = int(min(seg_len - half, np.ceil(45.0 / 360.0 * p_med)))
     kk = np.arange(k_lo, k_hi, dtype=float)
     pos_al = te_abs[:, None] + kk[None, :]
@@ -615,7 +626,13 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
     bands_all = {"low": lo_band, "high": hi_band, **({"top": top_band} if top_band else {})}
     # only the samples in a window are used: the backward pass of the zero-phase filter
     # stops at the first column any window reaches (the others stay 0, masked below)
-    used = (win | lwin).any(axis=0)
+    if level_noise_floor:
+        f0 = NOISE_FLOOR_DEG[0] / 360.0 * period_s * fs
+        f1 = NOISE_FLOOR_DEG[1] / 360.0 * period_s * fs
+        fwin = (kk[None, :] >= f0[:, None]) & (kk[None, :] <= f1[:, None])
+        used = (win | lwin | fwin).any(axis=0)
+    else:
+        used = (win | lwin).any(axis=0)
     first = int(np.argmax(used)) if used.any() else len(kk)
     Y = _filtfilt_many([_filter("bandpass", f, fs) for f in bands_all.values()], X, first)
     filt = dict(zip(bands_all, Y))                      # band -> (2, n_rev, L)
@@ -627,7 +644,22 @@ def process_run(radial, circumferential, fs_hz: float, *, speed_mps: float | Non
     y2 = Y ** 2
     ms_win = np.sum(np.where(win, y2, 0), axis=-1) / nwin
     ms_lead = np.sum(np.where(lwin, y2, 0), axis=-1) / nlwin
+    if level_noise_floor:
+        # the run's floor per band and axis: mean square over the quiet region of all its
+        # revolutions, (n_band, 2, 1)
+        nf = np.maximum(fwin.sum(axis=1), 1)
+        floor = np.mean(np.sum(np.where(fwin, y2, 0), axis=-1) / nf, axis=-1, keepdims=True)
+        comp_win = np.maximum(ms_win - floor, FLOOR_KEEP * floor)
+        comp_lead = np.maximum(ms_lead - floor, FLOOR_KEEP * floor)
     for ci, name in enumerate(("c", "r")):
+        if level_noise_floor:
+            for bi, b in enumerate(filt):
+                if b not in LEVEL_FLOOR_BANDS:
+                    continue
+                for key, ms in (("", comp_win), ("_lead", comp_lead)):
+                    v = np.sqrt(ms[bi, ci])
+                    levels[f"{name}_{b}{key}_nf"] = v / cent
+                    levels[f"{name}_{b}{key}_tf"] = v / cent_t
         rms = {b: np.sqrt(ms_win[bi, ci]) for bi, b in enumerate(filt)}
         for b, v in rms.items():
             levels[f"{name}_{b}"] = v
@@ -704,6 +736,14 @@ NOISE_FLOOR_DEG = (-165.0, -75.0)
 205/55R16, the revolution's quiet part (the patch's mode ringing has decayed for most of
 a revolution there). It needs rows of a whole revolution centred on the patch (the raw
 segments of :func:`process_run`); rows that do not reach it are clipped at their start."""
+LEVEL_FLOOR_BANDS = ("high", "top")
+"""Bands whose level :func:`process_run` compensates for the noise floor
+(``level_noise_floor``). In the 10-500 Hz band the quiet region is not noise: it holds the
+belt's low modes and what is left of the deterministic part, and compensating took 20-60 %
+off the level at every speed (smooth, regular and wet asphalt at 30, 70, 110 km/h, 4.5 kN,
+free rolling; median compensated / plain 0.35-0.93). In the high and top bands the ratio is
+0.96-1.00 at 70 and 110 km/h and falls only at 30 km/h (0.41-0.97), where the sensor
+noise reaches the texture: the floor there is the sensor's."""
 FLOOR_FRAMES = 8
 """Frames of the noise-floor region per revolution (its 90 deg hold about 8 frames of
 64 mm on a 0.31 m tire)."""
