@@ -74,8 +74,9 @@ def test_add_sensor_noise_adds_white_noise_of_the_stated_density():
     assert np.std(out[0].radial) == pytest.approx(rms, rel=0.01)
     assert not np.any(out[1].radial) and [r.run_id for r in out] == ["a+n", "b+n"]
     assert not np.any(runs[0].radial)  # the inputs are left alone
-    with pytest.raises(ValueError, match="finite"):
-        add_sensor_noise(runs, float("nan"), np.random.default_rng(0))
+    for bad in (float("nan"), -1.0):
+        with pytest.raises(ValueError, match="finite and >= 0"):
+            add_sensor_noise(runs, bad, np.random.default_rng(0))
 
 
 def test_dry_run_with_noise_augmentation_counts_the_augmented_revolutions(tmp_path):
@@ -103,3 +104,58 @@ def test_mu_overestimate_counts_only_confusions_towards_more_grip():
     m[3, 1] = 4               # wet asphalt for smooth: +0.2, not more than the margin
     assert mu_overestimate_rate(m, classes) == pytest.approx(2 / 20)
     assert mu_overestimate_rate(m, classes, margin=0.1) == pytest.approx((2 + 3 + 4) / 20)
+
+
+def test_a_zero_width_training_range_overlaps_the_sets_it_lies_in():
+    """Rig data at one fixed load (lo == hi) still marks the sets it was trained on."""
+    fixed = {"speed_kmh": [20.0, 130.0], "fz_n": [5500.0, 5500.0], "pressure_bar": [2.3, 2.3],
+             "tires": ["205/55R16"]}
+    assert not is_held_out(HELD_OUT_SETS["held-out low speed"], fixed)      # 5-6.5 kN holds 5.5
+    assert is_held_out({}, fixed)                                           # 3-5 kN does not
+    one_speed = {**fixed, "speed_kmh": [30.0, 30.0], "fz_n": [3000.0, 6500.0]}
+    assert not is_held_out(HELD_OUT_SETS["held-out low speed"], one_speed)
+    assert is_held_out(HELD_OUT_SETS["held-out speed+load"], one_speed)
+
+
+def _fake_bench_result(held_out: bool | None) -> dict:
+    classes = ["wet_asphalt", "gravel"]
+    acc = {"train-like/low": {"cnn": 0.9, "fuzzy": 0.8, "cnn_3rev": 0.95, "revolutions": 10}}
+    acc["second tire/low"] = {**acc["train-like/low"], "held_out": held_out}
+    conf = {} if held_out is False else {k: [[5, 1], [0, 4]] for k in
+                                         ("cnn/low", "cnn/high", "fuzzy/low", "fuzzy/high")}
+    worst = None if held_out is False else 0.9
+    return {"classes": classes, "accuracy": acc, "targets": {"cnn_low": 0.97, "cnn_high": 0.9,
+            "fuzzy_low": 0.85, "dsp_cnn_ms": 2.0, "fuzzy_ms": 0.1, "sim_x_realtime": 50.0},
+            "summary": {"cnn_low_min": worst, "cnn_high_min": worst, "fuzzy_low_min": worst,
+                        "fuzzy_high_min": worst, "training_ranges": {"speed_kmh": [40, 100]},
+                        "sets_not_held_out": ["second tire"] if held_out is False else []},
+            "confusion": conf, "per_class": {}, "mu_overestimate": {},
+            "costs": {"dsp_cnn_ms_per_rev": 1.0, "fuzzy_ms_per_rev": 0.05, "sim_x_realtime": 70.0},
+            "by_speed": [], "by_noise": []}
+
+
+def test_format_and_plots_say_when_no_set_is_held_out(tmp_path):
+    from tirenet.bench.classifier import format_classifier, plot_confusions
+
+    text = format_classifier(_fake_bench_result(False))
+    assert "second tire (inside the training ranges: not held out)" in text
+    assert "| CNN, low slip (worst set) | no held-out set | - | - |" in text
+    assert "left out of the targets" in text
+    assert plot_confusions(_fake_bench_result(False), tmp_path)[0].is_file()   # empty panels, no KeyError
+    held = format_classifier(_fake_bench_result(True))
+    assert "not held out" not in held and "| CNN, low slip (worst set) | 90.0 % | >= 97 % | NO |" in held
+
+
+def test_bad_training_ranges_stop_with_a_message(tmp_path):
+    from train.classifier import cli
+
+    with pytest.raises(SystemExit, match="speed_kmh must be a range"):
+        cli(["--simulate", "--dry-run", "--out-dir", str(tmp_path), "--speed-kmh", "100", "40"])
+
+
+def test_the_card_command_states_the_level_floor_either_way(tmp_path):
+    from train.classifier import cli
+
+    card = cli(["--simulate", "--dry-run", "--name", "c", "--out-dir", str(tmp_path),
+                "--classes", "wet_asphalt", "gravel"])
+    assert card["command"].endswith("--level-noise-floor")   # the default, written out

@@ -214,6 +214,12 @@ def test_level_noise_floor_takes_added_sensor_noise_out_of_the_band_levels():
         assert rise_plain > 1.5, band          # the noise dominates the plain level
         assert abs(np.log(rise_comp)) < 0.5 * np.log(rise_plain), band
         assert np.all(clean.levels[f"{band}_tf"] > 0)
+    # the top band and the pre-leading window: texture below the floor, so the clamp
+    # (FLOOR_KEEP x floor) takes over and grows with the noise; the compensation helps less
+    for lvl in ("c_top", "r_top", "c_high_lead"):
+        rise_plain = np.median(dirty.levels[f"{lvl}_n"]) / np.median(clean.levels[f"{lvl}_n"])
+        rise_comp = np.median(dirty.levels[f"{lvl}_nf"]) / np.median(clean.levels[f"{lvl}_nf"])
+        assert 1.0 < rise_comp < rise_plain, lvl
     plain = process_run(run.radial, run.circumferential, run.fs_hz, speed_mps=cond.speed_mps)
     assert not any(k.endswith(("_nf", "_tf")) for k in plain.levels)
     assert "c_low_nf" not in clean.levels   # the low band's quiet region is not noise

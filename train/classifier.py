@@ -21,7 +21,7 @@ The card records the operating ranges the training runs span (``data.ranges``), 
 the bench can tell which of its sets are really held out for the checkpoint.
 At low speed the texture falls towards the sensor's noise. Two options act on it
 (figures in BENCHMARKS.md): ``--level-noise-floor`` (on by default) takes each run's
-noise floor out of the high-band levels both classifiers read, and ``--augment-noise
+noise floor out of the high- and top-band levels both classifiers read, and ``--augment-noise
 MG`` adds one copy of each training run with extra white sensor noise (density drawn
 per run from U(0, MG) mg/sqrt(Hz)); on seven classes the augmentation cost packed snow,
 so it is off by default.
@@ -126,6 +126,19 @@ def _split_by_run(run_ids: np.ndarray, labels: np.ndarray, frac: float, seed: in
     return val
 
 
+def _simulate_spec(args: argparse.Namespace) -> DatasetSpec:
+    """The simulated training set of ``--simulate`` (ValueError on bad ranges)."""
+    return DatasetSpec(
+        classes=tuple(args.classes),
+        runs_per_class=8 if args.dry_run else args.runs_per_class,
+        n_rev=8 if args.dry_run else args.n_rev,
+        high_slip_fraction=0.25 if args.dry_run else DatasetSpec.high_slip_fraction,
+        seed=args.seed if args.data_seed is None else args.data_seed,
+        speed_kmh=tuple(args.speed_kmh), fz_n=tuple(args.fz_n),
+        pressure_bar=tuple(args.pressure_bar), tire=args.tire,
+    )
+
+
 def main(args: argparse.Namespace) -> dict:
     """Train, export and write the checkpoint; returns the card."""
     import torch
@@ -144,15 +157,10 @@ def main(args: argparse.Namespace) -> dict:
 
     data_spec = None
     if args.simulate:
-        data_spec = DatasetSpec(
-            classes=tuple(args.classes),
-            runs_per_class=8 if args.dry_run else args.runs_per_class,
-            n_rev=8 if args.dry_run else args.n_rev,
-            high_slip_fraction=0.25 if args.dry_run else DatasetSpec.high_slip_fraction,
-            seed=args.seed if args.data_seed is None else args.data_seed,
-            speed_kmh=tuple(args.speed_kmh), fz_n=tuple(args.fz_n),
-            pressure_bar=tuple(args.pressure_bar), tire=args.tire,
-        )
+        try:
+            data_spec = _simulate_spec(args)
+        except ValueError as e:
+            raise SystemExit(f"error: {e}") from None
         data_path = Path(tempfile.mkdtemp(prefix="tirenet_rig_")) / "rig_train.h5"
         simulate_rig_file(data_spec, data_path, progress=lambda it: tqdm(it, desc="simulate runs"))
     else:
@@ -290,7 +298,10 @@ def main(args: argparse.Namespace) -> dict:
 def cli(argv: list[str] | None = None) -> dict:
     argv = sys.argv[1:] if argv is None else argv
     args = get_args_parser().parse_args(argv)
-    args._argv = argv
+    # the card's command states the level floor either way: its default changed (session 5)
+    explicit = {"--level-noise-floor", "--no-level-noise-floor"} & set(argv)
+    args._argv = list(argv) + ([] if explicit else
+                               ["--level-noise-floor" if args.level_noise_floor else "--no-level-noise-floor"])
     return main(args)
 
 

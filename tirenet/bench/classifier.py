@@ -9,7 +9,7 @@ training runs), fresh runs are simulated with seeds the training never saw:
 - ``second tire``: 255/55R19 at 40-100 km/h, 4-7 kN;
 
 (the three sets after the first are held out for the shipped checkpoints; for any
-checkpoint, a set that its card's training ranges cover, see :func:`is_held_out`, is
+checkpoint, a set whose ranges overlap its card's training ranges, see :func:`is_held_out`, is
 marked "not held out" and left out of the targets and the pooled confusions),
 each once under free rolling / low slip (|slip ratio| < 3 %, |slip angle| < 1 deg)
 and once at high slip (5-15 % slip ratio or 3-6 deg slip angle). Accuracy is per
@@ -84,7 +84,9 @@ def is_held_out(set_kwargs: dict, ranges: dict | None) -> bool | None:
     """Whether a bench set lies outside the training ranges (None: ranges unknown).
 
     A set is held out when its tire was not trained on, or its speed or its load range
-    does not overlap the training range (touching at one end counts as outside).
+    does not overlap the training range (touching at one end counts as outside; a
+    zero-width range, e.g. rig data at one fixed load, overlaps a range it lies in).
+    Any overlap counts: a set only partly inside the training ranges is not held out.
     Pressure is not used: the held-out sets widen it on purpose, inside and outside.
     """
     if ranges is None:
@@ -94,7 +96,8 @@ def is_held_out(set_kwargs: dict, ranges: dict | None) -> bool | None:
         return True
 
     def overlap(a, b):
-        return min(a[1], b[1]) - max(a[0], b[0]) > 0.0
+        lo, hi = max(a[0], b[0]), min(a[1], b[1])
+        return hi > lo or (hi == lo and (a[0] == a[1] or b[0] == b[1]))
 
     return not (overlap(spec.speed_kmh, ranges["speed_kmh"]) and overlap(spec.fz_n, ranges["fz_n"]))
 
@@ -320,7 +323,7 @@ def format_classifier(res: dict) -> str:
                   + " of revolutions."]
     if s.get("sets_not_held_out"):
         lines += ["", "Not held out for this checkpoint (its training ranges "
-                  f"{s['training_ranges']} cover them), so left out of the targets and the "
+                  f"{s['training_ranges']} overlap them), so left out of the targets and the "
                   "pooled confusions: " + ", ".join(s["sets_not_held_out"]) + "."]
     elif s.get("training_ranges") is None:
         lines += ["", "The card records no training ranges: the sets are assumed held out."]

@@ -95,6 +95,8 @@ def format_cmbs(res: dict) -> str:
         f"(paper: {PAPER_CMBS['assumed_v_rel_mps']} -> {PAPER_CMBS['known_v_rel_mps']} m/s, "
         f"{100 * res['paper_reduction']:.0f} %)."
     )
+    if res.get("classifier"):
+        lines.append(f"Estimated friction from the surface classifier `{res['classifier']}`.")
     return "\n".join(lines)
 
 

@@ -486,11 +486,11 @@ def add_sensor_noise(runs: Sequence[RigRun], density_mg, rng: np.random.Generato
     Returns
     -------
     list of RigRun
-        Runs with a density <= 0 are returned unchanged (same object, or renamed copy).
+        Runs with a density of 0 are returned unchanged (same object, or renamed copy).
     """
     dens = np.broadcast_to(np.asarray(density_mg, dtype=float), (len(runs),))
-    if not np.all(np.isfinite(dens)):
-        raise ValueError("noise densities must be finite")
+    if not np.all(np.isfinite(dens) & (dens >= 0)):
+        raise ValueError("noise densities must be finite and >= 0 mg/sqrt(Hz)")
     out = []
     for r, d in zip(runs, dens):
         new = {"run_id": r.run_id + suffix} if suffix else {}
