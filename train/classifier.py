@@ -43,7 +43,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from tirenet.classify.dataset import (DEFAULT_CLASSES, DatasetSpec, FeatureSettings, add_sensor_noise,
-                                      load_revolutions, revolutions_from_runs, simulate_rig_file)
+                                      revolutions_from_runs, simulate_rig_file)
 from tirenet.classify.fuzzy import FuzzyClassifier
 from tirenet.classify.onnx_cnn import CARD_FORMAT, CARD_VERSION, OnnxSurfaceClassifier, sha256_file
 from tirenet.sensing.rig import TIRES
@@ -178,8 +178,11 @@ def main(args: argparse.Namespace) -> dict:
                                   "centripetal_input": args.centripetal_input,
                                   "spec_noise_floor": args.noise_floor,
                                   "level_noise_floor": args.level_noise_floor})
-    ds = load_revolutions(data_path, args.classes, progress=lambda it: tqdm(it, desc="process runs"),
-                          features=features)
+    runs = read_rig(data_path)  # validated; kept only for --augment-noise
+    ds = revolutions_from_runs(runs, args.classes, progress=lambda it: tqdm(it, desc="process runs"),
+                               features=features)
+    if args.augment_noise <= 0:
+        del runs
     classes = list(args.classes)
     present = sorted(set(ds.labels))
     if len(present) < 2:
@@ -194,7 +197,8 @@ def main(args: argparse.Namespace) -> dict:
     n_aug = 0
     if args.augment_noise > 0:
         train_ids = set(ds.run_ids[tr])
-        src = [r for r in read_rig(data_path) if r.run_id in train_ids]
+        src = [r for r in runs if r.run_id in train_ids]
+        del runs
         rng_aug = np.random.default_rng([args.seed, 7])
         aug = add_sensor_noise(src, rng_aug.uniform(0.0, args.augment_noise, len(src)), rng_aug,
                                suffix="+noise")
@@ -272,7 +276,7 @@ def main(args: argparse.Namespace) -> dict:
         "data": {"path": str(data_path) if not args.simulate else "(simulated, see spec)",
                  "sha256": data_hash, "spec": asdict(data_spec) if data_spec else None,
                  # what the training runs span (read by `tirenet bench classifier`)
-                 "ranges": ds.subset(tr).operating_ranges()},
+                 "ranges": ds.operating_ranges(tr)},
         "classes": classes,
         "features": {"spectrogram_shape": list(ds.spectrogram.shape[1:]),
                      "conditions": list(features.side_names),

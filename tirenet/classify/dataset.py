@@ -444,21 +444,23 @@ class RevolutionDataset:
         """The column table the fuzzy classifier takes (levels + conditions)."""
         return {**self.levels, **self.meta}
 
-    def operating_ranges(self) -> dict:
-        """The operating conditions these revolutions span (JSON-ready).
+    def operating_ranges(self, mask: np.ndarray | None = None) -> dict:
+        """The operating conditions these revolutions (or those where ``mask``) span.
 
         Returns ``{"speed_kmh": [lo, hi], "fz_n": [lo, hi], "pressure_bar": [lo, hi],
-        "tires": [...]}``; the training entry point writes it on the checkpoint's card so
-        that ``tirenet bench classifier`` can tell which of its sets are really held out.
+        "tires": [...]}`` (JSON-ready); the training entry point writes it on the
+        checkpoint's card so that ``tirenet bench classifier`` can tell which of its sets
+        are really held out.
         """
-        if len(self) == 0:
+        sel = np.ones(len(self), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        if not sel.any():
             raise ValueError("no revolutions: no operating ranges")
         out = {}
         for key, col, scale in (("speed_kmh", "speed_mps", 3.6), ("fz_n", "fz_n", 1.0),
                                 ("pressure_bar", "pressure_pa", 1e-5)):
-            v = self.meta[col] * scale
+            v = self.meta[col][sel] * scale
             out[key] = [round(float(v.min()), 3), round(float(v.max()), 3)]
-        out["tires"] = sorted({str(t) for t in self.tire_ids})
+        out["tires"] = sorted({str(t) for t in self.tire_ids[sel]})
         return out
 
     def low_slip(self, slip_ratio_max: float = 0.03, slip_angle_max_deg: float = 1.0) -> np.ndarray:
