@@ -26,13 +26,7 @@ from pathlib import Path  # noqa: E402
 import pytest  # noqa: E402
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-SHARED_DATA_ENV = "TIRENET_SHARED_DATA"
-
-
-def shared_data_dir() -> Path:
-    """The shared data folder (``$TIRENET_SHARED_DATA`` or ``<repo>/../shared/data``)."""
-    env = os.environ.get(SHARED_DATA_ENV)
-    return Path(env) if env else REPO_ROOT.parent / "shared" / "data"
+from tirenet.shared_data import SHARED_DATA_ENV, shared_data_dir  # noqa: E402,F401
 
 
 @pytest.fixture(scope="session")

@@ -792,6 +792,44 @@ class MagicFormula:
             scaled._apply_load_cap()
         return scaled
 
+    @property
+    def has_pressure_terms(self) -> bool:
+        """True when the model's equations use the inflation pressure (MF 6.x)."""
+        return not self._mf5
+
+    def with_inflation_pressure(self, pressure_pa: float) -> MagicFormula:
+        """A copy of the model operated at another inflation pressure (MF 6.x only).
+
+        Parameters
+        ----------
+        pressure_pa : float
+            Operating inflation pressure [Pa], finite and > 0; it replaces the file's
+            ``INFLPRES``, the default pressure of every evaluation (and of the tables).
+
+        Returns
+        -------
+        MagicFormula
+            A new model; cheap, nothing is re-read.
+
+        Raises
+        ------
+        InputError
+            For a non-positive / non-finite pressure, or a model without pressure terms
+            (MF 5.2, PAC2002: the pressure cannot change its forces).
+        """
+        if not (isinstance(pressure_pa, int | float) and math.isfinite(pressure_pa)
+                and pressure_pa > 0):
+            raise InputError(f"pressure_pa must be a finite number > 0, got {pressure_pa!r}")
+        if self._mf5:
+            raise InputError(f"MF {self._version} ({self._tir.path}) has no pressure terms")
+        coeffs = dict(self._c)
+        coeffs["INFLPRES"] = float(pressure_pa)
+        scaled = object.__new__(MagicFormula)
+        scaled.__dict__.update(self.__dict__)
+        scaled._c = MappingProxyType(coeffs)
+        scaled._apply_load_cap()   # Kxk has pressure terms (PPX1, PPX2): its sign change moves
+        return scaled
+
     def _apply_load_cap(self) -> None:
         """Set the largest accepted load: ``max_load_factor`` x FZMAX, or lower where Kxk
         changes sign.

@@ -1,0 +1,37 @@
+"""Where the shared data are: real inputs nobody in this project wrote.
+
+Public ``.tir`` files from other projects (``tir-wild/``) and a real drive's CAN, IMU and
+GNSS (``real/comma2k19/``) live outside the repository, in the workplace's ``shared/data``
+folder beside the clone; they are read from there, never copied into the project. One
+setting finds them: the environment variable ``TIRENET_SHARED_DATA``, defaulting to
+``<repository>/../shared/data``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Final
+
+from tirenet.errors import InputError
+
+__all__ = ["SHARED_DATA_ENV", "shared_data_dir", "require_shared_data"]
+
+SHARED_DATA_ENV: Final = "TIRENET_SHARED_DATA"
+_REPO_ROOT: Final = Path(__file__).resolve().parents[1]
+
+
+def shared_data_dir() -> Path:
+    """The shared data folder: ``$TIRENET_SHARED_DATA`` or ``<repo>/../shared/data``."""
+    env = os.environ.get(SHARED_DATA_ENV)
+    return Path(env) if env else _REPO_ROOT.parent / "shared" / "data"
+
+
+def require_shared_data(sub: str = "") -> Path:
+    """``shared_data_dir() / sub``, or an :class:`~tirenet.errors.InputError` naming the
+    setting when it is not there."""
+    path = shared_data_dir() / sub
+    if not path.exists():
+        raise InputError(f"shared data {path} not found: set {SHARED_DATA_ENV} to the folder "
+                         "that holds tir-wild/ and real/ (see tirenet.shared_data)")
+    return path
