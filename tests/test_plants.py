@@ -85,8 +85,8 @@ def test_plant_changes_the_car_and_tire_it_says_it_does(shared_data):
     assert float(mf.peak_friction(4000.0)) == pytest.approx(0.9 * float(base.peak_friction(4000.0)), rel=1e-9)
     assert float(mf.slip_stiffness(4000.0)) == pytest.approx(1.2 * float(base.slip_stiffness(4000.0)), rel=1e-9)
     assert NOMINAL_PLANT.vehicle_params(nom).mass_kg == nom.mass_kg
-    planar = p.planar_params()
     from tirenet.vehicle.two_track import PlanarParams
+    planar = p.planar_params(PlanarParams())
     assert planar.yaw_inertia_kgm2 == pytest.approx(1.1 * PlanarParams().yaw_inertia_kgm2)
 
 

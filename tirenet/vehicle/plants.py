@@ -50,7 +50,7 @@ import warnings
 from dataclasses import asdict, dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Final, Literal
+from typing import Any, Final, Literal, TypeVar
 
 import numpy as np
 
@@ -61,6 +61,8 @@ from tirenet.tire.magic_formula import MagicFormula, TirDefaultWarning, TirPlaus
 from tirenet.tire.tables import load_tire
 from tirenet.tire.tir import SAMPLE_TIR_52, SAMPLE_TIR_61
 from tirenet.vehicle.longitudinal import VehicleParams
+
+_P = TypeVar("_P")
 
 __all__ = ["Plant", "TirePlant", "NOMINAL_PLANT", "NOMINAL_TIRE", "POPULATION_TIRES",
            "HELD_OUT_TIRES", "RANGES", "draw_plant", "plant_for_seed", "resolve_tire_path"]
@@ -215,11 +217,10 @@ class Plant:
                        effective_radius_m=re_nominal * self.rolling_radius_factor,
                        brakes=brakes)
 
-    def planar_params(self, nominal: Any = None) -> Any:
-        """The plant's :class:`~tirenet.vehicle.two_track.PlanarParams` from the nominal's
-        (the yaw inertia scaled with the mass)."""
-        from tirenet.vehicle.two_track import PlanarParams   # two_track imports numba kernels
-        nom = nominal or PlanarParams()
+    def planar_params(self, nominal: _P) -> _P:
+        """The plant's :class:`~tirenet.vehicle.two_track.PlanarParams` from the nominal
+        car's (the yaw inertia scaled with the mass: same radius of gyration)."""
+        nom: Any = nominal     # a PlanarParams (not imported: two_track imports this module)
         return replace(nom, vehicle=self.vehicle_params(nom.vehicle),
                        yaw_inertia_kgm2=nom.yaw_inertia_kgm2 * self.mass_factor)
 

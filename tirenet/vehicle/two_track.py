@@ -70,16 +70,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 from numba import njit
 
 from tirenet.tire.surfaces import Surface, get_surface
-from tirenet.tire.tables import CombinedTireTable, combined_table, load_tire
+from tirenet.tire.tables import CombinedTireTable, combined_table, left_mirrored, load_tire
 from tirenet.tire.tables import tire_lookup as _tire_lookup
 from tirenet.tire.tir import SAMPLE_TIR_61
 from tirenet.vehicle.longitudinal import G_MPS2, VehicleParams
+from tirenet.vehicle.plants import NOMINAL_PLANT, Plant, TirePlant, resolve_tire_path
 from tirenet.errors import InputError
 
 __all__ = [
@@ -265,6 +267,13 @@ def _integrate(state, buf, head, n_steps, dt, delta, p_cmd, t_drive, prm, tfx, t
     return head
 
 
+@lru_cache(maxsize=32)
+def _plant_table(tire: TirePlant, mu_scale: float) -> tuple[CombinedTireTable, bool]:
+    """The :class:`CombinedTireTable` of a plant's perturbed tire (once per tire and scale)."""
+    return (CombinedTireTable(tire.model(), mu_scale),
+            left_mirrored(resolve_tire_path(tire.tir_path)))
+
+
 class TwoTrackVehicle:
     """One planar two-track car on one catalogue surface (see the module docstring).
 
@@ -277,6 +286,11 @@ class TwoTrackVehicle:
         ``.tir`` file (default the MF 6.1 sample, ``tirenet.tire.tir.SAMPLE_TIR_61``).
     dt : float
         Physics step [s] (<= 1 ms).
+    plant : Plant, optional
+        Drive a plant of the population (:mod:`tirenet.vehicle.plants`) instead of the
+        exact model: its tire (not with ``tir_path``) and its perturbations of ``params``
+        (the nominal car). ``self.params`` is then the plant's car: truth, never give it
+        to an estimator.
 
     Attributes (read-only views of the state)
     -----------------------------------------
@@ -287,10 +301,20 @@ class TwoTrackVehicle:
     """
 
     def __init__(self, params: PlanarParams | None = None, surface: str | Surface = "dry_asphalt",
-                 tir_path: str | Path | None = None, dt: float = 1.0e-3) -> None:
+                 tir_path: str | Path | None = None, dt: float = 1.0e-3, *,
+                 plant: Plant | None = None) -> None:
         self.params = params if params is not None else PlanarParams()
         if not isinstance(self.params, PlanarParams):
             raise InputError(f"params must be a PlanarParams, got {type(self.params).__name__}")
+        if plant is not None and not isinstance(plant, Plant):
+            raise InputError(f"plant must be a tirenet.vehicle.plants.Plant, got {type(plant).__name__}")
+        if plant is not None and tir_path is not None:
+            raise InputError("give the tire either as tir_path or in the plant, not both")
+        self.plant = plant if plant is not None else NOMINAL_PLANT
+        if plant is not None:
+            # the plant's car is the given (nominal) car with the plant's perturbations
+            self.params = plant.planar_params(self.params)
+            tir_path = resolve_tire_path(plant.tire.tir_path)
         if not 0.0 < dt <= 1.0e-3:
             raise InputError(f"dt must be in (0, 1e-3] s (>= 1 kHz physics), got {dt}")
         try:
@@ -300,7 +324,8 @@ class TwoTrackVehicle:
         self.tir_path = str(tir_path if tir_path is not None else SAMPLE_TIR_61)
         self.dt = float(dt)
         self.set_surface(self.surface)      # the tire table of the surface's friction scale
-        self.tire = load_tire(self.tir_path)
+        self.tire = (load_tire(self.tir_path) if self.plant.tire.is_nominal or plant is None
+                     else self.plant.tire_model())
         v = self.params.vehicle
         self.rolling_radius_m = v.rolling_radius_m(self.tire)
         b = v.brakes
@@ -342,7 +367,12 @@ class TwoTrackVehicle:
         in :func:`tirenet.tire.tables.combined_table`).
         """
         self.surface = get_surface(surface) if isinstance(surface, str) else surface
-        self.table, self.left_mirrored = combined_table(self.tir_path, float(self.surface.mf_mu_scale))
+        plant = getattr(self, "plant", NOMINAL_PLANT)
+        if plant.tire.is_nominal or plant.tire == TirePlant(plant.tire.tir_path):
+            # an unperturbed file: the table of the file (the exact-model path, unchanged)
+            self.table, self.left_mirrored = combined_table(self.tir_path, float(self.surface.mf_mu_scale))
+        else:
+            self.table, self.left_mirrored = _plant_table(plant.tire, float(self.surface.mf_mu_scale))
         self._g = self.table.grid_params
 
     def set_road(self, grade_rad: float = 0.0, bank_rad: float = 0.0) -> None:
