@@ -2,6 +2,9 @@
 
 import numpy as np
 import pytest
+from _extras import require_train
+
+require_train(("stable_baselines3",), module_level=True)
 
 from envs.abs import ABSEnv
 from envs.abs_vec import ABSVecEnv

@@ -3,6 +3,7 @@
 import json
 
 import pytest
+from _extras import require_train
 
 from tirenet.bench.classifier import HELD_OUT_SETS, is_held_out, training_ranges
 from tirenet.classify.dataset import DatasetSpec
@@ -11,6 +12,7 @@ from tirenet.errors import InputError
 
 @pytest.mark.slow
 def test_simulated_ranges_reach_the_spec_and_the_card(tmp_path):
+    require_train()
     from train.classifier import cli
 
     cli(["--simulate", "--dry-run", "--name", "tire2", "--out-dir", str(tmp_path), "--seed", "2",
@@ -83,6 +85,7 @@ def test_add_sensor_noise_adds_white_noise_of_the_stated_density():
 
 @pytest.mark.slow
 def test_dry_run_with_noise_augmentation_counts_the_augmented_revolutions(tmp_path, capsys):
+    require_train()
     from train.classifier import cli
 
     card = cli(["--simulate", "--dry-run", "--name", "aug", "--out-dir", str(tmp_path), "--seed", "4",
@@ -153,6 +156,7 @@ def test_format_and_plots_say_when_no_set_is_held_out(tmp_path):
 
 
 def test_bad_training_ranges_stop_with_a_message(tmp_path):
+    require_train()
     from train.classifier import cli
 
     with pytest.raises(InputError, match="speed_kmh must be a range"):
@@ -161,6 +165,7 @@ def test_bad_training_ranges_stop_with_a_message(tmp_path):
 
 @pytest.mark.slow
 def test_the_card_command_states_the_level_floor_either_way(tmp_path):
+    require_train()
     from train.classifier import cli
 
     card = cli(["--simulate", "--dry-run", "--name", "c", "--out-dir", str(tmp_path),

@@ -8,12 +8,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _extras import require_train
 
 from tirenet.classify.onnx_cnn import CheckpointError, OnnxSurfaceClassifier, read_card
 
 
 @pytest.fixture(scope="module")
 def ckpt(tmp_path_factory) -> Path:
+    require_train()
     from train.classifier import cli
 
     out = tmp_path_factory.mktemp("ckpt")
@@ -180,6 +182,7 @@ def test_dry_run_with_the_noise_floor_records_it_and_the_runtime_applies_it(tmp_
     """``--noise-floor``: the card's settings say so, the ONNX classifier builds its inputs
     from a raw run with the compensation (its spectrogram differs from one made without
     it), and inputs made without it are refused."""
+    require_train()
     from tirenet.classify.dataset import FeatureSettings
     from tirenet.sensing.rig import RunConditions, simulate_run
     from train.classifier import cli
@@ -209,6 +212,7 @@ def test_dry_run_with_the_noise_floor_records_it_and_the_runtime_applies_it(tmp_
 def test_dry_run_without_the_level_noise_floor_keeps_the_plain_levels(tmp_path):
     """``--no-level-noise-floor``: the settings of checkpoints before it, plain level inputs
     for both classifiers (the fuzzy rules name them)."""
+    require_train()
     from tirenet.classify.dataset import FeatureSettings
     from tirenet.classify.fuzzy import DEFAULT_INPUTS, FuzzyClassifier
     from train.classifier import cli

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _extras import require_train
 import yaml
 
 from envs.esc import ESCEnv, run_esc_episode
@@ -21,6 +22,7 @@ SHIPPED = ROOT / "checkpoints/esc_ppo_aware_s0"
 
 @pytest.fixture(scope="module")
 def ckpt(tmp_path_factory):
+    require_train()
     out = tmp_path_factory.mktemp("esc_policies")
     card = main(["--env", "tirenet/ESC-v0", "--algo", "ppo", "--config", str(CONFIG), "--seed", "1",
                  "--dry-run", "--out-dir", str(out), "--name", "tiny_esc"])
@@ -28,6 +30,7 @@ def ckpt(tmp_path_factory):
 
 
 def _parity(folder):
+    require_train()
     pol = OnnxPolicy(folder)
     model = load_sb3(folder)
     k = len(ESC_FEATURES[pol.features])
@@ -160,6 +163,7 @@ def test_abs_checkpoint_is_rejected_by_learned_esc():
 
 
 def test_shipped_esc_checkpoint():
+    require_train()
     if not (SHIPPED / "card.json").is_file():
         pytest.skip(f"{SHIPPED.name} not trained in this checkout")
     card = read_policy_card(SHIPPED)          # verifies every file's SHA-256

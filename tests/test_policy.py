@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _extras import require_train
 
 from envs.abs import ABSEnv, run_episode
 from tirenet.control.learned import (ABS_MIN_RANGE, ABS_MU_FULL_RANGE, CheckpointError, LearnedABS,
@@ -21,6 +22,7 @@ SHIPPED = [ROOT / "checkpoints/abs_ppo_aware_s0", ROOT / "checkpoints/abs_ppo_un
 
 @pytest.fixture(scope="module")
 def ckpts(tmp_path_factory):
+    require_train()
     out = tmp_path_factory.mktemp("policies")
     cards = {}
     for kind, cfg in CONFIGS.items():
@@ -68,6 +70,7 @@ def test_card_detects_changed_files(ckpts, tmp_path):
 
 
 def _parity(folder):
+    require_train()
     pol = OnnxPolicy(folder)
     model = load_sb3(folder)
     rng = np.random.default_rng(0)
@@ -216,6 +219,7 @@ def test_shipped_policy_checkpoints(folder):
 
 @pytest.mark.slow
 def test_sac_dry_run_trains_exports_and_acts(tmp_path):
+    require_train()
     card = main(["--env", "tirenet/ABS-v0", "--algo", "sac", "--config", str(CONFIGS["aware"]), "--seed", "1",
                  "--dry-run", "--out-dir", str(tmp_path), "--name", "tiny_sac"])
     folder = tmp_path / "tiny_sac"

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import re
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -35,16 +36,69 @@ from tirenet.errors import CheckpointError, parse_json_bytes
 
 __all__ = ["CARD_FORMAT", "CARD_HASH_KEY", "CheckpointError", "sha256_file", "read_card",
            "card_digest", "seal_card", "onnx_session", "read_json", "CHECKPOINTS_DIR",
-           "DEFAULT_SURFACE_CNN", "PAPER5_SURFACE_CNN"]
+           "CHECKPOINTS_ENV", "new_checkpoint_folder", "DEFAULT_SURFACE_CNN", "PAPER5_SURFACE_CNN"]
 
-CHECKPOINTS_DIR = Path(__file__).resolve().parent.parent / "checkpoints"
-"""The repository's shipped checkpoints (each folder has a card.json with its command)."""
+CHECKPOINTS_ENV = "TIRENET_CHECKPOINTS"
+"""Environment variable naming another folder of checkpoints (overrides the lookup below)."""
+
+
+def _find_checkpoints_dir() -> Path:
+    """Where the shipped checkpoints are: ``$TIRENET_CHECKPOINTS`` if set; else the copy an
+    installed wheel carries (``tirenet/_checkpoints``, package data of ``pip install .``);
+    else the repository's top-level ``checkpoints/`` (a source checkout, ``pip install -e``)."""
+    env = os.environ.get(CHECKPOINTS_ENV)
+    if env:
+        return Path(env).expanduser().resolve()
+    here = Path(__file__).resolve().parent
+    installed = here / "_checkpoints"
+    if installed.is_dir():
+        return installed
+    return here.parent / "checkpoints"
+
+
+CHECKPOINTS_DIR = _find_checkpoints_dir()
+"""The shipped checkpoints (each folder has a card.json with its command); see
+:func:`_find_checkpoints_dir` for the lookup (wheel package data or the repository)."""
 
 DEFAULT_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_v5"
 """The shipped road-surface CNN: the default of ``tirenet bench classifier|fusion`` and CMBS-v0."""
 
 PAPER5_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_paper5_v3"
 """The shipped CNN on the paper's five surfaces only (its own problem; in the report)."""
+
+def new_checkpoint_folder(out_dir: str | Path, name: str, *, overwrite: bool = False) -> Path:
+    """The folder ``out_dir/name`` a training job will write a checkpoint to, checked first.
+
+    Called before training starts, so that a long job is not lost at the end. The folder
+    is not created here.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        Parent folder (the jobs' ``--out-dir``; ``runs`` by default, never the shipped
+        :data:`CHECKPOINTS_DIR` unless named).
+    name : str
+        Checkpoint name: one folder name (no path separator, not ``.``/``..``).
+    overwrite : bool
+        Allow replacing an existing checkpoint (a folder holding ``card.json``).
+
+    Raises
+    ------
+    InputError
+        A bad name, or an existing checkpoint without ``overwrite``.
+    """
+    from tirenet.errors import InputError
+
+    if not name or name in (".", "..") or "/" in name or "\\" in name or name != name.strip():
+        raise InputError(f"--name must be one folder name (no '/', not '.' or '..'), got {name!r}")
+    folder = Path(out_dir) / name
+    if (folder / "card.json").exists() and not overwrite:
+        raise InputError(f"{folder} already holds a checkpoint (card.json): give another --name or "
+                         "--out-dir, or --overwrite to replace it")
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"{folder} exists and is not a folder")
+    return folder
+
 
 CARD_FORMAT = "tirenet-checkpoint"
 CARD_HASH_KEY = "card_sha256"

@@ -46,22 +46,38 @@ class ArgumentParser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def _missing_extra(exc: ModuleNotFoundError) -> int:
+    """One line naming the pip extra for a missing optional dependency; any other missing
+    module (a broken install, a bug) is re-raised with its traceback."""
+    from tirenet.extras import missing_extra
+
+    err = missing_extra(exc)
+    if err is None:
+        raise exc
+    return report_error(str(err))
+
+
 def run_parsed(args: argparse.Namespace) -> int:
-    """Run a parsed command; a user error (:data:`USER_ERRORS`) becomes one line and exit 2."""
+    """Run a parsed command; a user error (:data:`USER_ERRORS`) becomes one line and exit 2,
+    as does a missing optional dependency (the line names its extra, :mod:`tirenet.extras`)."""
     try:
         return int(args.func(args) or 0)
     except USER_ERRORS as exc:
         return report_error(str(exc) or type(exc).__name__)
+    except ModuleNotFoundError as exc:
+        return _missing_extra(exc)
 
 
 def run_guarded(func, *args) -> int:
     """Run ``func(*args)`` as a command (a ``python -m`` entry point): exit code 0, or one line
-    and 2 on a user error (:data:`USER_ERRORS`), as ``tirenet`` does."""
+    and 2 on a user error (:data:`USER_ERRORS`) or a missing extra, as ``tirenet`` does."""
     try:
         func(*args)
         return 0
     except USER_ERRORS as exc:
         return report_error(str(exc) or type(exc).__name__)
+    except ModuleNotFoundError as exc:
+        return _missing_extra(exc)
 
 
 def int_at_least(lo: int):

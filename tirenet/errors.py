@@ -18,7 +18,9 @@ They subclass the built-in exception a user's script would already catch, so exi
 - :class:`UnreadableFileError` (a :class:`FileFormatError` **and** an ``OSError``): a file
   its third-party reader (h5py, asammdf) cannot open or read: corrupt, truncated, of
   another format; :class:`RigFileUnreadable` is the rig-file one (also a
-  :class:`RigFormatError`).
+  :class:`RigFormatError`);
+- :class:`MissingExtraError` (an ``ImportError``): an optional dependency a command needs is
+  not installed; the message names the pip extra that brings it (``tirenet[train]``).
 
 Every message names the file, key or argument and the offending value. The ``.tir``
 reader's :class:`tirenet.tire.tir.TirFormatError` is a :class:`FileFormatError` and the
@@ -29,7 +31,8 @@ estimators' :class:`tirenet.estimation.EstimationInputError` an :class:`InputErr
 from __future__ import annotations
 
 __all__ = ["TirenetError", "InputError", "ConfigError", "FileFormatError", "RigFormatError",
-           "RigFileUnreadable", "CheckpointError", "UnreadableFileError", "parse_json_bytes"]
+           "RigFileUnreadable", "CheckpointError", "UnreadableFileError", "MissingExtraError",
+           "parse_json_bytes"]
 
 
 class TirenetError(Exception):
@@ -54,6 +57,14 @@ class RigFormatError(FileFormatError):
 
 class CheckpointError(FileFormatError):
     """A checkpoint folder, card or model file is malformed; the message says what and where."""
+
+
+class MissingExtraError(TirenetError, ImportError):
+    """An optional dependency is not installed; the message names the pip extra to install.
+
+    Also an ``ImportError`` (``name`` is the missing module), so ``except ImportError``
+    clauses keep working.
+    """
 
 
 class UnreadableFileError(FileFormatError, OSError):

@@ -28,11 +28,15 @@ PARITY_TOL = 1e-5
 
 
 def get_args_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    from tirenet.clikit import ArgumentParser, int_at_least, int_in_range
+
+    p = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", required=True, help="checkpoint folder (with card.json)")
     p.add_argument("--out", help="write the ONNX file here instead of replacing the checkpoint's")
-    p.add_argument("--n-check", type=int, default=256, help="random inputs for the parity check")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-check", type=int_in_range(1, 100000), default=256,
+                   help="random inputs for the parity check (default 256)")
+    p.add_argument("--seed", type=int_at_least(0), default=0,
+                   help="seed of the parity check's random inputs (default 0)")
     return p
 
 
@@ -71,10 +75,13 @@ def parity(wrapper, onnx_path: Path, n: int, seed: int) -> float:
 
 
 def main(args: argparse.Namespace) -> float:
-    from tirenet.classify.cnn import export_onnx
+    from tirenet.extras import require
 
     folder = Path(args.checkpoint)
     card = read_card(folder)
+    require(("torch", "safetensors", "onnx", "onnxscript"), "export (ONNX from the PyTorch weights)")
+    from tirenet.classify.cnn import export_onnx
+
     wrapper = load_wrapper(folder, card)
     nf, nt = card["features"]["spectrogram_shape"]
     out = Path(args.out) if args.out else folder / card["files"]["onnx"]
@@ -92,4 +99,6 @@ def main(args: argparse.Namespace) -> float:
 
 
 if __name__ == "__main__":
-    main(get_args_parser().parse_args(sys.argv[1:]))
+    from tirenet.clikit import run_guarded
+
+    raise SystemExit(run_guarded(lambda: main(get_args_parser().parse_args(sys.argv[1:]))))

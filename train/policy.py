@@ -35,7 +35,8 @@ the final one over ``final_surfaces`` x ``final_amplitude_factors``).
 The ABS and ESC specifics live in ``_ABSTask`` / ``_ESCTask``; the rest (VecNormalize,
 PPO/SAC, callbacks, export, parity, card) is shared.
 
-Writes ``checkpoints/<name>/`` (default name ``<config name>_s<seed>``): ``model.zip``
+Writes ``<out-dir>/<name>/`` (``--out-dir`` default ``runs``, in the current folder; an existing
+checkpoint is replaced only with ``--overwrite``; default name ``<config name>_s<seed>``): ``model.zip``
 (SB3), ``normalization.json`` (observation statistics, JSON), ``actor.onnx`` (the
 deterministic actor on normalised features; checked against SB3's deterministic
 ``predict``: max |difference| <= 1e-5) and ``card.json`` (command, seed, config,
@@ -60,9 +61,8 @@ from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
-import yaml
 
-from tirenet.checkpoint import CARD_FORMAT, CARD_HASH_KEY, seal_card, sha256_file
+from tirenet.checkpoint import CARD_FORMAT, CARD_HASH_KEY, new_checkpoint_folder, seal_card, sha256_file
 from tirenet.clikit import ArgumentParser, finite_float, int_at_least, int_in_range
 from tirenet.control.learned import (ABS_ACTIONS, ABS_FEATURES, POLICY_CARD_VERSION, OnnxPolicy,
                                      abs_env_action, abs_features, normalize, read_policy_card)
@@ -76,6 +76,8 @@ _ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "silu")
 # -- config --------------------------------------------------------------------------------
 def load_config(path: str | Path) -> dict[str, Any]:
     """Read a plain-YAML training config (``yaml.safe_load``) and check its sections."""
+    import yaml   # the train extra (pyyaml); imported here so that --help works without it
+
     cfg = yaml.safe_load(Path(path).read_text())
     if not isinstance(cfg, dict):
         raise InputError(f"{path}: a config is a YAML mapping")
@@ -574,13 +576,20 @@ def parity(model, onnx_policy: OnnxPolicy, z: np.ndarray) -> float:
 def get_args_parser(add_help: bool = True) -> argparse.ArgumentParser:
     p = ArgumentParser(description=__doc__, add_help=add_help,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--env", default="tirenet/ABS-v0", choices=ENV_IDS)
-    p.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
+    p.add_argument("--env", default="tirenet/ABS-v0", choices=ENV_IDS,
+                   help="environment id (default tirenet/ABS-v0)")
+    p.add_argument("--algo", default="ppo", choices=("ppo", "sac"),
+                   help="stable-baselines3 algorithm (default ppo)")
     p.add_argument("--config", required=True, help="plain-YAML config (train/configs/*.yaml)")
     p.add_argument("--seed", type=int_at_least(0), default=0, help="training seed (default 0)")
     p.add_argument("--name", default=None, help="checkpoint name (default <config name>_s<seed>)")
-    p.add_argument("--out-dir", default="checkpoints")
-    p.add_argument("--tb-dir", default="runs", help="TensorBoard log folder ('' for none)")
+    p.add_argument("--out-dir", default="runs",
+                   help="folder the checkpoint <name>/ is written under (default: runs, in the current "
+                        "folder; the repository's shipped checkpoints/ only when named here)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing checkpoint <out-dir>/<name> (refused otherwise)")
+    p.add_argument("--tb-dir", default="runs/tensorboard",
+                   help="TensorBoard log folder (default runs/tensorboard; '' for none)")
     p.add_argument("--timesteps", type=int_at_least(1), default=None, help="override algo.<algo>.total_timesteps")
     p.add_argument("--n-envs", type=int_in_range(1, 4096), default=None, help="override env.n_envs")
     p.add_argument("--eval-freq", type=int_at_least(1), default=None, help="override eval.freq (env steps)")
@@ -592,10 +601,9 @@ def get_args_parser(add_help: bool = True) -> argparse.ArgumentParser:
 
 def train(args: argparse.Namespace) -> dict[str, Any]:
     """Train, export and write the checkpoint; returns the card."""
-    import torch
-    from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.vec_env import VecNormalize
+    from tirenet.extras import require
 
+    require("yaml", "training a policy")
     cfg = load_config(args.config)
     if args.algo not in cfg["algo"]:
         raise InputError(f"{args.config}: no algo.{args.algo} section (has {sorted(cfg['algo'])})")
@@ -619,6 +627,12 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
             hyper.update(learning_starts=256, buffer_size=min(hyper.get("buffer_size", 10_000), 10_000),
                          gradient_steps=1)
     name = args.name or f"{cfg.get('name', 'policy')}_s{args.seed}"
+    folder = new_checkpoint_folder(args.out_dir, name, overwrite=args.overwrite)  # before training
+    require(("torch", "stable_baselines3", "onnx", "onnxscript"), "training a policy")
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import VecNormalize
+
     torch.set_num_threads(int(cfg.get("torch_threads", 1)))
     features, columns = task.features, task.columns
 
@@ -648,7 +662,6 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
                           task.final_conditions)
     eval_s = time.perf_counter() - t1
 
-    folder = Path(args.out_dir) / name
     folder.mkdir(parents=True, exist_ok=True)
     files = {"sb3": "model.zip", "normalization": "normalization.json", "onnx": "actor.onnx"}
     model.save(str(folder / files["sb3"]), exclude=["env", "replay_buffer"])
