@@ -7,11 +7,18 @@ Usage::
     python -m train.classifier --simulate --name cnn_surface_v5 --seed 0 --runs-per-class 200 --level-noise-floor
     python -m train.classifier --simulate --dry-run                    # tiny smoke run (CI)
 
-Writes ``checkpoints/<name>/``: ``model.safetensors``, ``model.onnx`` (checked
+Writes ``<out-dir>/<name>/`` (``--out-dir`` default ``runs``, in the current folder; the
+repository's ``checkpoints/`` only when named with ``--out-dir``; an existing checkpoint is
+replaced only with ``--overwrite``): ``model.safetensors``, ``model.onnx`` (checked
 against PyTorch: max |difference| <= 1e-5), ``fuzzy.json`` and ``card.json``
-(command, seed, data hash and spec, classes, feature settings, metrics). The
-classes default to :data:`~tirenet.classify.dataset.DEFAULT_CLASSES` (the paper's
-five surfaces plus packed snow and ice; ``--classes`` chooses others). The
+(command, seed, data hash and spec, classes, feature settings, metrics). ``--dry-run``
+without ``--out-dir`` checks the whole job in a temporary folder and removes it. The
+classes default to the surfaces present in the ``--data`` rig file (catalogue order) and,
+with ``--simulate``, to :data:`~tirenet.classify.dataset.DEFAULT_CLASSES` (the paper's
+five surfaces plus packed snow and ice); ``--classes`` chooses others, and runs of other
+classes are left out (a note says how many). A class with too few low-slip training
+revolutions stops the job before training, naming it. Training needs the ``train`` extra
+(torch; README, "Install"). The
 spectrogram is on the road-wavenumber axis by default (``--spectrogram-domain
 distance``; ``time`` gives the older time-frequency axis). The
 validation split is held out **by run**, never by revolution (revolutions of
@@ -46,12 +53,13 @@ from tqdm.auto import tqdm
 from tirenet.classify.dataset import (DEFAULT_CLASSES, DatasetSpec, FeatureSettings, add_sensor_noise,
                                       revolutions_from_runs, simulate_rig_file)
 from tirenet.classify.fuzzy import FuzzyClassifier
-from tirenet.clikit import ArgumentParser, finite_float, float_in_range, int_at_least, int_in_range
+from tirenet.clikit import ArgumentParser, finite_float, float_in_range, int_at_least, int_in_range, surface_name
 from tirenet.errors import InputError
-from tirenet.checkpoint import seal_card
+from tirenet.checkpoint import new_checkpoint_folder, seal_card
 from tirenet.classify.onnx_cnn import CARD_FORMAT, CARD_VERSION, OnnxSurfaceClassifier, sha256_file
 from tirenet.sensing.rig import TIRES
 from tirenet.sensing.rigdata import read_rig
+from tirenet.tire.surfaces import SURFACES
 
 PARITY_TOL = 1e-5
 
@@ -64,10 +72,15 @@ def get_args_parser(add_help: bool = True) -> argparse.ArgumentParser:
     src.add_argument("--simulate", action="store_true",
                      help="simulate the default training set (DatasetSpec) first")
     p.add_argument("--name", default="cnn_surface", help="checkpoint name (folder under --out-dir)")
-    p.add_argument("--out-dir", default="checkpoints", help="where checkpoints go (default checkpoints)")
-    p.add_argument("--classes", nargs="+", default=list(DEFAULT_CLASSES),
-                   help="surface classes (catalogue names; default: the paper's five, "
-                        "packed_snow and ice)")
+    p.add_argument("--out-dir", default=None,
+                   help="folder the checkpoint <name>/ is written under (default: runs, in the current "
+                        "folder; with --dry-run a temporary folder that is removed at the end)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing checkpoint <out-dir>/<name> (refused otherwise)")
+    p.add_argument("--classes", nargs="+", default=None, type=surface_name,
+                   help="surface classes (catalogue names; runs of other classes are left out; "
+                        "default: the surfaces in the --data file, or with --simulate the paper's "
+                        "five, packed_snow and ice)")
     p.add_argument("--spectrogram-domain", choices=("distance", "time"),
                    default=FeatureSettings.spectrogram_domain,
                    help="spectrogram frequency axis: road wavenumber (distance, default) or Hz (time)")
@@ -119,7 +132,8 @@ def get_args_parser(add_help: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int_in_range(1, 256), default=2, help="torch threads (default 2)")
     p.add_argument("--seed", type=int_at_least(0), default=0, help="random seed (default 0)")
     p.add_argument("--dry-run", action="store_true",
-                   help="tiny data and 2 epochs into a temporary folder (unless --out-dir is given)")
+                   help="tiny data (with --simulate) and 2 epochs, into a temporary folder that is "
+                        "removed at the end (unless --out-dir is given)")
     return p
 
 
@@ -138,7 +152,7 @@ def _split_by_run(run_ids: np.ndarray, labels: np.ndarray, frac: float, seed: in
 def _simulate_spec(args: argparse.Namespace) -> DatasetSpec:
     """The simulated training set of ``--simulate`` (ValueError on bad ranges)."""
     return DatasetSpec(
-        classes=tuple(args.classes),
+        classes=tuple(args.classes or DEFAULT_CLASSES),
         runs_per_class=8 if args.dry_run else args.runs_per_class,
         n_rev=8 if args.dry_run else args.n_rev,
         high_slip_fraction=0.25 if args.dry_run else DatasetSpec.high_slip_fraction,
@@ -148,8 +162,45 @@ def _simulate_spec(args: argparse.Namespace) -> DatasetSpec:
     )
 
 
+MIN_LOW_SLIP_REVOLUTIONS = 10
+"""Fewest low-slip training revolutions per class (the fuzzy classifier's fit needs them)."""
+
+
+def _class_list(args: argparse.Namespace, runs: list) -> tuple[list[str], list]:
+    """The classes to train (``--classes``, else those present in the runs, catalogue order)
+    and the runs of those classes; a printed note counts the runs left out."""
+    present = {r.meta.surface for r in runs}
+    if args.classes:
+        classes = list(dict.fromkeys(args.classes))
+        missing = [c for c in classes if c not in present]
+        if missing:
+            raise InputError(f"--classes {' '.join(missing)}: no runs of {missing} in the data "
+                             f"(it holds {sorted(present)})")
+    elif args.simulate:
+        classes = list(DEFAULT_CLASSES)
+    else:
+        classes = [s for s in SURFACES if s in present]
+    kept = [r for r in runs if r.meta.surface in classes]
+    left_out = sorted(present - set(classes))
+    if left_out:
+        print(f"note: {len(runs) - len(kept)} run(s) of {left_out} left out (not in --classes)",
+              file=sys.stderr)
+    if len(classes) < 2:
+        raise InputError(f"the data hold only {classes}: need at least two classes")
+    return classes, kept
+
+
 def main(args: argparse.Namespace) -> dict:
-    """Train, export and write the checkpoint; returns the card."""
+    """Train, export and write the checkpoint; returns the card.
+
+    Everything that can refuse the job (options, the data, classes with too few revolutions,
+    an existing checkpoint folder, a missing ``train`` extra) is checked before training.
+    """
+    from tirenet.extras import require
+
+    if args.data is not None and not Path(args.data).is_file():
+        raise InputError(f"rig file not found (or not a file): {args.data}")
+    require(("torch", "safetensors", "onnx", "onnxscript"), "training the CNN classifier")
     import torch
     from safetensors.torch import save_file
 
@@ -158,16 +209,24 @@ def main(args: argparse.Namespace) -> dict:
     t_start = time.perf_counter()
     if args.augment_noise < 0 or not np.isfinite(args.augment_noise):
         raise InputError(f"--augment-noise must be >= 0 mg/sqrt(Hz), got {args.augment_noise}")
-    out_root = Path(args.out_dir)
-    if args.dry_run and args.out_dir == "checkpoints":
-        out_root = Path(tempfile.mkdtemp(prefix="tirenet_dry_run_"))
-    folder = out_root / args.name
-    folder.mkdir(parents=True, exist_ok=True)
+    scratch = tempfile.TemporaryDirectory(prefix="tirenet_train_")  # removed at the end
+    try:
+        discard = args.dry_run and args.out_dir is None
+        out_root = Path(scratch.name) / "dry_run" if discard else Path(args.out_dir or "runs")
+        folder = new_checkpoint_folder(out_root, args.name, overwrite=args.overwrite)
+        return _train(args, folder, Path(scratch.name), discard, t_start, torch, save_file,
+                      (TrainConfig, count_parameters, export_onnx, train_cnn))
+    finally:
+        scratch.cleanup()
 
+
+def _train(args, folder: Path, scratch: Path, discard: bool, t_start: float, torch, save_file,
+           cnn) -> dict:
+    TrainConfig, count_parameters, export_onnx, train_cnn = cnn
     data_spec = None
     if args.simulate:
         data_spec = _simulate_spec(args)  # an InputError names a bad option value
-        data_path = Path(tempfile.mkdtemp(prefix="tirenet_rig_")) / "rig_train.h5"
+        data_path = scratch / "rig_train.h5"
         simulate_rig_file(data_spec, data_path, progress=lambda it: tqdm(it, desc="simulate runs"))
     else:
         data_path = Path(args.data)
@@ -185,11 +244,11 @@ def main(args: argparse.Namespace) -> dict:
                                   "spec_noise_floor": args.noise_floor,
                                   "level_noise_floor": args.level_noise_floor})
     runs = read_rig(data_path)  # validated; kept only for --augment-noise
-    ds = revolutions_from_runs(runs, args.classes, progress=lambda it: tqdm(it, desc="process runs"),
+    classes, runs = _class_list(args, runs)
+    ds = revolutions_from_runs(runs, classes, progress=lambda it: tqdm(it, desc="process runs"),
                                features=features)
     if args.augment_noise <= 0:
         del runs
-    classes = list(args.classes)
     present = sorted(set(ds.labels))
     if len(present) < 2:
         raise InputError(f"the data hold only {present}: need at least two classes")
@@ -197,6 +256,19 @@ def main(args: argparse.Namespace) -> dict:
     val = _split_by_run(ds.run_ids, ds.labels, args.val_fraction, args.seed)
     tr = ~val
     low = ds.low_slip()
+
+    # the fuzzy classifier is fitted on low-slip training revolutions (the paper's use):
+    # a class with too few of them stops the job here, before the CNN is trained
+    counts = {c: int(np.sum(tr & low & (ds.labels == c))) for c in classes}
+    short = [c for c in classes if counts[c] < MIN_LOW_SLIP_REVOLUTIONS]
+    if short:
+        keep = [c for c in classes if c not in short]
+        hint = (f", or leave {'it' if len(short) == 1 else 'them'} out with --classes {' '.join(keep)}"
+                if len(keep) >= 2 else "")
+        raise InputError(
+            f"too few low-slip training revolutions (< {MIN_LOW_SLIP_REVOLUTIONS}) for {short} "
+            f"({', '.join(f'{c}: {counts[c]}' for c in short)}; low slip: |slip ratio| <= 0.03 and "
+            f"|slip angle| <= 1 deg, validation runs excluded): record or simulate more runs{hint}")
 
     spec, side = ds.cnn_inputs()
     spec_tr, side_tr, y_tr = spec[tr], side[tr], y[tr]
@@ -220,15 +292,11 @@ def main(args: argparse.Namespace) -> dict:
     wrapper, hist = train_cnn(spec_tr, side_tr, y_tr, spec[val], side[val], y[val], len(classes), cfg,
                               progress=lambda it: tqdm(it, desc="train CNN"))
 
-    # fuzzy classifier on the same training runs, low slip only (the paper's use)
-    short = [c for c in classes if np.sum(tr & low & (ds.labels == c)) < 10]
-    if short:
-        raise InputError(f"too few low-slip training revolutions (< 10) for {short}: "
-                         "simulate or record more runs")
     fuzzy = FuzzyClassifier.fit({k: v[tr & low] for k, v in ds.fuzzy_table().items()},
                                 ds.labels[tr & low], classes=classes, inputs=features.fuzzy_inputs)
 
     # files
+    folder.mkdir(parents=True, exist_ok=True)
     save_file({k: v.contiguous() for k, v in wrapper.state_dict().items()}, str(folder / "model.safetensors"))
     n_freq, n_time = spec.shape[1:]
     export_onnx(wrapper, folder / "model.onnx", n_freq, n_time, side.shape[1])
@@ -303,7 +371,10 @@ def main(args: argparse.Namespace) -> dict:
     (folder / "card.json").write_text(json.dumps(card, indent=1))
     OnnxSurfaceClassifier(folder)  # the card and files validate
     print(json.dumps(metrics, indent=1))
-    print(f"checkpoint written to {folder}")
+    if discard:
+        print("dry run: the checkpoint was written, validated and removed (give --out-dir to keep it)")
+    else:
+        print(f"checkpoint written to {folder}")
     return card
 
 

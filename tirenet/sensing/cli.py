@@ -93,34 +93,149 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+MDF_SUFFIXES = (".mf4", ".mdf", ".mf3", ".dat")
+"""File name endings read as ASAM MDF (every other file given is read as CSV)."""
+
+META_COLUMNS = {"surface": str, "speed_kmh": float, "fz_n": float, "pressure_bar": float,
+                "slip_ratio": float, "slip_angle_deg": float, "tire_id": str,
+                "tire_radius_m": float, "source": str, "run_id": str}
+"""Columns of a ``--meta`` table (besides ``file``), as the options of the same meaning."""
+
+_REQUIRED_META = {"surface": "--surface", "speed_kmh": "--speed-kmh", "fz_n": "--fz",
+                  "pressure_bar": "--pressure-bar"}
+
+
+def _recordings(args: argparse.Namespace) -> list[tuple[Path, str]]:
+    """The recordings to import, each with its kind ("csv" or "mdf"), in the order given
+    (a folder: its CSV and MDF files, sorted by name)."""
+    items: list[tuple[Path, str | None]] = [(Path(f), "csv") for f in args.csv or []]
+    items += [(Path(f), "mdf") for f in args.mdf or []]
+    items += [(Path(f), None) for f in args.inputs]
+    if not items:
+        raise FileNotFoundError("no recordings given: name CSV/MDF files or folders (or --csv / --mdf)")
+    out: list[tuple[Path, str]] = []
+    for path, kind in items:
+        if path.is_dir() and kind is None:
+            found = sorted(f for f in path.iterdir() if f.is_file()
+                           and (f.suffix.lower() == ".csv" or f.suffix.lower() in MDF_SUFFIXES))
+            if not found:
+                raise FileNotFoundError(f"no .csv or MDF ({', '.join(MDF_SUFFIXES)}) files in folder {path}")
+            out += [(f, "mdf" if f.suffix.lower() in MDF_SUFFIXES else "csv") for f in found]
+        elif path.is_dir():
+            raise IsADirectoryError(f"input file is a folder, not a file: {path} (give folders without "
+                                    f"--csv/--mdf)")
+        elif not path.is_file():
+            raise FileNotFoundError(f"input file not found: {path}")
+        else:
+            out.append((path, kind or ("mdf" if path.suffix.lower() in MDF_SUFFIXES else "csv")))
+    return out
+
+
+def _meta_table(path: str) -> dict[str, dict]:
+    """A ``--meta`` CSV table: one row per recording (column ``file``) -> its metadata."""
+    import csv
+
+    from tirenet.sensing.rigdata import RigFormatError, _need_file
+
+    src = Path(path)
+    _need_file(src, "metadata table")
+    try:
+        with open(src, encoding="utf-8", newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except UnicodeDecodeError as exc:
+        raise RigFormatError(f"metadata table {src}: not UTF-8 text ({exc})") from None
+    if not rows:
+        raise RigFormatError(f"metadata table {src}: no rows under the header")
+    header = list(rows[0])
+    unknown = [h for h in header if h != "file" and h not in META_COLUMNS]
+    if "file" not in header or unknown:
+        raise RigFormatError(f"metadata table {src}: needs a 'file' column and only the columns "
+                             f"{list(META_COLUMNS)} (got {header})")
+    table: dict[str, dict] = {}
+    for i, row in enumerate(rows, start=2):
+        entry: dict = {}
+        for k, kind in META_COLUMNS.items():
+            text = (row.get(k) or "").strip()
+            if not text:
+                continue
+            if kind is float:
+                try:
+                    entry[k] = float(text)
+                except ValueError:
+                    raise RigFormatError(f"metadata table {src}, line {i}: {k} must be a number, "
+                                         f"got {text!r}") from None
+            else:
+                entry[k] = text
+        name = (row.get("file") or "").strip()
+        if not name or name in table:
+            raise RigFormatError(f"metadata table {src}, line {i}: file name "
+                                 f"{'missing' if not name else repr(name) + ' given twice'}")
+        table[name] = entry
+    return table
+
+
+def _meta_for(rec: Path, args: argparse.Namespace, table: dict[str, dict] | None) -> tuple[dict, str | None]:
+    """The import keyword arguments (SI) of one recording: its ``--meta`` row over the options."""
+    import math
+
+    from tirenet.sensing.rigdata import RigFormatError
+
+    given = {"surface": args.surface, "speed_kmh": args.speed_kmh, "fz_n": args.fz,
+             "pressure_bar": args.pressure_bar, "slip_ratio": args.slip_ratio,
+             "slip_angle_deg": args.slip_angle_deg, "tire_id": args.tire_id,
+             "tire_radius_m": args.tire_radius, "source": args.source or None, "run_id": args.run_id}
+    if table is not None:
+        row = table.get(rec.name, table.get(str(rec), table.get(rec.stem)))
+        if row is None:
+            raise RigFormatError(f"{rec}: no row in the metadata table --meta {args.meta} "
+                                 f"(its 'file' column names the file, e.g. {rec.name!r})")
+        given.update(row)
+    missing = [opt for k, opt in _REQUIRED_META.items() if given[k] is None]
+    if missing:
+        raise RigFormatError(f"{rec}: metadata {', '.join(missing)} not given (an option, or a "
+                             f"column of a --meta table)")
+    for k in ("speed_kmh", "fz_n", "pressure_bar"):
+        v = float(given[k])
+        if not (math.isfinite(v) and v > 0):
+            raise RigFormatError(f"{rec}: {k} must be a finite number > 0, got {given[k]!r}")
+    meta = dict(surface=given["surface"], speed_mps=float(given["speed_kmh"]) / 3.6,
+                fz_n=float(given["fz_n"]), pressure_pa=float(given["pressure_bar"]) * 1e5,
+                slip_ratio=float(given["slip_ratio"]),
+                slip_angle_rad=float(given["slip_angle_deg"]) * math.pi / 180.0,
+                tire_id=given["tire_id"], tire_radius_m=float(given["tire_radius_m"]))
+    if given["source"]:
+        meta["source"] = given["source"]
+    return meta, given["run_id"]
+
+
 def _cmd_import(args: argparse.Namespace) -> int:
+    from tqdm.auto import tqdm
+
     from tirenet.sensing.rigdata import import_csv, import_mdf, load_mapping, write_rig
 
-    if bool(args.csv) == bool(args.mdf):
-        return _err("give exactly one of --csv or --mdf")
-    src = Path(args.csv or args.mdf)
-    if src.is_dir():
-        return _err(f"input file is a folder, not a file: {src}")
-    if not src.is_file():
-        return _err(f"input file not found: {src}")
-    meta = dict(surface=args.surface, speed_mps=args.speed_kmh / 3.6, fz_n=args.fz,
-                pressure_pa=args.pressure_bar * 1e5, slip_ratio=args.slip_ratio,
-                slip_angle_rad=args.slip_angle_deg * 3.141592653589793 / 180.0,
-                tire_id=args.tire_id, tire_radius_m=args.tire_radius)
-    if args.source:
-        meta["source"] = args.source
-    mapping = load_mapping(args.mapping)
-    fn = import_csv if args.csv else import_mdf
-    try:
-        run = fn(src, mapping, run_id=args.run_id, **meta)
-    except ImportError as exc:  # asammdf not installed: say how to install it
-        return _err(str(exc))
+    recs = _recordings(args)
+    if args.run_id and len(recs) > 1:
+        return _err(f"--run-id names one run, but {len(recs)} recordings are given (the run ids "
+                    "default to the file names, or come from a --meta table's run_id column)")
     out = Path(args.out)
     if out.is_dir():
         return _err(f"--out {out} is a directory; give a rig file name (.h5)")
-    write_rig(out, [run], mode="a" if (out.exists() and args.append) else "w")
-    print(f"imported {src} as run {run.run_id!r} ({len(run.radial)} samples, "
-          f"{run.fs_hz:.0f} Hz) into {out}")
+    mapping = load_mapping(args.mapping)
+    table = _meta_table(args.meta) if args.meta else None
+    runs, lines = [], []
+    for rec, kind in tqdm(recs, desc="rig import", unit="file", disable=len(recs) < 2 or args.quiet):
+        meta, run_id = _meta_for(rec, args, table)
+        notes: list[str] = []
+        fn = import_mdf if kind == "mdf" else import_csv
+        run = fn(rec, mapping, run_id=run_id, notes=notes, **meta)
+        runs.append(run)
+        lines.append(f"imported {rec} as run {run.run_id!r} ({len(run.radial)} samples, "
+                     f"{run.fs_hz:.0f} Hz)")
+        lines += [f"  note: {n}" for n in notes]
+    # every run was read and checked: now the file is written (all runs, or none)
+    write_rig(out, runs, mode="a" if (out.exists() and args.append) else "w")
+    print("\n".join(lines))
+    print(f"wrote {len(runs)} run(s) to {out}")
     return 0
 
 
@@ -143,7 +258,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 def add_rig_parser(subparsers) -> argparse.ArgumentParser:
     """Add ``rig`` with ``simulate``, ``import`` and ``info`` to an argparse subparsers."""
-    from tirenet.clikit import finite_float, float_in_range, int_at_least, int_in_range
+    from tirenet.clikit import finite_float, float_in_range, int_at_least, int_in_range, surface_name
 
     _positive, _finite = finite_float(0.0, strict=True), finite_float()
     _count, _seed = int_at_least(1), int_at_least(0)
@@ -179,25 +294,44 @@ def add_rig_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output rig file (.h5)")
     p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser("import", help="import a CSV or MDF4 recording",
-                       description="Import one recording as a run; the mapping JSON names the "
-                                   "radial/circumferential channels (see "
-                                   "tirenet.sensing.rigdata).")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--csv", help="CSV file with a header row")
-    g.add_argument("--mdf", help="ASAM MDF (v3/v4) file (needs asammdf)")
-    p.add_argument("--mapping", required=True, help="channel mapping JSON file")
-    p.add_argument("--surface", required=True, help="catalogue surface label")
-    p.add_argument("--speed-kmh", type=_positive, required=True, help="travel speed [km/h]")
-    p.add_argument("--fz", type=_positive, required=True, help="wheel load [N]")
-    p.add_argument("--pressure-bar", type=_positive, required=True, help="inflation pressure [bar]")
-    p.add_argument("--slip-ratio", type=_finite, default=0.0, help="slip ratio [-]")
-    p.add_argument("--slip-angle-deg", type=_finite, default=0.0, help="slip angle [deg]")
+    from tirenet.sensing.rigdata import MAPPING_EXAMPLE, MAPPING_HELP
+
+    p = sub.add_parser(
+        "import", help="import CSV or MDF4 recordings (files or folders) into one rig file",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Import recordings, one run each, into one rig file (all of them, or nothing "
+                    "when one fails). A folder stands for its .csv and MDF files. The channel "
+                    "mapping (--mapping, a JSON file) names the columns or channels; the metadata "
+                    "come from the options, or per file from a --meta CSV table whose 'file' column "
+                    "names the recording and whose other columns (" + ", ".join(META_COLUMNS)
+                    + ") override the options.",
+        epilog="channel mapping keys:\n" + MAPPING_HELP + "\n\nexample mapping (map.json):\n"
+               + MAPPING_EXAMPLE + "\n\nexample --meta table (runs.csv):\n"
+               "  file,surface,speed_kmh,fz_n,pressure_bar\n"
+               "  rec_001.csv,wet_asphalt,60,4000,2.3\n"
+               "  rec_002.csv,gravel,40,4000,2.3\n\n"
+               "A jittery time column is accepted: rounded time stamps keep the samples, other "
+               "jitter is\nresampled onto a uniform grid; a note says which and the measured jitter. "
+               "Missing samples are\nrefused; \"time\": null with \"fs_hz\" uses the samples at "
+               "the nominal rate instead.")
+    p.add_argument("inputs", nargs="*", metavar="RECORDING",
+                   help="CSV or MDF (.mf4, .mdf, .mf3, .dat) files, or folders of them")
+    p.add_argument("--csv", nargs="+", metavar="FILE", help="CSV file(s) with a header row")
+    p.add_argument("--mdf", nargs="+", metavar="FILE", help="ASAM MDF (v3/v4) file(s) (needs tirenet[mdf])")
+    p.add_argument("--mapping", required=True, help="channel mapping JSON file (format below)")
+    p.add_argument("--meta", metavar="TABLE", help="CSV table of metadata per recording (format below)")
+    p.add_argument("--surface", type=surface_name, help="catalogue surface label")
+    p.add_argument("--speed-kmh", type=_positive, help="travel speed [km/h]")
+    p.add_argument("--fz", type=_positive, help="wheel load [N]")
+    p.add_argument("--pressure-bar", type=_positive, help="inflation pressure [bar]")
+    p.add_argument("--slip-ratio", type=_finite, default=0.0, help="slip ratio [-] (default 0)")
+    p.add_argument("--slip-angle-deg", type=_finite, default=0.0, help="slip angle [deg] (default 0)")
     p.add_argument("--tire-id", default="unknown", help="tire designation / rig id")
-    p.add_argument("--tire-radius", type=float, default=float("nan"), help="unloaded radius [m]")
-    p.add_argument("--source", default="", help="free text (rig, campaign)")
-    p.add_argument("--run-id", default=None, help="run id (default: the file stem)")
+    p.add_argument("--tire-radius", type=float, default=float("nan"), help="unloaded radius [m] (default unknown)")
+    p.add_argument("--source", default="", help="free text (rig, campaign; default: the file name)")
+    p.add_argument("--run-id", default=None, help="run id of a single recording (default: the file stem)")
     p.add_argument("--append", action="store_true", help="append to an existing rig file")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="output rig file (.h5)")
     p.set_defaults(func=_cmd_import)
 

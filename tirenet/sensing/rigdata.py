@@ -38,16 +38,21 @@ samples: a bit flipped inside a channel reads back as a (finite) different value
 checksum attribute would change the bytes, and so the data hash, of every rig file).
 
 Import from your own rigs with :func:`import_csv` / :func:`import_mdf` and a channel
-mapping (a dict or a JSON file)::
+mapping (a dict or a JSON file; :data:`MAPPING_EXAMPLE` is a valid one, and
+:data:`MAPPING_HELP` says what each key means). Keys other than those are refused (a
+misspelt ``"scales"`` would otherwise be ignored silently). Metadata (surface, speed, ...)
+are passed as keyword arguments of the import functions.
 
-    {"radial": "AccZ", "circumferential": "AccX",      # channel / column names
-     "scale": 9.80665,                                   # optional: multiply (g -> m/s^2)
-     "time": "t",                                        # optional: time column / none
-     "fs_hz": 25600}                                     # optional if a time base exists
-
-``scale`` may be a number or a dict per channel (finite, non-zero); other keys are refused
-(a misspelt ``"scales"`` would otherwise be ignored silently).  Metadata (surface,
-speed, ...) are passed as keyword arguments of the import functions.
+A time column (or an MDF file's time stamps) gives the sample rate. A uniform one (every
+interval within 1 % of the median) is used as it is. A logger's jittery one (intervals
+within 0.5-1.5 times the median) is accepted and the import says what it did
+(:func:`time_base`): time stamps rounded to the logger's resolution (a 25.6 kHz rate
+stamped in whole microseconds: intervals of 39 and 40 us, 2.6 % jitter) keep the samples
+at the rate of a least-squares line through the time column; any other jitter is
+resampled onto a uniform grid at the mean rate by linear interpolation. Missing or doubled
+samples (an interval outside 0.5-1.5 times the median) and a time column that does not
+increase are refused. ``"time": null`` with ``fs_hz`` uses the samples as they are at the
+nominal rate instead.
 """
 
 from __future__ import annotations
@@ -64,7 +69,7 @@ from tirenet.errors import FileFormatError, RigFileUnreadable, RigFormatError
 from tirenet.tire.surfaces import SURFACES
 
 __all__ = ["SCHEMA_VERSION", "RigFormatError", "RigFileUnreadable", "RigMeta", "RigRun", "write_rig", "read_rig",
-           "read_csv_table",
+           "read_csv_table", "TimeBase", "time_base", "MAPPING_EXAMPLE", "MAPPING_HELP", "TIME_UNITS",
            "read_truth", "rig_info", "import_csv", "import_mdf", "load_mapping"]
 
 SCHEMA_VERSION = 1
@@ -472,7 +477,32 @@ def rig_info(path: str | Path) -> str:
 
 
 # ---- import -----------------------------------------------------------------------------
-_MAPPING_KEYS = ("radial", "circumferential", "scale", "time", "fs_hz")
+_MAPPING_KEYS = ("radial", "circumferential", "scale", "time", "time_unit", "fs_hz")
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+"""Units of a time column (mapping key ``time_unit``) and their value in seconds."""
+
+MAPPING_EXAMPLE = """{
+  "radial": "AccZ",
+  "circumferential": "AccX",
+  "scale": 9.80665,
+  "time": "t",
+  "time_unit": "s"
+}"""
+"""A valid channel-mapping JSON file (README and ``tirenet rig import --help``; a test imports
+a CSV with it): accelerations logged in g in the columns ``AccZ`` and ``AccX``, time in
+seconds in ``t``."""
+
+MAPPING_HELP = """\
+  radial, circumferential  column (CSV) or channel (MDF) names of the two accelerations
+                           (required)
+  scale                    optional factor to m/s^2, a number (9.80665 for g) or one per
+                           channel: {"radial": 9.80665, "circumferential": -9.80665}
+  time                     optional time column (CSV); null: none. An MDF file's channel
+                           time stamps are used instead
+  time_unit                unit of the time column: s (default), ms, us or ns
+  fs_hz                    sample rate [Hz]: needed without a time column; with one it
+                           must agree within 1 %"""
+"""What each key of a channel mapping means (README and ``tirenet rig import --help``)."""
 
 
 def _positive_number(val, what: str, src) -> float:
@@ -495,7 +525,7 @@ def load_mapping(mapping: Mapping | str | Path) -> dict:
         Not UTF-8 JSON, not an object, a missing or non-string channel name, a ``scale``
         that is not a finite non-zero number (or a dict of them per channel), an
         ``fs_hz`` that is not a finite positive number, a ``time`` that is not a column
-        name (or null/false), or an unknown key.
+        name (or null/false), a ``time_unit`` not in :data:`TIME_UNITS`, or an unknown key.
     """
     src = "channel mapping"
     if isinstance(mapping, (str, Path)):
@@ -536,6 +566,9 @@ def load_mapping(mapping: Mapping | str | Path) -> dict:
     t = m.get("time")
     if t not in (None, False, "") and not isinstance(t, str):
         raise RigFormatError(f"{src}: 'time' must be a column name or null, got {t!r}")
+    unit = m.get("time_unit", "s")
+    if not isinstance(unit, str) or unit not in TIME_UNITS:
+        raise RigFormatError(f"{src}: 'time_unit' must be one of {list(TIME_UNITS)}, got {unit!r}")
     return m
 
 
@@ -546,15 +579,107 @@ def _scale(m, ch):
     return float(s)
 
 
-def _fs_from_time(t: np.ndarray, src: str) -> float:
-    dt = np.diff(np.asarray(t, dtype=float))
-    if len(dt) < 1 or not np.all(np.isfinite(dt)) or np.any(dt <= 0):
-        raise RigFormatError(f"{src}: time base not strictly increasing (or not finite)")
+UNIFORM_JITTER = 0.01
+"""Largest relative deviation of a sample interval from the median for a uniform time base."""
+GAP_FACTOR = 1.5
+"""An interval beyond this multiple of the median (or below half of it) is a gap or a doubled sample."""
+
+
+@dataclass(frozen=True)
+class TimeBase:
+    """What :func:`time_base` made of a time column.
+
+    Attributes
+    ----------
+    fs_hz : float
+        Sample rate of the run [Hz].
+    jitter : float
+        Largest ``|dt - median(dt)| / median(dt)`` of the time column [-].
+    grid_s : numpy.ndarray or None
+        Uniform sample times [s] the channels are to be interpolated to (:meth:`apply`),
+        or None when the samples are kept as they are.
+    note : str or None
+        What was done, for the user (None for a uniform time base).
+    """
+
+    fs_hz: float
+    jitter: float
+    grid_s: np.ndarray | None = None
+    note: str | None = None
+
+    def apply(self, t_s: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """The channel ``x`` sampled at times ``t_s`` [s] on this time base."""
+        if self.grid_s is None:
+            return np.asarray(x, dtype=float)
+        return np.interp(self.grid_s, t_s, np.asarray(x, dtype=float))
+
+
+def time_base(t_s: np.ndarray, src: str) -> TimeBase:
+    """The sample rate of a time column, accepting a logger's jitter (see the module docstring).
+
+    Parameters
+    ----------
+    t_s : numpy.ndarray
+        Time of each sample [s], shape (n,).
+    src : str
+        The file, for the messages.
+
+    Returns
+    -------
+    TimeBase
+        Uniform (jitter <= 1 %): ``fs_hz = 1 / median(dt)``, samples kept. Rounded time stamps
+        (a few distinct intervals, every time within one rounding step of a straight line):
+        ``fs_hz`` from the least-squares line, samples kept, with a note. Other jitter: the
+        mean rate, ``grid_s`` set (linear interpolation), with a note.
+
+    Raises
+    ------
+    RigFormatError
+        Fewer than two samples, a time column that is not finite and strictly increasing,
+        or an interval outside 0.5-1.5 times the median (missing or doubled samples); the
+        message says that ``"time": null`` with ``fs_hz`` replaces the column.
+    """
+    instead = ("; or set \"time\": null and give the nominal \"fs_hz\" in the mapping to use "
+               "the samples as they are")
+    t = np.asarray(t_s, dtype=float)
+    dt = np.diff(t)
+    if len(dt) < 1 or not np.all(np.isfinite(dt)):
+        raise RigFormatError(f"{src}: time base not finite (or fewer than two samples){instead}")
+    if np.any(dt <= 0):
+        i = int(np.argmax(dt <= 0))
+        raise RigFormatError(f"{src}: time base not strictly increasing (sample {i + 1}: "
+                             f"{float(t[i + 1])!r} s after {float(t[i])!r} s){instead}")
     med = float(np.median(dt))
-    if np.max(np.abs(dt - med)) > 0.01 * med:
-        raise RigFormatError(f"{src}: time base not uniform (sample interval varies by "
-                             f"{np.max(np.abs(dt - med)) / med:.1%}); resample first")
-    return 1.0 / med
+    jitter = float(np.max(np.abs(dt - med)) / med)
+    if jitter <= UNIFORM_JITTER:
+        return TimeBase(1.0 / med, jitter)
+    if dt.max() > GAP_FACTOR * med or dt.min() < med / 2.0:
+        i = int(np.argmax((dt > GAP_FACTOR * med) | (dt < med / 2.0)))
+        raise RigFormatError(
+            f"{src}: time base has a gap or a doubled sample: interval {dt[i] * 1e6:.3f} us at "
+            f"sample {i + 1}, median {med * 1e6:.3f} us (tirenet accepts 0.5-1.5 times the "
+            f"median and resamples jitter within it; it does not bridge missing samples): "
+            f"split the recording there{instead}")
+    k = np.arange(len(t), dtype=float)
+    slope, t0 = np.polyfit(k, t, 1)
+    resid = t - (t0 + slope * k)
+    fs = 1.0 / float(slope)
+    steps = np.unique(np.round(dt / med, 6)) * med          # distinct intervals
+    quantum = float(np.min(np.diff(steps))) if 1 < len(steps) <= 16 else 0.0
+    us = 1e6
+    if quantum > 0 and float(np.max(np.abs(resid))) <= quantum:
+        return TimeBase(fs, jitter, None, (
+            f"time column jitter {jitter:.1%} (largest |interval - median| / median, median "
+            f"{med * us:.3f} us) in steps of {quantum * us:.3g} us: time stamps rounded to the "
+            f"logger's resolution; samples kept, at {fs:.2f} Hz from a least-squares line through "
+            f"the time column (largest residual {np.max(np.abs(resid)) * us:.3g} us)"))
+    n_grid = int(np.floor((t[-1] - t[0]) * fs + 1e-6)) + 1
+    grid = t[0] + np.arange(n_grid) / fs
+    return TimeBase(fs, jitter, grid, (
+        f"time column jitter {jitter:.1%} (largest |interval - median| / median, median "
+        f"{med * us:.3f} us; largest deviation from uniform sampling {np.max(np.abs(resid)) * us:.3g} us): "
+        f"resampled onto a uniform {fs:.2f} Hz grid (the mean rate) by linear interpolation, "
+        f"{len(t)} -> {n_grid} samples{instead.replace('; or', '. Or')}"))
 
 
 def _make_run(run_id, r, c, fs, meta_kw, src) -> RigRun:
@@ -619,12 +744,22 @@ def read_csv_table(path: str | Path, what: str = "CSV file",
     return header, data
 
 
+def _with_note(meta: dict, note: str | None, notes: list[str] | None, src: str) -> dict:
+    """Record a time-base note in the run's ``source`` and in ``notes``."""
+    if note is None:
+        return meta
+    if notes is not None:
+        notes.append(note)
+    return {**meta, "source": f"{meta.get('source') or src} (import: {note})"}
+
+
 def import_csv(path: str | Path, mapping: Mapping | str | Path, *, run_id: str | None = None,
-               **meta) -> RigRun:
+               notes: list[str] | None = None, **meta) -> RigRun:
     """Import a CSV file (header row of column names, comma-separated numbers) as a run.
 
     ``meta``: ``surface``, ``speed_mps``, ``fz_n``, ``pressure_pa`` and optionally the
-    other :class:`RigMeta` fields.
+    other :class:`RigMeta` fields. ``notes``, if given, receives what the import did to a
+    jittery time column (:func:`time_base`); the run's ``meta.source`` records it too.
 
     Raises
     ------
@@ -646,21 +781,30 @@ def import_csv(path: str | Path, mapping: Mapping | str | Path, *, run_id: str |
 
     r = col(m["radial"]) * _scale(m, "radial")
     c = col(m["circumferential"]) * _scale(m, "circumferential")
+    note = None
     if m.get("time"):
-        fs = _fs_from_time(col(m["time"]), str(path))
-        if "fs_hz" in m and abs(float(m["fs_hz"]) - fs) > 0.01 * fs:
-            raise RigFormatError(f"{path}: mapping fs_hz {m['fs_hz']} disagrees with time column ({fs:.1f} Hz)")
+        t = col(m["time"]) * TIME_UNITS[m.get("time_unit", "s")]
+        tb = time_base(t, str(path))
+        _check_fs(m, tb.fs_hz, path)
+        r, c, fs, note = tb.apply(t, r), tb.apply(t, c), tb.fs_hz, tb.note
     elif "fs_hz" in m:
         fs = float(m["fs_hz"])
     else:
         raise RigFormatError(f"{path}: no sample rate: give 'fs_hz' or a 'time' column in the mapping")
-    return _make_run(run_id or path.stem, r, c, fs, dict(meta), str(path))
+    return _make_run(run_id or path.stem, r, c, fs, _with_note(dict(meta), note, notes, str(path)),
+                     str(path))
+
+
+def _check_fs(m: Mapping, fs: float, path) -> None:
+    if "fs_hz" in m and abs(float(m["fs_hz"]) - fs) > 0.01 * fs:
+        raise RigFormatError(f"{path}: mapping fs_hz {m['fs_hz']} disagrees with time column ({fs:.1f} Hz)")
 
 
 def import_mdf(path: str | Path, mapping: Mapping | str | Path, *, run_id: str | None = None,
-               **meta) -> RigRun:
+               notes: list[str] | None = None, **meta) -> RigRun:
     """Import an ASAM MDF (v3/v4) file via asammdf; the sample rate comes from the channel
-    time stamps (or ``fs_hz`` in the mapping if they are absent).
+    time stamps (or ``fs_hz`` in the mapping if they are absent); jittery time stamps are
+    handled as a CSV time column (:func:`time_base`; ``notes`` as in :func:`import_csv`).
 
     Raises
     ------
@@ -672,11 +816,12 @@ def import_mdf(path: str | Path, mapping: Mapping | str | Path, *, run_id: str |
     RigFormatError
         A missing channel, channels of different lengths, a bad mapping or metadata.
     """
-    try:
-        from asammdf import MDF
-        from asammdf.blocks.utils import MdfException
-    except ImportError as exc:  # pragma: no cover
-        raise ImportError("MDF import needs asammdf: pip install 'tirenet[mdf]'") from exc
+    from tirenet.extras import require
+
+    require("asammdf", "MDF import")   # MissingExtraError (an ImportError) naming tirenet[mdf]
+    from asammdf import MDF
+    from asammdf.blocks.utils import MdfException
+
     path = Path(path)
     m = load_mapping(mapping)
     _need_file(path, "MDF file")
@@ -711,12 +856,16 @@ def import_mdf(path: str | Path, mapping: Mapping | str | Path, *, run_id: str |
     if r.samples.dtype.kind not in "iuf" or c.samples.dtype.kind not in "iuf":
         raise RigFormatError(f"{path}: channels must hold numbers, got {r.samples.dtype} and "
                              f"{c.samples.dtype}")
+    rx = r.samples.astype(float) * _scale(m, "radial")
+    cx = c.samples.astype(float) * _scale(m, "circumferential")
+    note = None
     if len(r.timestamps) > 1:
-        fs = _fs_from_time(r.timestamps, str(path))
+        t = np.asarray(r.timestamps, dtype=float)
+        tb = time_base(t, str(path))
+        rx, cx, fs, note = tb.apply(t, rx), tb.apply(t, cx), tb.fs_hz, tb.note
     elif "fs_hz" in m:
         fs = float(m["fs_hz"])
     else:
         raise RigFormatError(f"{path}: no time stamps and no 'fs_hz' in the mapping")
-    return _make_run(run_id or path.stem, r.samples.astype(float) * _scale(m, "radial"),
-                     c.samples.astype(float) * _scale(m, "circumferential"), fs,
-                     dict(meta), str(path))
+    return _make_run(run_id or path.stem, rx, cx, fs, _with_note(dict(meta), note, notes, str(path)),
+                     str(path))
