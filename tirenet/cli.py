@@ -18,14 +18,34 @@ from tirenet.clikit import (USER_ERRORS, ArgumentParser, finite_float,  # noqa: 
 from tirenet.friction_info import FRICTION_MODES  # noqa: E402
 
 
+def _bar(desc: str):
+    """A progress wrapper for a bench: a tqdm bar on stderr, so the table on stdout stays clean."""
+    from tqdm.auto import tqdm
+
+    return lambda it: tqdm(it, desc=desc, unit="run", file=sys.stderr, mininterval=1.0)
+
+
 _SEED = int_at_least(0)
 _POS = finite_float(0.0, strict=True)
 _NONNEG = finite_float(0.0)
 
 
+REPORT_SECTIONS = ("table3", "speed", "classifier", "fusion", "abs", "policies", "esc", "cmbs", "observers")
+"""The report's sections in order (``tirenet.report.SECTIONS``, listed here so that building
+the parser does not import the report; a test keeps the two equal)."""
+
+_SECTION_NEEDS = {"cmbs": ("highway_env", "the report's cmbs section (tirenet/CMBS-v0)")}
+"""Report sections that need an optional dependency: checked before anything runs."""
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from tirenet.extras import require
     from tirenet.report import reproduce
 
+    for name in args.only or REPORT_SECTIONS:
+        if name in _SECTION_NEEDS:
+            module, purpose = _SECTION_NEEDS[name]
+            require(module, purpose)
     path = reproduce(args.out, quick=args.quick, only=args.only)
     print(f"report written to {path}")
     return 0
@@ -81,9 +101,12 @@ def _cmd_speed(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval_cmbs(args: argparse.Namespace) -> int:
+    from tirenet.extras import require
+
+    require("highway_env", "tirenet eval cmbs (tirenet/CMBS-v0)")
     from tirenet.bench.cmbs import format_cmbs, plot_cmbs, run_cmbs_eval
 
-    res = run_cmbs_eval(seed=args.seed, classifier=args.classifier)
+    res = run_cmbs_eval(seed=args.seed, classifier=args.classifier, progress=_bar("eval cmbs"))
     return _emit(res, format_cmbs(res), args.out, "cmbs.json",
                  lambda r, out: plot_cmbs(r, out / "cmbs_paper_scenario.png"))
 
@@ -109,12 +132,12 @@ def _cmd_eval_abs(args: argparse.Namespace) -> int:
 
         res = run_policy_eval(aware=args.learned_aware or (), unaware=args.learned_unaware or (),
                               seeds=tuple(args.seeds), surfaces=tuple(args.surfaces),
-                              env_options=env_options)
+                              env_options=env_options, progress=_bar("eval abs"))
         return _emit(res, format_policy_eval(res), args.out, "abs_policies.json", plot_policy_eval)
 
     res = run_abs_eval(surfaces=args.surfaces, controllers=tuple(args.controllers),
                        friction_info=tuple(args.friction_info), seeds=tuple(args.seeds),
-                       env_options=env_options)
+                       env_options=env_options, progress=_bar("eval abs"))
     return _emit(res, format_abs(res), args.out, "abs.json", plot_abs)
 
 
@@ -128,7 +151,8 @@ def _cmd_eval_esc(args: argparse.Namespace) -> int:
 
         res = run_esc_policy_eval(args.learned_aware, surfaces=tuple(args.surfaces),
                                   controllers=tuple(args.controllers or ["aware"]),
-                                  first_lobes=tuple(args.first_lobe), seed=args.seed)
+                                  first_lobes=tuple(args.first_lobe), seed=args.seed,
+                                  progress=_bar("eval esc"))
         return _emit(res, format_esc_policy(res), args.out, "esc_policies.json", plot_esc_policy)
     if args.manoeuvre == "iso3888_2":
         from tirenet.bench.lane_change import format_lane_change, plot_lane_change, run_lane_change
@@ -137,13 +161,13 @@ def _cmd_eval_esc(args: argparse.Namespace) -> int:
                               controllers=tuple(args.controllers or ["none", "unaware", "aware",
                                                                      "aware_estimated"]),
                               speeds_kmh=tuple(args.speeds) if args.speeds else None,
-                              seed=args.seed)
+                              seed=args.seed, progress=_bar("eval esc iso3888_2"))
         return _emit(res, format_lane_change(res), args.out, "esc_iso3888_2.json", plot_lane_change)
     if args.speeds:
         return report_error("--speeds applies to --manoeuvre iso3888_2 only")
     res = run_esc_eval(surfaces=tuple(args.surfaces),
                        controllers=tuple(args.controllers or ["none", "unaware", "aware", "aware_estimated"]),
-                       first_lobes=tuple(args.first_lobe), seed=args.seed)
+                       first_lobes=tuple(args.first_lobe), seed=args.seed, progress=_bar("eval esc"))
     return _emit(res, format_esc(res), args.out, "esc.json", plot_esc)
 
 
@@ -180,8 +204,16 @@ def _cmd_bench_fusion(args: argparse.Namespace) -> int:
 def _cmd_bench_observers(args: argparse.Namespace) -> int:
     from tirenet.bench.observers import format_observers, plot_observers, run_observer_bench
 
-    res = run_observer_bench(surfaces=tuple(args.surfaces), seed=args.seed)
+    res = run_observer_bench(surfaces=tuple(args.surfaces), seed=args.seed, progress=_bar("bench observers"))
     return _emit(res, format_observers(res), args.out, "observers.json", plot_observers)
+
+
+def _braking_peak(mf, fz: float) -> float:
+    """Largest |Fx|/Fz of the pure braking curve (slip ratio 0 to -0.6, 0.001 steps) [-]."""
+    import numpy as np
+
+    slip = np.linspace(0.0, -0.6, 601)
+    return float(np.max(np.abs(mf.pure_fx(slip, fz))) / fz)
 
 
 def _cmd_tire_info(args: argparse.Namespace) -> int:
@@ -205,8 +237,11 @@ def _cmd_tire_info(args: argparse.Namespace) -> int:
         ("load for the figures below [N]", f"{fz:g}"),
         ("slip stiffness Kxk [N]", f"{float(mf.slip_stiffness(fz)):.0f}"),
         ("cornering stiffness |Kya| [N/rad]", f"{float(mf.cornering_stiffness(fz)):.0f}"),
-        ("peak friction mu_x / mu_y [-]",
-         f"{float(mf.peak_friction(fz, direction='x')):.3f} / {float(mf.peak_friction(fz, direction='y')):.3f}"),
+        ("peak factor D/Fz mu_x / mu_y [-]",
+         f"{float(mf.peak_friction(fz, direction='x')):.3f} / {float(mf.peak_friction(fz, direction='y')):.3f} "
+         "(Magic Formula D over the load)"),
+        ("braking peak max|Fx|/Fz [-]",
+         f"{_braking_peak(mf, fz):.3f} (peak of the pure braking curve: bench table3's true friction)"),
         ("contact half length a [m]", "n/a (no Q_RA1/Q_RA2)" if a is None else f"{float(a):.4f}"),
         ("zero-slip pneumatic trail t0 [m]", f"{float(mf.pneumatic_trail(1e-4, fz)):.4f}"),
     ]
@@ -269,7 +304,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "report with PNG figures and JSON results.")
     r.add_argument("--out", default="report", help="output folder (default: report)")
     r.add_argument("--quick", action="store_true", help="smoke run: one seed, fewer points")
-    r.add_argument("--only", nargs="+", metavar="SECTION", help="run only these sections")
+    r.add_argument("--only", nargs="+", metavar="SECTION", choices=REPORT_SECTIONS,
+                   help="run only these sections, of: " + ", ".join(REPORT_SECTIONS))
     r.set_defaults(func=_cmd_reproduce)
 
     b = sub.add_parser("bench", help="benchmarks (Table 3, speed, classifier, fusion, observers)",
@@ -278,7 +314,7 @@ def build_parser() -> argparse.ArgumentParser:
     t3 = bsub.add_parser(
         "table3", help="the paper's Table 3 on Magic Formula data",
         description="Friction utilisation at which each real-time estimator enters and stays "
-        "within +/-10%% of the true peak friction, on noisy pure-slip Magic Formula sweeps "
+        "within +/-10 % of the true peak friction, on noisy pure-slip Magic Formula sweeps "
         "from a .tir file, at high and low friction; printed beside the paper's Table 3.",
     )
     t3.add_argument("--tir", help="Magic Formula .tir file (default: shipped MF 6.1 sample)")
@@ -338,8 +374,9 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Estimation error of the vehicle-state observer chain (speed, "
                          "sideslip, tire forces and loads) from simulated production sensors over "
                          "an ABS stop, sine with dwell, a lane change and a grade/bank drive.")
-    bo.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "packed_snow"])
-    bo.add_argument("--seed", type=_SEED, default=0)
+    bo.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "packed_snow"],
+                    help="catalogue surfaces of the manoeuvres (default: dry_asphalt packed_snow)")
+    bo.add_argument("--seed", type=_SEED, default=0, help="sensor-noise and plant seed (default 0)")
     bo.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     bo.set_defaults(func=_cmd_bench_observers)
 
@@ -380,7 +417,8 @@ def build_parser() -> argparse.ArgumentParser:
     ee.add_argument("--speeds", type=_POS, nargs="+", metavar="KMH",
                     help="iso3888_2 only: entry speeds [km/h] for every surface (default 30..100 "
                     "on dry asphalt, 20..70 on packed snow, 5 km/h steps)")
-    ee.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "packed_snow"])
+    ee.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "packed_snow"],
+                    help="catalogue surfaces (default: dry_asphalt packed_snow)")
     ee.add_argument("--controllers", nargs="+", default=None,
                     help="none, unaware (assumes 0.8), aware (oracle friction), aware_estimated "
                     "(friction from the vehicle-state estimator); default all four, or only aware "
@@ -391,7 +429,7 @@ def build_parser() -> argparse.ArgumentParser:
     ee.add_argument("--first-lobe", nargs="+", choices=("left", "right"), default=["left", "right"],
                     help="sine with dwell: direction(s) of the first steering lobe (default both, as "
                     "FMVSS 126 S7.9; a controller passes only if it passes every direction run)")
-    ee.add_argument("--seed", type=_SEED, default=0)
+    ee.add_argument("--seed", type=_SEED, default=0, help="sensor-noise seed (default 0)")
     ee.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     ee.set_defaults(func=_cmd_eval_esc)
     ec = esub.add_parser("cmbs", help="collision-mitigation braking: assumed vs known friction",

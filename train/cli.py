@@ -47,7 +47,8 @@ def _passthrough(sub, name: str, help_text: str, run: Callable[[list[str]], Any]
     p = sub.add_parser(name, help=help_text, add_help=False, prefix_chars="\0",
                        description=f"{help_text}. Options: as 'python -m {module} --help' "
                                    f"(run 'tirenet ... {name} --help' for them).")
-    p.add_argument("job_args", nargs=argparse.REMAINDER)
+    p.add_argument("job_args", nargs=argparse.REMAINDER, metavar="...",
+                   help=f"the options of python -m {module} (listed by --help after {name!r})")
 
     def func(args: argparse.Namespace) -> int:
         run(list(args.job_args))

@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from tirenet.bench.envs import make_env  # noqa: E402
+from tirenet.bench.results import Progress, ticks  # noqa: E402
 from tirenet.control.abs import BoschABS, FrictionAwareABS  # noqa: E402
 from tirenet.friction_info import FRICTION_MODES  # noqa: E402
 from tirenet.errors import InputError  # noqa: E402
@@ -103,6 +104,7 @@ def run_abs_eval(surfaces: Sequence[str] = ("dry_asphalt", "wet_asphalt", "grave
                  trace_case: str | None = None,
                  env_options: dict[str, Any] | None = None,
                  extra_controllers: Mapping[str, tuple[str, Callable[[Any], Any]]] | None = None,
+                 progress: Progress | None = None,
                  ) -> dict[str, Any]:
     """Run every case; returns a JSON-ready dict.
 
@@ -117,7 +119,8 @@ def run_abs_eval(surfaces: Sequence[str] = ("dry_asphalt", "wet_asphalt", "grave
     the first surface); extra_controllers : ``{label: (friction_info, factory(env) ->
     controller)}`` run after ``controllers`` on every case (e.g. learned policies,
     :mod:`tirenet.bench.policy_eval`); their rows have ``controller`` = label and
-    ``friction_info`` None.
+    ``friction_info`` None; progress : wraps an iterable over the stops (``tqdm``), advanced
+    as each one finishes.
 
     Returns
     -------
@@ -135,11 +138,15 @@ def run_abs_eval(surfaces: Sequence[str] = ("dry_asphalt", "wet_asphalt", "grave
     extra = dict(extra_controllers or {})
     ctrls += list(extra)
     rows, traces = [], {}
+
+    def modes_of(ctrl: str) -> list:
+        return (list(friction_info) if ctrl == "friction_aware"
+                else [extra[ctrl][0]] if ctrl in extra else ["none"])
+
+    tick = ticks(progress, len(cases) * sum(len(modes_of(c)) for c in ctrls) * len(seeds))
     for (surf, after), name in zip(cases, names):
         for ctrl in ctrls:
-            modes = (list(friction_info) if ctrl == "friction_aware"
-                     else [extra[ctrl][0]] if ctrl in extra else ["none"])
-            for mode in modes:
+            for mode in modes_of(ctrl):
                 kw = {} if after is None else {"surface_after": after, "jump_at_m": JUMP_AT_M}
                 env = make_env("ABS", v0_kmh=V0_KMH, surface=surf, friction_info=mode, max_time_s=40.0,
                              **kw, **(env_options or {}))
@@ -153,6 +160,7 @@ def run_abs_eval(surfaces: Sequence[str] = ("dry_asphalt", "wet_asphalt", "grave
                     rows.append({"case": name, "surface": surf, "surface_after": after,
                                  "controller": ctrl, "friction_info": mode if ctrl == "friction_aware" else None,
                                  "seed": int(seed), **r})
+                    tick()
     return {"v0_kmh": V0_KMH, "jump_at_m": JUMP_AT_M, "cases": rows, "traces": traces,
             "trace_case": trace_case}
 

@@ -21,6 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from tirenet.bench.envs import make_env  # noqa: E402
+from tirenet.bench.results import Progress, ticks  # noqa: E402
 from tirenet.control.cmbs import CMBSController  # noqa: E402
 from tirenet.friction_info import FRICTION_MODES  # noqa: E402
 
@@ -36,14 +37,18 @@ SCENARIOS = (("paper mu = 0.25", {"mu_road": PAPER_CMBS["mu_road"]}),
              ("ice", {"surface": "ice"}))
 
 
-def run_cmbs_eval(seed: int = 0, classifier: str | Path | None = None) -> dict:
+def run_cmbs_eval(seed: int = 0, classifier: str | Path | None = None,
+                  progress: Progress | None = None) -> dict:
     """Every scenario x friction mode; returns a JSON-ready dict (traces for the paper case).
+
+    ``progress``: wraps an iterable over the runs (``tqdm``), advanced as each one finishes.
 
     ``classifier``: the surface-CNN checkpoint folder of the "estimated" mode (default:
     CMBS-v0's, :data:`tirenet.checkpoint.DEFAULT_SURFACE_CNN`).
     """
     rows = []
     traces = {}
+    tick = ticks(progress, len(SCENARIOS) * len(FRICTION_MODES))
     for name, cfg in SCENARIOS:
         for mode in FRICTION_MODES:
             extra = {"classifier": str(classifier)} if classifier and mode == "estimated" else {}
@@ -53,6 +58,7 @@ def run_cmbs_eval(seed: int = 0, classifier: str | Path | None = None) -> dict:
             if name.startswith("paper"):
                 traces[mode] = trace
             rows.append({"scenario": name, "friction_info": mode, **info})
+            tick()
     paper = {r["friction_info"]: r for r in rows if r["scenario"].startswith("paper")}
     v_none = paper["none"]["v_rel_impact_mps"] or 0.0
     v_or = paper["oracle"]["v_rel_impact_mps"] or 0.0

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from tirenet.bench.envs import make_env
+from tirenet.bench.results import Progress, ticks
 from tirenet.control.esc import CONTROLLERS, make_controller
 from tirenet.errors import InputError
 
@@ -90,13 +91,16 @@ def run_esc_eval(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
                  controllers: Sequence[str] = ("none", "unaware", "aware", "aware_estimated"),
                  amplitude_factors: Sequence[float] = AMPLITUDE_FACTORS, *,
                  first_lobes: Sequence[str] = FIRST_LOBES,
-                 seed: int = 0, keep_traces: bool = True) -> dict[str, Any]:
+                 seed: int = 0, keep_traces: bool = True,
+                 progress: Progress | None = None) -> dict[str, Any]:
     """Run the sine-with-dwell series; returns a JSON-ready dict.
 
     Parameters
     ----------
     first_lobes : sequence of {"left", "right"}
         Directions of the first steering lobe (both by default, as FMVSS 126 S7.9).
+    progress : callable, optional
+        Wraps an iterable over the runs (``tqdm``), advanced as each one finishes.
 
     Returns
     -------
@@ -121,6 +125,7 @@ def run_esc_eval(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
     a_info: dict[str, Any] = {}
     traces: dict[str, Any] = {}
     af_max = max(amplitude_factors)
+    tick = ticks(progress, len(surfaces) * len(controllers) * len(first_lobes) * len(amplitude_factors))
     for s in surfaces:
         traces[s] = {}
         for c in controllers:
@@ -137,6 +142,7 @@ def run_esc_eval(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
                     info = env.run_controller(ctl, seed=seed)
                     dt = time.perf_counter() - t0
                     cases.append(esc_case_row(s, c, af, env, info, dt))
+                    tick()
                     if keep_traces and af == af_max and lobe == first_lobes[0]:
                         tr = info["trace"]
                         traces[s][c] = {k: tr[k] for k in ("t_s", "yaw_rate_radps",

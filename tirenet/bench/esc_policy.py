@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from tirenet.bench.envs import make_env
+from tirenet.bench.results import Progress, ticks
 from tirenet.bench.esc_eval import (AMPLITUDE_FACTORS, FIRST_LOBES, check_first_lobes, esc_case_row, esc_summary,
                                     format_esc, plot_esc, run_esc_eval)
 from tirenet.control.learned import LearnedESC, OnnxPolicy
@@ -31,7 +32,8 @@ def run_esc_policy_eval(aware: Sequence[str | Path], *,
                         controllers: Sequence[str] = ("aware",),
                         amplitude_factors: Sequence[float] = AMPLITUDE_FACTORS,
                         first_lobes: Sequence[str] = FIRST_LOBES,
-                        seed: int = 0, keep_traces: bool = True) -> dict[str, Any]:
+                        seed: int = 0, keep_traces: bool = True,
+                        progress: Progress | None = None) -> dict[str, Any]:
     """FMVSS 126 series of learned friction-aware ESC checkpoints next to rule-based controllers.
 
     Parameters
@@ -71,6 +73,7 @@ def run_esc_policy_eval(aware: Sequence[str | Path], *,
     res.setdefault("traces", {s: {} for s in surfaces})
     af_max = max(amplitude_factors)
     ckpts: dict[str, Any] = {}
+    tick = ticks(progress, len(aware) * len(surfaces) * len(first_lobes) * len(amplitude_factors))
     for folder in aware:
         pol = OnnxPolicy(folder)
         if pol.card["env_id"] != "tirenet/ESC-v0":
@@ -91,6 +94,7 @@ def run_esc_policy_eval(aware: Sequence[str | Path], *,
                     t0 = time.perf_counter()
                     info = env.run_controller(ctl, seed=seed)
                     res["cases"].append(esc_case_row(s, name, af, env, info, time.perf_counter() - t0))
+                    tick()
                     if keep_traces and af == af_max and lobe == first_lobes[0]:
                         tr = info["trace"]
                         res["traces"].setdefault(s, {})[name] = {

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from tirenet.bench.envs import make_env
+from tirenet.bench.results import Progress, ticks
 from tirenet.control.esc import CONTROLLERS, make_controller
 from tirenet.errors import InputError
 
@@ -58,8 +59,9 @@ def run_lane_change(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
                     controllers: Sequence[str] = LANE_CHANGE_CONTROLLERS,
                     speeds_kmh: Mapping[str, Sequence[float]] | Sequence[float] | None = None, *,
                     seed: int = 0, plot_speeds_kmh: Mapping[str, float] | None = None,
-                    keep_traces: bool = True) -> dict[str, Any]:
-    """Run the ISO 3888-2 speed sweeps; returns a JSON-ready dict.
+                    keep_traces: bool = True, progress: Progress | None = None) -> dict[str, Any]:
+    """Run the ISO 3888-2 speed sweeps; returns a JSON-ready dict (``progress``: wraps an
+    iterable over the runs, e.g. ``tqdm``, advanced as each one finishes).
 
     Parameters
     ----------
@@ -104,6 +106,7 @@ def run_lane_change(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
     traces: dict[str, Any] = {}
     sweep = {s: _speeds_for(s, speeds_kmh) for s in surfaces}
     course_info: dict[str, Any] = {}
+    tick = ticks(progress, sum(len(sweep[s]) for s in surfaces) * len(controllers))
     for s in surfaces:
         raw: dict[tuple[str, float], dict[str, Any]] = {}
         for c in controllers:
@@ -137,6 +140,7 @@ def run_lane_change(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
                     "runtime_s": time.perf_counter() - t0,
                 }
                 cases.append(case)
+                tick()
                 raw[(c, v)] = {k: info["trace"][k] for k in ("x_m", "y_m", "psi_rad")}
         if keep_traces:
             if plot_speeds_kmh is not None and s in plot_speeds_kmh:

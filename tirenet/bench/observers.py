@@ -36,6 +36,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from tirenet.bench.results import Progress, ticks
 from tirenet.control.abs import BoschABS, Measurements
 from tirenet.estimation.observers import ObserverParams
 from tirenet.estimation.vehicle_state import SensorFrame, VehicleStateEstimator
@@ -286,9 +287,11 @@ def score(tr: dict, manoeuvre: str) -> dict[str, float]:
 
 def run_observer_bench(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
                        manoeuvres: Sequence[str] = MANOEUVRES, *, seed: int = 0,
-                       keep_traces: bool = True) -> dict[str, Any]:
-    """Every manoeuvre on every surface (noisy sensors, one seed); scores and traces."""
+                       keep_traces: bool = True, progress: Progress | None = None) -> dict[str, Any]:
+    """Every manoeuvre on every surface (noisy sensors, one seed); scores and traces
+    (``progress``: wraps an iterable over the runs, e.g. ``tqdm``, advanced as each finishes)."""
     res: dict[str, Any] = {"runs": {}, "targets": TARGETS, "seed": seed}
+    tick = ticks(progress, len(surfaces) * len(manoeuvres))
     for s in surfaces:
         for m in manoeuvres:
             tr = simulate(m, s, seed=seed)
@@ -297,6 +300,7 @@ def run_observer_bench(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
             if keep_traces:
                 entry["trace"] = tr
             res["runs"][f"{m}/{s}"] = entry
+            tick()
     res["checks"] = _checks(res)
     return res
 
