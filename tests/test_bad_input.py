@@ -19,6 +19,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from _extras import require_train
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -586,6 +587,7 @@ def test_abs_env_config(key, value):
 @given(key=st.sampled_from(["lock_penalty", "speed_noise_mps", "max_time_s", "assumed_mu", "physics_dt",
                             "v0_kmh", "jump_at_m"]), value=BAD_NUMBER)
 def test_abs_vec_env_config(key, value):
+    require_train(("stable_baselines3",))      # ABSVecEnv is an SB3 VecEnv
     from envs.abs_vec import ABSVecEnv
 
     with pytest.raises(ValueError):
@@ -654,7 +656,6 @@ ENV_CASES = [(e, k, v) for e, keys in ENV_OUT_OF_RANGE.items() for k, out in key
 
 def _make_env(name, key, value):
     from envs.abs import ABSEnv
-    from envs.abs_vec import ABSVecEnv
     from envs.cmbs import CMBSEnv
     from envs.esc import ESCEnv
 
@@ -664,6 +665,9 @@ def _make_env(name, key, value):
         return ESCEnv(**{key: value})
     if name == "CMBSEnv":
         return CMBSEnv(config={key: value})
+    require_train(("stable_baselines3",))      # ABSVecEnv is an SB3 VecEnv
+    from envs.abs_vec import ABSVecEnv
+
     return ABSVecEnv(**({"num_envs": 2} | {key: value}))
 
 
