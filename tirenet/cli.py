@@ -18,11 +18,11 @@ from tirenet.clikit import (USER_ERRORS, ArgumentParser, finite_float,  # noqa: 
 from tirenet.friction_info import FRICTION_MODES  # noqa: E402
 
 
-def _bar(desc: str):
+def _bar(desc: str, unit: str = "run"):
     """A progress wrapper for a bench: a tqdm bar on stderr, so the table on stdout stays clean."""
     from tqdm.auto import tqdm
 
-    return lambda it: tqdm(it, desc=desc, unit="run", file=sys.stderr, mininterval=1.0)
+    return lambda it: tqdm(it, desc=desc, unit=unit, file=sys.stderr, mininterval=1.0)
 
 
 _SEED = int_at_least(0)
@@ -93,7 +93,7 @@ def _cmd_table3(args: argparse.Namespace) -> int:
 def _cmd_speed(args: argparse.Namespace) -> int:
     from tirenet.bench.speed import format_speed, run_speed
 
-    r = run_speed(repeat=args.repeat, baseline_repeat=args.baseline_repeat)
+    r = run_speed(repeat=args.repeat, baseline_repeat=args.baseline_repeat, progress=_bar("bench speed", "part"))
     print(format_speed(r))
     if args.json:
         Path(args.json).write_text(json.dumps(r, indent=1))
@@ -259,7 +259,7 @@ def _cmd_tire_info(args: argparse.Namespace) -> int:
 def _cmd_replay(args: argparse.Namespace) -> int:
     from tirenet.replay import comma2k19_report
 
-    rep = comma2k19_report(args.folder)
+    rep = comma2k19_report(args.folder, progress=_bar("replay", "s of data"))
     raw = rep["raw_wheel_mean"]
     print(f"raw four-wheel mean: speed RMS {raw['rms_pct']:.3f} %, max at glitches "
           f"{max(raw['window_max_pct']):.2f} %")

@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Callable, Iterable
 from typing import Any, NamedTuple, cast
 
 import numpy as np
@@ -60,6 +61,8 @@ __all__ = [
 ]
 
 DEG = math.pi / 180.0
+PROGRESS_STEPS = 100
+"""Steps of :func:`replay` per progress tick (1 s of data at the default ``dt``)."""
 G_STD_MPS2 = 9.80665
 """Standard gravity [m/s^2] (CGPM 1901), the scale of the mount-alignment check."""
 GNSS_SPEED_SIGMA_MPS = 0.1
@@ -190,7 +193,8 @@ def _latest_index(t_stream: np.ndarray, t_grid: np.ndarray) -> np.ndarray:
 
 def replay(log: DriveLog, preset: CarPreset | str = TOYOTA_RAV4, *, dt: float = 0.01,
            use_gnss: bool = True, friction: bool = True,
-           gnss_sigma_mps: float = GNSS_SPEED_SIGMA_MPS) -> ReplayResult:
+           gnss_sigma_mps: float = GNSS_SPEED_SIGMA_MPS,
+           progress: Callable[[Iterable], Iterable] | None = None) -> ReplayResult:
     """Run the estimator chain over a :class:`DriveLog` (module docstring).
 
     Parameters
@@ -207,6 +211,8 @@ def replay(log: DriveLog, preset: CarPreset | str = TOYOTA_RAV4, *, dt: float = 
         Run the per-wheel real-time friction estimators and the fusion.
     gnss_sigma_mps : float
         One-sigma error of a GNSS speed [m/s].
+    progress : callable, optional
+        Wraps an iterable (``tqdm``), advanced every :data:`PROGRESS_STEPS` steps of ``dt``.
 
     Returns
     -------
@@ -259,7 +265,12 @@ def replay(log: DriveLog, preset: CarPreset | str = TOYOTA_RAV4, *, dt: float = 
     zero4 = np.zeros(4)
     ia_lo = ig_lo = -1
     t_glitch = -math.inf
+    from tirenet.bench.results import ticks
+
+    tick = ticks(progress, -(-k // PROGRESS_STEPS))   # one tick per PROGRESS_STEPS steps
     for j in range(k):
+        if j % PROGRESS_STEPS == PROGRESS_STEPS - 1 or j == k - 1:
+            tick()
         t = grid[j]
         a_hi, g_hi = ia_hi[j], ig_hi[j]
         if a_hi > ia_lo:
@@ -424,17 +435,19 @@ COMMA2K19_GLITCHES_S = ((1.4, 1.8), (5.7, 6.6), (34.2, 34.5), (38.2, 38.9))
 first wheel-speed sample; scored with 0.2 s margins."""
 
 
-def comma2k19_report(folder: str | Path) -> dict:
+def comma2k19_report(folder: str | Path, progress: Callable[[Iterable], Iterable] | None = None) -> dict:
     """Replay a comma2k19-format folder with and without GNSS; the figures of issue 14.
 
     The reference (``pose.csv``) is read after the replays, for scoring only. Returns a
     JSON-ready dict: per mode the speed scores (:func:`score_speed`, glitch windows of
     :data:`COMMA2K19_GLITCHES_S`), the largest sideslip [deg], NaN count, and per
     friction output the number of valid samples and of valid samples with sigma < 0.1;
-    and the raw four-wheel mean's speed scores.
+    and the raw four-wheel mean's speed scores. ``progress`` wraps an iterable (``tqdm``)
+    for each of the two replays, advanced every :data:`PROGRESS_STEPS` steps.
     """
     log = load_comma2k19(folder)
-    runs = {"no_gnss": replay(log, use_gnss=False), "gnss": replay(log, use_gnss=True)}
+    runs = {"no_gnss": replay(log, use_gnss=False, progress=progress),
+            "gnss": replay(log, use_gnss=True, progress=progress)}
     ref = load_comma2k19_reference(folder)
     t_first = float(log.wheel_speed_mps.t_s[0])
     wins = tuple((t_first + a - 0.2, t_first + b + 0.2) for a, b in COMMA2K19_GLITCHES_S)

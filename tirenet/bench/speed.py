@@ -20,6 +20,7 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import least_squares
 
+from tirenet.bench.results import Progress, ticks
 from tirenet.estimation import RealtimeEstimator, fit_brush
 from tirenet.estimation.fit import prepare_brush_data
 from tirenet.tire import brush
@@ -54,8 +55,14 @@ def _stats(t: np.ndarray) -> dict:
     }
 
 
-def run_speed(repeat: int = 2000, baseline_repeat: int = 200, seed: int = 0) -> dict:
-    """Time the estimators and their baselines; returns a JSON-ready dict."""
+def run_speed(repeat: int = 2000, baseline_repeat: int = 200, seed: int = 0,
+              progress: Progress | None = None) -> dict:
+    """Time the estimators and their baselines; returns a JSON-ready dict.
+
+    ``progress`` wraps an iterable over the five timed parts (``tqdm``), advanced between
+    them, never inside a timed loop.
+    """
+    tick = ticks(progress, 5)
     rng = np.random.default_rng(seed)
     window = 200
     lam, fx = _sweep(window + repeat, rng)
@@ -71,6 +78,7 @@ def run_speed(repeat: int = 2000, baseline_repeat: int = 200, seed: int = 0) -> 
         est.update(s, f, FZ_N)
         t_upd[i] = time.perf_counter() - t0
 
+    tick()
     # --- baseline: scipy LM with finite differences, refitting the window per point
     kind, s_all, y_all, fz_all, _a = prepare_brush_data("fx", lam, fx, FZ_N, None)
 
@@ -92,11 +100,14 @@ def run_speed(repeat: int = 2000, baseline_repeat: int = 200, seed: int = 0) -> 
         p = scipy_update(k, p)
         t_base[i] = time.perf_counter() - t0
 
+    tick()
     # --- fit_brush on 200 points, analytic vs finite-difference Jacobian
     sl, yl = lam[-window:], fx[-window:]
     fit_brush("fx", sl, yl, FZ_N)  # warm the compiled kernels
     t_fit = _times(lambda: fit_brush("fx", sl, yl, FZ_N), max(repeat // 10, 50))
+    tick()
     t_fd = _times(lambda: fit_brush("fx", sl, yl, FZ_N, jac="2-point"), max(repeat // 10, 50))
+    tick()
 
     # --- one fusion update (classifier probabilities + three estimates)
     from tirenet.estimation.fusion import FrictionFusion
@@ -109,6 +120,7 @@ def run_speed(repeat: int = 2000, baseline_repeat: int = 200, seed: int = 0) -> 
     clock = iter(np.arange(repeat + 1) * 0.01)
     t_fus = _times(lambda: fusion.update(next(clock), class_proba=proba, slip_ratio=-0.01,
                                          estimates=ests), repeat)
+    tick()
 
     upd, base, fit, fd = _stats(t_upd), _stats(t_base), _stats(t_fit), _stats(t_fd)
     return {
