@@ -163,3 +163,14 @@ def test_eval_esc_shows_progress_on_stderr(capsys, tmp_path):
     cap = capsys.readouterr()
     assert "eval esc iso3888_2" in cap.err and "1/1" in cap.err
     assert "1/1" not in cap.out                                     # the table on stdout stays clean
+
+
+def test_building_the_parser_imports_no_numerics():
+    """``tirenet --help`` stays fast (benchmarks/bench_cli_help.py measures it): building the
+    whole parser, rig import's mapping help included, imports neither numpy nor the package's
+    numerics (a regression of this kind made every call take ~3 s)."""
+    code = ("import sys; from tirenet.cli import build_parser; build_parser(); "
+            "print(sorted(m for m in ('numpy', 'scipy', 'h5py', 'tirenet.sensing.rigdata') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}).stdout.strip()
+    assert out == "[]"

@@ -294,7 +294,7 @@ def add_rig_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output rig file (.h5)")
     p.set_defaults(func=_cmd_simulate)
 
-    from tirenet.sensing.rigdata import MAPPING_EXAMPLE, MAPPING_HELP
+    from tirenet.sensing.mapping import MAPPING_EXAMPLE, MAPPING_HELP
 
     p = sub.add_parser(
         "import", help="import CSV or MDF4 recordings (files or folders) into one rig file",

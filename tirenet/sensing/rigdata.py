@@ -66,6 +66,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from tirenet.errors import FileFormatError, RigFileUnreadable, RigFormatError
+from tirenet.sensing.mapping import MAPPING_EXAMPLE, MAPPING_HELP, TIME_UNITS  # re-exported
 from tirenet.tire.surfaces import SURFACES
 
 __all__ = ["SCHEMA_VERSION", "RigFormatError", "RigFileUnreadable", "RigMeta", "RigRun", "write_rig", "read_rig",
@@ -478,31 +479,6 @@ def rig_info(path: str | Path) -> str:
 
 # ---- import -----------------------------------------------------------------------------
 _MAPPING_KEYS = ("radial", "circumferential", "scale", "time", "time_unit", "fs_hz")
-TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
-"""Units of a time column (mapping key ``time_unit``) and their value in seconds."""
-
-MAPPING_EXAMPLE = """{
-  "radial": "AccZ",
-  "circumferential": "AccX",
-  "scale": 9.80665,
-  "time": "t",
-  "time_unit": "s"
-}"""
-"""A valid channel-mapping JSON file (README and ``tirenet rig import --help``; a test imports
-a CSV with it): accelerations logged in g in the columns ``AccZ`` and ``AccX``, time in
-seconds in ``t``."""
-
-MAPPING_HELP = """\
-  radial, circumferential  column (CSV) or channel (MDF) names of the two accelerations
-                           (required)
-  scale                    optional factor to m/s^2, a number (9.80665 for g) or one per
-                           channel: {"radial": 9.80665, "circumferential": -9.80665}
-  time                     optional time column (CSV); null: none. An MDF file's channel
-                           time stamps are used instead
-  time_unit                unit of the time column: s (default), ms, us or ns
-  fs_hz                    sample rate [Hz]: needed without a time column; with one it
-                           must agree within 1 %"""
-"""What each key of a channel mapping means (README and ``tirenet rig import --help``)."""
 
 
 def _positive_number(val, what: str, src) -> float:
