@@ -26,9 +26,11 @@ _NONNEG = finite_float(0.0)
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from tirenet.report import reproduce
 
-    path = reproduce(args.out, quick=args.quick, only=args.only)
-    print(f"report written to {path}")
-    return 0
+    res = reproduce(args.out, quick=args.quick, only=args.only)
+    print(f"report written to {res.path}")
+    for name, why in res.failed.items():
+        print(f"tirenet: report section {name}: {why} (see {res.path})", file=sys.stderr)
+    return 1 if res.failed else 0
 
 
 def _cmd_table3(args: argparse.Namespace) -> int:

@@ -1,16 +1,28 @@
 """The main job: run every experiment with shipped defaults and write a report.
 
-``tirenet reproduce`` calls :func:`reproduce`, which runs each registered
-section in turn and writes ``<out>/README.md`` (Markdown) with its PNG figures
-and JSON results beside it. A section is a function ``(out_dir, quick) ->
-markdown``; later parts of tirenet add theirs to :data:`SECTIONS`.
+``tirenet reproduce`` calls :func:`reproduce`, which runs each registered section in turn.
+Each section writes its figures, JSON and appendices into its own subfolder
+``<out>/<section>/`` (so no section can delete or overwrite another's files) and returns
+its Markdown, whose links are relative to that subfolder. After every section
+``<out>/README.md`` is rewritten: a status table (done / failed / not run yet, wall time,
+the machine load and CPU count) and the Markdown of every finished section, its links
+prefixed with the subfolder. A section that raises is recorded with its error in one
+paragraph and its traceback in ``<section>/error.txt``; the other sections still run.
+Every figure is saved through :func:`tirenet.bench.figures.save_figure`, whose layout
+problems (text outside the canvas, overlapping tick labels) are listed under the section
+and count as a failure. At the end every link of the report is checked
+(:func:`check_links`). A section is a function ``(out_dir, quick) -> markdown``; later parts
+of tirenet add theirs to :data:`SECTIONS`.
 """
 
 from __future__ import annotations
 
 import json
 import platform
+import re
 import time
+import traceback
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
@@ -19,9 +31,40 @@ from tqdm.auto import tqdm
 from tirenet import __version__
 from tirenet.errors import InputError
 
-__all__ = ["SECTIONS", "reproduce"]
+__all__ = ["SECTIONS", "ReportResult", "check_links", "reproduce"]
 
 Section = Callable[[Path, bool], str]
+
+
+def _columns(items: Iterable[tuple[str, str]], what: str = "Columns") -> str:
+    """One paragraph explaining every column (or abbreviation) of a table."""
+    return f"{what}: " + "; ".join(f"**{k}**: {v}" for k, v in items) + "."
+
+
+def _appendix(out: Path, stem: str, title: str, intro: str, table: str,
+              rows: list[dict] | None = None) -> str:
+    """Write ``<stem>.md`` (title, intro, table) and, with ``rows``, ``<stem>.csv`` into ``out``;
+    returns the Markdown line that links them."""
+    import csv
+
+    (out / f"{stem}.md").write_text(f"# {title}\n\n{intro}\n\n{table}\n", encoding="utf-8")
+    link = f"[{stem}.md]({stem}.md)"
+    if rows:
+        keys = [k for k in rows[0] if all(not isinstance(r.get(k), (dict, list)) for r in rows)]
+        with open(out / f"{stem}.csv", "w", newline="", encoding="utf-8") as f:
+            w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rows)
+        link += f" (also as CSV: [{stem}.csv]({stem}.csv))"
+    return link
+
+
+def _names(keys: Iterable[str]) -> str:
+    """Glossary of the controller identifiers used in a table."""
+    from tirenet.bench.figures import CONTROLLER_NAMES
+
+    return _columns([(f"`{k}`", CONTROLLER_NAMES[k]) for k in dict.fromkeys(keys)
+                     if k in CONTROLLER_NAMES], "Names")
 
 
 def _table3_section(out: Path, quick: bool) -> str:
@@ -34,12 +77,30 @@ def _table3_section(out: Path, quick: bool) -> str:
     parts = [
         "## Table 3: friction utilisation needed for a +/-10 % estimate",
         "",
-        "Pure-slip Magic Formula data from the shipped `.tir` files at FNOMIN, high friction "
-        "= dry asphalt scaling, low = packed snow (catalogue), white noise 1 % of Fz on forces "
-        "and 1 N m on Mz, upward sweeps to 1.5x the slip at the force peak, streamed into the "
-        "real-time estimators (window 200). Cells: median over seeds (worst seed) of the "
-        "utilisation [%] at which the estimate enters and stays within +/-10 % of the true "
-        "peak friction; 'never' = did not settle. See `tirenet bench table3 --help`.",
+        "Pure-slip Magic Formula data from the shipped `.tir` files at FNOMIN (the file's "
+        "nominal load), high friction = dry asphalt scaling, low = packed snow (catalogue), "
+        "white noise 1 % of Fz on forces and 1 N m on Mz, upward sweeps to 1.5x the slip at "
+        "the force peak, streamed into the real-time estimators (window 200 points; quick "
+        "run: 100 points, one seed). See `tirenet bench table3 --help`.",
+        "",
+        _columns([
+            ("method", "signal and estimator: `fx`/`fy`/`mz` = the longitudinal force, lateral "
+             "force or aligning moment it reads; `paper` = the paper's real-time scheme, "
+             "`tirenet` = tirenet's `RealtimeEstimator` (its own linear-range test and fit "
+             "acceptance), `origin line` = the same with the linear-range line through the "
+             "origin; `brush` = brush-model fit of Mz with the contact half-length `a` from the "
+             "`.tir` file or `a = 3 t0` (t0: the pneumatic trail at zero slip, t(0) = a/3 in the "
+             "brush model); `MF-scale LMUY+LKY` = a fit of the Magic Formula scaling factors "
+             "LMUY (friction) and LKY (cornering stiffness), `+LTR` with the trail scaling and "
+             "Fy as well; `(same tire)` = the data come from the estimator's own tire, "
+             "`(LKY 0.85, LTR 1.15 tire)` = from a tire whose stiffness and trail differ"),
+            ("high mu / low mu: util. %", "utilisation |F| / (mu Fz) in % at which the "
+             "estimate enters and stays within +/-10 % of the true peak friction: median "
+             "over seeds (worst seed); 'never' = did not settle by the end of the sweep"),
+            ("paper", "the paper's Table 3 figure for the same signal and level [%]"),
+            ("meets paper", "yes when the worst seed needs at most the paper's utilisation at "
+             "both levels"),
+        ]),
         "",
     ]
     for tir in (SAMPLE_TIR_61, SAMPLE_TIR_52):
@@ -68,18 +129,28 @@ def _table3_section(out: Path, quick: bool) -> str:
 
 
 def _speed_section(out: Path, quick: bool) -> str:
+    from tirenet.bench.results import load_note, machine_load
     from tirenet.bench.speed import format_speed, run_speed
 
     r = run_speed(repeat=500 if quick else 2000, baseline_repeat=50 if quick else 200)
+    r["load"] = machine_load()
     (out / "speed.json").write_text(json.dumps(r, indent=1))
     return "\n".join(
         [
             "## Estimator speed",
             "",
-            "Ratios against scipy `least_squares` with a finite-difference Jacobian, timed in "
-            "the same run (`tirenet bench speed`).",
+            "Wall-clock time per call against scipy `least_squares` with a finite-difference "
+            f"Jacobian, timed in the same run (`tirenet bench speed`), at {load_note(r['load'])}.",
             "",
             format_speed(r),
+            "",
+            _columns([
+                ("median, p99", "median and 99th percentile of the wall time of one call"),
+                ("baseline", "the same work done by `scipy.optimize.least_squares` with a "
+                 "finite-difference (FD) Jacobian"),
+                ("speed-up", "baseline median / tirenet median"),
+                ("target, met", "the issue's time budget and whether the median meets it"),
+            ]),
             "",
         ]
     )
@@ -99,9 +170,23 @@ def _cmbs_section(out: Path, quick: bool) -> str:
             "friction limit 1 s in, the host's driver is unaware; tirenet's CMBS stage logic "
             "(`tirenet.control.cmbs`) with the friction assumed (0.8), known, or estimated by the host's "
             "intelligent tire (the shipped CNN and the fusion on the cruise before the event; "
-            "`tirenet eval cmbs`).",
+            "`tirenet eval cmbs`, seed 0).",
             "",
             format_cmbs(res),
+            "",
+            _columns([
+                ("scenario", "the road (`paper mu = 0.25`: the paper's scenario)"),
+                ("mu road", "the road's true peak friction"),
+                ("friction info", "what the CMBS is told: `none` = an assumed 0.8, `oracle` = "
+                 "the true friction, `estimated` = the intelligent tire's estimate; in brackets "
+                 "the friction it was given at the start -> at the end of the event"),
+                ("surface estimated", "the surface class the estimate believed at the end"),
+                ("impact rel. speed", "host speed minus lead speed at the collision"),
+                ("impact time", "time of the collision from the start of the run"),
+                ("min gap", "smallest distance between the cars"),
+                ("reduction", "1 - (impact speed with that friction information) / (impact "
+                 "speed with the assumed 0.8), in the paper's scenario"),
+            ]),
             "",
             "![CMBS paper scenario](cmbs_paper_scenario.png)",
             "",
@@ -125,23 +210,44 @@ def _checkpoint(folder: Path | None = None) -> Path:
     return folder
 
 
-def _bench_classifier(ckpt: Path, out: Path, quick: bool, desc: str) -> dict:
-    """``tirenet bench classifier`` on ``ckpt``: JSON and confusion PNG into ``out``."""
+def _bench_classifier(ckpt: Path, out: Path, quick: bool, desc: str) -> tuple[dict, str]:
+    """``tirenet bench classifier`` on ``ckpt``: JSON and confusion PNG into ``out``; the
+    result and the machine load at its end."""
     from tirenet.bench.classifier import plot_confusions, run_classifier_bench
+    from tirenet.bench.results import load_note
 
     out.mkdir(parents=True, exist_ok=True)
     res = run_classifier_bench(ckpt, runs_per_class=4 if quick else 30, n_rev=6 if quick else 8,
                                progress=lambda it: tqdm(it, desc=desc, leave=False))
+    load = load_note()
     plot_confusions(res, out)
     _write(out, "classifier.json", res)
-    return res
+    return res, load
+
+
+_CLASSIFIER_COLUMNS = [
+    ("conditions", "the simulated test set: `train-like` = speeds, loads and tire inside the "
+     "training ranges; `held-out speed+load` = speeds and loads outside them; `held-out low "
+     "speed` = below the training speeds; `second tire` = another tire's rig model"),
+    ("slip", "`low` = free rolling and gentle braking, `high` = strong braking or cornering "
+     "slip (the signal changes with slip)"),
+    ("CNN, fuzzy", "share of single revolutions whose surface the classifier gets right"),
+    ("CNN, mean of the last 3 revolutions", "the same when the CNN's class probabilities of 3 "
+     "consecutive revolutions are averaged"),
+    ("revolutions", "number of revolutions in the set"),
+    ("worst set", "the lowest accuracy over the held-out sets (the target is on it)"),
+    ("DSP", "the signal processing from the raw accelerations to the CNN's spectrogram"),
+    ("ONNX", "the CNN run by ONNX Runtime on one thread"),
+    ("mg/sqrt(Hz)", "density of white sensor noise added to the accelerometer signal"),
+    ("per class (recall)", "share of the revolutions of that true surface classified as it"),
+]
 
 
 def _classifier_section(out: Path, quick: bool) -> str:
     from tirenet.bench.classifier import format_classifier
 
     ckpt = _checkpoint()
-    res = _bench_classifier(ckpt, out, quick, "classifier sets")
+    res, load = _bench_classifier(ckpt, out, quick, "classifier sets")
     card = res["card_metrics"]
     return "\n".join([
         "## Intelligent tire: road-surface classifiers",
@@ -151,9 +257,12 @@ def _classifier_section(out: Path, quick: bool) -> str:
         f"classifier fitted on the same training runs; card: CNN accuracy on the validation "
         f"runs that chose its epoch, {100 * card['cnn_selection_accuracy_low_slip']:.1f} % low slip / "
         f"{100 * card['cnn_selection_accuracy_high_slip']:.1f} % high slip, optimistic). Freshly "
-        "simulated held-out conditions, per revolution (`tirenet bench classifier`):",
+        "simulated held-out conditions, per revolution (`tirenet bench classifier`); the "
+        f"timings (ms per revolution, simulator speed) are wall-clock times at {load}.",
         "",
         format_classifier(res),
+        "",
+        _columns(_CLASSIFIER_COLUMNS, "Columns and abbreviations"),
         "",
         "![confusion matrices](classifier_confusion.png)",
         "",
@@ -165,15 +274,16 @@ def _paper5_classifier_lines(out: Path, quick: bool) -> list[str]:
     from tirenet.bench.classifier import format_classifier
     from tirenet.checkpoint import PAPER5_SURFACE_CNN
 
-    res = _bench_classifier(_checkpoint(PAPER5_SURFACE_CNN), out / "classifier_paper5", quick,
-                            "classifier sets (paper's 5)")
+    res, load = _bench_classifier(_checkpoint(PAPER5_SURFACE_CNN), out / "classifier_paper5", quick,
+                                  "classifier sets (paper's 5)")
     return [
         f"### The paper's own problem: `{PAPER5_SURFACE_CNN.name}` (its five surfaces only)",
         "",
         "The same bench on the checkpoint trained on smooth, regular and rough asphalt, wet "
         "asphalt and gravel (the paper's section 7). `benchmarks/classifier_ceiling.py` bounds "
         "the three dry asphalts, which the rig separates only by texture level, at about 96 % "
-        "for a classifier that knew each run's texture level exactly (BENCHMARKS.md).",
+        "for a classifier that knew each run's texture level exactly (BENCHMARKS.md). Columns "
+        f"as above; timings at {load}.",
         "",
         format_classifier(res),
         "",
@@ -183,13 +293,36 @@ def _paper5_classifier_lines(out: Path, quick: bool) -> list[str]:
 
 
 def _fusion_section(out: Path, quick: bool) -> str:
-
     from tirenet.bench.fusion import CycleConfig, format_fusion, plot_fusion, run_fusion_bench
+    from tirenet.bench.results import load_note
 
     cfg = CycleConfig()   # 20 s segments even with quick: shorter ones spin the cycle's car
+    t0 = time.perf_counter()
     res = run_fusion_bench(_checkpoint(), cfg)
+    wall, load = time.perf_counter() - t0, load_note()
     plot_fusion(res, out / "fusion_cycle.png")
     _write(out, "fusion.json", res)
+    fused, tg = res["scores"]["fused"], res["targets"]
+
+    def worst(key: str) -> float | None:
+        vals = fused[key]
+        return None if any(v is None for v in vals) else max(vals)
+
+    def verdict(v: float | None, limit: float) -> str:
+        return "**MISSED**" if v is None or v > limit else "met"
+
+    first, settle = worst("first_entry_s"), worst("reconverge_s")
+    txt = lambda v: "never" if v is None else f"{v:.2f} s"  # noqa: E731
+    targets = [
+        "| target | measured (fused) | target | met |", "|---|---|---|---|",
+        f"| within +/-10 % of the true friction | {100 * fused['within_frac']:.1f} % of the cycle | "
+        f">= {100 * tg['within_frac']:.0f} % | "
+        f"{'met' if fused['within_frac'] >= tg['within_frac'] else '**MISSED**'} |",
+        f"| first inside after a surface change (worst change) | {txt(first)} | "
+        f"<= {tg['reconverge_s']:.0f} s | {verdict(first, tg['reconverge_s'])} |",
+        f"| settled (inside to the segment's end) after a change (worst change) | {txt(settle)} | "
+        f"<= {tg['reconverge_s']:.0f} s | {verdict(settle, tg['reconverge_s'])} |",
+    ]
     return "\n".join([
         "## Integrated friction estimate over a drive cycle",
         "",
@@ -199,13 +332,41 @@ def _fusion_section(out: Path, quick: bool) -> str:
         + ("force and slip inputs from the vehicle-state observers on simulated production "
            "sensors" if cfg.force_source == "observers" else
            f"force noise {100 * cfg.force_noise_frac:.0f} % of Fz")
-        + " (`tirenet bench fusion`).",
+        + f" (`tirenet bench fusion`; {wall:.0f} s wall time at {load}).",
         "",
         format_fusion(res),
+        "",
+        *targets,
+        "",
+        _columns([
+            ("estimator", "`fx`/`fy` = tirenet's real-time brush estimator on the longitudinal / "
+             "lateral force of the front-left wheel alone (its last valid value held between "
+             "excitations); `classifier` = the surface CNN's class probabilities mapped to "
+             "friction; `fused` = the fusion of all three (`tirenet.estimation.fusion`)"),
+            ("within +/-10 %", "share of the cycle's time with the estimate within +/-10 % of "
+             "the true peak friction"),
+            ("RMSE", "root-mean-square error of the friction estimate over the cycle [-]"),
+            ("first inside", "seconds after each of the four surface changes until the "
+             "estimate first enters +/-10 %"),
+            ("settled", "seconds after each change until it enters +/-10 % and stays inside to "
+             "the segment's end; 'never' = it was outside at the end"),
+            ("dominant source share", "share of the time each source carries the largest "
+             "weight in the fusion"),
+        ]),
         "",
         "![fusion](fusion_cycle.png)",
         "",
     ])
+
+
+_ABS_COLUMNS = [
+    ("case", "the road: one surface, or `before->after` with the friction jump at 15 m"),
+    ("bound [m]", "the physical bound of the stopping distance: the stop at the road's peak "
+     "friction on both axles (`tirenet.vehicle.stopping_bound`)"),
+    ("ratio cells", "stopping distance / bound (1.000 = the bound), mean over the sensor-noise "
+     "seeds; in brackets the time [s] with an axle locked (true slip < -0.5)"),
+    ("% shorter", "(Bosch-style or locked distance - the controller's) / that distance"),
+]
 
 
 def _abs_section(out: Path, quick: bool) -> str:
@@ -215,38 +376,84 @@ def _abs_section(out: Path, quick: bool) -> str:
                        ("dry_asphalt", "wet_asphalt", "gravel", "packed_snow", "ice"))
     figs = plot_abs(res, out)
     _write(out, "abs.json", res)
+    labels = [r["controller"] if r["friction_info"] is None else f"{r['controller']}/{r['friction_info']}"
+              for r in res["cases"]]
     return "\n".join(["## ABS: Bosch-style against friction-aware", "",
-                      "`tirenet/ABS-v0`, 100 km/h (`tirenet eval abs`).", "", format_abs(res), ""]
+                      f"`tirenet/ABS-v0`, {res['v0_kmh']:.0f} km/h (`tirenet eval abs`).", "",
+                      format_abs(res), "", _columns(_ABS_COLUMNS), "", _names(labels), ""]
                      + [f"![abs]({Path(f).name})" for f in figs] + [""])
 
 
+_ESC_COLUMNS = [
+    ("A [deg] (at [g])", "FMVSS 126's reference steering-wheel amplitude: the angle that gives "
+     "the lateral acceleration in brackets in a slowly increasing steer; the series runs "
+     "factor x A"),
+    ("FMVSS 126", "pass when every amplitude passes in both first-lobe directions (the failing "
+     "directions in brackets)"),
+    ("passed cases", "cases (amplitude x direction) passing / run"),
+    ("yaw criteria", "pass when every case meets both yaw-rate-ratio limits"),
+    ("YRR 1.0 s / 1.75 s", "yaw-rate ratio: the yaw rate 1.0 s / 1.75 s after the end of the "
+     "steer over its first peak (FMVSS 126 limits: <= 0.35 / <= 0.20); `worst` = the largest "
+     "over the cases, `min` = the most negative"),
+    ("lat. disp.", "lateral displacement of the centre of gravity 1.07 s after the steer "
+     "began (>= 1.83 m required for amplitudes from 5A on; `(n/a)` below 5A)"),
+    ("max |beta|", "the largest vehicle sideslip angle"),
+]
+
+
 def _esc_section(out: Path, quick: bool) -> str:
-    from tirenet.bench.esc_eval import format_esc, plot_esc, run_esc_eval
+    from tirenet.bench.esc_eval import format_esc, format_esc_cases, plot_esc, run_esc_eval
 
     kw: dict[str, Any] = {"amplitude_factors": (1.5, 4.0, 6.5)} if quick else {}
     res = run_esc_eval(**kw)
     figs = plot_esc(res, out)
     _write(out, "esc.json", res)
+    ctrls = list(dict.fromkeys(x["controller"] for x in res["cases"]))
+    link = _appendix(out, "esc_cases", "ESC: every FMVSS 126 case",
+                     "One row per surface, controller, first-lobe direction and amplitude factor "
+                     "(`tirenet eval esc`); columns as in the report's ESC section.",
+                     format_esc_cases(res), res["cases"])
     md = ["## ESC: FMVSS 126 sine with dwell", "",
           "`tirenet/ESC-v0`, 80 km/h, dry asphalt and packed snow (`tirenet eval esc`).", "",
-          format_esc(res), ""] + [f"![esc]({Path(f).name})" for f in figs] + [""]
+          format_esc(res, per_case=False), "",
+          f"Every case ({len(res['cases'])} rows): {link}.", "",
+          _columns(_ESC_COLUMNS), "", _names(ctrls), ""] + [f"![esc]({Path(f).name})" for f in figs] + [""]
     return "\n".join(md + _lane_change_part(out, quick))
 
 
 def _lane_change_part(out: Path, quick: bool) -> list[str]:
-    """ISO 3888-2 lane change around the passing speeds (the CLI sweeps 30..100 / 20..70)."""
-    from tirenet.bench.lane_change import format_lane_change, plot_lane_change, run_lane_change
+    """ISO 3888-2 lane change: the full run sweeps the CLI's speeds; the quick run a 5 km/h
+    grid around the passing speeds."""
+    from tirenet.bench.lane_change import (DEFAULT_SPEEDS_KMH, format_lane_change, plot_lane_change,
+                                           run_lane_change)
 
-    speeds = {"dry_asphalt": (40.0, 50.0, 60.0), "packed_snow": (30.0, 35.0, 40.0)}
-    ctrls = ("none", "aware") if quick else ("none", "unaware", "aware", "aware_estimated")
+    speeds: dict[str, tuple[float, ...]]
+    if quick:
+        speeds = {"dry_asphalt": (40.0, 45.0, 50.0, 55.0), "packed_snow": (25.0, 30.0, 35.0, 40.0)}
+        ctrls: tuple[str, ...] = ("none", "aware")
+        grid = ("Quick run: a 5 km/h grid around the passing speeds (the full report sweeps "
+                "30..100 km/h on dry asphalt and 20..70 km/h on packed snow, as "
+                "`tirenet eval esc --manoeuvre iso3888_2` and BENCHMARKS.md do).")
+    else:
+        speeds = {s: DEFAULT_SPEEDS_KMH[s] for s in ("dry_asphalt", "packed_snow")}
+        ctrls = ("none", "unaware", "aware", "aware_estimated")
+        grid = ("The entry speeds of `tirenet eval esc --manoeuvre iso3888_2` (the sweep behind "
+                "BENCHMARKS.md's figures).")
     res = run_lane_change(controllers=ctrls, speeds_kmh=speeds)
     figs = plot_lane_change(res, out)
     _write(out, "esc_iso3888_2.json", res)
     return ["### ESC: ISO 3888-2 obstacle-avoidance lane change", "",
-            "Preview driver, accelerator released at the entry gate; a few entry speeds around "
-            "the passing ones (`tirenet eval esc --manoeuvre iso3888_2` sweeps 30..100 km/h on "
-            "dry asphalt and 20..70 km/h on packed snow in 5 km/h steps).", "",
-            format_lane_change(res), ""] + [f"![iso3888-2]({Path(f).name})" for f in figs] + [""]
+            f"Preview driver, accelerator released at the entry gate. {grid}", "",
+            format_lane_change(res), "",
+            _columns([
+                ("highest passing entry speed", "the highest entry speed run that passes"),
+                ("passes every speed up to", "the highest speed below which every speed run "
+                 "passes"),
+                ("pass / N hit", "a run passes when the body crosses none of the six cone "
+                 "lines; otherwise the number of cone lines crossed (`spun`: the car spun, "
+                 "`off`: it left the course)"),
+                ("exit speed", "speed at the exit gate"), ("max |beta|", "largest sideslip angle"),
+            ]), "", _names(ctrls), ""] + [f"![iso3888-2]({Path(f).name})" for f in figs] + [""]
 
 
 def _policy_section(out: Path, quick: bool) -> str:
@@ -258,19 +465,33 @@ def _policy_section(out: Path, quick: bool) -> str:
     unaware = sorted(str(p) for p in root.glob("abs_ppo_unaware_s*") if (p / "card.json").is_file())
     if not aware and not unaware:
         return "## Learned ABS\n\nNo learned checkpoints under `checkpoints/`.\n"
-    res = run_policy_eval(aware=aware, unaware=unaware, seeds=(0,) if quick else (0, 1, 2))
+    seeds = (0,) if quick else (0, 1, 2)
+    res = run_policy_eval(aware=aware, unaware=unaware, seeds=seeds)
     figs = plot_policy_eval(res, out)
     _write(out, "abs_policies.json", res)
     return "\n".join(["## Learned ABS (stable-baselines3) against rule-based", "",
                       f"Policies: {', '.join(Path(p).name for p in aware + unaware)} "
-                      "(`tirenet eval abs --learned-aware ... --learned-unaware ...`).", "",
-                      format_policy_eval(res), ""] + [f"![policies]({Path(f).name})" for f in figs] + [""]
+                      f"(`tirenet eval abs --learned-aware ... --learned-unaware ... --seeds "
+                      f"{' '.join(map(str, seeds))}`).", "",
+                      format_policy_eval(res), "",
+                      _columns(_ABS_COLUMNS[:2] + [
+                          ("ratio cells", "stopping distance / bound, mean +- std: a learned "
+                           "controller over its checkpoints (one per training seed), a rule-based "
+                           "one over the sensor-noise seeds; `n` = how many"),
+                          ("gap to friction-aware", "(learned aware - rule-based friction-aware) / "
+                           "rule-based friction-aware"),
+                          ("vs Bosch", "% shorter than the Bosch-style ABS (jump cases only)"),
+                      ]), "", _names(["bosch", "friction_aware/oracle", "learned_unaware",
+                                      "learned_aware"]), ""]
+                     + [f"![policies]({Path(f).name})" for f in figs] + [""]
                      + _learned_esc_lines(out, quick))
 
 
 def _learned_esc_lines(out: Path, quick: bool) -> list[str]:
     """The learned ESC policies' FMVSS 126 series (about 15 s; the rule-based rows are in ``esc``)."""
+    from tirenet.bench.esc_eval import format_esc_cases
     from tirenet.bench.esc_policy import format_esc_policy, run_esc_policy_eval
+    from tirenet.bench.results import load_note
     from tirenet.checkpoint import DEFAULT_SURFACE_CNN as DEFAULT_CNN
 
     esc = sorted(str(p) for p in DEFAULT_CNN.parent.glob("esc_ppo_aware_s*") if (p / "card.json").is_file())
@@ -279,21 +500,40 @@ def _learned_esc_lines(out: Path, quick: bool) -> list[str]:
     kw: dict[str, Any] = {"amplitude_factors": (1.5, 4.0, 6.5)} if quick else {}
     res = run_esc_policy_eval(esc, controllers=(), keep_traces=False, **kw)
     _write(out, "esc_policies.json", res)
+    link = _appendix(out, "esc_policy_cases", "Learned ESC: every FMVSS 126 case",
+                     "One row per surface, checkpoint, first-lobe direction and amplitude factor "
+                     "(`tirenet eval esc --learned-aware ...`); columns as in the report's ESC section.",
+                     format_esc_cases(res), res["cases"])
     return ["## Learned ESC (stable-baselines3 PPO), FMVSS 126 sine with dwell", "",
             f"Policies: {', '.join(Path(p).name for p in esc)}, friction-aware (oracle friction), 80 km/h "
             "(held out of training); the rule-based rows are in the ESC section "
-            "(`tirenet eval esc --learned-aware ...`).", "", format_esc_policy(res), ""]
+            "(`tirenet eval esc --learned-aware ...`).", "", format_esc_policy(res, per_case=False), "",
+            f"Every case ({len(res['cases'])} rows): {link}.", "",
+            _columns([
+                ("checkpoint", "`learned_aware@<folder>`: the friction-aware policy of that "
+                 "checkpoint folder"),
+                ("env steps, training steps/s, training wall", "from the checkpoint's card: "
+                 "environment steps of its training, their rate and the training's wall time "
+                 "(other jobs shared the machine while they trained; the card's numbers, not "
+                 f"this run's; this run ended at {load_note()})"),
+            ] + _ESC_COLUMNS[1:]), ""]
 
 
 def _observer_section(out: Path, quick: bool) -> str:
-    from tirenet.bench.observers import format_observers, plot_observers, run_observer_bench
+    from tirenet.bench.observers import (OBSERVER_COLUMNS, format_observers, plot_observers,
+                                         run_observer_bench)
 
     res = run_observer_bench(surfaces=("dry_asphalt",) if quick else ("dry_asphalt", "packed_snow"))
     figs = plot_observers(res, out)
     _write(out, "observers.json", res)
     return "\n".join(["## Vehicle-state observers", "",
-                      "Production-grade simulated sensors -> observer chain (`tirenet bench observers`).", "",
-                      format_observers(res), ""] + [f"![observers]({Path(f).name})" for f in figs[:4]] + [""])
+                      "Production-grade simulated sensors -> observer chain "
+                      "(`tirenet bench observers`); one row per manoeuvre/surface, errors of the "
+                      "estimates against the simulator's truth.", "",
+                      format_observers(res), "",
+                      _columns([(h, w) for _, h, w in OBSERVER_COLUMNS]), "",
+                      "Figures (estimate against truth, one per run):", ""]
+                     + [f"![observers {Path(f).stem}]({Path(f).name})" for f in figs] + [""])
 
 
 SECTIONS: dict[str, Section] = {
@@ -309,39 +549,182 @@ SECTIONS: dict[str, Section] = {
 }
 """Report sections in order: name -> function(out_dir, quick) returning Markdown."""
 
+_LINK = re.compile(r"(!?\[[^\]\n]*\]\()([^)\s]+)(\))")
 
-def reproduce(out: str | Path = "report", *, quick: bool = False, only: list[str] | None = None) -> Path:
-    """Run every section and write ``<out>/README.md``; returns its path.
+
+def _is_local(target: str) -> bool:
+    return not (target.startswith(("#", "/", "mailto:")) or "://" in target)
+
+
+def _prefix_links(md: str, prefix: str) -> str:
+    """Prefix every relative link target of ``md`` (markdown links and images) with ``prefix/``."""
+    return _LINK.sub(lambda m: m.group(1) + (f"{prefix}/{m.group(2)}" if _is_local(m.group(2))
+                                             else m.group(2)) + m.group(3), md)
+
+
+def check_links(folder: str | Path) -> list[str]:
+    """Relative links (``[text](file)``, ``![alt](file)``) of every ``.md`` file under
+    ``folder`` whose target does not exist.
 
     Parameters
     ----------
-    out : path
-        Output folder (created).
-    quick : bool
-        Fewer seeds and points (a smoke run, minutes -> seconds).
-    only : list of str, optional
-        Run only these sections (names in :data:`SECTIONS`).
+    folder : path
+        A report folder.
+
+    Returns
+    -------
+    list of str
+        ``"<md file>: <target>"`` per broken link (empty when every link resolves); a
+        ``#fragment`` is ignored, web and absolute links are not checked.
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    names = list(SECTIONS) if not only else only
-    unknown = [n for n in names if n not in SECTIONS]
-    if unknown:
-        raise InputError(f"unknown report section(s) {unknown}; known: {list(SECTIONS)}")
-    t_start = time.perf_counter()
-    body = []
-    for name in tqdm(names, desc="tirenet reproduce"):
-        t0 = time.perf_counter()
-        body.append(SECTIONS[name](out, quick))
-        body.append(f"_section `{name}`: {time.perf_counter() - t0:.1f} s_\n")
+    folder = Path(folder)
+    broken = []
+    for md in sorted(folder.rglob("*.md")):
+        for m in _LINK.finditer(md.read_text(encoding="utf-8")):
+            target = m.group(2).split("#", 1)[0]
+            if target and _is_local(m.group(2)) and not (md.parent / target).exists():
+                broken.append(f"{md.relative_to(folder)}: {m.group(2)}")
+    return broken
+
+
+@dataclass
+class _Status:
+    state: str = "not run yet"   # "running", "done", "failed", "figure check failed"
+    seconds: float | None = None
+    load: str = ""
+    markdown: str = ""
+    problems: list[str] = field(default_factory=list)
+
+
+@dataclass
+class ReportResult:
+    """What :func:`reproduce` wrote.
+
+    Attributes
+    ----------
+    path : Path
+        ``<out>/README.md``.
+    failed : dict of str to str
+        Section name (or ``"links"``) -> why it failed; empty when everything passed.
+    """
+
+    path: Path
+    failed: dict[str, str]
+
+    @property
+    def ok(self) -> bool:
+        """True when no section failed and every link resolves."""
+        return not self.failed
+
+
+def _run_section(name: str, fn: Section, out: Path, quick: bool) -> _Status:
+    from tirenet.bench.figures import collect_figure_problems
+    from tirenet.bench.results import load_note
+
+    sub = out / name
+    sub.mkdir(parents=True, exist_ok=True)
+    st = _Status(state="running")
+    t0 = time.perf_counter()
+    with collect_figure_problems() as problems:
+        try:
+            md = fn(sub, quick)
+            st.state = "done"
+        except Exception as e:      # noqa: BLE001 - recorded in the report, the rest stands
+            (sub / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
+            first = (str(e).strip().splitlines() or [""])[0]
+            md = (f"## Section `{name}`: FAILED\n\nThe section raised `{type(e).__name__}: {first}` "
+                  f"after {time.perf_counter() - t0:.1f} s; nothing of it below is valid. "
+                  "Traceback: [error.txt](error.txt). The other sections are unaffected.\n")
+            st.state = "failed"
+    st.seconds = time.perf_counter() - t0
+    st.load = load_note()
+    st.problems = list(problems)
+    if st.problems:
+        md += ("\n**Figure check failed** (text outside the canvas or overlapping tick labels, "
+               "`tirenet.bench.figures.figure_problems`):\n\n"
+               + "\n".join(f"- {p}" for p in st.problems) + "\n")
+        if st.state == "done":
+            st.state = "figure check failed"
+    md += f"\n_section `{name}`: {st.seconds:.1f} s wall time; at its end {st.load}_\n"
+    st.markdown = _prefix_links(md, name)
+    return st
+
+
+def _write_index(out: Path, names: list[str], status: dict[str, _Status], quick: bool,
+                 t_start: float, extra: Iterable[str] = ()) -> Path:
+    from tirenet.bench.results import load_note
+
+    rows = ["| section | status | wall time [s] | machine load at its end |", "|---|---|---|---|"]
+    for n in names:
+        st = status[n]
+        secs = "" if st.seconds is None else f"{st.seconds:.1f}"
+        rows.append(f"| [{n}](#{n}) | {st.state} | {secs} | {st.load} |")
     head = [
         "# tirenet report",
         "",
         f"tirenet {__version__}, Python {platform.python_version()} on {platform.machine()}, "
-        f"{'quick run' if quick else 'full run'}, {time.perf_counter() - t_start:.0f} s. "
-        f"Generated by `tirenet reproduce{' --quick' if quick else ''}`.",
+        f"{'quick run' if quick else 'full run'}, {time.perf_counter() - t_start:.0f} s so far; "
+        f"{load_note()} when this file was written. Generated by `tirenet reproduce"
+        f"{' --quick' if quick else ''}`. Timings are wall-clock times on this machine: "
+        "a load average above the CPU count means they shared the cores with other work.",
         "",
+        "Each section's figures, JSON results and appendices are in its own folder "
+        "(`<section>/`). This file is rewritten after every section.",
+        "",
+        *rows,
+        "",
+        *extra,
     ]
+    body = []
+    for n in names:
+        if status[n].markdown:
+            body += [f'<a id="{n}"></a>', "", status[n].markdown]
     path = out / "README.md"
-    path.write_text("\n".join(head + body))
+    tmp = out / "README.md.tmp"
+    tmp.write_text("\n".join(head + body), encoding="utf-8")
+    tmp.replace(path)
     return path
+
+
+def reproduce(out: str | Path = "report", *, quick: bool = False,
+              only: list[str] | None = None) -> ReportResult:
+    """Run the sections and write ``<out>/README.md`` after each; see the module docstring.
+
+    Parameters
+    ----------
+    out : path
+        Output folder (created); each section writes into ``<out>/<section>/``.
+    quick : bool
+        Fewer seeds and points (a smoke run, minutes -> seconds).
+    only : list of str, optional
+        Run only these sections (names in :data:`SECTIONS`).
+
+    Returns
+    -------
+    ReportResult
+        The README path and the failed sections (a failing section does not stop the others).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    names = list(SECTIONS) if not only else list(dict.fromkeys(only))
+    unknown = [n for n in names if n not in SECTIONS]
+    if unknown:
+        raise InputError(f"unknown report section(s) {unknown}; known: {list(SECTIONS)}")
+    t_start = time.perf_counter()
+    status = {n: _Status() for n in names}
+    path = _write_index(out, names, status, quick, t_start)
+    for name in tqdm(names, desc="tirenet reproduce"):
+        status[name].state = "running"
+        _write_index(out, names, status, quick, t_start)
+        status[name] = _run_section(name, SECTIONS[name], out, quick)
+        path = _write_index(out, names, status, quick, t_start)
+    failed = {n: st.state for n, st in status.items() if st.state != "done"}
+    broken = check_links(out)
+    if broken:
+        failed["links"] = f"{len(broken)} broken link(s)"
+    note = (["Link check: every link of this report resolves.", ""] if not broken else
+            ["**Link check failed**: " + "; ".join(broken), ""])
+    path = _write_index(out, names, status, quick, t_start, note)
+    if check_links(out) and not broken:     # the index itself must not add a broken link
+        failed["links"] = "the index has a broken link"
+    return ReportResult(path, failed)

@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from tirenet.bench.envs import make_env  # noqa: E402
+from tirenet.bench.figures import readable, save_figure  # noqa: E402
 from tirenet.control.abs import BoschABS, FrictionAwareABS  # noqa: E402
 from tirenet.friction_info import FRICTION_MODES  # noqa: E402
 from tirenet.errors import InputError  # noqa: E402
@@ -212,52 +213,66 @@ def format_abs(res: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-def plot_abs(res: dict, out_dir: Path | str) -> list[Path]:
+def plot_abs(res: dict, out_dir: Path | str, *, traces_name: str = "abs_traces.png",
+             bars_name: str | None = "abs_stopping_distance.png") -> list[Path]:
     """Slip and speed traces of the trace case (one line per controller) and a bar chart
-    of the stopping distance by surface and controller; PNG files in ``out_dir``."""
+    of the stopping distance by surface and controller; PNG files in ``out_dir``.
+
+    Parameters
+    ----------
+    res : dict
+        :func:`run_abs_eval` result.
+    out_dir : path
+        Folder of the PNG files (created).
+    traces_name, bars_name : str
+        File names of the two figures; ``bars_name=None`` leaves the bar chart out.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     traces = res.get("traces", {})
     if traces:
-        fig, ax = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
-        for lab, tr in traces.items():
+        fig, ax = plt.subplots(3, 1, figsize=(8, 8.5), sharex=True)
+        for k, (lab, tr) in enumerate(traces.items()):
             t = np.asarray(tr["time_s"])
-            ax[0].plot(t, tr["speed_mps"], label=lab)
-            ax[1].plot(t, tr["slip_front"], label=lab)
-            ax[2].plot(t, tr["slip_rear"], label=lab)
-        ax[0].set_ylabel("speed [m/s]")
-        ax[1].set_ylabel("front slip [-]")
-        ax[2].set_ylabel("rear slip [-]")
+            style = {"label": readable(lab), "color": f"C{k}", "lw": 1.2}
+            ax[0].plot(t, tr["speed_mps"], **style)
+            ax[1].plot(t, tr["slip_front"], **style)
+            ax[2].plot(t, tr["slip_rear"], **style)
+        ax[0].set_ylabel("vehicle speed [m/s]")
+        ax[1].set_ylabel("front slip ratio [-]")
+        ax[2].set_ylabel("rear slip ratio [-]")
         ax[2].set_xlabel("time [s]")
         for a in ax[1:]:
             a.set_ylim(-1.05, 0.05)
-        ax[0].legend(fontsize=8)
-        ax[0].set_title(f"ABS-v0 {res['trace_case']}, {res['v0_kmh']:.0f} km/h")
+        ax[0].legend(fontsize=8, loc="upper right")
+        ax[0].set_title(f"ABS-v0, {readable(res['trace_case'])}, from {res['v0_kmh']:.0f} km/h")
         fig.tight_layout()
-        p = out_dir / "abs_traces.png"
-        fig.savefig(p, dpi=120)
-        plt.close(fig)
-        paths.append(p)
+        paths.append(save_figure(fig, out_dir / traces_name, dpi=120))
+    if bars_name is None:
+        return paths
     rows = res["cases"]
     case_names = list(dict.fromkeys(r["case"] for r in rows))
     labels = list(dict.fromkeys(_label(r) for r in rows))
-    fig, ax = plt.subplots(figsize=(9, 4.5))
+    fig, ax = plt.subplots(figsize=(11, 4.5))
     w = 0.8 / (len(labels) + 1)
     x = np.arange(len(case_names))
     bounds = [next(r["bound_m"] for r in rows if r["case"] == c) for c in case_names]
-    ax.bar(x, bounds, w, label="bound", color="0.7")
+    ax.bar(x, bounds, w, label="physical bound", color="0.7")
     for j, lab in enumerate(labels):
         vals = [_mean([r for r in rows if r["case"] == c and _label(r) == lab], "stopping_distance_m")
                 for c in case_names]
-        ax.bar(x + (j + 1) * w, vals, w, label=lab)
+        ax.bar(x + (j + 1) * w, vals, w, label=readable(lab))
     ax.set_xticks(x + 0.4 - w / 2)
-    ax.set_xticklabels(case_names, rotation=20, fontsize=8)
+    ax.set_xticklabels([readable(c).replace(" -> ", "\n-> ") for c in case_names], fontsize=8)
     ax.set_ylabel("stopping distance [m]")
-    ax.legend(fontsize=7, ncol=2)
+    ax.set_title(f"ABS-v0 stops from {res['v0_kmh']:.0f} km/h (bound: the physical limit)")
+    ax.legend(fontsize=7, ncol=1, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
-    p = out_dir / "abs_stopping_distance.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(save_figure(fig, out_dir / bars_name, dpi=120))
     return paths

@@ -344,7 +344,9 @@ def plot_confusions(res: dict, out_dir: Path) -> list[Path]:
     """PNG confusion matrices (pooled held-out sets) per classifier and slip level."""
     classes = res["classes"]
     short = [c.replace("_asphalt", "").replace("_", " ") for c in classes]
-    fig, axes = plt.subplots(1, 4, figsize=(18, 4.6))
+    from tirenet.bench.figures import save_figure
+
+    fig, axes = plt.subplots(1, 4, figsize=(18, 5.6))
     for ax, key in zip(axes, ("cnn/low", "cnn/high", "fuzzy/low", "fuzzy/high")):
         if key not in res["confusion"]:
             ax.set_axis_off()
@@ -362,11 +364,8 @@ def plot_confusions(res: dict, out_dir: Path) -> list[Path]:
         clf, slip = key.split("/")
         ax.set_title(f"{clf.upper() if clf == 'cnn' else 'fuzzy'}, {slip} slip "
                      f"({100 * np.trace(m) / max(m.sum(), 1):.0f} %)")
-        ax.set_xlabel("predicted")
-        ax.set_ylabel("true")
-    fig.suptitle("Held-out conditions (pooled), % of each true class")
+        ax.set_xlabel("predicted surface")
+        ax.set_ylabel("true surface")
+    fig.suptitle("Held-out conditions (pooled): % of each true surface's revolutions")
     fig.tight_layout()
-    path = Path(out_dir) / "classifier_confusion.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return [path]
+    return [save_figure(fig, Path(out_dir) / "classifier_confusion.png", dpi=110)]

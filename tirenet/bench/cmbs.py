@@ -104,7 +104,9 @@ def format_cmbs(res: dict) -> str:
 
 def plot_cmbs(res: dict, path: Path) -> Path:
     """Gap and speeds before impact in the paper scenario, assumed vs known mu."""
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    from tirenet.bench.figures import save_figure
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.4))
     labels = {"none": "assumed mu = 0.8", "oracle": "known mu", "estimated": "estimated mu (intelligent tire)"}
     for mode, color in (("none", "C3"), ("oracle", "C0"), ("estimated", "C2")):
         if mode not in res["traces"]:
@@ -116,12 +118,11 @@ def plot_cmbs(res: dict, path: Path) -> Path:
         if mode == "none":
             axes[1].plot(tr["t_s"], tr["lead_speed_mps"], color="k", ls="--", label="lead")
     axes[0].axhline(0, color="k", lw=0.8)
-    axes[0].set(xlabel="time [s]", ylabel="gap [m]", title="gap to the lead (mu = 0.25)")
-    axes[1].set(xlabel="time [s]", ylabel="speed [m/s]", title="speeds")
+    axes[0].set(xlabel="time [s]", ylabel="gap to the lead car [m]",
+                title="gap to the lead (road mu = 0.25)")
+    axes[1].set(xlabel="time [s]", ylabel="speed [m/s]", title="host and lead speeds")
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)

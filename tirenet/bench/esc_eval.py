@@ -23,7 +23,8 @@ from tirenet.bench.envs import make_env
 from tirenet.control.esc import CONTROLLERS, make_controller
 from tirenet.errors import InputError
 
-__all__ = ["run_esc_eval", "esc_case_row", "esc_summary", "format_esc", "plot_esc", "AMPLITUDE_FACTORS",
+__all__ = ["run_esc_eval", "esc_case_row", "esc_summary", "format_esc", "format_esc_cases", "plot_esc",
+           "AMPLITUDE_FACTORS",
            "FIRST_LOBES"]
 
 AMPLITUDE_FACTORS = tuple(1.5 + 0.5 * k for k in range(11))   # 1.5 ... 6.5
@@ -158,11 +159,13 @@ def _f(x: float | None, fmt: str = "{:.3f}") -> str:
     return "n/a" if x is None else fmt.format(x)
 
 
-def format_esc(res: dict[str, Any]) -> str:
+def format_esc(res: dict[str, Any], *, per_case: bool = True) -> str:
     """Markdown: a summary table (surface x controller) and the per-amplitude table.
 
     "FMVSS 126" is a pass only when every amplitude passes in every direction run (the
     failing directions are named); "min YRR 1.0 s" is the most negative ratio.
+    ``per_case=False`` leaves the per-amplitude table out (:func:`format_esc_cases`
+    gives it alone; the report puts it in an appendix).
     """
     lines = ["| surface | A [deg] (at [g]) | controller | FMVSS 126 | passed cases | yaw criteria | "
              "worst YRR 1.0 s | worst YRR 1.75 s | min YRR 1.0 s | min lat. disp. >= 5A [m] | "
@@ -179,7 +182,15 @@ def format_esc(res: dict[str, Any]) -> str:
                 f"{'pass' if v['passed_yaw_all'] else 'FAIL'} | {_f(v['worst_yrr_1_0'])} | "
                 f"{_f(v['worst_yrr_1_75'])} | {_f(v.get('min_yrr_1_0'))} | "
                 f"{_f(v['min_lateral_displacement_m'], '{:.2f}')} | {v['max_abs_beta_deg']:.1f} |")
-    lines += ["", "| surface | controller | first lobe | factor | amplitude [deg] | YRR 1.0 s | YRR 1.75 s | "
+    if not per_case:
+        return "\n".join(lines)
+    return "\n".join(lines) + "\n\n" + format_esc_cases(res)
+
+
+def format_esc_cases(res: dict[str, Any]) -> str:
+    """Markdown table of every case (surface, controller, first lobe, amplitude) of
+    :func:`run_esc_eval`: its yaw-rate ratios, lateral displacement and result."""
+    lines = ["| surface | controller | first lobe | factor | amplitude [deg] | YRR 1.0 s | YRR 1.75 s | "
               "lat. disp. [m] | spun | result |", "|---|---|---|---|---|---|---|---|---|---|"]
     for x in res["cases"]:
         lines.append(
@@ -191,11 +202,14 @@ def format_esc(res: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def plot_esc(res: dict[str, Any], out_dir: str | Path) -> list[Path]:
-    """PNG yaw-rate traces at the largest amplitude, one per surface; returns the paths."""
+def plot_esc(res: dict[str, Any], out_dir: str | Path, *, stem: str = "esc_swd") -> list[Path]:
+    """PNG yaw-rate traces at the largest amplitude, one per surface (``<stem>_<surface>.png``);
+    returns the paths."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from tirenet.bench.figures import readable, save_figure
 
     if "traces" not in res:
         raise InputError("res has no traces: run run_esc_eval(..., keep_traces=True)")
@@ -203,10 +217,10 @@ def plot_esc(res: dict[str, Any], out_dir: str | Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for s, per in res["traces"].items():
-        fig, ax = plt.subplots(figsize=(7, 4))
+        fig, ax = plt.subplots(figsize=(8, 4.5))
         ax2 = ax.twinx()
         for c, tr in per.items():
-            ax.plot(tr["t_s"], [math.degrees(r) for r in tr["yaw_rate_radps"]], label=c)
+            ax.plot(tr["t_s"], [math.degrees(r) for r in tr["yaw_rate_radps"]], label=readable(c))
         if per:
             tr = next(iter(per.values()))
             ax2.plot(tr["t_s"], [math.degrees(d) for d in tr["steering_wheel_rad"]], "k:",
@@ -214,11 +228,10 @@ def plot_esc(res: dict[str, Any], out_dir: str | Path) -> list[Path]:
             ax2.set_ylabel("steering-wheel angle [deg]")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("yaw rate [deg/s]")
-        ax.set_title(f"FMVSS 126 sine with dwell, largest amplitude, {s}")
-        ax.legend(loc="upper right")
+        ax.set_title(f"FMVSS 126 sine with dwell, largest amplitude, {readable(s)}")
+        h1, l1 = ax.get_legend_handles_labels()
+        h2, l2 = ax2.get_legend_handles_labels()
+        ax.legend(h1 + h2, l1 + l2, loc="upper right", fontsize=7)
         fig.tight_layout()
-        p = out / f"esc_swd_{s}.png"
-        fig.savefig(p, dpi=100)
-        plt.close(fig)
-        paths.append(p)
+        paths.append(save_figure(fig, out / f"{stem}_{s}.png", dpi=100))
     return paths

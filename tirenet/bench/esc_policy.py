@@ -104,23 +104,18 @@ def run_esc_policy_eval(aware: Sequence[str | Path], *,
     return res
 
 
-def format_esc_policy(res: dict[str, Any]) -> str:
-    """Markdown: the checkpoints (training steps, steps/s) and :func:`format_esc`'s tables."""
+def format_esc_policy(res: dict[str, Any], *, per_case: bool = True) -> str:
+    """Markdown: the checkpoints (training steps, steps/s) and :func:`format_esc`'s tables
+    (``per_case=False``: without the per-amplitude table, see :func:`format_esc_cases`)."""
     lines = ["| checkpoint | env steps | training steps/s | training wall [min] |", "|---|---|---|---|"]
     for name, c in res.get("checkpoints", {}).items():
         steps = "n/a" if c["env_steps"] is None else f"{c['env_steps']:,}"
         sps = "n/a" if c["env_steps_per_s"] is None else f"{c['env_steps_per_s']:.0f}"
         wall = "n/a" if c["train_wall_s"] is None else f"{c['train_wall_s'] / 60:.1f}"
         lines.append(f"| {name} | {steps} | {sps} | {wall} |")
-    return "\n".join(lines) + "\n\n" + format_esc(res)
+    return "\n".join(lines) + "\n\n" + format_esc(res, per_case=per_case)
 
 
 def plot_esc_policy(res: dict[str, Any], out_dir: str | Path) -> list[Path]:
-    """Yaw-rate traces at the largest amplitude (:func:`plot_esc`), renamed ``esc_policy_swd_<surface>.png``."""
-    out = Path(out_dir)
-    paths = []
-    for p in plot_esc(res, out):
-        q = p.with_name(p.name.replace("esc_swd_", "esc_policy_swd_"))
-        p.replace(q)
-        paths.append(q)
-    return paths
+    """Yaw-rate traces at the largest amplitude (:func:`plot_esc`) as ``esc_policy_swd_<surface>.png``."""
+    return plot_esc(res, Path(out_dir), stem="esc_policy_swd")

@@ -498,6 +498,8 @@ def plot_fusion(res: dict, path: Path) -> Path:
     """mu_hat +/- sigma over the truth, with utilisation and the surface segments."""
     tr = {k: np.asarray(v) for k, v in res["trace"].items() if k != "dominant"}
     t = tr["t_s"]
+    from tirenet.bench.figures import save_figure
+
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(13, 7), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
     seg_s = res["config"]["segment_s"]
     for k, s in enumerate(res["config"]["route"]):
@@ -515,11 +517,9 @@ def plot_fusion(res: dict, path: Path) -> Path:
     ax.legend(fontsize=8, ncol=3, loc="upper right")
     ax.grid(alpha=0.3)
     ax2.plot(t, tr["utilization"], color="0.3")
-    ax2.set_ylabel("utilisation")
+    ax2.set_ylabel("utilisation [-]")
     ax2.set_xlabel("time [s]")
     ax2.grid(alpha=0.3)
     fig.suptitle(f"Integrated friction estimate over the drive cycle ({res['config']['speed_kmh']:.0f} km/h)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)

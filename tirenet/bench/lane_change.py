@@ -177,8 +177,21 @@ def _kmh(x: float | None) -> str:
 
 
 def format_lane_change(res: dict[str, Any]) -> str:
-    """Markdown: the highest passing entry speeds, then the per-speed results."""
-    lines = ["| surface | controller | highest passing entry speed | passes every speed up to | "
+    """Markdown: the entry speeds run, the highest passing ones, then the per-speed results.
+
+    "Highest passing" and "passes every speed up to" are among the entry speeds run (listed
+    first): a coarser or narrower grid than :data:`DEFAULT_SPEEDS_KMH` can give another
+    figure than the full sweep.
+    """
+    def grid(v: Sequence[float]) -> str:
+        steps = {round(b - a, 6) for a, b in zip(v, v[1:])}
+        if len(v) > 2 and len(steps) == 1:
+            return f"{v[0]:.0f}..{v[-1]:.0f} km/h in {steps.pop():g} km/h steps"
+        return ", ".join(f"{x:.0f}" for x in v) + " km/h"
+
+    lines = ["Entry speeds run: " + "; ".join(f"{s} {grid(v)}" for s, v in res["speeds_kmh"].items())
+             + ". The highest passing speed is the highest of these that passes.", "",
+             "| surface | controller | highest passing entry speed | passes every speed up to | "
              "passed / runs |", "|---|---|---|---|---|"]
     for s, per in res["summary"].items():
         for c, v in per.items():
@@ -208,6 +221,7 @@ def plot_lane_change(res: dict[str, Any], out_dir: str | Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from tirenet.bench.figures import readable, save_figure
     from tirenet.vehicle.driver import ISO3888Course
 
     if "traces" not in res:
@@ -229,18 +243,15 @@ def plot_lane_change(res: dict[str, Any], out_dir: str | Path) -> list[Path]:
             case = next(x for x in res["cases"] if x["surface"] == s and x["controller"] == c
                         and x["speed_kmh"] == tr["speed_kmh"])
             tag = "pass" if case["passed"] else f"{case['cone_hits']} cone lines"
-            ax.plot(p["x_m"], p["y_m"], color=colours[k % len(colours)], label=f"{c} ({tag})")
+            ax.plot(p["x_m"], p["y_m"], color=colours[k % len(colours)], label=f"{readable(c)} ({tag})")
         xs = [x / 2.0 for x in range(-20, 2 * int(course.length_m) + 21)]
         ax.plot(xs, course.centreline(xs), "k:", lw=0.8, label="driver's line")
         ax.set_xlim(-10, course.length_m + 10)
         ax.set_ylim(-3, 7)
         ax.set_xlabel("x from the entry gate [m]")
         ax.set_ylabel("y of the CG [m] (cones: body)")
-        ax.set_title(f"ISO 3888-2 lane change, {s}, entry {tr['speed_kmh']:.0f} km/h")
+        ax.set_title(f"ISO 3888-2 lane change, {readable(s)}, entry {tr['speed_kmh']:.0f} km/h")
         ax.legend(loc="upper right", fontsize=7, ncol=2)
         fig.tight_layout()
-        path = out / f"esc_iso3888_2_{s}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(save_figure(fig, out / f"esc_iso3888_2_{s}.png", dpi=100))
     return paths

@@ -298,6 +298,9 @@ def run_observer_bench(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
                 entry["trace"] = tr
             res["runs"][f"{m}/{s}"] = entry
     res["checks"] = _checks(res)
+    from tirenet.bench.results import machine_load
+
+    res["load"] = machine_load()     # beside the update timings: they are wall-clock times
     return res
 
 
@@ -315,21 +318,41 @@ def _checks(res: dict) -> dict[str, bool]:
             c[f"{key} Fx"] = mt["fx_rms_pct_fz"] <= TARGETS["force_rms_pct_fz"]
             c[f"{key} Fy"] = mt["fy_rms_pct_fz"] <= TARGETS["force_rms_pct_fz"]
         c[f"{key} load"] = mt["load_err_rms_pct"] <= TARGETS["load_err_pct"]
+        # a timing, not physics: the median wall time of one estimator update (key kept
+        # as "cost" for the report comparison, which leaves timings out)
         c[f"{key} cost"] = mt["update_us_median"] <= TARGETS["update_us"]
     return c
 
 
+OBSERVER_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("sideslip_rms_deg", "beta RMS [deg]", "RMS error of the estimated vehicle sideslip angle"),
+    ("sideslip_max_true_deg", "|beta| max [deg]", "largest true sideslip angle of the run (how hard it was)"),
+    ("speed_err_rms_pct", "v RMS [%]", "RMS relative error of the estimated speed (above 1 m/s)"),
+    ("speed_err_max_pct", "v max [%]", "largest relative speed error (above 5 m/s)"),
+    ("speed_err_rms_v3_pct", "v RMS v>3 [%]", "RMS relative speed error above 3 m/s"),
+    ("fx_rms_pct_fz", "Fx RMS [%Fz]", "RMS error of the longitudinal tire forces, every wheel, in % of its load"),
+    ("fy_rms_pct_fz", "Fy RMS [%Fz]", "RMS error of the lateral tire forces, every wheel, in % of its load"),
+    ("fy_axle_rms_pct_fz", "Fy axle RMS [%Fz]", "RMS error of each axle's lateral force, in % of the axle load"),
+    ("load_err_rms_pct", "Fz RMS [%]", "RMS relative error of the wheel loads"),
+    ("kappa_rms", "kappa RMS [-]", "RMS error of the wheel slip ratios"),
+    ("alpha_rms_deg", "alpha RMS [deg]", "RMS error of the wheel slip angles"),
+    ("grade_rms_deg", "grade RMS [deg]", "RMS error of the estimated road grade"),
+    ("bank_rms_deg", "bank RMS [deg]", "RMS error of the estimated road bank angle"),
+    ("mu_final", "mu end [-]", "the EKF's friction estimate at the end of the run (held at its prior, "
+     "1.0, where the run does not excite it)"),
+    ("mu_true", "mu true [-]", "the road's true peak friction"),
+    ("update_us_median", "update [us] med", "median wall time of one estimator update (a timing)"),
+    ("update_us_p99", "update [us] p99", "99th percentile of the same"),
+)
+"""(metric key, column header, what it is) of :func:`format_observers`' table."""
+
+
 def format_observers(res: dict) -> str:
-    """Markdown table of the metrics against the targets."""
-    cols = [("sideslip_rms_deg", "beta RMS [deg]"), ("sideslip_max_true_deg", "|beta| max [deg]"),
-            ("speed_err_rms_pct", "v RMS [%]"), ("speed_err_max_pct", "v max [%]"),
-            ("speed_err_rms_v3_pct", "v RMS v>3 [%]"),
-            ("fx_rms_pct_fz", "Fx RMS [%Fz]"), ("fy_rms_pct_fz", "Fy RMS [%Fz]"),
-            ("fy_axle_rms_pct_fz", "Fy axle RMS [%Fz]"),
-            ("load_err_rms_pct", "Fz RMS [%]"), ("kappa_rms", "kappa RMS"),
-            ("alpha_rms_deg", "alpha RMS [deg]"), ("grade_rms_deg", "grade RMS [deg]"),
-            ("bank_rms_deg", "bank RMS [deg]"), ("mu_final", "mu end"), ("mu_true", "mu true"),
-            ("update_us_median", "update [us] med"), ("update_us_p99", "p99")]
+    """Markdown table of the metrics against the targets, the physics checks and, apart
+    from them, the update-time check with the machine load it was measured at."""
+    from tirenet.bench.results import load_note
+
+    cols = OBSERVER_COLUMNS
     lines = ["| run | " + " | ".join(c[1] for c in cols) + " |",
              "|" + "---|" * (len(cols) + 1)]
     for key, e in res["runs"].items():
@@ -338,9 +361,23 @@ def format_observers(res: dict) -> str:
     lines.append("")
     lines.append("Targets: beta RMS <= 0.5 deg dry / 1 deg snow (sine with dwell); v RMS <= 2 % "
                  "(ABS stop); force RMS <= 5 % of Fz (braking, cornering); load <= 5 %; "
-                 "update <= 100 us.")
-    fails = [k for k, ok in res["checks"].items() if not ok]
-    lines.append("All checks pass." if not fails else "Failing: " + ", ".join(fails))
+                 f"one update <= {TARGETS['update_us']:.0f} us (median).")
+    lines.append("")
+    phys = {k: ok for k, ok in res["checks"].items() if not k.endswith(" cost")}
+    fails = [k for k, ok in phys.items() if not ok]
+    lines.append(f"Estimation checks (errors against the simulator's truth): all {len(phys)} pass."
+                 if not fails else f"Estimation checks failing ({len(fails)} of {len(phys)}): "
+                 + ", ".join(fails) + ".")
+    lines.append("")
+    slow = [k[:-len(" cost")] for k, ok in res["checks"].items() if k.endswith(" cost") and not ok]
+    meds = [e["metrics"]["update_us_median"] for e in res["runs"].values()]
+    where = load_note(res["load"]) if "load" in res else "machine load not recorded"
+    timing = (f"Update-time check (a timing, not an estimation result): the median wall time of one "
+              f"`VehicleStateEstimator` update, {min(meds):.0f}-{max(meds):.0f} us over the runs, "
+              f"measured at {where}; target <= {TARGETS['update_us']:.0f} us. ")
+    lines.append(timing + ("Met on every run." if not slow else
+                           "Over the target on " + ", ".join(slow) + " (on a loaded machine "
+                           "this can be the other jobs, not the code)."))
     return "\n".join(lines)
 
 
@@ -349,6 +386,8 @@ def plot_observers(res: dict, out_dir: str | Path) -> list[Path]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from tirenet.bench.figures import readable, save_figure
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -357,28 +396,34 @@ def plot_observers(res: dict, out_dir: str | Path) -> list[Path]:
         if tr is None:
             continue
         t = tr["t"]
-        fig, ax = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
+        fig, ax = plt.subplots(5, 1, figsize=(9, 12.5), sharex=True)
         ax[0].plot(t, tr["true_vx"], "k", label="true")
-        ax[0].plot(t, tr["est_vx"], "r--", label="est")
-        ax[0].set_ylabel("vx [m/s]")
-        ax[0].legend()
-        ax[1].plot(t, np.degrees(tr["true_beta"]), "k")
-        ax[1].plot(t, np.degrees(tr["est_beta"]), "r--")
+        ax[0].plot(t, tr["est_vx"], "r--", label="estimated")
+        ax[0].set_ylabel("speed vx [m/s]")
+        ax[1].plot(t, np.degrees(tr["true_beta"]), "k", label="true")
+        ax[1].plot(t, np.degrees(tr["est_beta"]), "r--", label="estimated")
         ax[1].set_ylabel("sideslip [deg]")
-        ax[2].plot(t, tr["true_fx"][:, 0], "k", t, tr["est_fx"][:, 0], "r--")
-        ax[2].plot(t, tr["true_fy"][:, 0], "b", t, tr["est_fy"][:, 0], "m--")
-        ax[2].set_ylabel("FL Fx (k/r), Fy (b/m) [N]")
-        ax[3].plot(t, tr["true_fz"], "k")
-        ax[3].plot(t, tr["est_fz"], "r--")
-        ax[3].set_ylabel("Fz [N]")
-        ax[4].plot(t, np.degrees(tr["true_grade"]), "k", t, np.degrees(tr["est_grade"]), "r--")
-        ax[4].plot(t, np.degrees(tr["true_bank"]), "b", t, np.degrees(tr["est_bank"]), "m--")
-        ax[4].set_ylabel("grade (k/r), bank (b/m) [deg]")
-        ax[4].set_xlabel("t [s]")
-        fig.suptitle(key)
+        ax[2].plot(t, tr["true_fx"][:, 0], "k", label="Fx true")
+        ax[2].plot(t, tr["est_fx"][:, 0], "r--", label="Fx estimated")
+        ax[2].plot(t, tr["true_fy"][:, 0], "b", label="Fy true")
+        ax[2].plot(t, tr["est_fy"][:, 0], "m--", label="Fy estimated")
+        ax[2].set_ylabel("front-left force [N]")
+        fz_t, fz_e = np.atleast_2d(np.asarray(tr["true_fz"]).T), np.atleast_2d(np.asarray(tr["est_fz"]).T)
+        for k, (yt, ye) in enumerate(zip(fz_t, fz_e)):
+            ax[3].plot(t, yt, "k", label="true" if k == 0 else None)
+            ax[3].plot(t, ye, "r--", label="estimated" if k == 0 else None)
+        ax[3].set_ylabel("wheel loads Fz [N]")
+        ax[4].plot(t, np.degrees(tr["true_grade"]), "k", label="grade true")
+        ax[4].plot(t, np.degrees(tr["est_grade"]), "r--", label="grade estimated")
+        ax[4].plot(t, np.degrees(tr["true_bank"]), "b", label="bank true")
+        ax[4].plot(t, np.degrees(tr["est_bank"]), "m--", label="bank estimated")
+        ax[4].set_ylabel("road angle [deg]")
+        ax[4].set_xlabel("time [s]")
+        for a in ax:
+            a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+            a.grid(alpha=0.3)
+        m, s = key.split("/")
+        fig.suptitle(f"Observers: {readable(m)} on {readable(s)}, estimate against truth")
         fig.tight_layout()
-        p = out / f"observers_{key.replace('/', '_')}.png"
-        fig.savefig(p, dpi=80)
-        plt.close(fig)
-        paths.append(p)
+        paths.append(save_figure(fig, out / f"observers_{key.replace('/', '_')}.png", dpi=80))
     return paths

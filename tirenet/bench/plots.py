@@ -1,4 +1,8 @@
-"""Figures of the Table 3 benchmark (matplotlib, Agg backend, PNG files)."""
+"""Figures of the Table 3 benchmark (matplotlib, Agg backend, PNG files).
+
+Both go through :func:`tirenet.bench.figures.save_figure` (layout check: no text outside
+the canvas, no overlapping tick labels).
+"""
 
 from __future__ import annotations
 
@@ -10,6 +14,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
+
+from tirenet.bench.figures import save_figure  # noqa: E402
 
 from tirenet.bench.table3 import Table3Config, make_sweep  # noqa: E402
 from tirenet.estimation import fit_brush  # noqa: E402
@@ -53,38 +60,48 @@ def plot_fits(cfg: Table3Config, path: Path, seed: int = 0) -> Path:
             ax.set_xlabel(_SIG_LABEL[sig][0])
             ax.set_ylabel(_SIG_LABEL[sig][1])
             ax.set_title(f"{sig}, {get_surface(surf).label}")
+            ax.xaxis.set_major_locator(MaxNLocator(nbins=5))
             ax.legend(fontsize=7)
             ax.grid(alpha=0.3)
     fig.suptitle(f"Brush fits (weighted LM, whole sweep) to {Path(cfg.tir_path).name} at Fz = {fz:.0f} N")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
+
+
+_STYLES = (("-", 2.6), ("--", 1.8), (":", 1.8), ("-.", 1.4), ((0, (5, 1, 1, 1)), 1.2),
+           ((0, (1, 1)), 1.0))
+"""Line style and width per method: identical traces (a method and its origin-line variant
+often agree) stay visible, the wide solid line under the narrower dashed one."""
 
 
 def plot_convergence(result: dict, path: Path) -> Path:
-    """Figures-6-8-style plot: real-time estimate / true friction against utilisation (seed 0)."""
+    """Figures-6-8-style plot: real-time estimate / true friction against utilisation (seed 0).
+
+    One column per signal, one row per friction level; the legend of a column sits below
+    its bottom panel (it would cover the traces inside), each method with its own line
+    style so that methods with the same trace do not hide each other.
+    """
     band = result["config"]["band"]
-    fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), sharey=True)
+    fig, axes = plt.subplots(2, 3, figsize=(14, 9.5), sharey=True)
     for col, sig in enumerate(("fx", "fy", "mz")):
         for row, lvl in enumerate(("high", "low")):
             ax = axes[row, col]
-            ax.axhspan(1 - band, 1 + band, color="C2", alpha=0.15, label=f"+/-{band:.0%}")
+            ax.axhspan(1 - band, 1 + band, color="C2", alpha=0.15, label=f"+/-{band:.0%} band")
             paper = result["paper"][sig][row]
-            ax.axvline(paper, color="k", ls=":", lw=1, label=f"paper: {paper:.0f} %")
+            ax.axvline(paper, color="k", ls=":", lw=1, label="the paper's utilisation (this panel's level)")
             for k, r in enumerate(x for x in result["results"] if x["signal"] == sig and x["level"] == lvl):
                 u = 100 * np.maximum.accumulate(np.asarray(r["trace_util"]))
-                ax.plot(u, np.asarray(r["trace_mu"]) / r["mu_true"], lw=1.2, color=f"C{k}",
-                        label=r["method"])
+                ls, lw = _STYLES[k % len(_STYLES)]
+                ax.plot(u, np.asarray(r["trace_mu"]) / r["mu_true"], lw=lw, ls=ls, color=f"C{k}",
+                        label=r["method"], zorder=3 + k)
             ax.set_ylim(0.4, 1.6)
             ax.set_xlim(0, 101)
             ax.set_title(f"{sig}, {lvl} friction")
             ax.set_xlabel("utilisation reached so far [%]")
-            ax.set_ylabel("mu_hat / mu_true")
+            ax.set_ylabel("estimated / true peak friction [-]")
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=6, loc="lower right")
+        axes[1, col].legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=1,
+                            frameon=False)
     fig.suptitle(f"Real-time estimates on {Path(result['tire']['path']).name} (seed 0)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)

@@ -27,7 +27,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from tirenet.bench.abs_eval import run_abs_eval  # noqa: E402
+from tirenet.bench.abs_eval import plot_abs, run_abs_eval  # noqa: E402
+from tirenet.bench.figures import readable, save_figure  # noqa: E402
 from tirenet.control.learned import LearnedABS, OnnxPolicy  # noqa: E402
 from tirenet.errors import InputError  # noqa: E402
 
@@ -170,39 +171,35 @@ def format_policy_eval(res: dict) -> str:
 
 
 def plot_policy_eval(res: dict, out_dir: Path | str) -> list[Path]:
-    """Bar chart of the ratio to the bound (error bars: std) per case and controller group."""
+    """Bar chart of the ratio to the bound (error bars: std) per case and controller group,
+    and the slip/speed traces of :func:`~tirenet.bench.abs_eval.plot_abs` as
+    ``abs_policy_traces.png`` (its bar chart is not drawn)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     summ = res["summary"]
     cases = list(summ)
     groups = [g for g in GROUPS if any(g in s for s in summ.values())]
-    fig, ax = plt.subplots(figsize=(10, 4.5))
+    fig, ax = plt.subplots(figsize=(12, 4.8))
     w = 0.8 / max(len(groups), 1)
     x = np.arange(len(cases))
+    lo, hi = [1.0], [1.1]
     for j, g in enumerate(groups):
-        m = [summ[c].get(g, {}).get("ratio_mean", np.nan) for c in cases]
-        s = [summ[c].get(g, {}).get("ratio_std", 0.0) for c in cases]
-        ax.bar(x + j * w, m, w, yerr=s, capsize=2, label=g)
+        m = np.array([summ[c].get(g, {}).get("ratio_mean", np.nan) for c in cases], dtype=float)
+        s = np.nan_to_num(np.array([summ[c].get(g, {}).get("ratio_std", 0.0) for c in cases], dtype=float))
+        ax.bar(x + j * w, m, w, yerr=s, capsize=2, label=readable(g))
+        ok = np.isfinite(m)
+        lo += list(m[ok] - s[ok])
+        hi += list(m[ok] + s[ok])
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xticks(x + 0.4 - w / 2)
-    ax.set_xticklabels(cases, rotation=20, fontsize=8)
-    ax.set_ylabel("stopping distance / bound [-]")
-    finite = [v for c in cases for g in groups
-              if math.isfinite(v := summ[c].get(g, {}).get("ratio_mean", np.nan))]
-    ax.set_ylim(0.9, max(finite + [1.1]) * 1.05)
-    ax.legend(fontsize=8, ncol=2)
-    ax.set_title(f"ABS-v0, {res['v0_kmh']:.0f} km/h: learned vs rule-based")
+    ax.set_xticklabels([readable(c).replace(" -> ", "\n-> ") for c in cases], fontsize=8)
+    ax.set_ylabel("stopping distance / physical bound [-]")
+    # the whole error bar in view: from below the lowest mean - std to above the highest mean + std
+    span = max(hi) - min(lo)
+    ax.set_ylim(min(0.95, min(lo) - 0.05 * span), max(hi) + 0.05 * span)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_title(f"ABS-v0, {res['v0_kmh']:.0f} km/h: learned vs rule-based (error bars: std)")
     fig.tight_layout()
-    p = out_dir / "abs_policy_ratio.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
-    paths = [p]
-    from tirenet.bench.abs_eval import plot_abs
-
-    for q in plot_abs(res, out_dir):       # its slip/speed traces; its bar chart is dropped
-        if q.name == "abs_traces.png":
-            q = q.rename(out_dir / "abs_policy_traces.png")
-            paths.append(q)
-        else:
-            q.unlink()
+    paths = [save_figure(fig, out_dir / "abs_policy_ratio.png", dpi=120)]
+    paths += plot_abs(res, out_dir, traces_name="abs_policy_traces.png", bars_name=None)
     return paths

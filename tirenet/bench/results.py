@@ -3,10 +3,51 @@
 from __future__ import annotations
 
 import json
+import math
+import os
 from pathlib import Path
 from typing import Any
 
-__all__ = ["write_json"]
+__all__ = ["write_json", "machine_load", "load_note"]
+
+
+def machine_load() -> dict[str, float | int | None]:
+    """The machine's load now: 1/5/15-minute load averages and the CPU count.
+
+    Returns
+    -------
+    dict
+        ``{"load_1min", "load_5min", "load_15min", "cpus"}``; the load averages are NaN
+        where ``os.getloadavg`` does not exist (Windows), ``cpus`` None where unknown.
+    """
+    try:
+        l1, l5, l15 = os.getloadavg()
+    except (AttributeError, OSError):
+        l1 = l5 = l15 = math.nan
+    return {"load_1min": l1, "load_5min": l5, "load_15min": l15, "cpus": os.cpu_count()}
+
+
+def load_note(load: dict[str, Any] | None = None) -> str:
+    """``"load average 1.23 / 0.98 / 0.80 (1/5/15 min) on 2 CPUs"``, for beside a timing.
+
+    Parameters
+    ----------
+    load : dict, optional
+        A :func:`machine_load` result (default: measured now).
+
+    Returns
+    -------
+    str
+        The note; a load above the CPU count means the timing shared the cores.
+    """
+    ld = machine_load() if load is None else load
+    cpus = ld.get("cpus")
+    vals = [ld.get("load_1min"), ld.get("load_5min"), ld.get("load_15min")]
+    if any(v is None or not math.isfinite(v) for v in vals):
+        txt = "load average unknown"
+    else:
+        txt = f"load average {vals[0]:.2f} / {vals[1]:.2f} / {vals[2]:.2f} (1/5/15 min)"
+    return f"{txt} on {cpus if cpus else 'an unknown number of'} CPUs"
 
 
 def _json_default(o: Any) -> Any:
