@@ -116,5 +116,5 @@ def test_report_classifier_section_benches_both_shipped_checkpoints(tmp_path):
     text = (tmp_path / "README.md").read_text()
     assert "cnn_surface_v5" in text and "cnn_surface_paper5_v3" in text
     assert text.count("| conditions | slip | CNN | fuzzy |") == 2
-    for sub in (tmp_path, tmp_path / "classifier_paper5"):
+    for sub in (tmp_path / "classifier", tmp_path / "classifier" / "classifier_paper5"):
         assert (sub / "classifier.json").is_file() and (sub / "classifier_confusion.png").is_file()

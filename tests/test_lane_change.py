@@ -185,3 +185,4 @@ def test_lane_change_bench_small_sweep():
     assert res["traces"]["dry_asphalt"]["speed_kmh"] == 70.0    # the first failing speed
     md = format_lane_change(res)
     assert "| dry_asphalt | none | 40 km/h |" in md
+    assert "Entry speeds run: dry_asphalt 40, 70 km/h." in md     # the grid is stated

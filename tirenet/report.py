@@ -447,8 +447,8 @@ def _lane_change_part(out: Path, quick: bool) -> list[str]:
             format_lane_change(res), "",
             _columns([
                 ("highest passing entry speed", "the highest entry speed run that passes"),
-                ("passes every speed up to", "the highest speed below which every speed run "
-                 "passes"),
+                ("passes every speed up to", "the highest speed run such that it and every "
+                 "lower speed run pass"),
                 ("pass / N hit", "a run passes when the body crosses none of the six cone "
                  "lines; otherwise the number of cone lines crossed (`spun`: the car spun, "
                  "`off`: it left the course)"),

@@ -346,7 +346,7 @@ def plot_confusions(res: dict, out_dir: Path) -> list[Path]:
     short = [c.replace("_asphalt", "").replace("_", " ") for c in classes]
     from tirenet.bench.figures import save_figure
 
-    fig, axes = plt.subplots(1, 4, figsize=(18, 5.6))
+    fig, axes = plt.subplots(1, 4, figsize=(18, 5.0))
     for ax, key in zip(axes, ("cnn/low", "cnn/high", "fuzzy/low", "fuzzy/high")):
         if key not in res["confusion"]:
             ax.set_axis_off()
@@ -359,7 +359,8 @@ def plot_confusions(res: dict, out_dir: Path) -> list[Path]:
             for j in range(len(classes)):
                 ax.text(j, i, f"{100 * norm[i, j]:.0f}", ha="center", va="center", fontsize=8,
                         color="white" if norm[i, j] > 0.5 else "black")
-        ax.set_xticks(range(len(classes)), short, rotation=45, ha="right", fontsize=8)
+        # horizontal, two-word names on two lines: rotated labels' boxes overlap
+        ax.set_xticks(range(len(classes)), [c.replace(" ", "\n") for c in short], fontsize=8)
         ax.set_yticks(range(len(classes)), short, fontsize=8)
         clf, slip = key.split("/")
         ax.set_title(f"{clf.upper() if clf == 'cnn' else 'fuzzy'}, {slip} slip "
