@@ -49,7 +49,7 @@ TIMING_WORDS = re.compile(r"\b(us|ms|µs|load average|real time|x real|per revol
 
 
 TIMING_CELL = re.compile(r"[0-9.]+ (us|ms|s)|[0-9.]+x( real time.*)?|yes|NO")
-TIMING_COLUMN = re.compile(r"\[us\]|\[ms\]|p99|\bload\b|real time|per rev", re.IGNORECASE)
+TIMING_COLUMN = re.compile(r"\[us\]|\[ms\]|p99|\bload\b|real time|per rev|wall time", re.IGNORECASE)
 
 
 def _strip(x, root: str | None = None):

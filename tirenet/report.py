@@ -50,7 +50,10 @@ def _appendix(out: Path, stem: str, title: str, intro: str, table: str,
     (out / f"{stem}.md").write_text(f"# {title}\n\n{intro}\n\n{table}\n", encoding="utf-8")
     link = f"[{stem}.md]({stem}.md)"
     if rows:
-        keys = [k for k in rows[0] if all(not isinstance(r.get(k), (dict, list)) for r in rows)]
+        # flat columns only; the run time of each case is left out (it is in the JSON), so
+        # that two reports of the same code have identical CSV files
+        keys = [k for k in rows[0] if k != "runtime_s"
+                and all(not isinstance(r.get(k), (dict, list)) for r in rows)]
         with open(out / f"{stem}.csv", "w", newline="", encoding="utf-8") as f:
             w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
             w.writeheader()
@@ -623,6 +626,7 @@ def _run_section(name: str, fn: Section, out: Path, quick: bool) -> _Status:
 
     sub = out / name
     sub.mkdir(parents=True, exist_ok=True)
+    (sub / "error.txt").unlink(missing_ok=True)     # this section's own, from an earlier run
     st = _Status(state="running")
     t0 = time.perf_counter()
     with collect_figure_problems() as problems:
@@ -633,12 +637,12 @@ def _run_section(name: str, fn: Section, out: Path, quick: bool) -> _Status:
             (sub / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
             first = (str(e).strip().splitlines() or [""])[0]
             md = (f"## Section `{name}`: FAILED\n\nThe section raised `{type(e).__name__}: {first}` "
-                  f"after {time.perf_counter() - t0:.1f} s; nothing of it below is valid. "
+                  f"after {time.perf_counter() - t0:.1f} s, so its results are missing from this report. "
                   "Traceback: [error.txt](error.txt). The other sections are unaffected.\n")
             st.state = "failed"
     st.seconds = time.perf_counter() - t0
     st.load = load_note()
-    st.problems = list(problems)
+    st.problems = list(dict.fromkeys(problems))     # one line per distinct problem
     if st.problems:
         md += ("\n**Figure check failed** (text outside the canvas or overlapping tick labels, "
                "`tirenet.bench.figures.figure_problems`):\n\n"
