@@ -242,7 +242,8 @@ def plot_lane_change(res: dict[str, Any], out_dir: str | Path) -> list[Path]:
         for k, (c, p) in enumerate(tr["paths"].items()):
             case = next(x for x in res["cases"] if x["surface"] == s and x["controller"] == c
                         and x["speed_kmh"] == tr["speed_kmh"])
-            tag = "pass" if case["passed"] else f"{case['cone_hits']} cone lines"
+            n = case["cone_hits"]
+            tag = "pass" if case["passed"] else f"{n} cone line{'' if n == 1 else 's'} crossed"
             ax.plot(p["x_m"], p["y_m"], color=colours[k % len(colours)], label=f"{readable(c)} ({tag})")
         xs = [x / 2.0 for x in range(-20, 2 * int(course.length_m) + 21)]
         ax.plot(xs, course.centreline(xs), "k:", lw=0.8, label="driver's line")
