@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Protocol, cast
+from typing import Any, NamedTuple, Protocol, cast
 
 import gymnasium as gym
 import numpy as np
@@ -16,14 +16,19 @@ from tirenet.friction_info import FRICTION_MODES
 from tirenet.estimation.realtime import RealtimeEstimator
 from tirenet.estimation.observers import SpeedObserver
 from tirenet.tire.surfaces import SURFACES
+from tirenet.tire.tables import load_tire
+from tirenet.truth import Truth, scoring
 from tirenet.vehicle.longitudinal import (
     G_MPS2,
     LongitudinalVehicle,
     RoadProfile,
+    StoppingBound,
     VehicleParams,
     _integrate,
     stopping_bound,
 )
+from tirenet.vehicle.plants import NOMINAL_PLANT, Plant, draw_plant
+from tirenet.vehicle.sensors import CanWheelSpeeds, PressureSensors
 from tirenet.errors import ConfigError, InputError
 
 __all__ = ["ABSEnv", "run_episode", "FRICTION_MODES", "step_kernel", "env_constants"]
@@ -53,6 +58,26 @@ def _check_abs_numbers(env: str, cfg: dict) -> None:
     check_number(env, "v_stop_mps", cfg["v_stop_mps"], lo=0.0, lo_open=True)
     check_instance(env, "vehicle", cfg["vehicle"], VehicleParams,
                    "a tirenet.vehicle.VehicleParams (there are no vehicle names)")
+
+
+_SIM_CACHE = 64
+"""Simulators kept per env (one per plant driven; a bench's 20 report-seed plants fit)."""
+
+
+class _Sim(NamedTuple):
+    """One plant's simulator and what scoring needs of it."""
+
+    vehicle: LongitudinalVehicle
+    bound: StoppingBound
+    oracle_mu: list[float]
+    mu_tab: np.ndarray
+    info_const: dict[str, Any]
+
+
+def _check_plant(plant: Any) -> None:
+    if not (plant is None or plant == "population" or isinstance(plant, Plant)):
+        raise ConfigError(f"plant must be None, 'population' or a tirenet.vehicle.plants.Plant, "
+                          f"got {plant!r}")
 
 
 class ABSEnv(gym.Env):
@@ -89,7 +114,9 @@ class ABSEnv(gym.Env):
     | 6   | friction information ``mu`` [-]                      | 0   | 2.5  |
     | 7-9 | one-hot friction mode (none, oracle, estimated)      | 0   | 1    |
 
-    The signals saturate at these bounds like sensors at the end of their range.
+    The signals saturate at these bounds like sensors at the end of their range. The
+    wheel speeds are the wheel spin times the car's *nominal* rolling radius (what the
+    car knows; the plant's own radius may differ, see ``plant``).
     The vehicle-speed signal (``speed_signal``) is either ``"noisy_truth"`` (default:
     the true speed plus Gaussian noise ``speed_noise_mps``, what the shipped learned
     policies were trained on) or ``"observer"``: tirenet's speed observer
@@ -126,6 +153,39 @@ class ABSEnv(gym.Env):
       (``|Fx|/Fz``, smoothed over about 3 steps): the road must be able to give it, so
       a held estimate below it (after a jump to a grippier surface) is raised.
 
+    Plant and sensors (issue 14):
+
+    - ``plant``: the car and tire simulated. None (default): the nominal car
+      (``vehicle``) on the nominal tire (``tire``), exactly the env as before;
+      ``"population"``: a plant of :mod:`tirenet.vehicle.plants` drawn at each reset from
+      ``np_random`` (``draw_plant``); a :class:`~tirenet.vehicle.plants.Plant`: that
+      plant at every reset. ``reset(options={"plant": ...})`` overrides it for one
+      episode (the benches' ``plant_for_seed(seed)``). The simulated car is
+      ``plant.vehicle_params(vehicle)`` on ``plant.tire_model()`` (built once per plant
+      and kept). Everything the car computes keeps the nominal car and tire: the
+      wheel-speed conversion (:attr:`re_m`), the estimator feed, the speed observer,
+      and the controllers the benches build from :attr:`params` / :attr:`re_m` /
+      :attr:`nominal_tire`. ``info`` reports the bound of the plant driven; the oracle
+      friction is the plant's true peak (a labelled reference, not a measurement).
+    - ``sensors``: ``"ideal"`` (default) or ``"car"``. ``"ideal"``: the wheel speeds and
+      brake pressures are the simulator's at the control step, exactly (the signals the
+      shipped learned policies were trained on: their cards, ``checkpoints/abs_ppo_*``,
+      record ``tirenet/ABS-v0`` with these signals; the default keeps them and the
+      default episodes bit-identical). ``"car"``: the wheel speeds come in CAN frames as
+      on the Toyota RAV4 of comma2k19 (:class:`tirenet.vehicle.sensors.CanWheelSpeeds`:
+      0.01 km/h, 0.03 m/s noise, bursty 12.1 +- 4.1 ms frame timing, measured there) and
+      the brake pressures through :class:`tirenet.vehicle.sensors.PressureSensors`
+      (0.02 MPa rms noise, 0.5 % scale error drawn per episode: ours, the project's ESC
+      hydraulic-unit sensor). The car's own computations (observer, estimator feed,
+      differentiation) use the frame times (``Measurements.wheel_speed_time_s``). The
+      benches use ``"car"``.
+
+    Truth (``env.truth``, a :class:`tirenet.truth.Truth`): the plant, the simulator
+    (:attr:`vehicle`), the bound, the oracle friction and the true speed, distance and
+    slips. Reading it outside :func:`tirenet.truth.scoring` raises; ``info`` is built
+    inside scoring. The estimated mode and the observer read none of it (the firewall
+    test, ``tests/test_abs_plants.py``).
+
     ## Rewards
 
     Per step ``-(distance travelled in the step)/(v0*dt_control)`` (-1 per step at
@@ -152,10 +212,12 @@ class ABSEnv(gym.Env):
     surface_after=None, jump_at_m=None, friction_info="none", assumed_mu=0.8,
     speed_noise_mps=0.05, speed_signal="noisy_truth", accel_noise_mps2=0.05,
     accel_bias_mps2=0.0, observer_speed_bound=False, substeps=10, physics_dt=1e-3,
-    max_time_s=10.0, lock_penalty=0.5, vehicle=None, tire=None)``; see
+    max_time_s=10.0, lock_penalty=0.5, vehicle=None, tire=None, plant=None,
+    sensors="ideal")``; see
     :meth:`default_config`. Unknown surfaces, non-positive speeds, unknown friction
     modes, a non-finite ``accel_bias_mps2`` or one beyond 0.5 g, a non-bool
-    ``observer_speed_bound`` raise ValueError.
+    ``observer_speed_bound``, a ``plant`` that is not None, ``"population"`` or a
+    ``Plant``, ``sensors`` other than ``"ideal"``/``"car"`` raise ValueError.
 
     ## info
 
@@ -164,7 +226,9 @@ class ABSEnv(gym.Env):
     information observed), ``bound_m`` (``v0^2/(2*g*mu_peak) + v0*t_delay``, piecewise
     for a jump, see :func:`tirenet.vehicle.stopping_bound`: ``mu_peak`` is the
     vehicle-level peak deceleration/g of the tire under load transfer, ``t_delay`` the
-    brake actuator's dead time), ``mu_peak`` (per road surface), ``t_delay_s``, and,
+    brake actuator's dead time; of the plant driven), ``mu_peak`` (per road surface),
+    ``t_delay_s``, ``oracle_mu`` (the plant's true peak per surface), ``plant`` (its
+    label), ``mu_valid`` and ``mu_std`` (estimated mode: the estimate's flags), and,
     once stopped, ``stopping_distance_m`` and ``stopping_time_s``.
     """
 
@@ -192,10 +256,14 @@ class ABSEnv(gym.Env):
             "v_stop_mps": 1.0,
             "vehicle": None,
             "tire": None,
+            "plant": None,
+            "sensors": "ideal",
         }
 
     # per-episode state, set in reset()
     _prev_w: np.ndarray | None
+    _prev_t: float
+    _v_hat: float
     _util_ema: float
     _last_mu: float
 
@@ -240,23 +308,30 @@ class ABSEnv(gym.Env):
         _check_accel_bias(cfg["accel_bias_mps2"])
         _check_abs_numbers("ABSEnv", cfg)
 
-        road = (RoadProfile.uniform(cfg["surface"]) if cfg["surface_after"] is None
-                else RoadProfile.jump(cfg["surface"], cfg["surface_after"], float(cfg["jump_at_m"])))
-        self.vehicle = LongitudinalVehicle(cfg["vehicle"] or VehicleParams(), road, 1,
-                                           tire=cfg["tire"], dt=cfg["physics_dt"],
-                                           v_stop_mps=cfg["v_stop_mps"])
-        self.params: VehicleParams = self.vehicle.params
+        if cfg["sensors"] not in ("ideal", "car"):
+            raise ConfigError(f"sensors must be 'ideal' or 'car', got {cfg['sensors']!r}")
+        _check_plant(cfg["plant"])
+
+        self._road = road = (RoadProfile.uniform(cfg["surface"]) if cfg["surface_after"] is None
+                             else RoadProfile.jump(cfg["surface"], cfg["surface_after"],
+                                                   float(cfg["jump_at_m"])))
+        # the car's nominal design data: everything the car computes uses these
+        self.params: VehicleParams = cfg["vehicle"] or VehicleParams()
+        self.nominal_tire = load_tire(cfg["tire"])
+        self.re_m = float(self.params.rolling_radius_m(self.nominal_tire))
         self.v0_mps = float(cfg["v0_kmh"]) / 3.6
         self.substeps = int(cfg["substeps"])
-        self.dt = self.substeps * self.vehicle.dt
+        self.dt = self.substeps * float(cfg["physics_dt"])
         self.p_max = self.params.brakes.p_max_pa
         self.mode = cfg["friction_info"]
-        bound = stopping_bound(self.vehicle, self.v0_mps)
-        self.bound = bound
-        # oracle: the tire's peak friction max|Fx|/Fz per surface at the mean static load
-        fz_ref = np.array([self.params.mass_kg * G_MPS2 / 4.0])
-        self._oracle_mu = [float(self.vehicle.tire_table.peak_brake_force(k, fz_ref)[0][0] / fz_ref[0])
-                           for k in range(len(road.surfaces))]
+        self._v_stop = float(cfg["v_stop_mps"])
+        self._sims: dict[Plant | None, _Sim] = {}
+        fixed = cfg["plant"] if isinstance(cfg["plant"], Plant) else None
+        sim = self._sim_for(fixed)
+        self._sim = sim
+        self.truth = Truth("ABSEnv", plant=fixed if fixed is not None else NOMINAL_PLANT,
+                           vehicle=sim.vehicle, bound=sim.bound, oracle_mu=tuple(sim.oracle_mu),
+                           speed_mps=self.v0_mps, distance_m=0.0, slip=np.zeros(2))
 
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         low = np.array([0, 0, 0, -_ACCEL_RANGE_G, 0, 0, 0, 0, 0, 0], dtype=np.float32)
@@ -266,18 +341,13 @@ class ABSEnv(gym.Env):
         self._onehot = np.eye(3, dtype=np.float32)[FRICTION_MODES.index(self.mode)]
         self._estimator: RealtimeEstimator | None = None
         self._meas: Measurements | None = None
-
-        # -- compiled step (step_kernel): cached arguments -------------------------------
-        veh = self.vehicle
-        n_seg = veh.road_starts_m.shape[1]
-        mu_info = (self._oracle_mu if self.mode == "oracle"
-                   else [float(cfg["assumed_mu"])] * len(road.surfaces))
-        self._mu_tab = np.zeros((1, n_seg))
-        self._mu_tab[0, :len(mu_info)] = mu_info
         self._v0 = np.array([self.v0_mps])
         self._env_consts = env_constants(self.p_max, cfg["speed_noise_mps"], cfg["accel_noise_mps2"],
                                          cfg["lock_penalty"], cfg["max_time_s"], self.dt, self.mode,
                                          accel_bias=float(cfg["accel_bias_mps2"]))
+        self._re_meas = np.array([self.re_m])
+        self._car = cfg["sensors"] == "car"
+        self._w_hist = np.zeros((1, self.substeps if self._car else 0, 2))
         self._out = np.zeros(N_OUT)
         self._o: list[float] = []                  # the latest self._out as floats
         self._ready = False
@@ -286,52 +356,132 @@ class ABSEnv(gym.Env):
         self._noise_rows = int(math.ceil(cfg["max_time_s"] / self.dt)) + 2
         self._names = tuple(s.name for s in road.surfaces)
         self._zero_action = np.zeros(2)
-        self._info_const = {"bound_m": bound.distance_m, "mu_peak": bound.mu_peak,
-                            "t_delay_s": bound.t_delay_s}
+        self._wheel_sensor: CanWheelSpeeds | None = None
+        self._pressure_sensor: PressureSensors | None = None
+        self._t_wheel = 0.0
+        self._mu_valid = False
+        self._mu_std = math.inf
+
+    def _sim_for(self, plant: Plant | None) -> _Sim:
+        """The simulator of ``plant`` (None: the nominal car), built once and kept."""
+        sim = self._sims.get(plant)
+        if sim is not None:
+            return sim
+        cfg = self.config
+        if plant is None:
+            veh = LongitudinalVehicle(self.params, self._road, 1, tire=cfg["tire"],
+                                      dt=cfg["physics_dt"], v_stop_mps=cfg["v_stop_mps"])
+        else:
+            veh = LongitudinalVehicle(plant.vehicle_params(self.params), self._road, 1,
+                                      tire=plant.tire_model(), dt=cfg["physics_dt"],
+                                      v_stop_mps=cfg["v_stop_mps"])
+        bound = stopping_bound(veh, self.v0_mps)
+        # oracle: the plant tire's peak friction max|Fx|/Fz per surface at the mean static load
+        fz_ref = np.array([veh.params.mass_kg * G_MPS2 / 4.0])
+        oracle = [float(veh.tire_table.peak_brake_force(k, fz_ref)[0][0] / fz_ref[0])
+                  for k in range(len(self._road.surfaces))]
+        n_seg = veh.road_starts_m.shape[1]
+        mu_info = (oracle if self.mode == "oracle"
+                   else [float(cfg["assumed_mu"])] * len(self._road.surfaces))
+        mu_tab = np.zeros((1, n_seg))
+        mu_tab[0, :len(mu_info)] = mu_info
+        info_const = {"bound_m": bound.distance_m, "mu_peak": bound.mu_peak,
+                      "t_delay_s": bound.t_delay_s, "oracle_mu": tuple(oracle),
+                      "plant": "exact model" if plant is None else plant.label}
+        sim = _Sim(veh, bound, oracle, mu_tab, info_const)
+        if len(self._sims) >= _SIM_CACHE:
+            self._sims.pop(next(iter(self._sims)))
+        self._sims[plant] = sim
+        return sim
+
+    @property
+    def vehicle(self) -> LongitudinalVehicle:
+        """The simulator driven (truth: readable only inside :func:`tirenet.truth.scoring`)."""
+        return cast(LongitudinalVehicle, self.truth.vehicle)
+
+    @property
+    def bound(self) -> StoppingBound:
+        """The stopping bound of the plant driven (truth, see :attr:`vehicle`)."""
+        return cast(StoppingBound, self.truth.bound)
 
     # -- signals -----------------------------------------------------------------------
     def _kernel(self, n_steps: int, action: np.ndarray) -> np.ndarray:
         """One compiled control step (``n_steps`` physics steps, then the measurement)."""
-        veh = self.vehicle
+        veh = self._sim.vehicle
         obs = np.empty(10, dtype=np.float32)
         code = step_kernel(n_steps, action, self._noise, self._k, self._env_consts, self._v0,
-                           self._mu_tab, self._onehot, obs, self._out, veh.consts, *veh.kernel_args)
+                           self._sim.mu_tab, self._onehot, obs, self._out, self._re_meas,
+                           self._w_hist, veh.consts, *veh.kernel_args)
         if code:
             if code == 1:
                 raise InputError(f"action must be 2 finite values in [-1, 1], got {action!r}")
             raise InputError(f"a tire load exceeded the tire table's {veh.tire_table.fz_max_n:.0f} N")
         self._o = o = self._out.tolist()
         self._meas = None
+        self.truth.update(speed_mps=o[O_V], distance_m=o[O_X], slip=np.array(o[O_SLIP:O_SLIP + 2]))
+        new_frame = True
+        if self._car:
+            new_frame = self._car_sensors(n_steps, o, obs)
         if self._speed_obs is not None:
-            v_hat = self._speed_obs.update(o[O_W:O_W + 2], o[O_AMEAS], o[O_P:O_P + 2])
-            o[O_VMEAS] = v_hat
-            obs[2] = min(v_hat / self.v0_mps, _SPEED_RANGE)
+            # every control step (the accelerometer and pressures are sampled each step;
+            # the wheel speeds are the latest frame's)
+            self._v_hat = self._speed_obs.update(o[O_W:O_W + 2], o[O_AMEAS], o[O_P:O_P + 2])
+            o[O_VMEAS] = self._v_hat
+            obs[2] = min(self._v_hat / self.v0_mps, _SPEED_RANGE)
         if self.mode == "estimated":
-            mu = self._estimated_mu(o)
+            mu = self._estimated_mu(o) if new_frame else self._last_mu
             o[O_MU] = mu
             obs[6] = min(mu, _MU_RANGE)
         return obs
 
+    def _car_sensors(self, n_steps: int, o: list[float], obs: np.ndarray) -> bool:
+        """Replace the ideal wheel speeds and pressures by the car's sensors (in ``o`` and
+        ``obs``); True when a new wheel-speed frame arrived in this step."""
+        ws, ps = self._wheel_sensor, self._pressure_sensor
+        assert ws is not None and ps is not None
+        t_prev = self._t_wheel
+        if n_steps > 0:
+            t_end = o[O_T]
+            times = t_end - self._sim.vehicle.dt * np.arange(n_steps - 1, -1, -1)
+            w, t_frame = ws.sample(times, self._w_hist[0, :n_steps])
+        else:
+            w, t_frame = ws.value, ws.t_frame
+        self._t_wheel = t_frame
+        p = ps.measure(np.array(o[O_P:O_P + 2]))
+        p = np.minimum(p, self.p_max)
+        o[O_W], o[O_W + 1] = float(w[0]), float(w[1])
+        o[O_P], o[O_P + 1] = float(p[0]), float(p[1])
+        for a in range(2):
+            obs[a] = min(max(w[a] * self.re_m / self.v0_mps, 0.0), _SPEED_RANGE)
+            obs[4 + a] = p[a] / self.p_max
+        return n_steps == 0 or t_frame > t_prev
+
     def _estimated_mu(self, o: list[float]) -> float:
-        """Feed the RealtimeEstimator with this step's measured points (see the class doc)."""
+        """Feed the RealtimeEstimator with this step's measured points (see the class doc).
+
+        Uses only measurements and the nominal car (:attr:`params`, :attr:`re_m`).
+        """
         est = self._estimator
         assert est is not None
         w = np.array(o[O_W:O_W + 2])
         v_meas, a_meas = o[O_VMEAS], o[O_AMEAS]
         p = np.array(o[O_P:O_P + 2])
-        prev_w = self._prev_w
-        self._prev_w = w
+        prev_w, prev_t = self._prev_w, self._prev_t
+        t_now = self._t_wheel if self._car else o[O_T]
+        self._prev_w, self._prev_t = w, t_now
         mu = self._last_mu
-        if prev_w is not None and v_meas > self.vehicle.v_stop_mps:
-            re = self.vehicle.re_m
-            domega = (w - prev_w) / self.dt
+        if prev_w is not None and v_meas > self._v_stop and t_now > prev_t:
+            re = self.re_m
+            domega = (w - prev_w) / (t_now - prev_t if self._car else self.dt)
             fx = -(self.params.brakes.gains_nm_per_pa * p + self.params.wheel_inertia_kgm2 * domega) / re
             fz = self.params.axle_loads_n(min(a_meas, 0.0)) / 2.0
             slip = (w * re - v_meas) / v_meas
             util = 0.0
             for a in range(2):
                 if w[a] * re > 0.1 * v_meas and fz[a] > 0:
-                    mu = est.update(float(slip[a]), float(fx[a]), float(fz[a])).mu
+                    e = est.update(float(slip[a]), float(fx[a]), float(fz[a]))
+                    mu = e.mu
+                    self._mu_valid, self._mu_std = bool(e.valid), float(e.mu_std)
                     util = max(util, abs(float(fx[a])) / float(fz[a]))
             # the road gives at least the friction the tires are using now: a held
             # estimate below it (e.g. after a jump to a grippier surface) is raised
@@ -347,20 +497,28 @@ class ABSEnv(gym.Env):
         if self._meas is None:
             o = self._o
             self._meas = Measurements(o[O_T], np.array(o[O_W:O_W + 2]), o[O_VMEAS], o[O_AMEAS],
-                                      np.array(o[O_P:O_P + 2]), o[O_MU])
+                                      np.array(o[O_P:O_P + 2]), o[O_MU],
+                                      wheel_speed_time_s=self._t_wheel if self._car else None,
+                                      mu_valid=self._mu_valid if self.mode == "estimated" else None,
+                                      mu_std=self._mu_std if self.mode == "estimated" else None)
         return self._meas
 
     def _info(self) -> dict[str, Any]:
         o = self._o
-        info: dict[str, Any] = {
-            "time_s": o[O_T],
-            "distance_m": o[O_X],
-            "speed_mps": o[O_V],
-            "slip": np.array(o[O_SLIP:O_SLIP + 2]),
-            "surface": self._names[int(o[O_SEG])],
-            "mu_info": o[O_MU],
-            **self._info_const,
-        }
+        with scoring():
+            tr = self.truth
+            info: dict[str, Any] = {
+                "time_s": o[O_T],
+                "distance_m": tr.distance_m,
+                "speed_mps": tr.speed_mps,
+                "slip": tr.slip,
+                "surface": self._names[int(o[O_SEG])],
+                "mu_info": o[O_MU],
+                **self._sim.info_const,
+            }
+        if self.mode == "estimated":
+            info["mu_valid"] = self._mu_valid
+            info["mu_std"] = self._mu_std
         if o[O_TERM]:
             info["stopping_distance_m"] = o[O_STOPX]
             info["stopping_time_s"] = o[O_STOPT]
@@ -369,13 +527,30 @@ class ABSEnv(gym.Env):
     # -- gym API -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        self.vehicle.reset(self.v0_mps)
+        opts = dict(options or {})
+        unknown = set(opts) - {"plant"}
+        if unknown:
+            raise ConfigError(f"unknown ABSEnv reset options {sorted(unknown)}; known: ['plant']")
+        choice = opts.get("plant", self.config["plant"])
+        _check_plant(choice)
+        plant: Plant | None
+        if choice == "population":
+            plant = draw_plant(self.np_random)
+        else:
+            plant = cast("Plant | None", choice)
+        self._sim = sim = self._sim_for(plant)
+        self.truth.update(plant=plant if plant is not None else NOMINAL_PLANT, vehicle=sim.vehicle,
+                          bound=sim.bound, oracle_mu=tuple(sim.oracle_mu))
+        sim.vehicle.reset(self.v0_mps)
         if self.mode == "estimated":
             self._estimator = RealtimeEstimator("fx", mu0=float(self.config["assumed_mu"]))
         self._prev_w = None
+        self._prev_t = -math.inf
         self._util_ema = 0.0
         self._last_mu = float(self.config["assumed_mu"])
+        self._mu_valid, self._mu_std = False, math.inf
         self._speed_obs = None
+        self._v_hat = self.v0_mps
         if self.config["speed_signal"] == "observer":
             bound: dict[str, Any] = {}
             if self.config["observer_speed_bound"]:
@@ -383,16 +558,24 @@ class ABSEnv(gym.Env):
                 # gains, wheel inertia, tire file, axle loads): known to the car, not the state
                 prm = self.params
                 k_tr = prm.mass_kg * prm.cg_height_m / prm.wheelbase_m / 2.0
-                bound = dict(tire=self.vehicle.tire, brake_gain_nm_per_pa=prm.brakes.gains_nm_per_pa,
+                bound = dict(tire=self.nominal_tire, brake_gain_nm_per_pa=prm.brakes.gains_nm_per_pa,
                              wheel_inertia_kgm2=prm.wheel_inertia_kgm2,
                              static_load_n=prm.static_axle_loads_n / 2.0,
                              load_transfer_kg=np.array([-k_tr, k_tr]))
             self._speed_obs = SpeedObserver(
-                self.vehicle.re_m, self.dt,
+                self.re_m, self.dt,
                 accel_noise_mps2=max(self.config["accel_noise_mps2"], 0.05), **bound)
         # the sensor noise of a whole episode at once (same stream as one draw per signal)
         self._noise = self.np_random.standard_normal((self._noise_rows, 2))
         self._k = 0
+        self._t_wheel = 0.0
+        if self._car:
+            # the car sensors' own stream, drawn after the ideal noise (the ideal stream of
+            # a seed is the same with either setting)
+            rng = np.random.default_rng(int(self.np_random.integers(2 ** 63)))
+            self._wheel_sensor = CanWheelSpeeds(2, self.re_m, rng=rng)
+            self._pressure_sensor = PressureSensors(2, rng=rng)
+            self._wheel_sensor.reset(0.0, np.full(2, self.v0_mps / self.re_m))
         obs = self._kernel(0, self._zero_action)
         self._ready = True
         return obs, self._info()
@@ -448,9 +631,9 @@ def env_constants(p_max: float, speed_noise: float, accel_noise: float, lock_pen
 
 
 @njit(cache=True)
-def step_kernel(n_steps, action, noise, k0, e, v0, mu_tab, onehot, obs, out, c, starts, road_k,
-                rows, table, n_s, n_fz, buf, head, pres, x, v, ax, t, omega, stopped,
-                stop_x, stop_t, fx_out, fz_out):  # pragma: no cover
+def step_kernel(n_steps, action, noise, k0, e, v0, mu_tab, onehot, obs, out, re_meas, w_hist,
+                c, starts, road_k, rows, table, n_s, n_fz, buf, head, pres, x, v, ax, t, omega,
+                stopped, stop_x, stop_t, fx_out, fz_out):  # pragma: no cover
     """One ABS control step of ``n`` vehicles, in place; returns 0, 1 (bad action), 2 (load).
 
     ``action`` (2n,) in [-1, 1] -> pressure ``(a+1)/2*p_max``; ``n_steps`` physics steps
@@ -461,7 +644,12 @@ def step_kernel(n_steps, action, noise, k0, e, v0, mu_tab, onehot, obs, out, c, 
     true time, distance, speed and slip, road segment, friction information, stop
     distance and time, measured speed, acceleration, wheel spin and pressure, locked axles.
     ``e``: :func:`env_constants`; ``v0`` (n,); ``mu_tab`` (n, k) friction information per
-    road segment. The rest: :attr:`LongitudinalVehicle.kernel_args`.
+    road segment; ``re_meas`` (n,) the rolling radius the car converts wheel spin to speed
+    with (its nominal one; the plant's own is ``rows[:, 0]``); ``w_hist`` (n, h, 2): the
+    wheel spin after each physics step of this call is written to ``w_hist[:, j]`` when
+    ``h >= n_steps`` (the car sensors' frames), else nothing is recorded. The physics runs
+    one step per :func:`_integrate` call (the same arithmetic as one call of ``n_steps``).
+    The rest: :attr:`LongitudinalVehicle.kernel_args`.
     """
     n = x.shape[0]
     p_max, sd_v, sd_a, lock_pen, t_max, dt_c = e[0], e[1], e[2], e[3], e[4], e[5]
@@ -477,12 +665,18 @@ def step_kernel(n_steps, action, noise, k0, e, v0, mu_tab, onehot, obs, out, c, 
                 return 1
             cmd[i, a] = (min(max(ai, -1.0), 1.0) + 1.0) * 0.5 * p_max
     x0 = x.copy()
-    if n_steps > 0:
-        if not _integrate(n_steps, c, cmd, starts, road_k, rows, table, n_s, n_fz, buf, head,
+    record = w_hist.shape[1] >= n_steps
+    for j in range(n_steps):
+        if not _integrate(1, c, cmd, starts, road_k, rows, table, n_s, n_fz, buf, head,
                           pres, x, v, ax, t, omega, stopped, stop_x, stop_t, fx_out, fz_out):
             return 2
+        if record:
+            for i in range(n):
+                w_hist[i, j, 0] = omega[i, 0]
+                w_hist[i, j, 1] = omega[i, 1]
     for i in range(n):
         re = rows[i, 0]
+        re_m = re_meas[i]
         v0i = v0[i]
         # sensors
         vm = v[i] + sd_v * noise[k0 + i, 0]
@@ -502,7 +696,7 @@ def step_kernel(n_steps, action, noise, k0, e, v0, mu_tab, onehot, obs, out, c, 
             out[o + O_SLIP + a] = s
             if s < -0.5:
                 locked += 1
-            obs[10 * i + a] = min(max(omega[i, a] * re / v0i, 0.0), v_rng)
+            obs[10 * i + a] = min(max(omega[i, a] * re_m / v0i, 0.0), v_rng)
             obs[10 * i + 4 + a] = pres[i, a] / p_max
             out[o + O_W + a] = omega[i, a]
             out[o + O_P + a] = pres[i, a]

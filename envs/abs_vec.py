@@ -18,7 +18,17 @@ Differences from a ``DummyVecEnv`` of ABS-v0:
   is not batched: use :class:`~envs.abs.ABSEnv`);
 - infos are empty dicts except at an episode's end (``terminal_observation``,
   ``TimeLimit.truncated``, ``stopping_distance_m``, ``stopping_time_s``, ``conditions``),
-  and there is no ``bound_m`` per step (see :meth:`ABSVecEnv.bound`).
+  and there is no ``bound_m`` per step (see :meth:`ABSVecEnv.bound`);
+- ``plant``: None (the nominal car, as before) or one fixed
+  :class:`~tirenet.vehicle.plants.Plant` driven by every sub-env (its tire, brake gains,
+  mass, CoG height and rolling radius; a ``mass_kg`` draw scales the plant's mass by
+  ``mass_kg / nominal mass``). ``"population"`` (a plant per sub-env) is refused: the
+  batched kernel shares one tire table, one set of brake gains and one wheel inertia
+  across its vehicles (:class:`~tirenet.vehicle.LongitudinalVehicle`), so sub-envs cannot
+  drive different tires; use several ``ABSVecEnv`` (one per plant) or
+  :class:`~envs.abs.ABSEnv` with ``plant="population"``;
+- sensors are ABS-v0's ``"ideal"`` ones (the CAN wheel-speed frames of
+  ``sensors="car"`` are not batched).
 """
 
 from __future__ import annotations
@@ -51,6 +61,7 @@ from envs.abs import (
 from envs._config import check_count, check_number, check_real
 from tirenet.errors import ConfigError, InputError
 from tirenet.tire.surfaces import SURFACES
+from tirenet.tire.tables import load_tire
 from tirenet.vehicle.longitudinal import (
     G_MPS2,
     LongitudinalVehicle,
@@ -58,6 +69,7 @@ from tirenet.vehicle.longitudinal import (
     VehicleParams,
     stopping_bound,
 )
+from tirenet.vehicle.plants import Plant
 
 __all__ = ["ABSVecEnv", "CATALOGUE"]
 
@@ -103,6 +115,11 @@ class ABSVecEnv(VecEnv):
         Heaviest mass the tire table must carry (default: the largest of ``mass_kg`` and
         the base vehicle's; set it when a ``sampler`` draws heavier cars).
     friction_info : {"none", "oracle"}
+    plant : Plant or None
+        The plant every sub-env drives (None: ``vehicle`` on ``tire``, the nominal car);
+        the observations convert wheel spin with the nominal car's rolling radius. The
+        oracle friction is the plant tire's peak. ``"population"`` raises (see the module
+        doc).
     seed : int, optional
         Seeds the generator (as :meth:`seed`).
     assumed_mu, speed_noise_mps, accel_noise_mps2, accel_bias_mps2, substeps, physics_dt,
@@ -120,13 +137,21 @@ class ABSVecEnv(VecEnv):
                  speed_noise_mps: float = 0.05, accel_noise_mps2: float = 0.05,
                  accel_bias_mps2: float = 0.0, substeps: int = 10, physics_dt: float = 1.0e-3, max_time_s: float = 10.0,
                  lock_penalty: float = 0.5, v_stop_mps: float = 1.0,
-                 vehicle: VehicleParams | None = None, tire: Any = None) -> None:
+                 vehicle: VehicleParams | None = None, tire: Any = None,
+                 plant: Plant | None = None) -> None:
         check_count("ABSVecEnv", "num_envs", num_envs)
         n = int(num_envs)
         if friction_info not in FRICTION_MODES:
             raise ConfigError(f"friction_info must be one of {FRICTION_MODES}, got {friction_info!r}")
         if friction_info == "estimated":
             raise ConfigError("friction_info='estimated' is not batched; use envs.abs.ABSEnv")
+        if isinstance(plant, str) and plant == "population":
+            raise ConfigError("ABSVecEnv: plant='population' is not batched (the kernel shares one "
+                              "tire table and one set of brake gains across its vehicles); pass one "
+                              "Plant per ABSVecEnv, or use envs.abs.ABSEnv(plant='population')")
+        if not (plant is None or isinstance(plant, Plant)):
+            raise ConfigError(f"ABSVecEnv: plant must be None or a tirenet.vehicle.plants.Plant, "
+                              f"got {plant!r}")
         surfaces_after = tuple(surfaces if surfaces_after is None else surfaces_after)
         for name in (*surfaces, *surfaces_after):
             if name not in SURFACES:
@@ -159,10 +184,16 @@ class ABSVecEnv(VecEnv):
         self.sampler = sampler
         self.mode = friction_info
         self.assumed_mu = float(assumed_mu)
-        self.base_params = vehicle or VehicleParams()
+        self.nominal = vehicle or VehicleParams()
+        self.plant = plant
+        self.re_m = float(self.nominal.rolling_radius_m(load_tire(tire)))
+        self.base_params = self.nominal if plant is None else plant.vehicle_params(self.nominal)
+        self._mass_factor = self.base_params.mass_kg / self.nominal.mass_kg
+        if plant is not None:
+            tire = plant.tire_model()
         masses = [self.base_params.mass_kg]
         if mass_kg is not None:
-            masses += list(np.atleast_1d(mass_kg))
+            masses += [m * self._mass_factor for m in np.atleast_1d(mass_kg)]
         self._mass_cap = max(masses) if max_mass_kg is None else float(max_mass_kg)
         self.vehicle = LongitudinalVehicle(
             self.base_params, RoadProfile.uniform(self.surfaces[0]), n, tire=tire, dt=physics_dt,
@@ -191,6 +222,8 @@ class ABSVecEnv(VecEnv):
                                          accel_bias=float(accel_bias_mps2))
         self._v0 = np.zeros(n)
         self._mu_tab = np.zeros((n, 2))
+        self._re_meas = np.full(n, self.re_m)
+        self._w_hist = np.zeros((n, 0, 2))
         self._out = np.zeros(N_OUT * n)
         self._obs = np.zeros((n, 10), dtype=np.float32)
         self._zero_actions = np.zeros(2 * n)
@@ -232,8 +265,7 @@ class ABSVecEnv(VecEnv):
                 raise ConfigError(f"v0_kmh must be above v_stop, got {c['v0_kmh']}")
             road = (RoadProfile.uniform(c["surface"]) if c["surface_after"] is None
                     else RoadProfile.jump(c["surface"], c["surface_after"], float(c["jump_at_m"])))
-            params = (self.base_params if c["mass_kg"] is None
-                      else replace(self.base_params, mass_kg=float(c["mass_kg"])))
+            params = self._params(c)
             veh.set_vehicle(i, road=road, params=params)
             if self.mode == "oracle":
                 fz_ref = params.mass_kg * G_MPS2 / 4.0
@@ -249,6 +281,12 @@ class ABSVecEnv(VecEnv):
             v0s.append(v0)
         veh.reset(np.array(v0s), idx=np.asarray(idx, dtype=np.intp))
 
+    def _params(self, c: dict[str, Any]) -> VehicleParams:
+        """The simulated car of conditions ``c`` (a mass draw scales the plant's mass)."""
+        if c["mass_kg"] is None:
+            return self.base_params
+        return replace(self.base_params, mass_kg=float(c["mass_kg"]) * self._mass_factor)
+
     def _measure(self, n_steps: int, actions: np.ndarray, sel: np.ndarray | None) -> np.ndarray:
         veh = self.vehicle
         noise = self._rng.standard_normal((self.num_envs, 2))
@@ -259,7 +297,8 @@ class ABSVecEnv(VecEnv):
         # kernel for both envs (it reads each action as float64 anyway; the cast is exact)
         actions = np.ascontiguousarray(actions, dtype=np.float64)
         code = step_kernel(n_steps, actions, noise, 0, self._env_consts, self._v0, self._mu_tab,
-                           self._onehot, obs.reshape(-1), self._out, veh.consts, *veh.kernel_args)
+                           self._onehot, obs.reshape(-1), self._out, self._re_meas, self._w_hist,
+                           veh.consts, *veh.kernel_args)
         if code == 1:
             raise InputError("actions must be finite and in [-1, 1], shape (num_envs, 2)")
         if code:
@@ -314,8 +353,7 @@ class ABSVecEnv(VecEnv):
         c = self.conditions[i]
         road = (RoadProfile.uniform(c["surface"]) if c["surface_after"] is None
                 else RoadProfile.jump(c["surface"], c["surface_after"], float(c["jump_at_m"])))
-        params = (self.base_params if c["mass_kg"] is None
-                  else replace(self.base_params, mass_kg=float(c["mass_kg"])))
+        params = self._params(c)
         one = LongitudinalVehicle(params, road, 1, tire=self.vehicle.tire, dt=self.vehicle.dt,
                                   v_stop_mps=self.vehicle.v_stop_mps)
         return stopping_bound(one, float(c["v0_kmh"]) / 3.6).distance_m

@@ -22,7 +22,7 @@ class FullLock:
 
 def _run(ctrl: str, **kw):
     env = ABSEnv(**kw)
-    re = env.vehicle.re_m
+    re = env.re_m
     c = {"fa": FrictionAwareABS(env.params, re_m=re), "bosch": BoschABS(env.params, re_m=re),
          "lock": FullLock(env.p_max)}[ctrl]
     return run_episode(env, c, seed=0)
@@ -77,7 +77,7 @@ def test_controllers_use_measurements_only():
     env.reset(seed=0)
     m = env.measurements()
     assert set(vars(m)) == {"time_s", "wheel_speed_radps", "speed_mps", "accel_mps2", "pressure_pa", "mu"}
-    for c in (FrictionAwareABS(env.params, re_m=env.vehicle.re_m), BoschABS(env.params, re_m=env.vehicle.re_m)):
+    for c in (FrictionAwareABS(env.params, re_m=env.re_m), BoschABS(env.params, re_m=env.re_m)):
         p = c.act(m)
         assert p.shape == (2,) and np.all((p >= 0) & (p <= env.p_max))
 
@@ -102,7 +102,7 @@ def _fa_trace(ctrl, env, seed=0, t_max=None):
 def test_friction_aware_probe_off_by_default_gives_identical_commands():
     env = ABSEnv(surface="packed_snow", friction_info="oracle", speed_signal="observer",
                  accel_bias_mps2=0.1)
-    re = env.vehicle.re_m
+    re = env.re_m
     base = FrictionAwareABS(env.params, re_m=re)
     off = FrictionAwareABS(env.params, re_m=re, probe_interval_s=None, probe_duration_s=0.3,
                            probe_slip_fraction=0.0)
@@ -115,9 +115,9 @@ def test_friction_aware_probe_off_by_default_gives_identical_commands():
 def test_friction_aware_probe_drops_rear_pressure_at_the_interval_and_resumes():
     env = ABSEnv(surface="ice", friction_info="oracle", speed_signal="observer",
                  accel_bias_mps2=0.1)
-    ctrl = FrictionAwareABS(env.params, re_m=env.vehicle.re_m, probe_interval_s=0.5,
+    ctrl = FrictionAwareABS(env.params, re_m=env.re_m, probe_interval_s=0.5,
                             probe_duration_s=0.1, probe_slip_fraction=0.0)
-    ref = FrictionAwareABS(env.params, re_m=env.vehicle.re_m)
+    ref = FrictionAwareABS(env.params, re_m=env.re_m)
     t, cmd, pm = _fa_trace(ctrl, env, t_max=3.0)
     _, cref, _ = _fa_trace(ref, env, t_max=3.0)
     starts = np.array(ctrl.probe_times)
@@ -140,12 +140,12 @@ def test_friction_aware_probe_drops_rear_pressure_at_the_interval_and_resumes():
 
 def test_friction_aware_probe_not_below_min_speed_and_drift_rule_skips_dry():
     env = ABSEnv(surface="dry_asphalt", friction_info="oracle", speed_signal="observer")
-    ctrl = FrictionAwareABS(env.params, re_m=env.vehicle.re_m, probe_interval_s=0.5)
+    ctrl = FrictionAwareABS(env.params, re_m=env.re_m, probe_interval_s=0.5)
     _fa_trace(ctrl, env, t_max=2.0)
     assert ctrl.probe_times == []                         # dry: the drift rule is not due
-    ctrl = FrictionAwareABS(env.params, re_m=env.vehicle.re_m, probe_interval_s=0.5,
+    ctrl = FrictionAwareABS(env.params, re_m=env.re_m, probe_interval_s=0.5,
                             probe_min_speed_mps=100.0, probe_slip_fraction=0.0)
     _fa_trace(ctrl, env, t_max=2.0)
     assert ctrl.probe_times == []
     with pytest.raises(ValueError):
-        FrictionAwareABS(env.params, re_m=env.vehicle.re_m, probe_interval_s=0.0)
+        FrictionAwareABS(env.params, re_m=env.re_m, probe_interval_s=0.0)

@@ -116,7 +116,7 @@ def test_bosch_with_observer_speed_and_offset_on_snow_and_ice(bound):
         env = ABSEnv(surface=surface, speed_signal="observer", accel_bias_mps2=0.1, max_time_s=40.0,
                      observer_speed_bound=bound)
         assert (env.config["observer_speed_bound"]) is bound
-        r = run_episode(env, BoschABS(env.params, re_m=env.vehicle.re_m), seed=0)
+        r = run_episode(env, BoschABS(env.params, re_m=env.re_m), seed=0)
         assert r["stopped"] and r["ratio"] < limit, (surface, r["ratio"])
     with pytest.raises(ValueError, match="observer_speed_bound"):
         ABSEnv(observer_speed_bound="yes")
@@ -178,7 +178,7 @@ def test_observer_speed_signal_on_ice_with_oracle_friction_aware_abs():
     from tirenet.control.abs import FrictionAwareABS
 
     env = ABSEnv(surface="ice", friction_info="oracle", speed_signal="observer", max_time_s=40.0)
-    r = run_episode(env, FrictionAwareABS(env.params, re_m=env.vehicle.re_m), seed=0)
+    r = run_episode(env, FrictionAwareABS(env.params, re_m=env.re_m), seed=0)
     assert r["stopped"]
     assert r["ratio"] < 1.05                     # was 1.353 with 7.7 s locked
     assert r["locked_time_s"] < 0.5
@@ -189,7 +189,7 @@ def test_observer_speed_signal_tracks_the_car_without_reading_its_speed():
     from tirenet.control.abs import FrictionAwareABS
 
     env = ABSEnv(surface="wet_asphalt", friction_info="estimated", speed_signal="observer")
-    ctrl = FrictionAwareABS(env.params, re_m=env.vehicle.re_m)
+    ctrl = FrictionAwareABS(env.params, re_m=env.re_m)
     env.reset(seed=1)
     ctrl.reset()
     errs = []

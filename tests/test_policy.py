@@ -169,10 +169,10 @@ def test_policy_eval_table(ckpts, tmp_path):
     res = run_policy_eval(aware=[folders["aware"]], unaware=[folders["unaware"]], seeds=(0,),
                           surfaces=("dry_asphalt",), jumps=(("dry_asphalt", "packed_snow"),))
     s = res["summary"]
-    assert set(s) == {"dry_asphalt", "dry_asphalt->packed_snow"}
-    assert set(s["dry_asphalt"]) == {"bosch", "friction_aware/oracle", "learned_unaware", "learned_aware"}
-    assert s["dry_asphalt"]["learned_aware"]["n"] == 1
-    assert "shorter_than_bosch" in res["targets"]["cases"]["dry_asphalt->packed_snow"]
+    assert set(s) == {"dry_asphalt @100", "dry_asphalt->packed_snow @100"}
+    assert set(s["dry_asphalt @100"]) == {"bosch", "friction_aware/oracle", "learned_unaware", "learned_aware"}
+    assert s["dry_asphalt @100"]["learned_aware"]["n"] == 1
+    assert "shorter_than_bosch" in res["targets"]["cases"]["dry_asphalt->packed_snow @100"]
     text = format_policy_eval(res)
     assert "learned_aware (n=1)" in text and "All met" in text
     paths = plot_policy_eval(res, tmp_path)
@@ -182,9 +182,9 @@ def test_policy_eval_table(ckpts, tmp_path):
     # the env options reach the learned rows too (speed observer, accelerometer offset)
     obs = run_policy_eval(aware=[folders["aware"]], seeds=(0,), surfaces=("dry_asphalt",), jumps=(),
                           env_options={"speed_signal": "observer", "accel_bias_mps2": 0.1})
-    assert obs["summary"]["dry_asphalt"]["learned_aware"]["stopped"] == 1.0
-    assert (obs["summary"]["dry_asphalt"]["bosch"]["ratio_mean"]
-            != s["dry_asphalt"]["bosch"]["ratio_mean"])          # another speed signal: another stop
+    assert obs["summary"]["dry_asphalt @100"]["learned_aware"]["stopped"] == 1.0
+    assert (obs["summary"]["dry_asphalt @100"]["bosch"]["ratio_mean"]
+            != s["dry_asphalt @100"]["bosch"]["ratio_mean"])          # another speed signal: another stop
 
 
 def test_configs_are_plain_yaml_and_hold_out_the_benchmark_conditions():

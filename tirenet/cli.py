@@ -15,7 +15,6 @@ from tirenet.checkpoint import DEFAULT_SURFACE_CNN as DEFAULT_CNN  # noqa: E402
 from tirenet.bench.results import write_json  # noqa: E402
 from tirenet.clikit import (USER_ERRORS, ArgumentParser, finite_float,  # noqa: E402
                             float_in_range, int_at_least, report_error, run_parsed, surface_name)
-from tirenet.friction_info import FRICTION_MODES  # noqa: E402
 
 
 _SEED = int_at_least(0)
@@ -101,20 +100,25 @@ def _emit(res: dict, text: str, out_dir: str, json_name: str, plot=None) -> int:
 
 
 def _cmd_eval_abs(args: argparse.Namespace) -> int:
-    from tirenet.bench.abs_eval import format_abs, plot_abs, run_abs_eval
+    from tirenet.bench.abs_eval import SPEEDS_KMH, format_abs, plot_abs, quick_seeds, run_abs_eval
 
-    env_options = {"speed_signal": args.speed_signal, "accel_bias_mps2": args.accel_bias}
+    env_options = {"speed_signal": args.speed_signal, "accel_bias_mps2": args.accel_bias,
+                   "sensors": args.sensors}
+    seeds = tuple(args.seeds) if args.seeds else (quick_seeds() if args.quick else None)
+    speeds = tuple(args.speeds) if args.speeds else ((100.0,) if args.quick else None)
+    plants = "exact" if args.exact_model else "population"
     if args.learned_aware or args.learned_unaware:
         from tirenet.bench.policy_eval import format_policy_eval, plot_policy_eval, run_policy_eval
 
         res = run_policy_eval(aware=args.learned_aware or (), unaware=args.learned_unaware or (),
-                              seeds=tuple(args.seeds), surfaces=tuple(args.surfaces),
-                              env_options=env_options)
+                              seeds=seeds, surfaces=tuple(args.surfaces),
+                              env_options=env_options, plants=plants)
         return _emit(res, format_policy_eval(res), args.out, "abs_policies.json", plot_policy_eval)
 
     res = run_abs_eval(surfaces=args.surfaces, controllers=tuple(args.controllers),
-                       friction_info=tuple(args.friction_info), seeds=tuple(args.seeds),
-                       env_options=env_options)
+                       friction_info=tuple(args.friction_info), seeds=seeds, plants=plants,
+                       env_options=env_options, include_locked=args.locked, workers=args.workers,
+                       speeds_kmh=SPEEDS_KMH if speeds is None else speeds)
     return _emit(res, format_abs(res), args.out, "abs.json", plot_abs)
 
 
@@ -347,19 +351,35 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Run controllers in the tirenet environments and compare them.")
     esub = ev.add_subparsers(dest="eval", required=True, metavar="ENV")
     ea = esub.add_parser("abs", help="ABS: Bosch-style vs friction-aware on surfaces and jump-mu",
-                         description="Straight-line ABS stops from 100 km/h on catalogue surfaces and "
-                         "jump-mu roads; stopping distance as a ratio to the physical bound.")
+                         description="Straight-line ABS stops on catalogue surfaces at 60, 100 and 130 km/h "
+                         "and jump-mu roads at 100 km/h, on the 20 report seeds, each seed driving its "
+                         "own population plant with the car's sensors and the speed observer; "
+                         "stopping distance as a ratio to the bound of the plant driven (median, "
+                         "worst, 90 %% interval).")
     ea.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "wet_asphalt", "gravel",
                                                       "packed_snow", "ice"], help="uniform roads")
+    ea.add_argument("--speeds", nargs="+", type=finite_float(), metavar="KMH",
+                    help="initial speeds of the uniform roads [km/h] (default 60 100 130; --quick: 100)")
     ea.add_argument("--controllers", nargs="+", default=["bosch", "friction_aware"],
                     help="controllers (bosch, friction_aware)")
-    ea.add_argument("--friction-info", nargs="+", default=list(FRICTION_MODES),
-                    help="friction modes of the friction-aware ABS")
-    ea.add_argument("--seeds", type=_SEED, nargs="+", default=[0], help="sensor-noise seeds")
-    ea.add_argument("--speed-signal", choices=("noisy_truth", "observer"), default="noisy_truth",
-                    help="vehicle-speed signal: true speed + noise, or tirenet's speed observer")
+    ea.add_argument("--friction-info", nargs="+", default=["estimated", "oracle"],
+                    help="friction modes of the friction-aware ABS (default: estimated, and oracle "
+                    "as a labelled reference)")
+    ea.add_argument("--seeds", type=_SEED, nargs="+",
+                    help="seeds (default: the 20 report seeds 1000-1019; each also draws the plant)")
+    ea.add_argument("--quick", action="store_true",
+                    help="smoke run: 3 report seeds, 100 km/h only (never a reported figure)")
+    ea.add_argument("--exact-model", action="store_true",
+                    help="drive the nominal plant on every seed (the labelled exact-model comparison)")
+    ea.add_argument("--sensors", choices=("car", "ideal"), default="car",
+                    help="ABS-v0 sensors: car (CAN wheel-speed frames, pressure noise; default) or ideal")
+    ea.add_argument("--speed-signal", choices=("noisy_truth", "observer"), default="observer",
+                    help="vehicle-speed signal: tirenet's speed observer (default) or true speed + noise")
     ea.add_argument("--accel-bias", type=finite_float(), default=0.0, metavar="MPS2",
                     help="constant accelerometer offset [m/s^2] (ABS-v0 accel_bias_mps2; default 0)")
+    ea.add_argument("--locked", action="store_true", help="add the locked-wheel reference")
+    ea.add_argument("--workers", type=int_at_least(1), default=2,
+                    help="parallel processes (default 2; identical results with 1)")
     ea.add_argument("--learned-aware", nargs="+", metavar="CKPT",
                     help="friction-aware learned policies (one checkpoint per training seed): "
                     "compare them with the rule-based controllers")

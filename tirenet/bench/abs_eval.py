@@ -1,18 +1,41 @@
-"""ABS stopping distances against the physical bound (``tirenet/ABS-v0``).
+"""ABS stopping distances against the physical bound of the plant driven (``tirenet/ABS-v0``).
 
-Every case is one straight-line stop from 100 km/h in :class:`envs.abs.ABSEnv` with a
-rule-based controller (:mod:`tirenet.control.abs`): Bosch-style (no friction
-information, run once per case), the friction-aware ABS per friction mode, and locked
-wheels (full pressure, no ABS) as the reference a Bosch ABS must beat. Reported per case:
-stopping distance, the bound of :func:`tirenet.vehicle.stopping_bound`, their ratio, the
-time with an axle locked (true slip < -0.5) and whether the car stopped.
-``max_time_s`` is 40 s so that ice (about 21 s from 100 km/h at the bound) stops.
+Issue 14 regime (design.md, "Truth, plants and seeds"): every case is a straight-line stop
+in :class:`envs.abs.ABSEnv` on the **report seeds** (:data:`tirenet.seeds.REPORT_SEEDS`,
+20), each seed driving its own **plant** from the population
+(:func:`tirenet.vehicle.plants.plant_for_seed`: tire file and scalings, mass, CoG, brake
+gains, rolling radius) with the **car's sensors** (ABS-v0 ``sensors="car"``: CAN
+wheel-speed frames as on the RAV4 of comma2k19, brake-pressure noise) and the **speed
+observer** (``speed_signal="observer"``: no true speed anywhere in the loop). The
+controllers are built from the nominal car and tire only (:attr:`ABSEnv.params`,
+:attr:`ABSEnv.re_m`, :attr:`ABSEnv.nominal_tire`). ``plants="exact"`` runs the nominal
+plant on every seed instead: the labelled "exact model" comparison, never the headline.
+
+Cases: every uniform surface at each speed of ``speeds_kmh`` (60, 100, 130 km/h), and the
+jump-mu roads at ``jump_speed_kmh`` (100 km/h, jump at 15 m). Controllers: Bosch-style
+(no friction information), the friction-aware ABS per friction mode (``estimated``: the
+issue-14 target; ``oracle``: the plant's true peak, a labelled reference), optionally
+locked wheels. Per case and controller the ratio distance / bound of the plant driven is
+summarised over the seeds (:func:`tirenet.bench.stats.summarize`: median, worst, bootstrap
+90 % interval of the median); a stop that does not end within ``max_time_s`` counts as an
+infinite ratio (and makes the worst infinite).
+
+Targets (issue 14): friction-aware with estimated friction <= 1.05x the bound (median) and
+<= 1.10x (worst) on every uniform case; shorter than Bosch on every jump-mu case (reported
+per seed: the seed and plant are the same for both controllers).
+
+Runtime: about 1 ms per control step in one process; ``workers`` > 1 runs (case,
+controller) groups in parallel processes with identical results (each episode depends only
+on its seed and plant).
 """
 
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -23,20 +46,37 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from tirenet.bench.envs import make_env  # noqa: E402
+from tirenet.bench.stats import summarize  # noqa: E402
 from tirenet.control.abs import BoschABS, FrictionAwareABS  # noqa: E402
-from tirenet.friction_info import FRICTION_MODES  # noqa: E402
 from tirenet.errors import InputError  # noqa: E402
+from tirenet.seeds import REPORT_SEEDS, report_seeds  # noqa: E402
+from tirenet.vehicle.plants import Plant, plant_for_seed  # noqa: E402
 
-__all__ = ["run_abs_eval", "format_abs", "plot_abs", "JUMP_AT_M", "V0_KMH", "PROBE"]
+__all__ = ["run_abs_eval", "format_abs", "plot_abs", "JUMP_AT_M", "V0_KMH", "PROBE", "SPEEDS_KMH",
+           "SURFACES", "JUMPS", "QUICK_SEEDS", "ENV_DEFAULTS", "abs_targets"]
 
 V0_KMH = 100.0
+"""Speed of the jump-mu cases [km/h] (and of the pre-issue-14 bench)."""
+SPEEDS_KMH = (60.0, 100.0, 130.0)
+"""Initial speeds of the uniform cases [km/h] (issue 14 target)."""
 JUMP_AT_M = 15.0
 """Distance of the friction jump [m] in the jump-mu cases."""
+SURFACES = ("dry_asphalt", "wet_asphalt", "gravel", "packed_snow", "ice")
+"""The uniform catalogue surfaces of the bench."""
+JUMPS = (("dry_asphalt", "packed_snow"), ("packed_snow", "dry_asphalt"))
+"""The jump-mu roads (before, after)."""
+QUICK_SEEDS = 3
+"""Report seeds of ``--quick`` (a smoke run, never a reported figure)."""
+ENV_DEFAULTS: dict[str, Any] = {"sensors": "car", "speed_signal": "observer", "max_time_s": 90.0}
+"""ABS-v0 options of every case (``env_options`` overrides them): the car's sensors, the
+speed observer, and 90 s (a population plant on ice from 130 km/h at the bound needs about
+45 s)."""
 PROBE: dict[str, Any] = {"probe_interval_s": 0.5, "probe_duration_s": 0.1}
 """Speed-reference probe of the friction-aware ABS when ``speed_signal="observer"``: rear
 axle, at most every 0.5 s, 0.1 s at zero command, conditional on the drift rule of
 :class:`~tirenet.control.abs.FrictionAwareABS` (never on dry or wet asphalt until the
 last metres of the stop). Not used with ``speed_signal="noisy_truth"``."""
+_TARGET_MEDIAN, _TARGET_WORST = 1.05, 1.10
 
 
 class _Locked:
@@ -53,7 +93,8 @@ class _Locked:
 
 
 def _controller(name: str, env: Any):
-    re = env.vehicle.re_m
+    # the car's nominal design data only (never the simulator: env.vehicle is truth)
+    re = env.re_m
     if name == "bosch":
         return BoschABS(env.params, re_m=re)
     if name == "friction_aware":
@@ -61,15 +102,15 @@ def _controller(name: str, env: Any):
             # speed-reference probe (FrictionAwareABS docstring): only on the observer's
             # speed, which re-anchors only on free-rolling wheels; with the noisy true
             # speed a probe only costs distance, so those results are unchanged
-            return FrictionAwareABS(env.params, re_m=re, **PROBE)
-        return FrictionAwareABS(env.params, re_m=re)
+            return FrictionAwareABS(env.params, re_m=re, tire=env.nominal_tire, **PROBE)
+        return FrictionAwareABS(env.params, re_m=re, tire=env.nominal_tire)
     if name == "locked":
         return _Locked(env.p_max)
     raise InputError(f"unknown controller {name!r}")
 
 
-def _episode(env: Any, ctrl, seed: int, trace: bool) -> dict[str, Any]:
-    _, info = env.reset(seed=seed)
+def _episode(env: Any, ctrl, seed: int, trace: bool, plant: Plant | None = None) -> dict[str, Any]:
+    _, info = env.reset(seed=seed, options={"plant": plant})
     ctrl.reset()
     locked, steps = 0.0, 0
     tr_t, tr_v, tr_sf, tr_sr = [], [], [], []
@@ -86,135 +127,242 @@ def _episode(env: Any, ctrl, seed: int, trace: bool) -> dict[str, Any]:
         if not terminated and np.any(info["slip"] < -0.5):
             locked += env.dt
     dist = info.get("stopping_distance_m", float("nan"))
-    row = {"stopping_distance_m": dist, "bound_m": info["bound_m"], "ratio": dist / info["bound_m"],
+    row = {"stopping_distance_m": dist, "bound_m": info["bound_m"],
+           "ratio": dist / info["bound_m"] if terminated else math.inf,
            "locked_time_s": locked, "stopped": bool(terminated), "steps": steps,
-           "stopping_time_s": info.get("stopping_time_s", float("nan"))}
+           "stopping_time_s": info.get("stopping_time_s", float("nan")),
+           "mu_peak": list(info["mu_peak"]), "plant": info["plant"]}
     if trace:
         row["trace"] = {"time_s": tr_t, "speed_mps": tr_v, "slip_front": tr_sf, "slip_rear": tr_sr}
     return row
 
 
-def run_abs_eval(surfaces: Sequence[str] = ("dry_asphalt", "wet_asphalt", "gravel", "packed_snow", "ice"),
-                 jumps: Sequence[tuple[str, str]] = (("dry_asphalt", "packed_snow"),
-                                                     ("packed_snow", "dry_asphalt")),
+def _case_name(surf: str, after: str | None, v0: float) -> str:
+    road = surf if after is None else f"{surf}->{after}"
+    return f"{road} @{v0:.0f}"
+
+
+# the task list of one run, read by the worker processes (fork: inherited, not pickled)
+_TASKS: list[dict[str, Any]] = []
+
+
+def _run_group(k: int) -> list[dict[str, Any]]:
+    """Every seed of one (case, controller, mode) group."""
+    g = _TASKS[k]
+    env = make_env("ABS", **g["env"])
+    ctrl = g["factory"](env) if g["factory"] is not None else _controller(g["controller"], env)
+    out = []
+    for seed, plant in zip(g["seeds"], g["plants"]):
+        want = g["trace"] and seed == g["seeds"][0]
+        r = _episode(env, ctrl, int(seed), want, plant)
+        out.append({"case": g["case"], "surface": g["surface"], "surface_after": g["after"],
+                    "v0_kmh": g["v0"], "controller": g["controller"],
+                    "friction_info": g["mode"] if g["controller"] == "friction_aware" else None,
+                    "seed": int(seed), **r})
+    return out
+
+
+def run_abs_eval(surfaces: Sequence[str] = SURFACES, jumps: Sequence[tuple[str, str]] = JUMPS,
                  controllers: Sequence[str] = ("bosch", "friction_aware"),
-                 friction_info: Sequence[str] = FRICTION_MODES,
-                 seeds: Sequence[int] = (0,), *, include_locked: bool = True,
-                 trace_case: str | None = None,
+                 friction_info: Sequence[str] = ("estimated", "oracle"),
+                 seeds: Sequence[int] | None = None, *, speeds_kmh: Sequence[float] = SPEEDS_KMH,
+                 jump_speed_kmh: float = V0_KMH, plants: str = "population",
+                 include_locked: bool = False, trace_case: str | None = None,
                  env_options: dict[str, Any] | None = None,
                  extra_controllers: Mapping[str, tuple[str, Callable[[Any], Any]]] | None = None,
-                 ) -> dict[str, Any]:
-    """Run every case; returns a JSON-ready dict.
+                 workers: int = 1) -> dict[str, Any]:
+    """Run every case on every seed; returns a JSON-ready dict.
 
     Parameters
     ----------
-    surfaces : uniform roads; jumps : (before, after) jump-mu roads (jump at 15 m);
-    controllers : "bosch", "friction_aware" (and "locked"); friction_info : modes of the
-    friction-aware ABS (Bosch uses no friction information and runs once per case);
-    seeds : sensor-noise seeds; include_locked : add the locked-wheel reference;
-    env_options : extra ABSEnv options for every case (e.g. ``{"speed_signal": "observer"}``);
-    trace_case : case name whose slip/speed traces are kept (default: the first jump, else
-    the first surface); extra_controllers : ``{label: (friction_info, factory(env) ->
-    controller)}`` run after ``controllers`` on every case (e.g. learned policies,
-    :mod:`tirenet.bench.policy_eval`); their rows have ``controller`` = label and
-    ``friction_info`` None.
+    surfaces : uniform roads, each at every speed of ``speeds_kmh`` [km/h];
+    jumps : (before, after) jump-mu roads at ``jump_speed_kmh`` (jump at 15 m);
+    controllers : "bosch", "friction_aware", "locked"; friction_info : modes of the
+        friction-aware ABS (Bosch uses no friction information);
+    seeds : seeds (sensor noise ``default_rng(seed)`` and, with ``plants="population"``,
+        the plant ``plant_for_seed(seed)``); default the 20 report seeds;
+    plants : ``"population"`` (default) or ``"exact"`` (the nominal plant on every seed:
+        the labelled exact-model comparison);
+    include_locked : add the locked-wheel reference;
+    env_options : ABS-v0 options over :data:`ENV_DEFAULTS` (e.g. ``{"sensors": "ideal"}``);
+    trace_case : case whose first-seed slip/speed traces are kept (default: the first
+        jump, else the first case);
+    extra_controllers : ``{label: (friction_info, factory(env) -> controller)}`` run on
+        every case (e.g. learned policies, :mod:`tirenet.bench.policy_eval`);
+    workers : parallel processes (1: serial; identical results either way; extra
+        controllers always run serially).
 
     Returns
     -------
     dict
-        ``{"v0_kmh", "jump_at_m", "cases": [{"case", "surface", "surface_after",
-        "controller", "friction_info", "seed", "stopping_distance_m", "bound_m", "ratio",
-        "locked_time_s", "stopped", "steps", "stopping_time_s"}, ...],
-        "traces": {controller label: {...}}, "trace_case": name}``.
+        ``{"jump_at_m", "speeds_kmh", "jump_speed_kmh", "plants", "seeds", "env_options",
+        "cases": [row per case, controller and seed], "summary": {case: {label:
+        summarize(...) + n_stopped, locked_time_s}}, "targets", "traces", "trace_case"}``.
     """
-    cases = [(s, None) for s in surfaces] + [tuple(j) for j in jumps]
-    names = [s if a is None else f"{s}->{a}" for s, a in cases]
+    if plants not in ("population", "exact"):
+        raise InputError(f"plants must be 'population' or 'exact', got {plants!r}")
+    seeds = tuple(REPORT_SEEDS if seeds is None else seeds)
+    if not seeds:
+        raise InputError("run_abs_eval needs at least one seed")
+    plant_list = [plant_for_seed(int(s)) if plants == "population" else None for s in seeds]
+    opts = {**ENV_DEFAULTS, **(env_options or {})}
+    cases = ([(s, None, float(v)) for v in speeds_kmh for s in surfaces]
+             + [(a, b, float(jump_speed_kmh)) for a, b in jumps])
+    names = [_case_name(*c) for c in cases]
     if trace_case is None:
-        trace_case = names[len(surfaces)] if jumps else (names[0] if names else None)
+        trace_case = names[len(cases) - len(jumps)] if jumps else (names[0] if names else None)
     ctrls = list(controllers) + (["locked"] if include_locked and "locked" not in controllers else [])
     extra = dict(extra_controllers or {})
-    ctrls += list(extra)
-    rows, traces = [], {}
-    for (surf, after), name in zip(cases, names):
-        for ctrl in ctrls:
+    tasks: list[dict[str, Any]] = []
+    traced: set[str] = set()
+    for (surf, after, v0), name in zip(cases, names):
+        for ctrl in ctrls + list(extra):
             modes = (list(friction_info) if ctrl == "friction_aware"
                      else [extra[ctrl][0]] if ctrl in extra else ["none"])
             for mode in modes:
                 kw = {} if after is None else {"surface_after": after, "jump_at_m": JUMP_AT_M}
-                env = make_env("ABS", v0_kmh=V0_KMH, surface=surf, friction_info=mode, max_time_s=40.0,
-                             **kw, **(env_options or {}))
-                c = extra[ctrl][1](env) if ctrl in extra else _controller(ctrl, env)
-                for seed in seeds:
-                    label = ctrl if ctrl != "friction_aware" else f"{ctrl}/{mode}"
-                    want = name == trace_case and seed == seeds[0] and label not in traces
-                    r = _episode(env, c, int(seed), want)
-                    if want:
-                        traces[label] = r.pop("trace")
-                    rows.append({"case": name, "surface": surf, "surface_after": after,
-                                 "controller": ctrl, "friction_info": mode if ctrl == "friction_aware" else None,
-                                 "seed": int(seed), **r})
-    return {"v0_kmh": V0_KMH, "jump_at_m": JUMP_AT_M, "cases": rows, "traces": traces,
-            "trace_case": trace_case}
-
-
-def _mean(rows: list[dict], key: str) -> float:
-    vals = [r[key] for r in rows]
-    return float(np.mean(vals)) if vals else float("nan")
+                label = ctrl if ctrl != "friction_aware" else f"{ctrl}/{mode}"
+                want = name == trace_case and label not in traced
+                if want:
+                    traced.add(label)
+                tasks.append({"env": dict(v0_kmh=v0, surface=surf, friction_info=mode, **kw, **opts),
+                              "factory": extra[ctrl][1] if ctrl in extra else None,
+                              "controller": ctrl, "mode": mode, "case": name, "surface": surf,
+                              "after": after, "v0": v0, "seeds": seeds, "plants": plant_list,
+                              "trace": want, "label": label})
+    global _TASKS
+    _TASKS = tasks
+    try:
+        if workers > 1 and not extra and len(tasks) > 1:
+            with ProcessPoolExecutor(max_workers=min(int(workers), os.cpu_count() or 1),
+                                     mp_context=get_context("fork")) as pool:
+                groups = list(pool.map(_run_group, range(len(tasks))))
+        else:
+            groups = [_run_group(k) for k in range(len(tasks))]
+    finally:
+        _TASKS = []
+    rows, traces = [], {}
+    for t, g in zip(tasks, groups):
+        for r in g:
+            if "trace" in r:
+                traces[t["label"]] = r.pop("trace")
+            rows.append(r)
+    res = {"v0_kmh": float(jump_speed_kmh), "speeds_kmh": [float(v) for v in speeds_kmh],
+           "jump_speed_kmh": float(jump_speed_kmh), "jump_at_m": JUMP_AT_M, "plants": plants,
+           "seeds": [int(s) for s in seeds], "env_options": opts, "cases": rows,
+           "traces": traces, "trace_case": trace_case}
+    res["summary"] = _summaries(rows)
+    res["targets"] = abs_targets(res)
+    return res
 
 
 def _label(r: dict) -> str:
     return r["controller"] if r["friction_info"] is None else f"{r['controller']}/{r['friction_info']}"
 
 
+def _summary(vals: Sequence[float]) -> dict[str, float]:
+    """summarize() of ratios, with non-stops (inf) counted: worst inf, median over all."""
+    x = np.asarray(vals, dtype=float)
+    fin = x[np.isfinite(x)]
+    if fin.size == 0:
+        return {"n": int(x.size), "median": math.inf, "worst": math.inf, "best": math.inf,
+                "ci_lo": math.inf, "ci_hi": math.inf, "n_stopped": 0}
+    s = summarize(fin, worse="high") if fin.size == x.size else {**summarize(fin, worse="high"),
+                                                                  "n": int(x.size), "worst": math.inf,
+                                                                  "median": float(np.median(x))}
+    s["n_stopped"] = int(fin.size)
+    return s
+
+
+def _summaries(rows: list[dict]) -> dict[str, dict[str, dict[str, float]]]:
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for case in dict.fromkeys(r["case"] for r in rows):
+        cr = [r for r in rows if r["case"] == case]
+        out[case] = {}
+        for lab in dict.fromkeys(_label(r) for r in cr):
+            lr = [r for r in cr if _label(r) == lab]
+            s = _summary([r["ratio"] for r in lr])
+            s["locked_time_s"] = float(np.median([r["locked_time_s"] for r in lr]))
+            out[case][lab] = s
+    return out
+
+
+def abs_targets(res: dict, label: str = "friction_aware/estimated") -> dict[str, Any]:
+    """The issue-14 ABS targets of a result: per uniform case median <= 1.05 and worst <=
+    1.10 of ``label``; per jump case ``label`` shorter than Bosch (per seed, same plant)."""
+    summ, rows = res["summary"], res["cases"]
+    out: dict[str, Any] = {"cases": {}}
+    for case, s in summ.items():
+        if label not in s:
+            continue
+        t: dict[str, Any] = {}
+        if "->" not in case:
+            t["median"], t["worst"] = s[label]["median"], s[label]["worst"]
+            t["median_met"] = bool(s[label]["median"] <= _TARGET_MEDIAN)
+            t["worst_met"] = bool(s[label]["worst"] <= _TARGET_WORST)
+        elif "bosch" in s:
+            fa = {r["seed"]: r["stopping_distance_m"] for r in rows if r["case"] == case and _label(r) == label}
+            bo = {r["seed"]: r["stopping_distance_m"] for r in rows if r["case"] == case and r["controller"] == "bosch"}
+            pct = [100.0 * (bo[k] - fa[k]) / bo[k] for k in fa if k in bo]
+            pct = [p if math.isfinite(p) else -math.inf for p in pct]
+            t["pct_shorter_median"] = float(np.median(pct))
+            t["pct_shorter_worst"] = float(np.min(pct))
+            t["seeds_shorter"] = int(sum(p > 0 for p in pct))
+            t["n"] = len(pct)
+            t["shorter_met"] = bool(all(p > 0 for p in pct))
+        out["cases"][case] = t
+    flags = [(k, v) for t in out["cases"].values() for k, v in t.items() if k.endswith("_met")]
+    out["all"] = {k: all(v for kk, v in flags if kk == k) for k in dict.fromkeys(k for k, _ in flags)}
+    return out
+
+
+def _fmt(s: dict | None) -> str:
+    if s is None:
+        return ""
+    if not math.isfinite(s["median"]):
+        return f"no stop ({s['n_stopped']}/{s['n']} stopped)"
+    worst = "no stop" if not math.isfinite(s["worst"]) else f"{s['worst']:.3f}"
+    return f"{s['median']:.3f} [{s['ci_lo']:.3f}, {s['ci_hi']:.3f}] w {worst}"
+
+
 def format_abs(res: dict) -> str:
-    """Markdown: ratio to the bound per case and controller; jump-mu % shorter than Bosch."""
-    rows = res["cases"]
-    case_names = list(dict.fromkeys(r["case"] for r in rows))
-    labels = list(dict.fromkeys(_label(r) for r in rows))
-    by = {(c, lab): [r for r in rows if r["case"] == c and _label(r) == lab] for c in case_names for lab in labels}
-    out = [f"Stopping distance / physical bound, {res['v0_kmh']:.0f} km/h "
-           f"(jump at {res['jump_at_m']:.0f} m; mean over seeds; locked time [s] in brackets)", ""]
-    out.append("| case | bound [m] | " + " | ".join(labels) + " |")
-    out.append("|---|---|" + "---|" * len(labels))
-    for c in case_names:
-        bound = next(r["bound_m"] for r in rows if r["case"] == c)
-        cells = []
-        for lab in labels:
-            rs = by[(c, lab)]
-            if not rs:
-                cells.append("")
-                continue
-            ratio = _mean(rs, "ratio")
-            cell = f"{ratio:.3f}" if math.isfinite(ratio) else "no stop"
-            cells.append(f"{cell} ({_mean(rs, 'locked_time_s'):.2f})")
-        out.append(f"| {c} | {bound:.1f} | " + " | ".join(cells) + " |")
-    jumps = [c for c in case_names if "->" in c]
-    fa = [lab for lab in labels if lab.startswith("friction_aware")]
-    if jumps and fa and "bosch" in labels:
-        out += ["", "Jump-mu: stopping distance [m] and % shorter than Bosch-style", ""]
-        out.append("| case | bosch [m] | " + " | ".join(fa) + " |")
-        out.append("|---|---|" + "---|" * len(fa))
-        for c in jumps:
-            b = _mean(by[(c, "bosch")], "stopping_distance_m")
-            cells = []
-            for lab in fa:
-                d = _mean(by[(c, lab)], "stopping_distance_m")
-                cells.append(f"{d:.1f} ({100.0 * (b - d) / b:+.1f} %)")
-            out.append(f"| {c} | {b:.1f} | " + " | ".join(cells) + " |")
-    if "locked" in labels and "bosch" in labels:
-        out += ["", "Bosch-style vs locked wheels: % shorter than locked", ""]
-        out.append("| case | locked [m] | bosch [m] | % shorter |")
-        out.append("|---|---|---|---|")
-        for c in case_names:
-            lk = _mean(by[(c, "locked")], "stopping_distance_m")
-            b = _mean(by[(c, "bosch")], "stopping_distance_m")
-            out.append(f"| {c} | {lk:.1f} | {b:.1f} | {100.0 * (lk - b) / lk:+.1f} % |")
+    """Markdown: per case and controller the median ratio to the plant's bound, its 90 %
+    interval and the worst seed; then the issue-14 targets."""
+    summ = res["summary"]
+    labels = list(dict.fromkeys(lab for s in summ.values() for lab in s))
+    n = len(res.get("seeds", []))
+    plants = ("population plants (plant_for_seed)" if res.get("plants", "population") == "population"
+              else "EXACT MODEL (nominal plant; a labelled comparison)")
+    opts = res.get("env_options", {})
+    out = [f"Stopping distance / bound of the plant driven; {n} seeds, {plants}; sensors "
+           f"{opts.get('sensors', 'ideal')}, speed signal {opts.get('speed_signal', 'noisy_truth')}; "
+           f"median [90 % bootstrap interval] w worst; jump at {res['jump_at_m']:.0f} m", ""]
+    out.append("| case | " + " | ".join(labels) + " |")
+    out.append("|---|" + "---|" * len(labels))
+    for case, s in summ.items():
+        out.append(f"| {case} | " + " | ".join(_fmt(s.get(lab)) for lab in labels) + " |")
+    tg = res.get("targets", {}).get("cases", {})
+    if tg:
+        out += ["", "Targets (friction-aware, estimated friction): median <= 1.05, worst <= 1.10; "
+                "jump-mu shorter than Bosch on every seed", ""]
+        out.append("| case | median | worst | met | % shorter than Bosch: median / worst seed | seeds shorter |")
+        out.append("|---|---|---|---|---|---|")
+        for case, t in tg.items():
+            if "median" in t:
+                met = "yes" if t["median_met"] and t["worst_met"] else "NO"
+                out.append(f"| {case} | {t['median']:.3f} | {t['worst']:.3f} | {met} | | |")
+            else:
+                met = "yes" if t["shorter_met"] else "NO"
+                out.append(f"| {case} | | | {met} | {t['pct_shorter_median']:+.1f} / "
+                           f"{t['pct_shorter_worst']:+.1f} | {t['seeds_shorter']}/{t['n']} |")
+        out += ["", "All met: " + ", ".join(f"{k}: {'yes' if v else 'NO'}"
+                                            for k, v in res["targets"]["all"].items())]
     return "\n".join(out) + "\n"
 
 
 def plot_abs(res: dict, out_dir: Path | str) -> list[Path]:
-    """Slip and speed traces of the trace case (one line per controller) and a bar chart
-    of the stopping distance by surface and controller; PNG files in ``out_dir``."""
+    """Slip and speed traces of the trace case (one line per controller, first seed) and the
+    median ratio per case and controller (bars: the worst seed as a marker); PNG files."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -233,27 +381,31 @@ def plot_abs(res: dict, out_dir: Path | str) -> list[Path]:
         for a in ax[1:]:
             a.set_ylim(-1.05, 0.05)
         ax[0].legend(fontsize=8)
-        ax[0].set_title(f"ABS-v0 {res['trace_case']}, {res['v0_kmh']:.0f} km/h")
+        ax[0].set_title(f"ABS-v0 {res['trace_case']} (first seed)")
         fig.tight_layout()
         p = out_dir / "abs_traces.png"
         fig.savefig(p, dpi=120)
         plt.close(fig)
         paths.append(p)
-    rows = res["cases"]
-    case_names = list(dict.fromkeys(r["case"] for r in rows))
-    labels = list(dict.fromkeys(_label(r) for r in rows))
-    fig, ax = plt.subplots(figsize=(9, 4.5))
-    w = 0.8 / (len(labels) + 1)
-    x = np.arange(len(case_names))
-    bounds = [next(r["bound_m"] for r in rows if r["case"] == c) for c in case_names]
-    ax.bar(x, bounds, w, label="bound", color="0.7")
+    summ = res["summary"]
+    cases = list(summ)
+    labels = list(dict.fromkeys(lab for s in summ.values() for lab in s))
+    fig, ax = plt.subplots(figsize=(11, 4.5))
+    w = 0.8 / max(len(labels), 1)
+    x = np.arange(len(cases))
     for j, lab in enumerate(labels):
-        vals = [_mean([r for r in rows if r["case"] == c and _label(r) == lab], "stopping_distance_m")
-                for c in case_names]
-        ax.bar(x + (j + 1) * w, vals, w, label=lab)
+        med = [summ[c].get(lab, {}).get("median", np.nan) for c in cases]
+        worst = [summ[c].get(lab, {}).get("worst", np.nan) for c in cases]
+        med = [m if math.isfinite(m) else np.nan for m in med]
+        worst = [m if math.isfinite(m) else np.nan for m in worst]
+        ax.bar(x + j * w, med, w, label=lab)
+        ax.plot(x + j * w, worst, "k_", ms=6)
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.axhline(_TARGET_MEDIAN, color="0.5", lw=0.6, ls="--")
     ax.set_xticks(x + 0.4 - w / 2)
-    ax.set_xticklabels(case_names, rotation=20, fontsize=8)
-    ax.set_ylabel("stopping distance [m]")
+    ax.set_xticklabels(cases, rotation=35, fontsize=7, ha="right")
+    ax.set_ylabel("distance / bound (median; - worst)")
+    ax.set_ylim(0.9, None)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     p = out_dir / "abs_stopping_distance.png"
@@ -261,3 +413,10 @@ def plot_abs(res: dict, out_dir: Path | str) -> list[Path]:
     plt.close(fig)
     paths.append(p)
     return paths
+
+
+def quick_seeds() -> tuple[int, ...]:
+    """The seeds of a ``--quick`` smoke run (the first :data:`QUICK_SEEDS` report seeds)."""
+    return report_seeds(QUICK_SEEDS)
+
+

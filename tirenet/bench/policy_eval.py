@@ -1,8 +1,14 @@
 """Learned ABS policies against the rule-based ABS: stopping distance over the physical bound.
 
 The cases and the episode code are :func:`tirenet.bench.abs_eval.run_abs_eval`'s (one stop
-from 100 km/h per surface and jump-mu road, jump at 15 m, default 1500 kg car; these
-speed, mass and jump distance are held out of the shipped policies' training ranges).
+from 100 km/h per surface and jump-mu road, jump at 15 m, default 1500 kg nominal car; these
+speed, mass and jump distance are held out of the shipped policies' training ranges), with
+its issue-14 defaults: the report seeds, a population plant per seed, the car's sensors and
+the speed observer (the shipped policies were trained on the ideal sensors, the noisy true
+speed and the nominal plant: this is a test off their training distribution;
+``env_options={"sensors": "ideal", "speed_signal": "noisy_truth"}`` and ``plants="exact"``
+give their training conditions). ``bound_m`` per case is the first seed's (each seed drives
+its own plant; the ratios are to each plant's own bound).
 Controllers: Bosch-style, the friction-aware rule-based ABS with the oracle friction,
 the learned friction-unaware policies (``friction_info`` none) and the learned
 friction-aware ones (oracle), each through :class:`tirenet.control.learned.LearnedABS`
@@ -27,7 +33,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from tirenet.bench.abs_eval import run_abs_eval  # noqa: E402
+from tirenet.bench.abs_eval import V0_KMH, run_abs_eval  # noqa: E402
 from tirenet.control.learned import LearnedABS, OnnxPolicy  # noqa: E402
 from tirenet.errors import InputError  # noqa: E402
 
@@ -54,15 +60,16 @@ def _mean_std(vals: Sequence[float]) -> tuple[float, float, int]:
 
 
 def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Path] = (),
-                    seeds: Sequence[int] = (0, 1, 2), **abs_eval_kw: Any) -> dict[str, Any]:
+                    seeds: Sequence[int] | None = None, **abs_eval_kw: Any) -> dict[str, Any]:
     """Evaluate learned ABS checkpoints next to the rule-based controllers.
 
     Parameters
     ----------
     aware, unaware : checkpoint folders (one per training seed) of friction-aware
         (oracle) and friction-unaware (none) policies.
-    seeds : sensor-noise seeds of every case.
-    abs_eval_kw : passed to :func:`run_abs_eval` (``surfaces``, ``jumps``, ``env_options``).
+    seeds : seeds of every case (sensor noise and plant; default the 20 report seeds).
+    abs_eval_kw : passed to :func:`run_abs_eval` (``surfaces``, ``jumps``, ``env_options``,
+        ``plants``); the speed is 100 km/h unless ``speeds_kmh`` is given.
 
     Returns
     -------
@@ -84,7 +91,9 @@ def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Pa
                 raise InputError(f"checkpoint {Path(folder).name!r} given twice")
             extra[label] = (mode, lambda env, p=pol: LearnedABS(p, env))
             names[group].append(Path(folder).name)
-    res = run_abs_eval(controllers=("bosch", "friction_aware"), friction_info=("oracle",), seeds=tuple(seeds),
+    abs_eval_kw.setdefault("speeds_kmh", (V0_KMH,))
+    res = run_abs_eval(controllers=("bosch", "friction_aware"), friction_info=("oracle",),
+                       seeds=None if seeds is None else tuple(seeds),
                        include_locked=False, extra_controllers=extra, **abs_eval_kw)
     rows = res["cases"]
     cases = list(dict.fromkeys(r["case"] for r in rows))
@@ -123,7 +132,7 @@ def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Pa
         targets[case] = t
     flags = [(k, v) for t in targets.values() for k, v in t.items() if isinstance(v, bool)]
     overall = {k: all(v for kk, v in flags if kk == k) for k in dict.fromkeys(k for k, _ in flags)}
-    res.update(summary=summary, checkpoints=names, bound_m=bounds, seeds=list(seeds),
+    res.update(summary=summary, checkpoints=names, bound_m=bounds, seeds=res["seeds"],
                targets={"cases": targets, "all": overall})
     return res
 

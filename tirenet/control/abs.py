@@ -53,6 +53,15 @@ class Measurements:
         Measured brake pressure (front, rear) [Pa], shape (2,).
     mu : float
         Friction information available to the car [-] (assumed, known or estimated).
+    wheel_speed_time_s : float or None
+        Time [s] of the wheel-speed sample (a CAN frame, ABS-v0 ``sensors="car"``); None:
+        sampled at ``time_s``. Differentiators use it (a repeated frame is no new sample).
+    mu_valid : bool or None
+        Whether an estimated ``mu`` comes from a fit that passed the estimator's tests
+        (:class:`~tirenet.estimation.Estimate` ``valid``); None when ``mu`` is no estimate.
+    mu_std : float or None
+        One-sigma uncertainty of an estimated ``mu`` [-] (``inf`` before a valid fit);
+        None when ``mu`` is no estimate.
     """
 
     time_s: float
@@ -61,6 +70,9 @@ class Measurements:
     accel_mps2: float
     pressure_pa: np.ndarray
     mu: float
+    wheel_speed_time_s: float | None = None
+    mu_valid: bool | None = None
+    mu_std: float | None = None
 
 
 class _Differentiator:
@@ -73,14 +85,19 @@ class _Differentiator:
     def reset(self) -> None:
         self._t: float | None = None
         self._w = np.zeros(2)
+        self._acc: np.ndarray | None = None
 
     def __call__(self, m: Measurements) -> np.ndarray:
         w = np.asarray(m.wheel_speed_radps, dtype=float)
-        if self._t is None or m.time_s <= self._t:
+        t = m.time_s if m.wheel_speed_time_s is None else m.wheel_speed_time_s
+        if m.wheel_speed_time_s is not None and self._t is not None and t <= self._t \
+                and self._acc is not None:
+            return self._acc.copy()                 # the same frame again: no new sample
+        if self._t is None or t <= self._t:
             acc = np.full(2, float(m.accel_mps2))   # first sample: assume the body's
         else:
-            acc = self.re_m * (w - self._w) / (m.time_s - self._t)
-        self._t, self._w = float(m.time_s), w.copy()
+            acc = self.re_m * (w - self._w) / (t - self._t)
+        self._t, self._w, self._acc = float(t), w.copy(), acc
         return acc
 
 

@@ -322,7 +322,7 @@ class LearnedABS:
         self.policy = OnnxPolicy(policy) if isinstance(policy, (str, Path)) else policy
         base = getattr(env, "unwrapped", env)
         self.v0 = float(base.v0_mps)
-        self.re_m = float(base.vehicle.re_m)
+        self.re_m = float(base.re_m)         # the car's nominal rolling radius
         self.p_max = float(base.p_max)
         self.onehot = np.eye(3, dtype=np.float32)[_MODES.index(base.mode)]
 

@@ -50,7 +50,19 @@ Sensor values (defaults) and sources
 - Steering-wheel angle: 0.1 deg resolution, 0.05 deg noise (typical optical steering
   angle sensors, ours), no offset by default.
 - Brake pressure (per wheel, ESC hydraulic unit): noise 0.02 MPa rms, 0.5 % scale
-  (ours; the ABS env uses no pressure noise).
+  (ours; ABS-v0 uses them with ``sensors="car"``, no pressure noise with its default
+  ``sensors="ideal"``).
+- CAN wheel speeds as a car broadcasts them (:class:`CanWheelSpeeds`, ABS-v0
+  ``sensors="car"``): measured on the Toyota RAV4 minute of comma2k19
+  (``../shared/data/real/comma2k19/wheel_speeds.csv``, frame 0xAA ``WHEEL_SPEEDS``, its
+  README): 0.01 km/h resolution; frames logged in bursts, 4974 frames in 59.99 s
+  (82.9 Hz), time between frames mean 12.06 ms, standard deviation 4.14 ms, 5-95 %
+  5.5-18.8 ms, 0.2-26.5 ms overall (modelled as a gamma renewal process with that mean and
+  standard deviation); noise about a local quadratic fit over 21 frames (0.25 s) 0.025-0.030
+  m/s robust sigma (1.4826 x median absolute deviation; 0.040-0.056 m/s plain standard
+  deviation, the difference being tails from road excitation and the 20-50 ms front-wheel
+  excursions the README lists), modelled as 0.03 m/s white noise per frame. Measured with
+  the script in BENCHMARKS.md ("Issue 14: report seeds, mismatched plants", ABS).
 
 Faults (:func:`inject_fault`) for the tests and the bench: ``"nan"``, ``"stuck"`` (the
 value freezes), ``"dropout"`` (wheel-speed signal reads 0), ``"spike"``.
@@ -75,6 +87,8 @@ __all__ = [
     "WheelSpeedSensors",
     "SteeringSensor",
     "PressureSensors",
+    "CanWheelSpeedSpec",
+    "CanWheelSpeeds",
     "BodyAttitudeModel",
     "specific_force",
     "inject_fault",
@@ -355,6 +369,110 @@ class PressureSensors:
     def measure(self, pressure_pa: np.ndarray) -> np.ndarray:
         p = self.scale * np.asarray(pressure_pa, float) + self.noise * self.rng.standard_normal(self.scale.size)
         return np.maximum(p, 0.0)
+
+
+@dataclass(frozen=True)
+class CanWheelSpeedSpec:
+    """Wheel speeds as a car's CAN frame carries them (RAV4 in comma2k19, module doc).
+
+    Attributes
+    ----------
+    resolution_mps : float
+        Quantisation of the wheel (circumferential) speed [m/s]: 0.01 km/h.
+    noise_mps : float
+        White noise per frame [m/s] (0.03, measured; module doc).
+    interval_mean_s, interval_std_s : float
+        Mean and standard deviation of the time between frames [s] (12.06 ms, 4.14 ms,
+        measured; gamma-distributed).
+    """
+
+    resolution_mps: float = 0.01 / 3.6
+    noise_mps: float = 0.03
+    interval_mean_s: float = 0.01206
+    interval_std_s: float = 0.00414
+
+    def __post_init__(self) -> None:
+        for name in ("resolution_mps", "noise_mps", "interval_std_s"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise InputError(f"CanWheelSpeedSpec.{name} must be finite and >= 0, got {getattr(self, name)}")
+        if not (math.isfinite(self.interval_mean_s) and self.interval_mean_s > 0):
+            raise InputError(f"CanWheelSpeedSpec.interval_mean_s must be > 0, got {self.interval_mean_s}")
+
+
+class CanWheelSpeeds:
+    """Wheel speeds of ``n`` wheels sampled in CAN frames (bursty timing, noise, 0.01 km/h).
+
+    A frame carries every wheel (one ``WHEEL_SPEEDS`` frame). Frame times are a renewal
+    process with gamma intervals (:class:`CanWheelSpeedSpec`); a frame takes the wheel
+    speed at the first simulator sample at or after its time, converts it with the car's
+    (nominal) rolling radius ``re_m``, adds the noise, quantises and clips at 0. A reader
+    sees the latest frame (:meth:`sample` returns it and its time), so a control step
+    may see the same frame twice or skip frames.
+
+    Parameters
+    ----------
+    n : int
+        Wheels (or axles) in a frame.
+    re_m : float
+        Rolling radius [m] the control unit converts with (the car's nominal one).
+    spec : CanWheelSpeedSpec, optional
+    rng : numpy.random.Generator
+    """
+
+    def __init__(self, n: int, re_m: float, spec: CanWheelSpeedSpec | None = None, *,
+                 rng: np.random.Generator) -> None:
+        self.rng = _check_rng(rng)
+        self.spec = spec or CanWheelSpeedSpec()
+        self.n = int(n)
+        self.re_m = float(re_m)
+        m, sd = self.spec.interval_mean_s, self.spec.interval_std_s
+        self._k = (m / sd) ** 2 if sd > 0 else math.inf
+        self._theta = sd * sd / m if sd > 0 else 0.0
+        self.reset(0.0, np.zeros(self.n))
+
+    def _interval(self) -> float:
+        if self._theta == 0.0:
+            return self.spec.interval_mean_s
+        return float(self.rng.gamma(self._k, self._theta))
+
+    def _frame(self, omega: np.ndarray) -> np.ndarray:
+        q = self.spec.resolution_mps
+        v = np.asarray(omega, float) * self.re_m + self.spec.noise_mps * self.rng.standard_normal(self.n)
+        if q > 0:
+            v = np.round(v / q) * q
+        return np.maximum(v, 0.0) / self.re_m
+
+    def reset(self, t_s: float, omega_radps: np.ndarray) -> None:
+        """A frame at ``t_s`` [s] of ``omega_radps`` (n,) [rad/s]; the next one after a
+        uniform fraction of an interval (an arbitrary phase)."""
+        self.value = self._frame(omega_radps)
+        self.t_frame = float(t_s)
+        self._next = float(t_s) + float(self.rng.uniform()) * self._interval()
+
+    def sample(self, times_s: np.ndarray, omega_radps: np.ndarray) -> tuple[np.ndarray, float]:
+        """Advance over simulator samples and return the latest frame.
+
+        Parameters
+        ----------
+        times_s : numpy.ndarray
+            Sample times [s], shape (m,), increasing.
+        omega_radps : numpy.ndarray
+            Wheel spin at those times [rad/s], shape (m, n).
+
+        Returns
+        -------
+        (numpy.ndarray, float)
+            The latest frame's wheel spin [rad/s], shape (n,), and its time [s].
+        """
+        t = np.asarray(times_s, float)
+        for j in range(t.size):
+            if t[j] >= self._next - 1e-12:
+                self.value = self._frame(omega_radps[j])
+                self.t_frame = float(t[j])
+                self._next += self._interval()
+                while self._next <= t[j]:       # several frames within one sample: the last
+                    self._next += self._interval()
+        return self.value, self.t_frame
 
 
 @dataclass
