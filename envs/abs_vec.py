@@ -186,7 +186,8 @@ class ABSVecEnv(VecEnv):
         self.assumed_mu = float(assumed_mu)
         self.nominal = vehicle or VehicleParams()
         self.plant = plant
-        self.re_m = float(self.nominal.rolling_radius_m(load_tire(tire)))
+        self._nominal_tire = load_tire(tire)
+        self.re_m = float(self.nominal.rolling_radius_m(self._nominal_tire))
         self.base_params = self.nominal if plant is None else plant.vehicle_params(self.nominal)
         self._mass_factor = self.base_params.mass_kg / self.nominal.mass_kg
         if plant is not None:
@@ -267,6 +268,10 @@ class ABSVecEnv(VecEnv):
                     else RoadProfile.jump(c["surface"], c["surface_after"], float(c["jump_at_m"])))
             params = self._params(c)
             veh.set_vehicle(i, road=road, params=params)
+            # the car converts wheel spin with its own (nominal) radius: the sampled car's
+            # for the nominal plant (as before), the nominal car of that mass for a plant
+            self._re_meas[i] = (veh.vehicle_rows[i, 0] if self.plant is None
+                                else self._nominal_car(c).rolling_radius_m(self._nominal_tire))
             if self.mode == "oracle":
                 fz_ref = params.mass_kg * G_MPS2 / 4.0
                 tt = veh.tire_table
@@ -280,6 +285,10 @@ class ABSVecEnv(VecEnv):
             self.conditions[i] = c
             v0s.append(v0)
         veh.reset(np.array(v0s), idx=np.asarray(idx, dtype=np.intp))
+
+    def _nominal_car(self, c: dict[str, Any]) -> VehicleParams:
+        """The nominal car of conditions ``c`` (its sampled mass, no plant factors)."""
+        return self.nominal if c["mass_kg"] is None else replace(self.nominal, mass_kg=float(c["mass_kg"]))
 
     def _params(self, c: dict[str, Any]) -> VehicleParams:
         """The simulated car of conditions ``c`` (a mass draw scales the plant's mass)."""

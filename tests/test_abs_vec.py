@@ -5,6 +5,7 @@ import pytest
 
 from envs.abs import ABSEnv
 from envs.abs_vec import ABSVecEnv
+from tirenet.truth import scoring
 from tirenet.vehicle import VehicleParams
 
 COND = dict(surface="dry_asphalt", surface_after="packed_snow", jump_at_m=12.0, v0_kmh=90.0, mass_kg=1650.0)
@@ -27,7 +28,9 @@ def test_vehicle_reproduces_single_env(mode):
     ov = venv.reset()
     np.testing.assert_array_equal(o1, ov[3])
     rng = np.random.default_rng(5)
-    sv, vv = single.vehicle, venv.vehicle
+    with scoring():                    # the single env's simulator is truth
+        sv = single.vehicle
+    vv = venv.vehicle
     for _ in range(2000):
         a = rng.uniform(-1, 1, (6, 2)).astype(np.float32)
         o1, r1, te, tr, info = single.step(a[3])

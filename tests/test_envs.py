@@ -161,7 +161,7 @@ def test_step_api_types_and_measurements():
         m = env.measurements()
         assert obs[2] == np.float32(m.speed_mps / env.v0_mps)
         assert obs[6] == np.float32(m.mu) and info["mu_info"] == m.mu
-    assert info["surface"] == "ice" and m.mu == env._oracle_mu[1]
+    assert info["surface"] == "ice" and m.mu == info["oracle_mu"][1]
 
 
 def test_stepping_past_the_noise_block():
