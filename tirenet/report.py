@@ -18,6 +18,7 @@ of tirenet add theirs to :data:`SECTIONS`.
 from __future__ import annotations
 
 import json
+import os
 import platform
 import re
 import time
@@ -363,26 +364,33 @@ def _fusion_section(out: Path, quick: bool) -> str:
 
 
 _ABS_COLUMNS = [
-    ("case", "the road: one surface, or `before->after` with the friction jump at 15 m"),
-    ("bound [m]", "the physical bound of the stopping distance: the stop at the road's peak "
-     "friction on both axles (`tirenet.vehicle.stopping_bound`)"),
-    ("ratio cells", "stopping distance / bound (1.000 = the bound), mean over the sensor-noise "
-     "seeds; in brackets the time [s] with an axle locked (true slip < -0.5)"),
-    ("% shorter", "(Bosch-style or locked distance - the controller's) / that distance"),
+    ("case", "the road and the initial speed: one surface `@ km/h`, or `before->after` with the "
+     "friction jump at 15 m"),
+    ("ratio cells", "stopping distance / bound of the plant actually driven (1.000 = the bound: "
+     "the stop at the road's peak friction on both axles, `tirenet.vehicle.stopping_bound`), "
+     "median over the seeds [bootstrap 90 % interval of the median] and the worst seed"),
+    ("seeds", "report seeds (`tirenet.seeds.REPORT_SEEDS`); each drives its own population "
+     "plant (`tirenet.vehicle.plants.plant_for_seed`) with the car's sensors; the estimators "
+     "and controllers keep the nominal car and tire"),
 ]
 
 
 def _abs_section(out: Path, quick: bool) -> str:
-    from tirenet.bench.abs_eval import format_abs, plot_abs, run_abs_eval
+    from tirenet.bench.abs_eval import format_abs, plot_abs, quick_seeds, run_abs_eval
 
-    res = run_abs_eval(surfaces=("dry_asphalt", "packed_snow") if quick else
-                       ("dry_asphalt", "wet_asphalt", "gravel", "packed_snow", "ice"))
+    if quick:
+        res = run_abs_eval(surfaces=("dry_asphalt", "packed_snow"), seeds=quick_seeds(),
+                           speeds_kmh=(100.0,))
+    else:
+        res = run_abs_eval(workers=os.cpu_count() or 1)
     figs = plot_abs(res, out)
     _write(out, "abs.json", res)
     labels = [r["controller"] if r["friction_info"] is None else f"{r['controller']}/{r['friction_info']}"
               for r in res["cases"]]
+    cmd = ("tirenet eval abs --quick --surfaces dry_asphalt packed_snow" if quick else "tirenet eval abs --friction-info estimated oracle")
     return "\n".join(["## ABS: Bosch-style against friction-aware", "",
-                      f"`tirenet/ABS-v0`, {res['v0_kmh']:.0f} km/h (`tirenet eval abs`).", "",
+                      f"`tirenet/ABS-v0` (`{cmd}`)" + (": a smoke run on 3 seeds, not a reported "
+                                                      "figure." if quick else "."), "",
                       format_abs(res), "", _columns(_ABS_COLUMNS), "", _names(labels), ""]
                      + [f"![abs]({Path(f).name})" for f in figs] + [""])
 
@@ -468,7 +476,10 @@ def _policy_section(out: Path, quick: bool) -> str:
     unaware = sorted(str(p) for p in root.glob("abs_ppo_unaware_s*") if (p / "card.json").is_file())
     if not aware and not unaware:
         return "## Learned ABS\n\nNo learned checkpoints under `checkpoints/`.\n"
-    seeds = (0,) if quick else (0, 1, 2)
+    from tirenet.bench.abs_eval import quick_seeds
+    from tirenet.seeds import REPORT_SEEDS
+
+    seeds = quick_seeds() if quick else REPORT_SEEDS
     res = run_policy_eval(aware=aware, unaware=unaware, seeds=seeds)
     figs = plot_policy_eval(res, out)
     _write(out, "abs_policies.json", res)
