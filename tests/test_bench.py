@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from tirenet.bench.table3 import (
-    MFScaleEstimator,
     Table3Config,
     format_table,
     make_sweep,
@@ -53,16 +52,36 @@ def test_sweep_truth_and_noise():
 
 
 def test_mf_scale_recovers_friction_on_its_own_tire():
-    """Noise-free Mz from the same tire: the friction-scale fit finds LMUY."""
+    """Noise-free Mz from the same tire: the friction-scale fit (the public
+    MFEstimator that table3 calls) finds LMUY."""
+    from tirenet.estimation import MFEstimator
+
     mf = MagicFormula.from_tir(SAMPLE_TIR_52)
     fz = mf.fnomin_n
-    est = MFScaleEstimator(mf, fz, window=80, every=10)
+    est = MFEstimator("mz", mf, window=80)
     alpha = np.linspace(0.0, 0.08, 80)
     mz = mf.pure_mz(alpha, fz, mu_scale=0.5)
     for a_, m_ in zip(alpha, mz):
-        mu, valid = est.update(float(a_), float(m_))
-    assert valid
-    assert mu == pytest.approx(0.5 * est.mu_file, rel=1e-3)
+        e = est.update(float(a_), float(m_), fz)
+    assert e.valid
+    assert e.scale == pytest.approx(0.5, rel=1e-3)
+
+
+def test_table3_under_mismatch_cli(tmp_path, capsys):
+    """``--plant-tir A --model-tir B``: the data from A, the estimators on B, recorded."""
+    out = tmp_path / "t3"
+    assert main(["bench", "table3", "--plant-tir", str(SAMPLE_TIR_52), "--model-tir",
+                 str(SAMPLE_TIR_61), "--seeds", "1000", "--n-points", "120", "--window", "60",
+                 "--no-plots", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "as plant" in text and "| fx MF-scale LMUX+LKX+shift |" in text
+    res = json.loads((out / "table3_MagicFormula52_Parameters_model_MagicFormula61_Parameters.json")
+                     .read_text())
+    assert res["tire"]["model"].endswith("MagicFormula61_Parameters.tir")
+    assert res["tire"]["version"] == "5.2" and res["tire"]["model_version"] == "6.1"
+    assert res["config"]["seeds"] == [1000]
+    assert main(["bench", "table3", "--plants", "population", "--plant-tir",
+                 str(SAMPLE_TIR_52), "--no-plots", "--out", str(out)]) == 2
 
 
 @pytest.mark.slow

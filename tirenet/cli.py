@@ -37,11 +37,21 @@ def _cmd_table3(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm
 
     from tirenet.bench.table3 import Table3Config, format_table, run_table3, save_json
+    from tirenet.seeds import REPORT_SEEDS
+    from tirenet.tire.tir import SAMPLE_TIR_61 as NOMINAL_TIRE  # plants.NOMINAL_TIRE
 
     cfg = Table3Config()
+    mismatch = args.plant_tir is not None or args.model_tir is not None or args.plants is not None
+    if args.plants is not None and args.plant_tir is not None:
+        return report_error("--plants and --plant-tir exclude each other (the population's "
+                            "plants are the plant tires)")
+    if args.tir is not None and mismatch:
+        return report_error("--tir is the exact-model table; under mismatch use --plant-tir "
+                            "and --model-tir")
     over = {
-        "tir_path": args.tir,
-        "seeds": tuple(args.seeds) if args.seeds else None,
+        "tir_path": args.plant_tir or args.tir,
+        "model_tir_path": args.model_tir or (NOMINAL_TIRE if mismatch else None),
+        "seeds": tuple(args.seeds) if args.seeds else (REPORT_SEEDS if mismatch else None),
         "noise_force_frac": args.noise_force_frac,
         "noise_mz_nm": args.noise_mz,
         "n_points": args.n_points,
@@ -52,21 +62,44 @@ def _cmd_table3(args: argparse.Namespace) -> int:
         "sweep_beyond_peak": args.sweep_beyond_peak,
     }
     cfg = replace(cfg, **{k: v for k, v in over.items() if v is not None})
-    if not Path(cfg.tir_path).is_file():
-        return report_error(f".tir file not found: {cfg.tir_path}")
-    res = run_table3(cfg, progress=lambda it: tqdm(it, desc="table3"))
+    for path in (cfg.tir_path, cfg.model_tir_path):
+        if path is not None and not Path(path).is_file():
+            return report_error(f".tir file not found: {path}")
+    if args.plants is not None:
+        plant_seeds = tuple(args.plant_seeds) if args.plant_seeds else REPORT_SEEDS[:3]
+        runs = [replace(cfg, plant_seed=int(s)) for s in plant_seeds]
+    else:
+        if args.plant_seeds:
+            return report_error("--plant-seeds needs --plants population")
+        runs = [cfg]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = Path(cfg.tir_path).stem
-    save_json(res, out / f"table3_{stem}.json")
-    print(f"\nTable 3 on {cfg.tir_path} (MF {res['tire']['version']}, Fz = {res['tire']['fz_n']:.0f} N)")
-    print(format_table(res))
-    if not args.no_plots:
-        from tirenet.bench.plots import plot_convergence, plot_fits
+    written = []
+    for run in runs:
+        res = run_table3(run, progress=lambda it: tqdm(it, desc="table3"))
+        tire = res["tire"]
+        if run.plant_seed is not None:
+            stem = f"plant{run.plant_seed}_model_{Path(tire['model']).stem}"
+            title = (f"{tire['plant']} ({tire['plant_tire']['tir_path']}, MF {tire['version']}) "
+                     f"as plant, {Path(tire['model']).name} as model")
+        elif not run.exact_model:
+            stem = f"{Path(run.tir_path).stem}_model_{Path(tire['model']).stem}"
+            title = f"{run.tir_path} (MF {tire['version']}) as plant, {tire['model']} as model"
+        else:
+            stem = Path(run.tir_path).stem
+            title = f"{run.tir_path} (MF {tire['version']})"
+        save_json(res, out / f"table3_{stem}.json")
+        written.append(f"table3_{stem}.json")
+        print(f"\nTable 3 on {title}, Fz = {tire['fz_n']:.0f} N, noise seeds "
+              f"{run.seeds[0]}..{run.seeds[-1]} ({len(run.seeds)})")
+        print(format_table(res))
+        if not args.no_plots:
+            from tirenet.bench.plots import plot_convergence, plot_fits
 
-        plot_fits(cfg, out / f"fits_{stem}.png")
-        plot_convergence(res, out / f"convergence_{stem}.png")
-    print(f"\nresults in {out}/ (table3_{stem}.json{'' if args.no_plots else ', PNG figures'})")
+            if run.exact_model:
+                plot_fits(run, out / f"fits_{stem}.png")
+            plot_convergence(res, out / f"convergence_{stem}.png")
+    print(f"\nresults in {out}/ ({', '.join(written)}{'' if args.no_plots else ', PNG figures'})")
     return 0
 
 
@@ -281,9 +314,21 @@ def build_parser() -> argparse.ArgumentParser:
         "within +/-10%% of the true peak friction, on noisy pure-slip Magic Formula sweeps "
         "from a .tir file, at high and low friction; printed beside the paper's Table 3.",
     )
-    t3.add_argument("--tir", help="Magic Formula .tir file (default: shipped MF 6.1 sample)")
+    t3.add_argument("--tir", help="Magic Formula .tir file of the exact-model table (data and "
+                    "estimators; default: shipped MF 6.1 sample)")
+    t3.add_argument("--plant-tir", metavar="FILE",
+                    help="mismatch: the .tir file that generates the data (the plant)")
+    t3.add_argument("--model-tir", metavar="FILE",
+                    help="mismatch: the estimators' (nominal) .tir file (default with "
+                    "--plant-tir/--plants: the nominal MF 6.1 sample)")
+    t3.add_argument("--plants", choices=["population"],
+                    help="mismatch: the data come from plants of the population "
+                    "(plant_for_seed(s).tire_model()), the estimators keep --model-tir")
+    t3.add_argument("--plant-seeds", type=_SEED, nargs="+", metavar="S",
+                    help="plant seeds of --plants (default: the first three report seeds)")
     t3.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
-    t3.add_argument("--seeds", type=_SEED, nargs="+", help="noise seeds (default: 0 1 2 3 4)")
+    t3.add_argument("--seeds", type=_SEED, nargs="+",
+                    help="noise seeds (default: 0 1 2 3 4; under mismatch the 20 report seeds)")
     t3.add_argument("--noise-force-frac", type=_NONNEG, help="force noise std / Fz (default 0.01)")
     t3.add_argument("--noise-mz", type=_NONNEG, help="Mz noise std [N m] (default 1.0)")
     t3.add_argument("--n-points", type=int_at_least(10), help="points per sweep (default 400, at least 10)")

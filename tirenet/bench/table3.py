@@ -18,6 +18,14 @@ for the moment methods, tire properties read from the ``.tir`` file: the
 contact length or the zero-slip pneumatic trail, and the Magic Formula itself
 for the friction-scale fit, which is then tested on a tire whose cornering
 stiffness and trail differ from the file's).
+
+Under mismatch (``Table3Config.model_tir_path``, ``Table3Config.plant_seed``;
+``tirenet bench table3 --plant-tir A --model-tir B`` and ``--plants population``) the data
+come from the *plant* tire (a ``.tir`` file, or the tire of a population plant
+``plant_for_seed(seed).tire_model()``) at its FNOMIN, and every estimator keeps the
+*model* (nominal) tire: the brush moment methods take their contact length and trail from
+it, the Magic Formula estimators (:class:`~tirenet.estimation.MFEstimator`) fit its scale
+factors.
 """
 
 from __future__ import annotations
@@ -29,13 +37,11 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 import numpy as np
-from scipy.optimize import least_squares
 
-from tirenet.estimation import RealtimeEstimator
+from tirenet.estimation import MFEstimator, RealtimeEstimator
 from tirenet.tire.magic_formula import MagicFormula
 from tirenet.tire.surfaces import get_surface
 from tirenet.tire.tir import SAMPLE_TIR_61
-from tirenet.errors import InputError
 
 __all__ = [
     "Table3Config",
@@ -44,7 +50,6 @@ __all__ = [
     "make_sweep",
     "score_utilization",
     "run_table3",
-    "MFScaleEstimator",
     "summarize",
     "format_table",
     "save_json",
@@ -85,7 +90,16 @@ class Table3Config:
         Relative accuracy band (0.1 = the paper's +/-10 %).
     mismatch_lky, mismatch_ltr : float
         Cornering-stiffness and trail scalings of the *data* tire in the
-        model-mismatch test of the Magic Formula friction-scale method.
+        model-mismatch test of the Magic Formula friction-scale method (exact-model
+        runs only).
+    model_tir_path : str or None
+        The estimators' (nominal) tire. None: ``tir_path`` itself, the exact-model run
+        (the table of issue 2). Otherwise ``tir_path`` is the plant that generates the
+        data and every estimator keeps this tire.
+    plant_seed : int or None
+        If set, the data come from the tire of the population plant
+        ``plant_for_seed(plant_seed)`` (``tir_path`` is then unused) and the estimators
+        keep ``model_tir_path`` (default: the nominal tire).
     """
 
     tir_path: str = str(SAMPLE_TIR_61)
@@ -101,6 +115,14 @@ class Table3Config:
     band: float = 0.10
     mismatch_lky: float = 0.85
     mismatch_ltr: float = 1.15
+    model_tir_path: str | None = None
+    plant_seed: int | None = None
+
+    @property
+    def exact_model(self) -> bool:
+        """True when the estimators' tire is the data's (the issue-2 table)."""
+        return self.plant_seed is None and (
+            self.model_tir_path is None or Path(self.model_tir_path) == Path(self.tir_path))
 
 
 @dataclass
@@ -179,105 +201,6 @@ def score_utilization(
     return float(np.max(utilization[: k + 1]))
 
 
-class MFScaleEstimator:
-    """Streaming Magic Formula scaling-factor fit on aligning-moment data.
-
-    Fits scaling factors of the tire's own ``.tir`` model to the window of
-    (slip angle, Mz[, Fy]) points and reports ``mu = LMUY * mu_y(file)``:
-
-    - ``fit=("LMUY", "LKY")`` on Mz alone: friction and a cornering-stiffness
-      scaling (at small slip Mz ~ t0*K*alpha, so LKY absorbs a stiffness error);
-    - ``fit=("LMUY", "LKY", "LTR")`` with ``use_fy=True``: Fy and Mz together,
-      so that the stiffness (from Fy) and the trail length (from Mz) are both
-      nuisance parameters; friction information comes from the trail's fall-off
-      (the trail slope Bt is divided by LMUY, Pacejka 2012 eq. 4.E40 / MFeval A58).
-
-    The paper's hold logic: update only when a line through the origin fits the
-    Mz window worse than the model by ``nonlinearity_ratio``. Residuals are
-    weighted by ``|alpha|/max|alpha|`` and divided by the noise levels. scipy
-    ``least_squares`` (trf, bounds 0.05-3 on every factor) per update: a few ms,
-    so ``every`` updates only every k-th point; a benchmark method, far slower
-    than :class:`~tirenet.estimation.RealtimeEstimator`.
-    """
-
-    def __init__(
-        self,
-        mf: MagicFormula,
-        fz_n: float,
-        *,
-        window: int = 200,
-        fit: tuple[str, ...] = ("LMUY", "LKY"),
-        use_fy: bool = False,
-        sigma_mz: float = 1.0,
-        sigma_fy: float = 1.0,
-        nonlinearity_ratio: float = 1.5,
-        min_points: int = 10,
-        every: int = 4,
-    ) -> None:
-        if not fit or fit[0] != "LMUY":
-            raise InputError("fit must start with 'LMUY'")
-        self.mf, self.fz_n, self.window = mf, fz_n, window
-        self.fit, self.use_fy = tuple(fit), use_fy
-        self.sigma_mz, self.sigma_fy = sigma_mz, sigma_fy
-        self.nonlinearity_ratio = nonlinearity_ratio
-        self.min_points = min_points
-        self.every = every
-        self.mu_file = float(mf.peak_friction(fz_n, direction="y"))
-        self._x: list[float] = []
-        self._y: list[float] = []
-        self._f: list[float] = []
-        self._p = np.zeros(len(self.fit))  # log of the scaling factors
-        self._lo, self._hi = math.log(0.05), math.log(3.0)
-        self.mu = 0.8
-        self.valid = False
-        self._k = 0
-
-    def _tire(self, p: np.ndarray) -> MagicFormula:
-        return self.mf.with_scaling(**{k: math.exp(v) for k, v in zip(self.fit[1:], p[1:])})
-
-    def _residual(self, p: np.ndarray, x: np.ndarray, y: np.ndarray, f: np.ndarray,
-                  w: np.ndarray) -> np.ndarray:
-        tire = self._tire(p)
-        lmuy = math.exp(p[0])
-        r = w * (tire.pure_mz(x, self.fz_n, lmuy=lmuy) - y) / self.sigma_mz
-        if not self.use_fy:
-            return r
-        rf = w * (tire.pure_fy(x, self.fz_n, lmuy=lmuy) - f) / self.sigma_fy
-        return np.concatenate([r, rf])
-
-    def update(self, slip_angle: float, mz: float, fy: float | None = None) -> tuple[float, bool]:
-        """Add a point; returns ``(mu, valid)``."""
-        if self.use_fy and fy is None:
-            raise InputError("this estimator fits Fy and Mz together: pass fy")
-        self._x.append(slip_angle)
-        self._y.append(mz)
-        self._f.append(0.0 if fy is None else fy)
-        del self._x[: -self.window], self._y[: -self.window], self._f[: -self.window]
-        self._k += 1
-        if len(self._x) < self.min_points or self._k % self.every:
-            return self.mu, self.valid
-        x, y, f = np.asarray(self._x), np.asarray(self._y), np.asarray(self._f)
-        w = np.abs(x) / np.max(np.abs(x))  # sqrt of the (|s|/max|s|)^2 weights
-        k_line = np.sum(w * w * x * y) / np.sum(w * w * x * x)
-        mse_line = np.mean((w * (y - k_line * x)) ** 2)
-        # two starts, the warm one and the file's own values (log 1 = 0): far from
-        # the truth the cost is flat in LMUY (the trail barely falls off), and a
-        # warm start alone stays stuck there
-        starts = [np.clip(self._p, self._lo + 1e-3, self._hi - 1e-3), np.zeros_like(self._p)]
-        res = min(
-            (least_squares(self._residual, p0, args=(x, y, f, w), method="trf",
-                           bounds=(self._lo, self._hi), max_nfev=40) for p0 in starts),
-            key=lambda r: r.cost,
-        )
-        self._p = res.x
-        mse_fit = np.mean(res.fun[: x.size] ** 2) * self.sigma_mz**2
-        on_bound = res.x[0] <= self._lo + 1e-6 or res.x[0] >= self._hi - 1e-6
-        if mse_line > self.nonlinearity_ratio * mse_fit and not on_bound:
-            self.mu = math.exp(res.x[0]) * self.mu_file
-            self.valid = True
-        return self.mu, self.valid
-
-
 @dataclass
 class MethodResult:
     method: str
@@ -294,24 +217,33 @@ def _stream(est_factory, data: SweepData, a: float | None) -> tuple[np.ndarray, 
     est = est_factory()
     mu = np.empty(data.slip.size)
     valid = np.zeros(data.slip.size, dtype=bool)
-    for i, (s, y) in enumerate(zip(data.slip.tolist(), data.measured.tolist())):
-        if isinstance(est, MFScaleEstimator):
-            fy = None if data.aux_fy is None else float(data.aux_fy[i])
-            mu[i], valid[i] = est.update(s, y, fy)
-        else:
-            e = est.update(s, y, data.fz_n, a)
+    if isinstance(est, MFEstimator):
+        joint = est.mode == "fy+mz"
+        aux = data.aux_fy
+        for i, (s, y) in enumerate(zip(data.slip.tolist(), data.measured.tolist())):
+            e = est.update(s, y, data.fz_n, float(aux[i]) if joint and aux is not None else None)
             mu[i], valid[i] = e.mu, e.valid
+        return mu, valid
+    for i, (s, y) in enumerate(zip(data.slip.tolist(), data.measured.tolist())):
+        e = est.update(s, y, data.fz_n, a)
+        mu[i], valid[i] = e.mu, e.valid
     return mu, valid
 
 
-def _methods(mf: MagicFormula, fz: float, cfg: Table3Config):
-    """(name, signal, factory, a, data_tire) of every method in the table."""
+_Factory = Callable[[], RealtimeEstimator | MFEstimator]
+
+
+def _methods(mf: MagicFormula, fz: float, cfg: Table3Config
+             ) -> list[tuple[str, str, _Factory, float | None, MagicFormula | None]]:
+    """(name, signal, factory, a, data_tire) of every method in the table.
+
+    ``mf`` is the estimators' (model) tire; ``data_tire`` None means the run's data tire.
+    """
     a_geom = mf.contact_half_length(fz)
     t0 = float(mf.pneumatic_trail(1e-4, fz))
     a_trail = 3.0 * t0  # brush-equivalent half length: t(0) = a/3
     w = cfg.window
-    out: list[tuple[str, str, Callable[[], RealtimeEstimator | MFScaleEstimator],
-                    float | None, MagicFormula | None]] = [
+    out: list[tuple[str, str, _Factory, float | None, MagicFormula | None]] = [
         ("fx paper", "fx", lambda: RealtimeEstimator.paper("fx", window=w), None, None),
         ("fx tirenet", "fx", lambda: RealtimeEstimator("fx", window=w), None, None),
         ("fx tirenet, origin line", "fx",
@@ -328,27 +260,55 @@ def _methods(mf: MagicFormula, fz: float, cfg: Table3Config):
         out.append(("mz brush (a from .tir)", "mz",
                     lambda: RealtimeEstimator("mz", window=w), a_g, None))
     out.append(("mz brush (a = 3 t0)", "mz", lambda: RealtimeEstimator("mz", window=w), a_trail, None))
-    mismatch = mf.with_scaling(LKY=cfg.mismatch_lky, LTR=cfg.mismatch_ltr)
-    mis = f"LKY {cfg.mismatch_lky:g}, LTR {cfg.mismatch_ltr:g} tire"
     sm, sf = cfg.noise_mz_nm, cfg.noise_force_frac * fz
-    mz2 = lambda: MFScaleEstimator(mf, fz, window=w, sigma_mz=sm)  # noqa: E731
-    joint = lambda: MFScaleEstimator(  # noqa: E731
-        mf, fz, window=w, fit=("LMUY", "LKY", "LTR"), use_fy=True, sigma_mz=sm, sigma_fy=sf)
-    out.append(("mz MF-scale LMUY+LKY (same tire)", "mz", mz2, None, None))
-    out.append((f"mz MF-scale LMUY+LKY ({mis})", "mz", mz2, None, mismatch))
-    out.append((f"fy+mz MF-scale LMUY+LKY+LTR ({mis})", "mz", joint, None, mismatch))
+
+    def mfe(mode: str) -> _Factory:
+        return lambda: MFEstimator(mode, mf, window=w, sigma_force=sf, sigma_mz=sm)
+
+    if cfg.exact_model:
+        mismatch = mf.with_scaling(LKY=cfg.mismatch_lky, LTR=cfg.mismatch_ltr)
+        mis = f"LKY {cfg.mismatch_lky:g}, LTR {cfg.mismatch_ltr:g} tire"
+        out.append(("mz MF-scale LMUY+LKY (same tire)", "mz", mfe("mz"), None, None))
+        out.append((f"mz MF-scale LMUY+LKY ({mis})", "mz", mfe("mz"), None, mismatch))
+        out.append((f"fy+mz MF-scale LMUY+LKY+LTR ({mis})", "mz", mfe("fy+mz"), None, mismatch))
+        out.append(("fx MF-scale LMUX+LKX+shift (same tire)", "fx", mfe("fx"), None, None))
+        out.append(("fy MF-scale LMUY+LKY+shift (same tire)", "fy", mfe("fy"), None, None))
+    else:
+        out.append(("fx MF-scale LMUX+LKX+shift", "fx", mfe("fx"), None, None))
+        out.append(("fy MF-scale LMUY+LKY+shift", "fy", mfe("fy"), None, None))
+        out.append(("mz MF-scale LMUY+LKY", "mz", mfe("mz"), None, None))
+        out.append(("fy+mz MF-scale LMUY+LKY+LTR", "mz", mfe("fy+mz"), None, None))
     return out
+
+
+def _tires(cfg: Table3Config) -> tuple[MagicFormula, MagicFormula, dict]:
+    """The data (plant) tire, the estimators' (model) tire and a description of both."""
+    if cfg.plant_seed is not None:
+        from tirenet.vehicle.plants import NOMINAL_TIRE, plant_for_seed
+
+        plant = plant_for_seed(cfg.plant_seed)
+        data = plant.tire_model()
+        model_path = cfg.model_tir_path or NOMINAL_TIRE
+        desc = {"plant": plant.label, "plant_tire": plant.describe()["tire"]}
+    else:
+        data = MagicFormula.from_tir(cfg.tir_path)
+        model_path = cfg.model_tir_path or cfg.tir_path
+        desc = {"plant": str(cfg.tir_path)}
+    model = data if cfg.exact_model else MagicFormula.from_tir(model_path)
+    desc["model"] = str(model_path)
+    return data, model, desc
 
 
 def run_table3(cfg: Table3Config, progress: Callable[[Iterable], Iterable] | None = None) -> dict:
     """Run the benchmark; returns a JSON-ready dict (see ``tirenet bench table3``)."""
-    mf = MagicFormula.from_tir(cfg.tir_path)
-    fz = float(cfg.fz_n or mf.fnomin_n)
+    data_mf, mf, desc = _tires(cfg)
+    fz = float(cfg.fz_n or data_mf.fnomin_n)
     levels = {
         "high": get_surface(cfg.high_surface).mf_mu_scale,
         "low": get_surface(cfg.low_surface).mf_mu_scale,
     }
     jobs = [(m, lvl) for m in _methods(mf, fz, cfg) for lvl in levels]
+    plant_mf = data_mf
     it = progress(jobs) if progress else jobs
     results: list[MethodResult] = []
     for (name, signal, factory, a, data_tire), lvl in it:
@@ -358,7 +318,7 @@ def run_table3(cfg: Table3Config, progress: Callable[[Iterable], Iterable] | Non
         mu_true = math.nan
         for seed in cfg.seeds:
             rng = np.random.default_rng([seed, _SIGNAL_ID[signal], int(lvl == "low")])
-            d = make_sweep(mf, signal, levels[lvl], fz, rng, cfg, data_tire=data_tire)
+            d = make_sweep(plant_mf, signal, levels[lvl], fz, rng, cfg, data_tire=data_tire)
             mu_hat, valid = _stream(factory, d, a)
             utils.append(score_utilization(mu_hat, valid, d.mu_true, d.utilization, cfg.band))
             finals.append(float(mu_hat[-1]))
@@ -368,7 +328,8 @@ def run_table3(cfg: Table3Config, progress: Callable[[Iterable], Iterable] | Non
         results.append(MethodResult(name, signal, lvl, mu_true, utils, finals, trace_mu, trace_u))
     return {
         "config": asdict(cfg),
-        "tire": {"path": str(cfg.tir_path), "version": mf.version, "fz_n": fz},
+        "tire": {"path": str(cfg.tir_path), "version": data_mf.version, "fz_n": fz,
+                 "model_version": mf.version, **desc},
         "levels": levels,
         "paper": PAPER_TABLE3,
         "results": [asdict(r) for r in results],
