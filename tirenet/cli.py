@@ -50,7 +50,7 @@ def _cmd_table3(args: argparse.Namespace) -> int:
                             "and --model-tir")
     over = {
         "tir_path": args.plant_tir or args.tir,
-        "model_tir_path": args.model_tir or (NOMINAL_TIRE if mismatch else None),
+        "model_tir_path": args.model_tir or (str(NOMINAL_TIRE) if mismatch else None),
         "seeds": tuple(args.seeds) if args.seeds else (REPORT_SEEDS if mismatch else None),
         "noise_force_frac": args.noise_force_frac,
         "noise_mz_nm": args.noise_mz,
