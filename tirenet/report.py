@@ -387,7 +387,8 @@ def _abs_section(out: Path, quick: bool) -> str:
     _write(out, "abs.json", res)
     labels = [r["controller"] if r["friction_info"] is None else f"{r['controller']}/{r['friction_info']}"
               for r in res["cases"]]
-    cmd = ("tirenet eval abs --quick --surfaces dry_asphalt packed_snow" if quick else "tirenet eval abs --friction-info estimated oracle")
+    cmd = ("tirenet eval abs --quick --surfaces dry_asphalt packed_snow" if quick
+           else "tirenet eval abs --friction-info estimated oracle")
     return "\n".join(["## ABS: Bosch-style against friction-aware", "",
                       f"`tirenet/ABS-v0` (`{cmd}`)" + (": a smoke run on 3 seeds, not a reported "
                                                       "figure." if quick else "."), "",
