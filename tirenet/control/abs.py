@@ -344,7 +344,11 @@ class FrictionAwareABS:
                  target_fraction: float = 0.9, probe_interval_s: float | None = None,
                  probe_duration_s: float = 0.1, probe_axle: int = 1,
                  probe_min_speed_mps: float = 3.0, probe_release_pa: float = 0.3e6,
-                 probe_offset_mps2: float = 0.1, probe_slip_fraction: float = 0.5) -> None:
+                 probe_offset_mps2: float = 0.1, probe_slip_fraction: float = 0.5,
+                 peak_seeking: bool = False, seek_half_period_s: float = 0.08,
+                 seek_amplitude: float = 0.1, seek_elasticity: float = 0.08,
+                 seek_gain: float = 0.6, seek_bounds: tuple[float, float] = (0.6, 3.0),
+                 seek_mu_ref: float = 0.0) -> None:
         if probe_interval_s is not None and not (probe_interval_s > 0 and probe_duration_s > 0):
             raise InputError("probe_interval_s and probe_duration_s must be > 0, got "
                              f"{probe_interval_s}, {probe_duration_s}")
@@ -367,11 +371,32 @@ class FrictionAwareABS:
         self.peaks = PeakMap(self.tire, fz_ref_n=w / 4.0, fz_max_n=0.55 * w)
         self.kp, self.ki, self.target_fraction = float(kp), float(ki), float(target_fraction)
         self._decel_cache: dict[float, float] = {}
+        if not (seek_half_period_s > 0 and 0 < seek_amplitude < 0.5 and seek_gain >= 0
+                and 0 < seek_bounds[0] <= 1.0 <= seek_bounds[1]):
+            raise InputError("peak seeking needs seek_half_period_s > 0, 0 < seek_amplitude < 0.5, "
+                             "seek_gain >= 0 and seek_bounds around 1, got "
+                             f"{seek_half_period_s}, {seek_amplitude}, {seek_gain}, {seek_bounds}")
+        self.peak_seeking = bool(peak_seeking)
+        self.seek_half_period_s = float(seek_half_period_s)
+        self.seek_amplitude = float(seek_amplitude)
+        self.seek_elasticity = float(seek_elasticity)
+        self.seek_gain = float(seek_gain)
+        self.seek_bounds = (float(seek_bounds[0]), float(seek_bounds[1]))
+        self.seek_mu_ref = float(seek_mu_ref)
+        self._seek_T = self.seek_half_period_s
+        self._diff = _Differentiator(self.re_m)
         self.reset()
 
     def reset(self) -> None:
         """Clear the integrators (call at the start of each stop)."""
         self._integral = np.zeros(2)
+        self.slip_gain = 1.0                    # peak seeking: learned peak-slip factor [-]
+        self.slip_gain_trace: list[tuple[float, float]] = []
+        self._diff.reset()
+        self._seek_t0: float | None = None      # start of the dither clock [s]
+        self._seek_half = -1                    # index of the running half period
+        self._seek_acc = np.zeros((2, 3))       # per axle: sum |F|, sum |slip|, count
+        self._seek_prev: np.ndarray | None = None   # (2, 2) averages of the previous half
         self._t: float | None = None
         self._t_release: float | None = None    # last release of the probed axle [s]
         self._probe_until: float | None = None  # end of the running probe [s]
@@ -401,6 +426,66 @@ class FrictionAwareABS:
         torque = fpk * self.re_m + v.wheel_inertia_kgm2 * abs(accel_mps2) / self.re_m
         return self.target_fraction * spk, torque / v.brakes.gains_nm_per_pa
 
+    def _seek(self, m: Measurements, slip: np.ndarray, target: np.ndarray, mu: float) -> np.ndarray:
+        """Peak seeking: update :attr:`slip_gain`; the target factor per axle (2,).
+
+        A square dither of +/- ``seek_amplitude`` on the slip target, half period
+        ``seek_half_period_s``; in the second half of each half period the measured
+        braking force ``|F| = (gain*p + I*dw/dt)/Re`` (nominal gains and inertia: their
+        errors scale F and cancel in the ratio below) and ``|slip|`` are averaged per
+        axle. After each half period the secant elasticity of the force against the slip
+        between the last two halves, ``eps = (dF/F)/(dslip/slip)``, is averaged over the
+        axles and ``log(slip_gain) += seek_gain * clip(eps - seek_elasticity, -0.5, 0.5)``
+        (bounded by ``seek_bounds``): the target rises while the force still grows with
+        the slip and falls past the peak, so it settles where the plant's curve has the
+        elasticity ``seek_elasticity`` (0.08: 0.8 of the peak slip, 99 % of the peak
+        force, on the nominal tire; ours).
+        """
+        t = float(m.time_s)
+        acc = self._diff(m)
+        if self._seek_t0 is None:
+            self._seek_t0 = t
+            # low friction: smaller forces against the same sensor noise and a slower wheel,
+            # longer halves (fixed for the stop so that the dither stays a square wave)
+            self._seek_T = self.seek_half_period_s * float(np.clip(self.seek_mu_ref / mu, 1.0, 4.0))
+        half = self._seek_T
+        k = int((t - self._seek_t0 + 1e-9) // half)
+        if k != self._seek_half:
+            acc_s = self._seek_acc
+            if self._seek_half >= 0 and np.all(acc_s[:, 2] > 0):
+                cur = acc_s[:, :2] / acc_s[:, 2:3]
+                prev = self._seek_prev
+                self._seek_prev = cur
+                vs = float(m.speed_mps)
+                if prev is not None and vs > 3.0 and self._probe_until is None:
+                    # which half had the larger dither
+                    hi, lo = (cur, prev) if self._seek_half % 2 == 0 else (prev, cur)
+                    f_m = 0.5 * (hi[:, 0] + lo[:, 0])
+                    s_m = 0.5 * (hi[:, 1] + lo[:, 1])
+                    ds = (hi[:, 1] - lo[:, 1]) / np.maximum(s_m, 1e-6)
+                    ok = (f_m > 0) & (ds > 0.25 * self.seek_amplitude) \
+                        & (s_m > 0.5 * np.abs(target) * self.slip_gain)
+                    if np.any(ok):
+                        eps = ((hi[:, 0] - lo[:, 0]) / np.maximum(f_m, 1e-9)) / np.maximum(ds, 1e-9)
+                        step = self.seek_gain * float(np.clip(np.mean(eps[ok]) - self.seek_elasticity,
+                                                              -0.5, 0.5))
+                        lo_b, hi_b = self.seek_bounds
+                        self.slip_gain = float(np.clip(self.slip_gain * math.exp(step), lo_b, hi_b))
+                        self.slip_gain_trace.append((t, self.slip_gain))
+            else:
+                self._seek_prev = None
+            self._seek_half = k
+            self._seek_acc = np.zeros((2, 3))
+        if (t - self._seek_t0) - k * half >= 0.5 * half - 1e-9:
+            v = self.vehicle
+            f = (v.brakes.gains_nm_per_pa * np.asarray(m.pressure_pa, dtype=float)
+                 + v.wheel_inertia_kgm2 * acc / self.re_m) / self.re_m
+            self._seek_acc[:, 0] += f
+            self._seek_acc[:, 1] += np.abs(slip)
+            self._seek_acc[:, 2] += 1.0
+        sign = 1.0 if k % 2 == 0 else -1.0
+        return np.full(2, self.slip_gain * (1.0 + sign * self.seek_amplitude))
+
     def act(self, m: Measurements) -> np.ndarray:
         """Pressure command (front, rear) [Pa], shape (2,)."""
         v = self.vehicle
@@ -408,7 +493,10 @@ class FrictionAwareABS:
         if not (math.isfinite(mu) and mu > 0):
             raise InputError(f"friction information must be finite and > 0, got {mu}")
         target, p_ff = self.targets(mu, self.optimal_decel(mu))
-        e = (_slip(m, self.re_m) - target) / np.abs(target)
+        slip = _slip(m, self.re_m)
+        if self.peak_seeking:
+            target = target * self._seek(m, slip, target, mu)
+        e = (slip - target) / np.abs(target)
         dt = 0.0 if self._t is None else max(m.time_s - self._t, 0.0)
         self._t = float(m.time_s)
         trial = self._integral + e * dt
