@@ -500,7 +500,8 @@ class ABSEnv(gym.Env):
                                       np.array(o[O_P:O_P + 2]), o[O_MU],
                                       wheel_speed_time_s=self._t_wheel if self._car else None,
                                       mu_valid=self._mu_valid if self.mode == "estimated" else None,
-                                      mu_std=self._mu_std if self.mode == "estimated" else None)
+                                      mu_std=self._mu_std if self.mode == "estimated" else None,
+                                      mu_used=self._util_ema if self.mode == "estimated" else None)
         return self._meas
 
     def _info(self) -> dict[str, Any]:

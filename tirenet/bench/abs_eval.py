@@ -55,7 +55,7 @@ from tirenet.seeds import REPORT_SEEDS, report_seeds  # noqa: E402
 from tirenet.vehicle.plants import Plant, plant_for_seed  # noqa: E402
 
 __all__ = ["run_abs_eval", "format_abs", "plot_abs", "JUMP_AT_M", "V0_KMH", "PROBE", "SPEEDS_KMH",
-           "SURFACES", "JUMPS", "QUICK_SEEDS", "ENV_DEFAULTS", "abs_targets"]
+           "SURFACES", "JUMPS", "QUICK_SEEDS", "ENV_DEFAULTS", "FA_ADAPTIVE", "abs_targets"]
 
 V0_KMH = 100.0
 """Speed of the jump-mu cases [km/h] (and of the pre-issue-14 bench)."""
@@ -78,6 +78,15 @@ PROBE: dict[str, Any] = {"probe_interval_s": 0.5, "probe_duration_s": 0.1}
 axle, at most every 0.5 s, 0.1 s at zero command, conditional on the drift rule of
 :class:`~tirenet.control.abs.FrictionAwareABS` (never on dry or wet asphalt until the
 last metres of the stop). Not used with ``speed_signal="noisy_truth"``."""
+FA_ADAPTIVE: dict[str, Any] = {"peak_seeking": True, "seek_mu_ref": 0.4, "seek_gain": 0.3,
+                               "untrusted_rel_std": 0.1, "untrusted_floor": 0.3,
+                               "untrusted_slip_factor": 1.0}
+"""Issue-14 options of the friction-aware ABS in the bench (with the observer speed, as
+:data:`PROBE`): peak seeking on the measured force-slip elasticity (the slip target adapts
+to the plant's tire), and, in estimated mode, an estimate that is not valid or has a
+relative sigma above 0.1 is trusted only until the wheels contradict it, then replaced by
+the friction the tires use x 1.25 (floor 0.3). Chosen on tuning seeds 0-7 at 100 km/h
+(BENCHMARKS.md, "Issue 14: report seeds, mismatched plants", "ABS")."""
 _TARGET_MEDIAN, _TARGET_WORST = 1.05, 1.10
 
 
@@ -104,7 +113,8 @@ def _controller(name: str, env: Any):
             # speed-reference probe (FrictionAwareABS docstring): only on the observer's
             # speed, which re-anchors only on free-rolling wheels; with the noisy true
             # speed a probe only costs distance, so those results are unchanged
-            return FrictionAwareABS(env.params, re_m=re, tire=env.nominal_tire, **PROBE)
+            return FrictionAwareABS(env.params, re_m=re, tire=env.nominal_tire, **PROBE,
+                                    **FA_ADAPTIVE)
         return FrictionAwareABS(env.params, re_m=re, tire=env.nominal_tire)
     if name == "locked":
         return _Locked(env.p_max)

@@ -62,6 +62,9 @@ class Measurements:
     mu_std : float or None
         One-sigma uncertainty of an estimated ``mu`` [-] (``inf`` before a valid fit);
         None when ``mu`` is no estimate.
+    mu_used : float or None
+        Friction the tires use now, ``|Fx|/Fz`` from the wheels' moment balance
+        (smoothed; ABS-v0 estimated mode) [-]; None when not given.
     """
 
     time_s: float
@@ -73,6 +76,7 @@ class Measurements:
     wheel_speed_time_s: float | None = None
     mu_valid: bool | None = None
     mu_std: float | None = None
+    mu_used: float | None = None
 
 
 class _Differentiator:
@@ -348,7 +352,9 @@ class FrictionAwareABS:
                  peak_seeking: bool = False, seek_half_period_s: float = 0.08,
                  seek_amplitude: float = 0.1, seek_elasticity: float = 0.08,
                  seek_gain: float = 0.6, seek_bounds: tuple[float, float] = (0.6, 3.0),
-                 seek_mu_ref: float = 0.0) -> None:
+                 seek_mu_ref: float = 0.0, untrusted_rel_std: float | None = None,
+                 untrusted_margin: float = 1.25, untrusted_floor: float = 0.3,
+                 untrusted_slip_factor: float = 1.5) -> None:
         if probe_interval_s is not None and not (probe_interval_s > 0 and probe_duration_s > 0):
             raise InputError("probe_interval_s and probe_duration_s must be > 0, got "
                              f"{probe_interval_s}, {probe_duration_s}")
@@ -383,6 +389,10 @@ class FrictionAwareABS:
         self.seek_gain = float(seek_gain)
         self.seek_bounds = (float(seek_bounds[0]), float(seek_bounds[1]))
         self.seek_mu_ref = float(seek_mu_ref)
+        self.untrusted_rel_std = None if untrusted_rel_std is None else float(untrusted_rel_std)
+        self.untrusted_margin = float(untrusted_margin)
+        self.untrusted_floor = float(untrusted_floor)
+        self.untrusted_slip_factor = float(untrusted_slip_factor)
         self._seek_T = self.seek_half_period_s
         self._diff = _Differentiator(self.re_m)
         self.reset()
@@ -390,6 +400,7 @@ class FrictionAwareABS:
     def reset(self) -> None:
         """Clear the integrators (call at the start of each stop)."""
         self._integral = np.zeros(2)
+        self._contradicted = False              # an untrusted friction value was contradicted
         self.slip_gain = 1.0                    # peak seeking: learned peak-slip factor [-]
         self.slip_gain_trace: list[tuple[float, float]] = []
         self._diff.reset()
@@ -492,6 +503,21 @@ class FrictionAwareABS:
         mu = float(m.mu)
         if not (math.isfinite(mu) and mu > 0):
             raise InputError(f"friction information must be finite and > 0, got {mu}")
+        if self.untrusted_rel_std is not None and m.mu_valid is not None and (
+                not m.mu_valid or m.mu_std is None
+                or not float(m.mu_std) <= self.untrusted_rel_std * mu):
+            # an estimate that is not valid or too uncertain is not trusted: the road is
+            # assumed to give what the tires use now plus a margin (a ratchet that climbs
+            # while the force still follows the slip), never less than the floor
+            used = 0.0 if m.mu_used is None else float(m.mu_used)
+            if not self._contradicted:
+                # the assumed/held value stands until the wheels contradict it: a slip
+                # well beyond its target while the tires use much less than it
+                tgt0, _ = self.targets(mu, self.optimal_decel(mu))
+                self._contradicted = bool(np.any(np.abs(_slip(m, self.re_m)) > self.untrusted_slip_factor * np.abs(tgt0))
+                                          and used < 0.7 * mu)
+            if self._contradicted:
+                mu = min(mu, max(self.untrusted_floor, self.untrusted_margin * used))
         target, p_ff = self.targets(mu, self.optimal_decel(mu))
         slip = _slip(m, self.re_m)
         if self.peak_seeking:
