@@ -179,6 +179,11 @@ class ABSEnv(gym.Env):
       hydraulic-unit sensor). The car's own computations (observer, estimator feed,
       differentiation) use the frame times (``Measurements.wheel_speed_time_s``). The
       benches use ``"car"``.
+    - ``estimator_change_points``: None (default: the estimator as before) or ``k``: the
+      estimated mode's RealtimeEstimator runs with change detection on its latest ``k``
+      points (``RealtimeEstimator(change_points=k)``: a contradicted estimate is
+      flagged not valid and the window trimmed; 20 points are 100 ms of both axles at
+      100 Hz). The benches use 20.
 
     Truth (``env.truth``, a :class:`tirenet.truth.Truth`): the plant, the simulator
     (:attr:`vehicle`), the bound, the oracle friction and the true speed, distance and
@@ -213,7 +218,7 @@ class ABSEnv(gym.Env):
     speed_noise_mps=0.05, speed_signal="noisy_truth", accel_noise_mps2=0.05,
     accel_bias_mps2=0.0, observer_speed_bound=False, substeps=10, physics_dt=1e-3,
     max_time_s=10.0, lock_penalty=0.5, vehicle=None, tire=None, plant=None,
-    sensors="ideal")``; see
+    sensors="ideal", estimator_change_points=None)``; see
     :meth:`default_config`. Unknown surfaces, non-positive speeds, unknown friction
     modes, a non-finite ``accel_bias_mps2`` or one beyond 0.5 g, a non-bool
     ``observer_speed_bound``, a ``plant`` that is not None, ``"population"`` or a
@@ -258,6 +263,7 @@ class ABSEnv(gym.Env):
             "tire": None,
             "plant": None,
             "sensors": "ideal",
+            "estimator_change_points": None,
         }
 
     # per-episode state, set in reset()
@@ -311,6 +317,9 @@ class ABSEnv(gym.Env):
         if cfg["sensors"] not in ("ideal", "car"):
             raise ConfigError(f"sensors must be 'ideal' or 'car', got {cfg['sensors']!r}")
         _check_plant(cfg["plant"])
+        ecp = cfg["estimator_change_points"]
+        if ecp is not None and not (isinstance(ecp, int) and not isinstance(ecp, bool) and 3 <= ecp <= 200):
+            raise ConfigError(f"estimator_change_points must be None or an int in [3, 200], got {ecp!r}")
 
         self._road = road = (RoadProfile.uniform(cfg["surface"]) if cfg["surface_after"] is None
                              else RoadProfile.jump(cfg["surface"], cfg["surface_after"],
@@ -544,7 +553,9 @@ class ABSEnv(gym.Env):
                           bound=sim.bound, oracle_mu=tuple(sim.oracle_mu))
         sim.vehicle.reset(self.v0_mps)
         if self.mode == "estimated":
-            self._estimator = RealtimeEstimator("fx", mu0=float(self.config["assumed_mu"]))
+            self._estimator = RealtimeEstimator(
+                "fx", mu0=float(self.config["assumed_mu"]),
+                change_points=self.config["estimator_change_points"])
         self._prev_w = None
         self._prev_t = -math.inf
         self._util_ema = 0.0

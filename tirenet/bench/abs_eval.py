@@ -69,9 +69,10 @@ JUMPS = (("dry_asphalt", "packed_snow"), ("packed_snow", "dry_asphalt"))
 """The jump-mu roads (before, after)."""
 QUICK_SEEDS = 3
 """Report seeds of ``--quick`` (a smoke run, never a reported figure)."""
-ENV_DEFAULTS: dict[str, Any] = {"sensors": "car", "speed_signal": "observer", "max_time_s": 90.0}
+ENV_DEFAULTS: dict[str, Any] = {"sensors": "car", "speed_signal": "observer", "max_time_s": 90.0,
+                                "estimator_change_points": 20}
 """ABS-v0 options of every case (``env_options`` overrides them): the car's sensors, the
-speed observer, and 90 s (a population plant on ice from 130 km/h at the bound needs about
+speed observer, the estimator's change detection on its latest 20 points (100 ms), and 90 s (a population plant on ice from 130 km/h at the bound needs about
 45 s)."""
 PROBE: dict[str, Any] = {"probe_interval_s": 0.5, "probe_duration_s": 0.1}
 """Speed-reference probe of the friction-aware ABS when ``speed_signal="observer"``: rear
@@ -80,12 +81,13 @@ axle, at most every 0.5 s, 0.1 s at zero command, conditional on the drift rule 
 last metres of the stop). Not used with ``speed_signal="noisy_truth"``."""
 FA_ADAPTIVE: dict[str, Any] = {"peak_seeking": True, "seek_mu_ref": 0.4, "seek_gain": 0.3,
                                "untrusted_rel_std": 0.1, "untrusted_floor": 0.3,
-                               "untrusted_slip_factor": 1.0}
+                               "untrusted_slip_factor": 1.0,
+                               "untrusted_margin": 1.5}
 """Issue-14 options of the friction-aware ABS in the bench (with the observer speed, as
 :data:`PROBE`): peak seeking on the measured force-slip elasticity (the slip target adapts
 to the plant's tire), and, in estimated mode, an estimate that is not valid or has a
 relative sigma above 0.1 is trusted only until the wheels contradict it, then replaced by
-the friction the tires use x 1.25 (floor 0.3). Chosen on tuning seeds 0-7 at 100 km/h
+the friction the tires use x 1.5 (floor 0.3). Chosen on tuning seeds 0-7 at 100 km/h
 (BENCHMARKS.md, "Issue 14: report seeds, mismatched plants", "ABS")."""
 _TARGET_MEDIAN, _TARGET_WORST = 1.05, 1.10
 

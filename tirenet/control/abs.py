@@ -354,7 +354,8 @@ class FrictionAwareABS:
                  seek_gain: float = 0.6, seek_bounds: tuple[float, float] = (0.6, 3.0),
                  seek_mu_ref: float = 0.0, untrusted_rel_std: float | None = None,
                  untrusted_margin: float = 1.25, untrusted_floor: float = 0.3,
-                 untrusted_slip_factor: float = 1.5) -> None:
+                 untrusted_slip_factor: float = 1.5,
+                 untrusted_min_speed_mps: float = 5.0) -> None:
         if probe_interval_s is not None and not (probe_interval_s > 0 and probe_duration_s > 0):
             raise InputError("probe_interval_s and probe_duration_s must be > 0, got "
                              f"{probe_interval_s}, {probe_duration_s}")
@@ -393,6 +394,7 @@ class FrictionAwareABS:
         self.untrusted_margin = float(untrusted_margin)
         self.untrusted_floor = float(untrusted_floor)
         self.untrusted_slip_factor = float(untrusted_slip_factor)
+        self.untrusted_min_speed_mps = float(untrusted_min_speed_mps)
         self._seek_T = self.seek_half_period_s
         self._diff = _Differentiator(self.re_m)
         self.reset()
@@ -510,7 +512,7 @@ class FrictionAwareABS:
             # assumed to give what the tires use now plus a margin (a ratchet that climbs
             # while the force still follows the slip), never less than the floor
             used = 0.0 if m.mu_used is None else float(m.mu_used)
-            if not self._contradicted:
+            if not self._contradicted and float(m.speed_mps) > self.untrusted_min_speed_mps:
                 # the assumed/held value stands until the wheels contradict it: a slip
                 # well beyond its target while the tires use much less than it
                 tgt0, _ = self.targets(mu, self.optimal_decel(mu))

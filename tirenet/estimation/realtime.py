@@ -127,6 +127,20 @@ class RealtimeEstimator:
         than ``mu*Fz``, so a fit below the measured forces is the model bent to noise or
         to a force bias (real data, issue 14: utilisation 2.18 at mu 0.075). Fits on
         fewer than three distinct slip values are never accepted (not identifiable).
+    change_points : int or None
+        Change detection (None, default: off, the estimator as before). With ``k`` here,
+        a valid estimate (held or just updated) is contradicted when the mean force
+        error of the latest ``k`` points under its fit (mu, C) exceeds
+        ``change_ratio*mu*Fz`` and 3 noise sigmas of the window over sqrt(k), either
+        sign (a friction drop leaves them below a held fit, or above a fit that bent its
+        stiffness to a window mixing both surfaces). The window is then trimmed to those
+        ``k`` points, the
+        estimate is flagged not valid (``mu_std`` inf, ``mu`` held until a new fit passes
+        the tests) and the fit restarts from the friction those points use.
+        :attr:`n_changes` counts the trims.
+    change_ratio : float
+        Tolerance of the mean force error, as a fraction of ``mu*Fz``, in (0, 1) (0.15:
+        ours, above the brush model's shape error on Magic Formula curves).
     line_intercept : bool
         Compare the brush fit with a straight line *with* an intercept (default)
         rather than the paper's line through the origin: measured forces have an
@@ -159,6 +173,8 @@ class RealtimeEstimator:
         max_iter: int = 10,
         line_intercept: bool = True,
         max_utilization: float = MAX_UTILIZATION,
+        change_points: int | None = None,
+        change_ratio: float = 0.15,
     ) -> None:
         if mode not in MODES:
             raise EstimationInputError(f"unknown mode {mode!r}; expected one of {MODES}")
@@ -193,6 +209,12 @@ class RealtimeEstimator:
             slip_threshold = check_real("slip_threshold", slip_threshold, lo=0.0,
                                         hi=1.0 if mode == "fx" else math.pi / 2)
         max_utilization = check_real("max_utilization", max_utilization, lo=1.0, hi=MU_MAX)
+        if change_points is not None:
+            change_points = check_int("change_points", change_points, lo=3, hi=window)
+        change_ratio = check_real("change_ratio", change_ratio, lo=0.0, hi=1.0, lo_open=True,
+                                  hi_open=True)
+        self.change_points = change_points
+        self.change_ratio = float(change_ratio)
         self.max_utilization = float(max_utilization)
         self.mode = mode
         self.window = int(window)
@@ -229,6 +251,7 @@ class RealtimeEstimator:
         """Forget all data; back to ``mu0``."""
         self._count = 0
         self._head = 0
+        self.n_changes = 0
         self._buf[:] = 1.0
         self._state[K.ST_J00:] = 0.0  # no curvature information left from before
         self._state[K.ST_P0] = math.log(self.mu0)
@@ -330,4 +353,40 @@ class RealtimeEstimator:
                 self._estimate = prev._replace(updated=False, nonlinearity=ratio, n_points=n)
         else:
             self._estimate = prev._replace(updated=False, nonlinearity=ratio, n_points=n)
+        if (self.change_points is not None and self._estimate.valid
+                and self._kind == K.KIND_FORCE and n >= self.change_points):
+            self._detect_change(self._estimate)
         return self._estimate
+
+    def _detect_change(self, held: Estimate) -> None:
+        """Change detection (see ``change_points``): trim the window when the latest
+        points contradict the held estimate."""
+        k = int(self.change_points)  # type: ignore[arg-type]
+        idx = (self._head - 1 - np.arange(k)) % self.window
+        s, y, fz = self._buf[0, idx], self._buf[1, idx], self._buf[2, idx]
+        mu, c = held.mu, held.stiffness
+        m = mu * fz
+        theta = c / (3.0 * m)
+        a = np.abs(s)
+        sl = a >= 1.0 / theta
+        u = np.where(sl, 1.0, 1.0 - (1.0 - theta * a) ** 3)     # brush |F|/(mu*Fz)
+        pred = m * u
+        used = np.abs(y) / fz
+        # the latest points' mean force error under the held fit, against mu*Fz and the
+        # window's noise: a friction drop (or rise) leaves them all on one side
+        bias = float(np.mean(np.abs(y) - pred))
+        noise = math.sqrt(max(float(self._state[K.ST_SSE]), 0.0) / max(self._count, 1))
+        tol = max(self.change_ratio * float(np.mean(m)), 3.0 * noise / math.sqrt(k))
+        if not abs(bias) > tol:
+            return
+        self.n_changes += 1
+        keep = idx[::-1]                       # oldest first
+        self._buf[:, :k] = self._buf[:, keep]
+        self._slip[:k] = self._slip[keep]
+        self._buf[:, k:] = 1.0
+        self._count, self._head = k, k % self.window
+        st = self._state
+        st[K.ST_J00:] = 0.0
+        lo, hi = self._lo_mu, self._hi_mu
+        st[K.ST_P0] = min(max(math.log(max(float(np.max(used)), 1e-9)), lo + 1e-6), hi - 1e-6)
+        self._estimate = held._replace(mu_std=math.inf, valid=False, updated=False, n_points=k)
