@@ -72,7 +72,8 @@ QUICK_SEEDS = 3
 ENV_DEFAULTS: dict[str, Any] = {"sensors": "car", "speed_signal": "observer", "max_time_s": 90.0,
                                 "estimator_change_points": 20}
 """ABS-v0 options of every case (``env_options`` overrides them): the car's sensors, the
-speed observer, the estimator's change detection on its latest 20 points (100 ms), and 90 s (a population plant on ice from 130 km/h at the bound needs about
+speed observer, the estimator's change detection on its latest 20 points (100 ms), and
+90 s (a population plant on ice from 130 km/h at the bound needs about
 45 s)."""
 PROBE: dict[str, Any] = {"probe_interval_s": 0.5, "probe_duration_s": 0.1}
 """Speed-reference probe of the friction-aware ABS when ``speed_signal="observer"``: rear

@@ -341,6 +341,29 @@ class FrictionAwareABS:
         defaults the probe never fires on dry or wet asphalt (due after 9-19 s at the
         start of the stop), and on snow and ice it fires more often as the car slows.
         0 makes the probe purely periodic.
+    peak_seeking : bool
+        Adapt the slip target to the tire actually driven (False, default: the nominal
+        tire's peak slip, as before). The target is multiplied by a learned factor
+        :attr:`slip_gain` (see :meth:`_seek`): a square dither of +/- ``seek_amplitude``
+        (0.1) on the target, half period ``seek_half_period_s`` (0.08 s) times
+        ``clip(seek_mu_ref/mu, 1, 4)`` (low friction: longer halves against the same force
+        noise), the measured force-slip elasticity between the halves drives
+        ``log(slip_gain)`` with ``seek_gain`` [-] towards the elasticity
+        ``seek_elasticity`` [-], bounded by ``seek_bounds`` [-]. Ours, chosen on tuning
+        seeds 0-7 at 100 km/h (BENCHMARKS.md, issue 14, ABS).
+    seek_half_period_s, seek_amplitude, seek_elasticity, seek_gain, seek_bounds, seek_mu_ref
+        See ``peak_seeking``.
+    untrusted_rel_std : float or None
+        Fallback for an estimate that is not valid or has ``mu_std > untrusted_rel_std*mu``
+        (None, default: the friction given is always used). Such a value is used only
+        until the wheels contradict it (speed signal above ``untrusted_min_speed_mps``
+        [m/s], an axle's slip beyond ``untrusted_slip_factor`` times the target of that
+        value while the tires use less than 0.7 of it, ``Measurements.mu_used``); from
+        then on the friction is ``max(untrusted_floor, untrusted_margin*mu_used)``
+        (a ratchet that climbs while the force follows the slip) until a trusted
+        estimate arrives.
+    untrusted_margin, untrusted_floor, untrusted_slip_factor, untrusted_min_speed_mps
+        See ``untrusted_rel_std`` (the bench: 1.5, 0.3, 1.0, 5 m/s).
     """
 
     def __init__(self, vehicle: VehicleParams | None = None, *, re_m: float,
@@ -516,8 +539,8 @@ class FrictionAwareABS:
                 # the assumed/held value stands until the wheels contradict it: a slip
                 # well beyond its target while the tires use much less than it
                 tgt0, _ = self.targets(mu, self.optimal_decel(mu))
-                self._contradicted = bool(np.any(np.abs(_slip(m, self.re_m)) > self.untrusted_slip_factor * np.abs(tgt0))
-                                          and used < 0.7 * mu)
+                beyond = np.abs(_slip(m, self.re_m)) > self.untrusted_slip_factor * np.abs(tgt0)
+                self._contradicted = bool(np.any(beyond) and used < 0.7 * mu)
             if self._contradicted:
                 mu = min(mu, max(self.untrusted_floor, self.untrusted_margin * used))
         target, p_ff = self.targets(mu, self.optimal_decel(mu))

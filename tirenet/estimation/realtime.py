@@ -130,7 +130,9 @@ class RealtimeEstimator:
     change_points : int or None
         Change detection (None, default: off, the estimator as before). With ``k`` here,
         a valid estimate (held or just updated) is contradicted when the mean force
-        error of the latest ``k`` points under its fit (mu, C) exceeds
+        error of the latest ``k`` points under the brush model with its mu and the
+        stiffness C of the first valid fit since the last reset or trim (a later fit on a
+        window mixing two surfaces bends C) exceeds
         ``change_ratio*mu*Fz`` and 3 noise sigmas of the window over sqrt(k), either
         sign (a friction drop leaves them below a held fit, or above a fit that bent its
         stiffness to a window mixing both surfaces). The window is then trimmed to those
@@ -252,6 +254,7 @@ class RealtimeEstimator:
         self._count = 0
         self._head = 0
         self.n_changes = 0
+        self._c_ref: float | None = None
         self._buf[:] = 1.0
         self._state[K.ST_J00:] = 0.0  # no curvature information left from before
         self._state[K.ST_P0] = math.log(self.mu0)
@@ -349,6 +352,8 @@ class RealtimeEstimator:
                 util = math.nan
             if math.isfinite(mu_std):
                 self._estimate = Estimate(mu, mu_std, True, True, c, ratio, n, util)
+                if not prev.valid:
+                    self._c_ref = c         # stiffness of the first valid fit (change detection)
             else:
                 self._estimate = prev._replace(updated=False, nonlinearity=ratio, n_points=n)
         else:
@@ -364,7 +369,8 @@ class RealtimeEstimator:
         k = int(self.change_points)  # type: ignore[arg-type]
         idx = (self._head - 1 - np.arange(k)) % self.window
         s, y, fz = self._buf[0, idx], self._buf[1, idx], self._buf[2, idx]
-        mu, c = held.mu, held.stiffness
+        mu = held.mu
+        c = held.stiffness if self._c_ref is None else self._c_ref
         m = mu * fz
         theta = c / (3.0 * m)
         a = np.abs(s)
@@ -389,4 +395,5 @@ class RealtimeEstimator:
         st[K.ST_J00:] = 0.0
         lo, hi = self._lo_mu, self._hi_mu
         st[K.ST_P0] = min(max(math.log(max(float(np.max(used)), 1e-9)), lo + 1e-6), hi - 1e-6)
+        self._c_ref = None
         self._estimate = held._replace(mu_std=math.inf, valid=False, updated=False, n_points=k)
