@@ -77,8 +77,9 @@ def test_controllers_use_measurements_only():
     env.reset(seed=0)
     m = env.measurements()
     assert set(vars(m)) == {"time_s", "wheel_speed_radps", "speed_mps", "accel_mps2", "pressure_pa", "mu",
-                            "wheel_speed_time_s", "mu_valid", "mu_std"}
+                            "wheel_speed_time_s", "mu_valid", "mu_std", "mu_used"}
     assert m.wheel_speed_time_s is None and m.mu_valid is False and m.mu_std == float("inf")
+    assert m.mu_used == 0.0     # the friction the tires use, from the wheels' moment balance
     for c in (FrictionAwareABS(env.params, re_m=env.re_m), BoschABS(env.params, re_m=env.re_m)):
         p = c.act(m)
         assert p.shape == (2,) and np.all((p >= 0) & (p <= env.p_max))

@@ -16,7 +16,9 @@ signal, wheel accelerations from successive wheel-speed samples.
   the estimated friction (a lookup, :class:`PeakMap`), tracked by a PI controller on the
   brake pressure, with feed-forward of the pressure that holds the peak force
   (brake pre-conditioning: the first command is already the pressure of the estimated
-  optimal deceleration).
+  optimal deceleration). Options (issue 14, used by the ABS bench): peak seeking on the
+  measured force-slip points (the slip target adapts to the tire driven) and a fallback
+  for an estimate that is not valid or too uncertain.
 """
 
 from __future__ import annotations
