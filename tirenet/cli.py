@@ -439,7 +439,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "and jump-mu roads at 100 km/h, on the 20 report seeds, each seed driving its "
                          "own population plant with the car's sensors and the speed observer; "
                          "stopping distance as a ratio to the bound of the plant driven (median, "
-                         "worst, 90 %% interval).")
+                         "worst, 90 % interval).")
     ea.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "wet_asphalt", "gravel",
                                                       "packed_snow", "ice"], help="uniform roads")
     ea.add_argument("--speeds", nargs="+", type=finite_float(), metavar="KMH",
