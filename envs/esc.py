@@ -10,8 +10,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from tirenet.control.esc import ESCMeasurements, ReferenceModel
+from tirenet.control.esc import ESCMeasurements, nominal_reference, nominal_rolling_radius
 from tirenet.friction_info import FRICTION_MODES
+from tirenet.truth import Truth, scoring
 from tirenet.tire.surfaces import SURFACES, get_surface
 from tirenet.vehicle.driver import (BodyFootprint, CourseMonitor, DriverParams, ISO3888Course,
                                     PreviewDriver)
@@ -21,6 +22,8 @@ from tirenet.vehicle.protocols import (A_TARGET_G, A_UTILISATION, LAT_DISP_FROM_
                                        SWD_DWELL_S, SWD_FREQ_HZ, TAIL_S, YRR_1_0_MAX, YRR_1_75_MAX,
                                        SteeringAmplitude, find_steering_amplitude,
                                        fmvss126_criteria, sine_with_dwell_angle)
+from tirenet.vehicle.plants import NOMINAL_TIRE, Plant, draw_plant
+from tirenet.vehicle.sensors import RAV4_STEERING_LSB_RAD, IMUSpec, quantise
 from tirenet.vehicle.two_track import PlanarParams, TwoTrackVehicle
 
 from envs._config import check_number
@@ -43,6 +46,7 @@ __all__ = [
 ]
 
 MANOEUVRES = ("sine_with_dwell", "iso3888_2")
+SENSOR_MODELS = ("ideal", "production")
 
 
 # ISO 3888-2 lane change (ours: run-up, limits)
@@ -237,6 +241,8 @@ class ESCEnv(gym.Env):
             "driver": None,
             "cone_penalty": 10.0,
             "first_lobe": "left",
+            "plant": None,
+            "sensors": "ideal",
         }
 
     MANOEUVRE: str | None = None
@@ -315,31 +321,48 @@ class ESCEnv(gym.Env):
         check_number("ESCEnv", "steering_amplitude_deg", cfg["steering_amplitude_deg"], lo=0.0,
                      lo_open=True, hi=720.0, none_ok=True)
 
+        plant = cfg["plant"]
+        if not (plant is None or plant == "population" or isinstance(plant, Plant)):
+            raise ConfigError(f"plant must be None, 'population' or a tirenet.vehicle.plants.Plant, "
+                              f"got {plant!r}")
+        if cfg["sensors"] not in SENSOR_MODELS:
+            raise ConfigError(f"sensors must be one of {SENSOR_MODELS}, got {cfg['sensors']!r}")
+
         self.surface = get_surface(cfg["surface"])
-        self.vehicle = TwoTrackVehicle(cfg["vehicle"], self.surface, cfg["tir_path"],
-                                       dt=cfg["physics_dt"])  # validates physics_dt
-        self.params = self.vehicle.params
+        # the car's own description (what its ESC and estimators are calibrated with): the
+        # nominal car and tire, never the simulated plant (design.md, "Truth, plants and seeds")
+        self.params = cfg["vehicle"] if cfg["vehicle"] is not None else PlanarParams()
+        self.nominal_tir_path = str(cfg["tir_path"]) if cfg["tir_path"] is not None else NOMINAL_TIRE
+        self.reference = nominal_reference(self.params, self.nominal_tir_path)
+        self.nominal_rolling_radius_m = nominal_rolling_radius(self.params, self.nominal_tir_path)
+        cf, cr = self.reference.c_front_npr, self.reference.c_rear_npr
         self.dt_control = cfg["substeps"] * cfg["physics_dt"]
         self.v0 = cfg["speed_kmh"] / 3.6
         self.afs_max_rad = math.radians(cfg["afs_max_deg"])
-        cf, cr = self.vehicle.axle_cornering_stiffness_npr()
+        self.truth = Truth("ESCEnv")
+        self._production = cfg["sensors"] == "production"
+        # the first plant: the exact model (None), the fixed one, or (population) the exact
+        # model until the first reset draws one; validates physics_dt
+        self._set_plant(plant if isinstance(plant, Plant) else None)
         self._setup_manoeuvre(cf, cr)
-        self.p_max = self.vehicle.p_max_pa
-        self.reference = ReferenceModel(self.params, cf, cr)
+        self.p_max = self._sim.p_max_pa
         fz_mean = self.params.vehicle.mass_kg * G_MPS2 / 4.0
-        self.mu_true = float(self.vehicle.tire.peak_friction(
-            fz_mean, direction="y", mu_scale=self.surface.mf_mu_scale))
-        self.mu_info = self.mu_true if cfg["friction_info"] == "oracle" else float(cfg["assumed_mu"])
         self._vse: VehicleStateEstimator | None = None
         if cfg["friction_info"] == "estimated":
             from tirenet.estimation.observers import ObserverParams
             from tirenet.estimation.vehicle_state import VehicleStateEstimator
 
             self._vse = VehicleStateEstimator(
-                ObserverParams(self.params, self.vehicle.tir_path, self.vehicle.rolling_radius_m),
+                ObserverParams(self.params, self.nominal_tir_path, self.nominal_rolling_radius_m),
                 dt=self.dt_control)
-            # the estimator's friction is a scale on the tire file's own: mu = scale * mu_y(file)
-            self._mu_y_file = float(self.vehicle.tire.peak_friction(fz_mean, direction="y"))
+            # the estimator's friction is a scale on the nominal tire file's own:
+            # mu = scale * mu_y(nominal file) at the nominal mean load
+            from tirenet.tire.tables import load_tire
+            self._mu_y_file = float(load_tire(self.nominal_tir_path).peak_friction(fz_mean,
+                                                                                   direction="y"))
+        self.mu_info = float(cfg["assumed_mu"])
+        if cfg["friction_info"] == "oracle":
+            self.mu_info = self._mu_oracle
         self._mode_onehot = np.zeros(3)
         self._mode_onehot[FRICTION_MODES.index(cfg["friction_info"])] = 1.0
 
@@ -358,6 +381,38 @@ class ESCEnv(gym.Env):
         self._done = True
 
     # ------------------------------------------------------------------------------------
+    @property
+    def vehicle(self) -> TwoTrackVehicle:
+        """The simulated car (truth: its ``params``, tire and state are the plant's); readable
+        inside :func:`tirenet.truth.scoring` only."""
+        return cast(TwoTrackVehicle, self.truth.vehicle)
+
+    @property
+    def mu_true(self) -> float:
+        """The plant's lateral peak friction on the surface at its static mean load [-]
+        (truth; inside :func:`tirenet.truth.scoring` only)."""
+        return float(self.truth.mu_peak)
+
+    def _set_plant(self, plant: Plant | None) -> None:
+        """Build the simulator of ``plant`` (None: the exact model) and its truth record."""
+        cfg = self.config
+        if plant is None:
+            sim = TwoTrackVehicle(cfg["vehicle"], self.surface, cfg["tir_path"], dt=cfg["physics_dt"])
+        else:
+            # the plant perturbs the nominal car and brings its own tire
+            sim = TwoTrackVehicle(cfg["vehicle"], self.surface, None, dt=cfg["physics_dt"], plant=plant)
+        self._sim = sim
+        self._plant = plant
+        fz_mean = sim.params.vehicle.mass_kg * G_MPS2 / 4.0
+        mu = float(sim.tire.peak_friction(fz_mean, direction="y", mu_scale=self.surface.mf_mu_scale))
+        # the oracle is told the truth by definition (friction_info="oracle" only)
+        self._mu_oracle = mu
+        self.truth.update(vehicle=sim, plant=sim.plant, params=sim.params, mu_peak=mu,
+                          rolling_radius_m=sim.rolling_radius_m, tir_path=sim.tir_path)
+
+    def _plant_changed(self) -> None:
+        """Plant-dependent parts of the manoeuvre after a new plant (subclasses)."""
+
     def _setup_manoeuvre(self, cf: float, cr: float) -> None:
         """Manoeuvre set-up (subclasses): amplitudes or course, ``n_steps``, ``_sw_bound``."""
         raise NotImplementedError
@@ -376,16 +431,24 @@ class ESCEnv(gym.Env):
         period's tooth edges).
         """
         c = self.config
-        v = self.vehicle
+        v = self._sim
         rng = self.np_random
         if self._vse is not None:
             return self._estimated_measurements()
+        r = v.yaw_rate_radps + c["yaw_rate_noise_radps"] * rng.standard_normal()
+        ay = v.ay_mps2 + c["accel_noise_mps2"] * rng.standard_normal()
+        sw = self._steer(v.t_s)
+        if self._production:
+            r = float(quantise(r, IMUSpec.production_can().yaw_rate_lsb_radps))
+            ay = float(quantise(ay, IMUSpec.production_can().accel_lsb_mps2))
+            sw = float(quantise(sw, RAV4_STEERING_LSB_RAD))
         return ESCMeasurements(
-            yaw_rate_radps=v.yaw_rate_radps + c["yaw_rate_noise_radps"] * rng.standard_normal(),
-            ay_mps2=v.ay_mps2 + c["accel_noise_mps2"] * rng.standard_normal(),
-            steering_wheel_rad=self._steer(v.t_s),
+            yaw_rate_radps=r,
+            ay_mps2=ay,
+            steering_wheel_rad=sw,
             speed_mps=max(0.0, v.vx_mps + c["speed_noise_mps"] * rng.standard_normal()),
-            wheel_speeds_mps=v.omega_radps * v.rolling_radius_m,
+            # the car scales its wheel speeds with its nominal rolling radius
+            wheel_speeds_mps=v.omega_radps * self.nominal_rolling_radius_m,
             pressures_pa=v.pressure_pa.copy(),
             mu=self.mu_info,
         )
@@ -393,7 +456,7 @@ class ESCEnv(gym.Env):
     def _estimated_measurements(self) -> ESCMeasurements:
         from tirenet.estimation.vehicle_state import SensorFrame
 
-        v = self.vehicle
+        v = self._sim
         roll, pitch, rr, pr = self._body.step(v.ax_mps2, v.ay_mps2, self.dt_control)
         imu = self._imu.measure(ax_kin=v.ax_mps2, ay_kin=v.ay_mps2, yaw_rate=v.yaw_rate_radps,
                                 pitch_rad=pitch, roll_rad=roll, roll_rate=rr, pitch_rate=pr)
@@ -407,7 +470,7 @@ class ESCEnv(gym.Env):
             ay_mps2=float(frame.accel_mps2[1]),
             steering_wheel_rad=float(frame.steering_wheel_rad),
             speed_mps=float(e.speed_mps),
-            wheel_speeds_mps=frame.wheel_speed_radps * v.rolling_radius_m,
+            wheel_speeds_mps=frame.wheel_speed_radps * self.nominal_rolling_radius_m,
             pressures_pa=frame.pressure_pa,
             mu=self.mu_info,
         )
@@ -424,6 +487,7 @@ class ESCEnv(gym.Env):
         return self._k / self.n_steps
 
     def _info(self, afs: float = 0.0) -> dict[str, Any]:
+        """The step's ``info`` (scoring: reads the truth; call inside :func:`scoring`)."""
         v = self.vehicle
         out = {
             "time_s": v.t_s, "steering_wheel_rad": self._steer(v.t_s), "afs_rad": afs,
@@ -435,6 +499,8 @@ class ESCEnv(gym.Env):
         return out
 
     def _r_ref(self) -> float:
+        """Reward reference yaw rate: the nominal reference model at the true friction
+        (scoring; inside :func:`scoring`)."""
         v = self.vehicle
         return self.reference.yaw_rate(self._steer(v.t_s) / self.params.steering_ratio,
                                        v.vx_mps, self.mu_true)
@@ -444,15 +510,21 @@ class ESCEnv(gym.Env):
         if options:
             raise ConfigError(f"ESCEnv.reset takes no options (set them in the constructor), "
                              f"got {options}")
-        self.vehicle.reset(self.v0)
+        if self.config["plant"] == "population":
+            # a plant of the population per episode, drawn from np_random
+            self._set_plant(draw_plant(self.np_random, label="population"))
+            self._plant_changed()
+            if self.config["friction_info"] == "oracle":
+                self.mu_info = self._mu_oracle
+        self._sim.reset(self.v0)
         if self._vse is not None:
             from tirenet.vehicle.sensors import (IMU, BodyAttitudeModel, PressureSensors,
                                                  SteeringSensor, WheelSpeedSensors)
 
             rng = self.np_random
-            self._imu = IMU(rng=rng)
+            self._imu = IMU(IMUSpec.production_can() if self._production else None, rng=rng)
             self._wss = WheelSpeedSensors(4, rng=rng)
-            self._wss.reset(self.vehicle.omega_radps)
+            self._wss.reset(self._sim.omega_radps)
             self._press = PressureSensors(rng=rng)
             self._steer_sensor = SteeringSensor(rng=rng)
             self._body = BodyAttitudeModel()
@@ -463,7 +535,9 @@ class ESCEnv(gym.Env):
                        "y_m": [0.0]}
         self._reset_manoeuvre()
         self._meas = self.measurements()
-        return self._obs(), self._info()
+        with scoring():
+            info = self._info()
+        return self._obs(), info
 
     def _reset_manoeuvre(self) -> None:
         """Manoeuvre state at reset (subclasses; after the vehicle and the sensors)."""
@@ -477,32 +551,35 @@ class ESCEnv(gym.Env):
         a = np.clip(a, -1.0, 1.0)
         afs = float(a[0]) * self.afs_max_rad
         p_cmd = (a[1:] + 1.0) / 2.0 * self.p_max
-        v = self.vehicle
         sub = self.config["substeps"]
         self._substeps(afs, p_cmd, sub)
         self._k += 1
         tr = self._trace
-        tr["t_s"].append(v.t_s)
-        tr["yaw_rate_radps"].append(v.yaw_rate_radps)
-        tr["steering_wheel_rad"].append(self._steer(v.t_s))
-        tr["y_m"].append(v.y_m)
         c = self.config
-        mu = self.mu_true
-        e_r = v.yaw_rate_radps - self._r_ref()
-        beta_max = self.reference.sideslip_bound(mu)
-        reward = (-(e_r / 0.1) ** 2
-                  - c["sideslip_weight"] * max(0.0, abs(v.beta_rad) / beta_max - 1.0) ** 2
-                  - c["effort_weight"] * ((afs / self.afs_max_rad) ** 2
-                                          + float(np.mean((p_cmd / self.p_max) ** 2))))
-        spun = abs(v.beta_rad) > BETA_LIMIT_RAD or abs(v.yaw_rate_radps) > YAW_RATE_LIMIT_RADPS
-        reward, terminated = self._manoeuvre_step(reward, bool(spun))
+        with scoring():
+            # reward, termination, trace and info are scoring: they read the truth
+            v = self.vehicle
+            tr["t_s"].append(v.t_s)
+            tr["yaw_rate_radps"].append(v.yaw_rate_radps)
+            tr["steering_wheel_rad"].append(self._steer(v.t_s))
+            tr["y_m"].append(v.y_m)
+            mu = self.mu_true
+            e_r = v.yaw_rate_radps - self._r_ref()
+            beta_max = self.reference.sideslip_bound(mu)
+            reward = (-(e_r / 0.1) ** 2
+                      - c["sideslip_weight"] * max(0.0, abs(v.beta_rad) / beta_max - 1.0) ** 2
+                      - c["effort_weight"] * ((afs / self.afs_max_rad) ** 2
+                                              + float(np.mean((p_cmd / self.p_max) ** 2))))
+            spun = abs(v.beta_rad) > BETA_LIMIT_RAD or abs(v.yaw_rate_radps) > YAW_RATE_LIMIT_RADPS
+            reward, terminated = self._manoeuvre_step(reward, bool(spun))
         truncated = bool(not terminated and self._k >= self.n_steps)
         self._meas = self.measurements()
-        info = self._info(afs)
-        if terminated or truncated:
-            self._done = True
-            self._manoeuvre_result(info, bool(spun), truncated)
-            info["trace"] = {k: list(map(float, x)) for k, x in tr.items()}
+        with scoring():
+            info = self._info(afs)
+            if terminated or truncated:
+                self._done = True
+                self._manoeuvre_result(info, bool(spun), truncated)
+                info["trace"] = {k: list(map(float, x)) for k, x in tr.items()}
         return self._obs(), float(reward), terminated, truncated, info
 
     def _substeps(self, afs: float, p_cmd: np.ndarray, sub: int) -> None:
@@ -539,7 +616,8 @@ class ESCEnv(gym.Env):
             _, rew, te, tr, info = self.step(a)
             done = te or tr
             beta_max = max(beta_max, abs(info["beta_rad"]))
-            err2 += (self.vehicle.yaw_rate_radps - info["r_ref_radps"]) ** 2
+            with scoring():
+                err2 += (self.vehicle.yaw_rate_radps - info["r_ref_radps"]) ** 2
             n += 1
             ret += rew
         info["max_abs_beta_rad"] = beta_max
@@ -559,11 +637,25 @@ class SineWithDwellEnv(ESCEnv):
     MANOEUVRE = "sine_with_dwell"
 
     def _setup_manoeuvre(self, cf: float, cr: float) -> None:
+        self._plant_changed()
+        self.t_cos = STEER_START_S + 1.0 / SWD_FREQ_HZ + SWD_DWELL_S
+        self.n_steps = int(round((self.t_cos + TAIL_S) / self.dt_control))
+        # the observation bound: twice the amplitude of the car at construction (with
+        # plant="population" the exact model's; the plants' A stay well inside it)
+        self._sw_bound = 2.0 * cast(float, self.amplitude_rad)
+
+    def _plant_changed(self) -> None:
+        """A of the car driven (FMVSS 126 S7.6, a test-protocol step run on the vehicle
+        under test: :func:`find_steering_amplitude` with the plant), and the amplitude."""
         cfg = self.config
         af = cfg["amplitude_factor"]
         if cfg["steering_amplitude_deg"] is None:
-            sa = find_steering_amplitude(cfg["surface"], cfg["vehicle"], cfg["tir_path"],
-                                         float(cfg["speed_kmh"]))
+            if self._plant is None:
+                sa = find_steering_amplitude(cfg["surface"], cfg["vehicle"], cfg["tir_path"],
+                                             float(cfg["speed_kmh"]))
+            else:
+                sa = find_steering_amplitude(cfg["surface"], cfg["vehicle"], None,
+                                             float(cfg["speed_kmh"]), plant=self._plant)
             self.a_deg, self.a_target_g = sa.a_deg, sa.target_g
         else:
             self.a_deg, self.a_target_g = float(cfg["steering_amplitude_deg"]), float("nan")
@@ -572,9 +664,6 @@ class SineWithDwellEnv(ESCEnv):
             raise ConfigError(f"steering amplitude {self.amplitude_deg:.0f} deg (factor {af} x "
                              f"A {self.a_deg:.1f} deg) exceeds FMVSS 126's 270 deg")
         self.amplitude_rad = math.radians(self.amplitude_deg)
-        self.t_cos = STEER_START_S + 1.0 / SWD_FREQ_HZ + SWD_DWELL_S
-        self.n_steps = int(round((self.t_cos + TAIL_S) / self.dt_control))
-        self._sw_bound = 2.0 * self.amplitude_rad
 
     def _steer(self, t: float) -> float:
         """The FMVSS 126 profile at time ``t`` [rad of steering wheel]."""
@@ -583,10 +672,13 @@ class SineWithDwellEnv(ESCEnv):
 
     def _substeps(self, afs: float, p_cmd: np.ndarray, sub: int) -> None:
         # the robot's angle is updated every physics step (smooth robot steering)
-        v = self.vehicle
+        v = self._sim
+        ratio = self.params.steering_ratio
         for _ in range(sub):
-            delta = self._steer(v.t_s) / self.params.steering_ratio + afs
-            v.step(delta, p_cmd, 1)
+            delta = float(self._steer(v.t_s) / ratio + afs)
+            if not abs(delta) < 0.6:      # TwoTrackVehicle.step's check (p_cmd checked in step)
+                v.step(delta, p_cmd, 1)   # raises
+            v._step_checked(delta, p_cmd, 1)
             if self._vse is not None:
                 self._wss.advance(v.omega_radps, v.dt)
 
@@ -624,9 +716,9 @@ class LaneChangeEnv(ESCEnv):
         self.footprint = cfg["footprint"] if cfg["footprint"] is not None else BodyFootprint()
         self.course = ISO3888Course(self.footprint.width_m)
         # the driver acts every DRIVER_DT_S (or every physics step if that is longer)
-        self._n_driver = max(1, int(round(DRIVER_DT_S / self.vehicle.dt)))
+        self._n_driver = max(1, int(round(DRIVER_DT_S / self._sim.dt)))
         self.driver = PreviewDriver(self.course, self.params, cf, cr, cfg["driver"],
-                                    dt=self._n_driver * self.vehicle.dt)
+                                    dt=self._n_driver * self._sim.dt)
         self.monitor = CourseMonitor(self.course, self.footprint, self.params,
                                      lane_use=self.driver.cfg.lane_use)
         front, rear = self.footprint.front_rear_m(self.params)   # validates the length
@@ -641,7 +733,7 @@ class LaneChangeEnv(ESCEnv):
 
     def _x_course(self) -> float:
         """CG position along the ISO 3888-2 course (from the entry gate) [m]."""
-        return self.vehicle.x_m + self._x0
+        return self._sim.x_m + self._x0
 
     def _steer(self, t: float) -> float:
         """The lane-change driver's current angle [rad] (``t`` unused)."""
@@ -670,7 +762,7 @@ class LaneChangeEnv(ESCEnv):
         """ISO 3888-2 physics steps: the preview driver steers every step; the speed is held
         (ideal cruise on the front wheels) until the front bumper reaches the entry gate,
         then the car coasts (accelerator released, as the standard prescribes)."""
-        v = self.vehicle
+        v = self._sim
         zero = np.zeros(4)
         front = self.monitor.front_m
         done = 0

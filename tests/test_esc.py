@@ -83,7 +83,7 @@ def test_esc_reduces_yaw_rate_ratio_on_dry():
     for c in ("none", "aware"):
         env = ESCEnv(amplitude_factor=6.5, friction_info="oracle")
         ctl = make_controller(c, env.reference, p_max_pa=env.p_max,
-                              rolling_radius_m=env.vehicle.rolling_radius_m)
+                              rolling_radius_m=env.nominal_rolling_radius_m)
         res[c] = run_esc_episode(env, ctl)["fmvss126"]
     assert res["none"]["yrr_1_0"] > res["aware"]["yrr_1_0"]
 
@@ -95,7 +95,7 @@ def test_right_first_lobe_mirrors_the_manoeuvre():
         env = ESCEnv(amplitude_factor=4.0, first_lobe=lobe, yaw_rate_noise_radps=0.0,
                      accel_noise_mps2=0.0, speed_noise_mps=0.0)
         ctl = make_controller("none", env.reference, p_max_pa=env.p_max,
-                              rolling_radius_m=env.vehicle.rolling_radius_m)
+                              rolling_radius_m=env.nominal_rolling_radius_m)
         out[lobe] = run_esc_episode(env, ctl)
     tl, tr = out["left"]["trace"], out["right"]["trace"]
     assert max(tl["steering_wheel_rad"]) > 0 and tl["steering_wheel_rad"][60] > 0 > tr["steering_wheel_rad"][60]
@@ -113,14 +113,14 @@ def test_esc_eval_runs_both_directions_and_summarises_them():
     from tirenet.bench.esc_eval import format_esc, run_esc_eval
 
     res = run_esc_eval(surfaces=("dry_asphalt",), controllers=("aware",), amplitude_factors=(2.0,),
-                       keep_traces=False)
+                       seeds=(1000,), keep_traces=False)
     cases = res["cases"]
     assert [c["first_lobe"] for c in cases] == ["left", "right"]
-    v = res["summary"]["dry_asphalt"]["aware"]
+    v = res["summary"]["dry_asphalt"]["aware"]["per_seed"]["1000"]
     assert v["n"] == 2 and set(v["passed_by_lobe"]) == {"left", "right"}
     assert v["passed_all"] == all(c["passed"] for c in cases)
     assert v["min_yrr_1_0"] == min(c["yrr_1_0"] for c in cases)
-    assert "| right |" in format_esc(res)
+    assert "| dry_asphalt | aware |" in format_esc(res)
     with pytest.raises(ValueError, match="first_lobes"):
         run_esc_eval(first_lobes=("up",))
 

@@ -134,7 +134,7 @@ def test_learned_esc_is_deterministic_and_evaluates(ckpt, tmp_path):
                   ctl.policy.stats)
     np.testing.assert_array_equal(model.predict(z, deterministic=True)[0], model.predict(z, deterministic=True)[0])
     res = run_esc_policy_eval([folder], surfaces=("dry_asphalt",), controllers=("aware",),
-                              amplitude_factors=(2.0,))
+                              amplitude_factors=(2.0,), seeds=(1000,))
     assert set(res["summary"]["dry_asphalt"]) == {"aware", "learned_aware@tiny_esc"}
     text = format_esc_policy(res)
     assert "learned_aware@tiny_esc" in text and "| dry_asphalt |" in text

@@ -19,7 +19,7 @@ def _run(surface, speed_kmh, controller="none", seed=0, **kw):
     env = ESCEnv(surface=surface, manoeuvre="iso3888_2", speed_kmh=speed_kmh,
                  friction_info=mode, **kw)
     ctl = make_controller(controller, env.reference, p_max_pa=env.p_max,
-                          rolling_radius_m=env.vehicle.rolling_radius_m)
+                          rolling_radius_m=env.nominal_rolling_radius_m)
     return run_esc_episode(env, ctl, seed=seed)
 
 
@@ -179,9 +179,10 @@ def test_bad_course_driver_and_bench_options(make):
 
 def test_lane_change_bench_small_sweep():
     res = run_lane_change(surfaces=("dry_asphalt",), controllers=("none",),
-                          speeds_kmh=[40.0, 70.0])
-    s = res["summary"]["dry_asphalt"]["none"]
+                          speeds_kmh=[40.0, 70.0], plants="exact", seeds=(1000,))
+    s = res["summary"]["dry_asphalt"]["none"]["per_seed"]["1000"]
     assert s["max_pass_kmh"] == 40.0 and s["clean_up_to_kmh"] == 40.0 and s["n_runs"] == 2
+    assert res["summary"]["dry_asphalt"]["none"]["max_pass"]["median"] == 40.0
     assert res["traces"]["dry_asphalt"]["speed_kmh"] == 70.0    # the first failing speed
     md = format_lane_change(res)
-    assert "| dry_asphalt | none | 40 km/h |" in md
+    assert "| dry_asphalt | none | 40 [40, 40] (worst 40, n=1) |" in md and "exact model" in md

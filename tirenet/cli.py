@@ -15,6 +15,7 @@ from tirenet.checkpoint import DEFAULT_SURFACE_CNN as DEFAULT_CNN  # noqa: E402
 from tirenet.bench.results import write_json  # noqa: E402
 from tirenet.clikit import (USER_ERRORS, ArgumentParser, finite_float,  # noqa: E402
                             float_in_range, int_at_least, report_error, run_parsed, surface_name)
+from tirenet.errors import InputError  # noqa: E402
 from tirenet.friction_info import FRICTION_MODES  # noqa: E402
 
 
@@ -118,9 +119,34 @@ def _cmd_eval_abs(args: argparse.Namespace) -> int:
     return _emit(res, format_abs(res), args.out, "abs.json", plot_abs)
 
 
+def _esc_seeds(args: argparse.Namespace) -> tuple[int, ...]:
+    """``--seeds`` / ``--seed`` / ``--quick`` of ``eval esc`` (default the 20 report seeds)."""
+    from tirenet.bench.esc_eval import QUICK_SEEDS
+    from tirenet.seeds import REPORT_SEEDS
+
+    if args.seed is not None and args.seeds:
+        raise InputError("give --seeds or --seed, not both")
+    if args.seed is not None:
+        return (args.seed,)
+    if args.seeds:
+        return tuple(args.seeds)
+    return QUICK_SEEDS if args.quick else REPORT_SEEDS
+
+
+def _esc_amplitudes(args: argparse.Namespace) -> tuple[float, ...]:
+    """FMVSS 126 amplitude factors: 1.5A..6.5A, or 1.5A, 4A, 6.5A with ``--quick``."""
+    from tirenet.bench.esc_eval import AMPLITUDE_FACTORS
+
+    return (1.5, 4.0, 6.5) if args.quick else AMPLITUDE_FACTORS
+
+
 def _cmd_eval_esc(args: argparse.Namespace) -> int:
     from tirenet.bench.esc_eval import format_esc, plot_esc, run_esc_eval
 
+    try:
+        seeds = _esc_seeds(args)
+    except InputError as exc:
+        return report_error(str(exc))
     if args.learned_aware and args.manoeuvre != "sine_with_dwell":
         return report_error("--learned-aware runs the sine with dwell only (no --manoeuvre iso3888_2)")
     if args.learned_aware:
@@ -128,7 +154,9 @@ def _cmd_eval_esc(args: argparse.Namespace) -> int:
 
         res = run_esc_policy_eval(args.learned_aware, surfaces=tuple(args.surfaces),
                                   controllers=tuple(args.controllers or ["aware"]),
-                                  first_lobes=tuple(args.first_lobe), seed=args.seed)
+                                  first_lobes=tuple(args.first_lobe), seeds=seeds,
+                                  plants=args.plants, sensors=args.sensors,
+                                  amplitude_factors=_esc_amplitudes(args))
         return _emit(res, format_esc_policy(res), args.out, "esc_policies.json", plot_esc_policy)
     if args.manoeuvre == "iso3888_2":
         from tirenet.bench.lane_change import format_lane_change, plot_lane_change, run_lane_change
@@ -136,14 +164,16 @@ def _cmd_eval_esc(args: argparse.Namespace) -> int:
         res = run_lane_change(surfaces=tuple(args.surfaces),
                               controllers=tuple(args.controllers or ["none", "unaware", "aware",
                                                                      "aware_estimated"]),
-                              speeds_kmh=tuple(args.speeds) if args.speeds else None,
-                              seed=args.seed)
+                              speeds_kmh=(tuple(args.speeds) if args.speeds else
+                                          ((50.0,) if args.quick else None)),
+                              seeds=seeds, plants=args.plants, sensors=args.sensors)
         return _emit(res, format_lane_change(res), args.out, "esc_iso3888_2.json", plot_lane_change)
     if args.speeds:
         return report_error("--speeds applies to --manoeuvre iso3888_2 only")
     res = run_esc_eval(surfaces=tuple(args.surfaces),
                        controllers=tuple(args.controllers or ["none", "unaware", "aware", "aware_estimated"]),
-                       first_lobes=tuple(args.first_lobe), seed=args.seed)
+                       first_lobes=tuple(args.first_lobe), seeds=seeds, plants=args.plants,
+                       sensors=args.sensors, jobs=args.jobs, amplitude_factors=_esc_amplitudes(args))
     return _emit(res, format_esc(res), args.out, "esc.json", plot_esc)
 
 
@@ -391,7 +421,22 @@ def build_parser() -> argparse.ArgumentParser:
     ee.add_argument("--first-lobe", nargs="+", choices=("left", "right"), default=["left", "right"],
                     help="sine with dwell: direction(s) of the first steering lobe (default both, as "
                     "FMVSS 126 S7.9; a controller passes only if it passes every direction run)")
-    ee.add_argument("--seed", type=_SEED, default=0)
+    ee.add_argument("--seeds", type=_SEED, nargs="+", metavar="SEED",
+                    help="plant and sensor-noise seeds (default the 20 report seeds 1000-1019; "
+                    "seed s drives plant_for_seed(s); tuning seeds 0-99 for design work only)")
+    ee.add_argument("--seed", type=_SEED, default=None,
+                    help="one seed (the same as --seeds SEED)")
+    ee.add_argument("--plants", choices=("population", "exact"), default="population",
+                    help="population (default: a plant of the population per seed) or exact "
+                    "(the nominal car and tire: a labelled exact-model comparison)")
+    ee.add_argument("--sensors", choices=("production", "ideal"), default="production",
+                    help="ESC-v0 sensor models: production (default; the RAV4's CAN quantisation "
+                    "of yaw rate, acceleration and steering angle) or ideal")
+    ee.add_argument("--jobs", type=int_at_least(1), default=1,
+                    help="sine with dwell: worker processes (identical results; default 1)")
+    ee.add_argument("--quick", action="store_true",
+                    help="smoke run: 2 report seeds, amplitudes 1.5A, 4A, 6.5A (lane change: "
+                    "50 km/h only); never a reported figure")
     ee.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     ee.set_defaults(func=_cmd_eval_esc)
     ec = esub.add_parser("cmbs", help="collision-mitigation braking: assumed vs known friction",

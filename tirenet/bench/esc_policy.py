@@ -5,7 +5,10 @@ tirenet/ESC-v0``, ``friction_info`` oracle) run through
 :class:`tirenet.control.learned.LearnedESC` (ONNX Runtime, no SB3/torch) in the plain
 :class:`envs.esc.ESCEnv` via :func:`envs.esc.run_esc_episode`: 80 km/h, A found on the
 surface by the slowly increasing steer, first lobe to the left and to the right (FMVSS 126
-S7.9), amplitudes 1.5A..6.5A (sensor-noise seed 0). 80 km/h is held out of the shipped policies' training speeds.
+S7.9), amplitudes 1.5A..6.5A, on the population plants of the report seeds by default
+(``plants="exact"``: the labelled exact-model comparison; see :mod:`tirenet.bench.esc_eval`).
+80 km/h is held out of the shipped policies' training speeds; the policies were trained on
+the exact model, so every population plant is a car they have not seen.
 The rule-based controllers come from :func:`tirenet.bench.esc_eval.run_esc_eval` (same
 cases, same seed); :func:`format_esc_policy` uses its table format.
 """
@@ -18,8 +21,10 @@ from pathlib import Path
 from typing import Any
 
 from tirenet.bench.envs import make_env
-from tirenet.bench.esc_eval import (AMPLITUDE_FACTORS, FIRST_LOBES, check_first_lobes, esc_case_row, esc_summary,
-                                    format_esc, plot_esc, run_esc_eval)
+from tirenet.bench.esc_eval import (AMPLITUDE_FACTORS, FIRST_LOBES, check_bench_seeds, check_first_lobes,
+                                    esc_case_row, format_esc, plant_of, plot_esc, population_summary,
+                                    run_esc_eval, seed_set)
+from tirenet.seeds import REPORT_SEEDS
 from tirenet.control.learned import LearnedESC, OnnxPolicy
 from tirenet.errors import InputError
 
@@ -31,7 +36,9 @@ def run_esc_policy_eval(aware: Sequence[str | Path], *,
                         controllers: Sequence[str] = ("aware",),
                         amplitude_factors: Sequence[float] = AMPLITUDE_FACTORS,
                         first_lobes: Sequence[str] = FIRST_LOBES,
-                        seed: int = 0, keep_traces: bool = True) -> dict[str, Any]:
+                        seeds: Sequence[int] = REPORT_SEEDS, plants: str = "population",
+                        sensors: str = "production", seed: int | None = None,
+                        keep_traces: bool = True) -> dict[str, Any]:
     """FMVSS 126 series of learned friction-aware ESC checkpoints next to rule-based controllers.
 
     Parameters
@@ -39,7 +46,7 @@ def run_esc_policy_eval(aware: Sequence[str | Path], *,
     aware : sequence of path
         Learned ESC checkpoint folders (``friction_info`` oracle); each is reported as the
         controller ``learned_aware@<checkpoint name>``.
-    surfaces, amplitude_factors, first_lobes, seed
+    surfaces, amplitude_factors, first_lobes, seeds, plants, sensors, seed
         The cases (as :func:`run_esc_eval`).
     controllers : sequence of str
         Rule-based controllers of :func:`run_esc_eval` run on the same cases (may be empty).
@@ -61,13 +68,19 @@ def run_esc_policy_eval(aware: Sequence[str | Path], *,
     if not aware:
         raise InputError("give at least one learned ESC checkpoint")
     check_first_lobes(first_lobes)
+    if seed is not None:
+        seeds = (seed,)
+    seeds = check_bench_seeds(seeds)
+    plant_of(seeds[0], plants)
     t_all = time.perf_counter()
     if controllers:
         res = run_esc_eval(surfaces=tuple(surfaces), controllers=tuple(controllers),
                            amplitude_factors=tuple(amplitude_factors), first_lobes=tuple(first_lobes),
-                           seed=seed, keep_traces=keep_traces)
+                           seeds=seeds, plants=plants, sensors=sensors, keep_traces=keep_traces)
     else:
-        res = {"A": {}, "cases": [], "summary": {s: {} for s in surfaces}, "traces": {s: {} for s in surfaces}}
+        res = {"A": {s: {} for s in surfaces}, "cases": [], "summary": {s: {} for s in surfaces},
+               "traces": {s: {} for s in surfaces}, "plants": {}, "seeds": list(seeds),
+               "seed_set": seed_set(seeds), "plants_mode": plants, "sensors": sensors}
     res.setdefault("traces", {s: {} for s in surfaces})
     af_max = max(amplitude_factors)
     ckpts: dict[str, Any] = {}
@@ -81,22 +94,25 @@ def run_esc_policy_eval(aware: Sequence[str | Path], *,
         m = pol.card["metrics"]
         ckpts[name] = {"folder": str(folder), "env_steps": m.get("env_steps"),
                        "env_steps_per_s": m.get("env_steps_per_s"), "train_wall_s": m.get("train_wall_s")}
-        for s in surfaces:
-            for lobe in first_lobes:
-                for af in amplitude_factors:
-                    env = make_env("ESC", surface=s, amplitude_factor=float(af), friction_info="oracle",
-                                 first_lobe=lobe)
-                    res["A"][s] = {"A_deg": env.a_deg, "target_g": env.a_target_g}
-                    ctl = LearnedESC.for_env(pol, env)
-                    t0 = time.perf_counter()
-                    info = env.run_controller(ctl, seed=seed)
-                    res["cases"].append(esc_case_row(s, name, af, env, info, time.perf_counter() - t0))
-                    if keep_traces and af == af_max and lobe == first_lobes[0]:
-                        tr = info["trace"]
-                        res["traces"].setdefault(s, {})[name] = {
-                            k: tr[k] for k in ("t_s", "yaw_rate_radps", "steering_wheel_rad")}
+        for s, sd, lobe, af in ((s, sd, lobe, af) for s in surfaces for sd in seeds
+                                for lobe in first_lobes for af in amplitude_factors):
+            plant = plant_of(sd, plants)
+            env = make_env("ESC", surface=s, amplitude_factor=float(af), friction_info="oracle",
+                           first_lobe=lobe, plant=plant, sensors=sensors)
+            res["A"].setdefault(s, {})[str(sd)] = {"A_deg": env.a_deg, "target_g": env.a_target_g}
+            res["plants"][str(sd)] = plant.describe()
+            ctl = LearnedESC.for_env(pol, env)
+            t0 = time.perf_counter()
+            info = env.run_controller(ctl, seed=sd)
+            row = esc_case_row(s, name, af, env, info, time.perf_counter() - t0)
+            row["seed"] = sd
+            res["cases"].append(row)
+            if keep_traces and af == af_max and lobe == first_lobes[0] and sd == seeds[0]:
+                tr = info["trace"]
+                res["traces"].setdefault(s, {})[name] = {
+                    k: tr[k] for k in ("t_s", "yaw_rate_radps", "steering_wheel_rad")}
     names = list(dict.fromkeys(list(controllers) + list(ckpts)))
-    res["summary"] = {s: {c: esc_summary(res["cases"], s, c) for c in names} for s in surfaces}
+    res["summary"] = {s: {c: population_summary(res["cases"], s, c) for c in names} for s in surfaces}
     res["checkpoints"] = ckpts
     if not keep_traces:
         res.pop("traces", None)

@@ -52,7 +52,9 @@ from typing import Any
 
 import numpy as np
 
+from tirenet.tire.tables import load_tire
 from tirenet.vehicle.longitudinal import G_MPS2
+from tirenet.vehicle.plants import NOMINAL_TIRE
 from tirenet.vehicle.two_track import PlanarParams
 from tirenet.errors import InputError
 
@@ -65,6 +67,8 @@ __all__ = [
     "FrictionUnawareESC",
     "NoESC",
     "make_controller",
+    "nominal_reference",
+    "nominal_rolling_radius",
     "CONTROLLERS",
 ]
 
@@ -169,6 +173,39 @@ class ReferenceModel:
     def sideslip_bound(mu: float) -> float:
         """``atan(0.02*mu*g)`` [rad]."""
         return math.atan(0.02 * mu * G_MPS2)
+
+
+def nominal_reference(params: PlanarParams | None = None,
+                      tir_path: str | None = None) -> ReferenceModel:
+    """The reference model a car's ESC is calibrated with: the nominal car and tire.
+
+    Parameters
+    ----------
+    params : PlanarParams, optional
+        The nominal car (default :class:`PlanarParams()`), never a simulated plant's.
+    tir_path : str, optional
+        The nominal tire (default :data:`~tirenet.vehicle.plants.NOMINAL_TIRE`, the MF
+        6.1 sample).
+
+    Returns
+    -------
+    ReferenceModel
+        With the axle cornering stiffnesses [N/rad] of the nominal tire at the nominal
+        static axle loads (two tires per axle).
+    """
+    p = params if params is not None else PlanarParams()
+    f, r = p.vehicle.static_axle_loads_n / 2.0
+    c = load_tire(tir_path if tir_path is not None else NOMINAL_TIRE).cornering_stiffness(
+        np.array([f, r]))
+    return ReferenceModel(p, float(2.0 * c[0]), float(2.0 * c[1]))
+
+
+def nominal_rolling_radius(params: PlanarParams | None = None, tir_path: str | None = None) -> float:
+    """The nominal car's rolling radius on its nominal tire [m] (what its ESC scales wheel
+    speeds with)."""
+    p = params if params is not None else PlanarParams()
+    return float(p.vehicle.rolling_radius_m(load_tire(tir_path if tir_path is not None
+                                                      else NOMINAL_TIRE)))
 
 
 class RuleBasedESC:

@@ -34,7 +34,13 @@ Sensor checks (:func:`monitor_step`), each reported by name and reason in
 - ``stuck`` (IMU and wheel-speed channels): a channel that was changing from sample to
   sample (as a noisy sensor does) repeats exactly the same value for ``stuck_samples``
   samples (wheel speeds: not at 0). Not applied to the steering angle and pressures, which
-  legitimately hold quantised values;
+  legitimately hold quantised values. The yaw rate (``gyro_r``) also holds legitimately
+  when it is quantised (the RAV4's CAN yaw rate, 0.244 deg/s per bit, holds one value for
+  up to 82 frames in straight driving, comma2k19): it is stuck only when it has held for
+  ``stuck_samples`` *and* has differed, for the last ``stuck_samples`` samples in a row,
+  from the rear wheel-speed yaw rate ``(w_RR - w_RL)*Re/t_r`` (low-passed,
+  :data:`YAW_STUCK_WHEEL_TAU_S`) by more than :data:`YAW_STUCK_TOL_RADPS` (rear wheels
+  read without a fault, unbraked, car above 3 m/s; otherwise the count restarts);
 - wheel ``jump``: a wheel-speed change faster than ``wheel_accel_max`` (800 m/s^2, more
   than a wheel locking at full brake pressure);
 - wheel ``dropout``: reads 0 while unbraked and the car moves (> 3 m/s).
@@ -59,7 +65,8 @@ from tirenet.estimation.observers import ObserverParams
 from tirenet.errors import InputError
 
 __all__ = ["SensorFrame", "StateEstimate", "VehicleStateEstimator", "EstimatorTuning",
-           "monitor_step", "CHANNELS", "REASONS"]
+           "monitor_step", "CHANNELS", "REASONS", "YAW_STUCK_TOL_RADPS",
+           "YAW_STUCK_WHEEL_TAU_S"]
 
 DEG = math.pi / 180.0
 CHANNELS = ("gyro_p", "gyro_q", "gyro_r", "acc_x", "acc_y", "acc_z",
@@ -218,10 +225,23 @@ MU_VALID_STD = 0.1
 """Largest standard deviation of a valid friction scale [-] (ours; the issue-14 target
 "no friction output valid with sigma < 0.1" without excitation is the converse)."""
 
+YAW_STUCK_TOL_RADPS = 0.05
+"""A held yaw-rate reading is stuck when it is this far from the rear wheel-speed yaw rate
+[rad/s] (ours: 2.9 deg/s, 12 steps of the RAV4's CAN yaw rate; above the wheel-speed yaw
+rate's error in free rolling, a few hundredths of a rad/s at 0.3 % wheel-speed noise, and
+far below the 0.3-0.6 rad/s of a sine with dwell or a lane change)."""
+YAW_STUCK_WHEEL_TAU_S = 0.1
+"""Low-pass time constant of the rear wheel-speed yaw rate of the stuck check [s] (ours: on
+the comma2k19 minute the raw wheel-speed yaw rate scatters 0.03 rad/s rms about the CAN
+yaw rate, with 20-50 ms wheel glitches up to 0.49 rad/s; low-passed at 0.1 s it is within
+0.05 rad/s except for runs of at most 3 samples, far from the 25 a verdict needs)."""
+
 REASONS = ("", "nan", "range", "stuck", "jump", "dropout")
 # monitor array layout
 M_PREV, M_SAME, M_MOVING, M_WBAD, M_LAST, M_COUNT = 0, 15, 30, 45, 49, 64
-M_SIZE = M_COUNT + 15 * 6
+M_RWF = M_COUNT + 15 * 6    # low-passed rear wheel-speed yaw rate [rad/s] (yaw stuck check)
+M_RWN = M_RWF + 1           # samples in a row the yaw rate has disagreed with it
+M_SIZE = M_RWN + 1
 # scalar state layout
 # SC_W0..+3: last wheel speeds [rad/s]; SC_AW0..+3: filtered wheel accelerations [m/s^2]
 SC_INIT, SC_YAWB, SC_VYP, SC_VYD, SC_RP, SC_RD, SC_AXK, SC_W0 = range(8)
@@ -240,8 +260,12 @@ N_OUT = 33
 
 
 @njit(cache=True)
-def monitor_step(raw, ms, reason, re, v_car, n_stuck, a_max, dt, acc_range, gyro_range):
-    """Signal checks (module docstring) in place: ``reason`` (15,) codes of ``REASONS``."""
+def monitor_step(raw, ms, reason, re, v_car, n_stuck, a_max, dt, acc_range, gyro_range,
+                 track_rear=1.5):
+    """Signal checks (module docstring) in place: ``reason`` (15,) codes of ``REASONS``.
+
+    ``track_rear`` [m] scales the rear wheel-speed yaw rate of the yaw-rate stuck check.
+    """
     for i in range(15):
         v = raw[i]
         reason[i] = 0
@@ -257,7 +281,7 @@ def monitor_step(raw, ms, reason, re, v_car, n_stuck, a_max, dt, acc_range, gyro
             if math.isfinite(prev):
                 ms[M_MOVING + i] = min(ms[M_MOVING + i] + 1, 1000.0)
             ms[M_SAME + i] = 0
-        if (i < 10 and ms[M_SAME + i] >= n_stuck and ms[M_MOVING + i] >= 10
+        if (i < 10 and i != 2 and ms[M_SAME + i] >= n_stuck and ms[M_MOVING + i] >= 10
                 and not (6 <= i < 10 and v == 0.0)):
             reason[i] = 3
     for k in range(4):
@@ -274,6 +298,21 @@ def monitor_step(raw, ms, reason, re, v_car, n_stuck, a_max, dt, acc_range, gyro
             elif ms[M_WBAD + k] > 0 and w > 0.0 and abs(w * re - v_car) < 0.3 * v_car + 1.0:
                 ms[M_WBAD + k] = 0
         reason[i] = int(ms[M_WBAD + k])
+    # yaw rate stuck: held, and away from the rear wheel-speed yaw rate for n_stuck samples
+    v = raw[2]
+    if (reason[8] == 0 and reason[9] == 0 and math.isfinite(v) and v_car > 3.0
+            and raw[8] > 0.0 and raw[9] > 0.0 and raw[13] < 0.3e6 and raw[14] < 0.3e6):
+        a = min(dt / YAW_STUCK_WHEEL_TAU_S, 1.0)
+        ms[M_RWF] += a * ((raw[9] - raw[8]) * re / track_rear - ms[M_RWF])
+        if abs(v - ms[M_RWF]) > YAW_STUCK_TOL_RADPS:
+            ms[M_RWN] += 1.0
+        else:
+            ms[M_RWN] = 0.0
+    else:
+        ms[M_RWN] = 0.0
+    if (reason[2] == 0 and ms[M_SAME + 2] >= n_stuck and ms[M_MOVING + 2] >= 10
+            and ms[M_RWN] >= n_stuck):
+        reason[2] = 3
     for i in range(15):
         if math.isfinite(raw[i]):
             ms[M_PREV + i] = raw[i]
@@ -289,7 +328,8 @@ def _chain_step(raw, td, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpitch, P
     """The whole chain (module docstring), in place; ``out`` layout: see ``step``."""
     dt, g = tun[T_DT], prm[ob.P_G]
     re = prm[ob.P_RE]
-    monitor_step(raw, ms, reason, re, xs[0], tun[T_STUCK], tun[T_WAMAX], dt, 5.0 * g, 300.0 * DEG)
+    monitor_step(raw, ms, reason, re, xs[0], tun[T_STUCK], tun[T_WAMAX], dt, 5.0 * g, 300.0 * DEG,
+                 prm[ob.P_TR])
     clean = np.empty(15)
     first = sc[SC_INIT] == 0.0
     for i in range(15):

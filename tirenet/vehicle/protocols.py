@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from tirenet.vehicle.longitudinal import G_MPS2
+from tirenet.vehicle.plants import Plant
 from tirenet.vehicle.two_track import PlanarParams, TwoTrackVehicle
 
 __all__ = [
@@ -50,18 +51,28 @@ TAIL_S = 2.0                  # simulated after completion of steer (>= 1.75 s)
 
 def sine_with_dwell_angle(t_s: np.ndarray | float, amplitude: float, *,
                           t_start_s: float = STEER_START_S, freq_hz: float = SWD_FREQ_HZ,
-                          dwell_s: float = SWD_DWELL_S) -> np.ndarray:
+                          dwell_s: float = SWD_DWELL_S) -> np.ndarray | np.float64:
     """FMVSS 126 steering-wheel angle: 0.7 Hz sine, 500 ms dwell at the second peak.
 
     ``amplitude*sin(2*pi*f*tau)`` for ``tau = t - t_start`` in ``[0, 0.75/f)``, then
     ``-amplitude`` for ``dwell_s``, then the last quarter of the sine back to 0; 0
     before and after. The completion of steer is at ``t_start + 1/f + dwell_s``.
     """
-    tau = np.asarray(t_s, dtype=float) - t_start_s
     w = 2.0 * math.pi * freq_hz
     t1 = 0.75 / freq_hz
     t2 = t1 + dwell_s
     t3 = 1.0 / freq_hz + dwell_s
+    if isinstance(t_s, float):
+        # scalar fast path (the envs call it every physics step); same numpy sine as below
+        ts = t_s - t_start_s
+        if ts < 0.0 or ts >= t3:
+            return np.float64(0.0)
+        if ts < t1:
+            return amplitude * np.sin(w * ts)
+        if ts < t2:
+            return np.float64(-amplitude)
+        return amplitude * np.sin(w * (ts - dwell_s))
+    tau = np.asarray(t_s, dtype=float) - t_start_s
     out = np.where(tau < 0.0, 0.0,
           np.where(tau < t1, amplitude * np.sin(w * tau),
           np.where(tau < t2, -amplitude,
@@ -160,11 +171,17 @@ class SteeringAmplitude:
     ay_max_g: float
 
 
-@lru_cache(maxsize=32)
+@lru_cache(maxsize=256)
 def find_steering_amplitude(surface: str, params: PlanarParams | None = None,
-                            tir_path: str | None = None, speed_kmh: float = 80.0
-                            ) -> SteeringAmplitude:
+                            tir_path: str | None = None, speed_kmh: float = 80.0,
+                            plant: Plant | None = None) -> SteeringAmplitude:
     """FMVSS 126 slowly increasing steer (S7.6) at constant speed, left, on ``surface``.
+
+    ``plant`` (a :class:`~tirenet.vehicle.plants.Plant`): run the test on that plant
+    (``params`` is then the nominal car it perturbs, ``tir_path`` must be None). The
+    standard measures A on the vehicle under test, so a simulated test of a plant finds
+    A on the plant: it is a step of the test protocol, not something the ESC computes
+    (no controller or estimator sees it), like the test driver's steering robot.
 
     Steering-wheel angle rises at 13.5 deg/s from straight running at ``speed_kmh``,
     speed held by a drive torque on the front wheels (ideal cruise control), until the
@@ -173,7 +190,7 @@ def find_steering_amplitude(surface: str, params: PlanarParams | None = None,
     (linear interpolation). *Simplified*: one direction (the standard averages left and
     right runs, and takes A from a linear regression of filtered data).
     """
-    veh = TwoTrackVehicle(params, surface, tir_path)
+    veh = TwoTrackVehicle(params, surface, tir_path, plant=plant)
     v0 = speed_kmh / 3.6
     veh.reset(v0)
     ratio = veh.params.steering_ratio

@@ -48,7 +48,17 @@ Sensor values (defaults) and sources
   ``min_edge_rate`` period (the sensor's lower speed limit, about 0.1 m/s here). Tooth
   pitch errors of the ring (0.1 % rms, ours) make a periodic error.
 - Steering-wheel angle: 0.1 deg resolution, 0.05 deg noise (typical optical steering
-  angle sensors, ours), no offset by default.
+  angle sensors, ours), no offset by default. 0.1 deg is also the resolution of the
+  Toyota RAV4's steering angle on CAN (frame 0x25, ``STEER_FRACTION``; measured in
+  ``../shared/data/real/comma2k19``, :data:`RAV4_STEERING_LSB_RAD`).
+- Quantisation as the ESC cluster reports it (``IMUSpec.yaw_rate_lsb_radps``,
+  ``accel_lsb_mps2``; 0 = none, the default): :meth:`IMUSpec.production_can` gives the
+  Toyota RAV4's ESC cluster on CAN (frame 0x24 ``KINEMATICS``: yaw rate 0.244 deg/s and
+  lateral / longitudinal acceleration 0.03589 m/s^2 per bit; opendbc's DBC, measured in
+  the comma2k19 minute: the smallest step between distinct values, and the yaw rate holds
+  one value for up to 82 frames, 1 s, in straight driving). A control unit that reads the
+  sensor over CAN sees these steps; one that reads it directly may see finer ones, so
+  this is the conservative case.
 - Brake pressure (per wheel, ESC hydraulic unit): noise 0.02 MPa rms, 0.5 % scale
   (ours; the ABS env uses no pressure noise).
 
@@ -78,11 +88,31 @@ __all__ = [
     "BodyAttitudeModel",
     "specific_force",
     "inject_fault",
+    "quantise",
     "FAULT_KINDS",
+    "RAV4_YAW_RATE_LSB_RADPS",
+    "RAV4_ACCEL_LSB_MPS2",
+    "RAV4_STEERING_LSB_RAD",
 ]
 
 DEG = math.pi / 180.0
 FAULT_KINDS = ("nan", "stuck", "dropout", "spike")
+
+RAV4_YAW_RATE_LSB_RADPS = 0.244 * DEG
+"""Yaw-rate resolution of the Toyota RAV4's ESC cluster on CAN (frame 0x24 ``YAW_RATE``,
+0.244 deg/s per bit; opendbc ``toyota_rav4_2017_pt.dbc``, measured in comma2k19) [rad/s]."""
+RAV4_ACCEL_LSB_MPS2 = 0.03589
+"""Acceleration resolution of the same frame (``ACCEL_X``, ``ACCEL_Y``) [m/s^2]."""
+RAV4_STEERING_LSB_RAD = 0.1 * DEG
+"""Steering-wheel angle resolution of the RAV4 on CAN (frame 0x25, measured in comma2k19) [rad]."""
+
+
+def quantise(x: np.ndarray | float, lsb: float) -> np.ndarray | float:
+    """``x`` rounded to a multiple of ``lsb`` (no rounding for ``lsb`` = 0)."""
+    if lsb <= 0.0:
+        return x
+    return np.round(np.asarray(x, dtype=float) / lsb) * lsb if isinstance(x, np.ndarray) \
+        else round(float(x) / lsb) * lsb
 
 
 def _check_rng(rng: np.random.Generator) -> np.random.Generator:
@@ -97,7 +127,9 @@ class IMUSpec:
 
     ``*_noise`` are rms per sample, ``*_bias_sigma`` the 1-sigma of the constant bias drawn
     at construction, ``scale_sigma`` the 1-sigma relative scale error, ``*_range`` the
-    saturation of the outputs.
+    saturation of the outputs; ``yaw_rate_lsb_radps`` [rad/s] and ``accel_lsb_mps2``
+    [m/s^2] the output resolution of the yaw rate and of the longitudinal and lateral
+    accelerations (0: not quantised; :meth:`production_can`).
     """
 
     gyro_noise_radps: float = 0.1 * DEG
@@ -107,6 +139,8 @@ class IMUSpec:
     scale_sigma: float = 0.005
     gyro_range_radps: float = 300.0 * DEG
     accel_range_mps2: float = 5.0 * G_MPS2
+    yaw_rate_lsb_radps: float = 0.0
+    accel_lsb_mps2: float = 0.0
 
     def __post_init__(self) -> None:
         for k, v in self.__dict__.items():
@@ -117,6 +151,12 @@ class IMUSpec:
     def ideal(cls) -> "IMUSpec":
         """No noise, no bias, no scale error (for convergence tests)."""
         return cls(0.0, 0.0, 0.0, 0.0, 0.0)
+
+    @classmethod
+    def production_can(cls) -> "IMUSpec":
+        """The default error budget with the RAV4 ESC cluster's CAN resolution (yaw rate
+        :data:`RAV4_YAW_RATE_LSB_RADPS`, accelerations :data:`RAV4_ACCEL_LSB_MPS2`)."""
+        return cls(yaw_rate_lsb_radps=RAV4_YAW_RATE_LSB_RADPS, accel_lsb_mps2=RAV4_ACCEL_LSB_MPS2)
 
 
 @dataclass(frozen=True)
@@ -172,6 +212,10 @@ class IMU:
         acc = self.accel_scale * f + self.accel_bias + s.accel_noise_mps2 * self.rng.standard_normal(3)
         gyro = np.clip(gyro, -s.gyro_range_radps, s.gyro_range_radps)
         acc = np.clip(acc, -s.accel_range_mps2, s.accel_range_mps2)
+        if s.yaw_rate_lsb_radps > 0.0:
+            gyro[2] = quantise(float(gyro[2]), s.yaw_rate_lsb_radps)
+        if s.accel_lsb_mps2 > 0.0:
+            acc[:2] = quantise(acc[:2], s.accel_lsb_mps2)
         return IMUReading(gyro, acc)
 
 

@@ -413,10 +413,16 @@ class TwoTrackVehicle:
         td = self._zero4 if drive_torque_nm is None else np.asarray(drive_torque_nm, dtype=float)
         if td.shape != (4,) or not np.all(np.isfinite(td)):
             raise InputError(f"drive torques must be 4 finite values, got {td}")
-        self._head = _integrate(self.state, self._buf, self._head, int(n_steps), self.dt, d,
-                                p, td, self._prm, self.table.fx, self.table.fy, self._g,
-                                self.left_mirrored, self.fz_n, self.slip_ratio,
-                                self.slip_angle_rad)
+        self._step_checked(d, p, int(n_steps), td)
+
+    def _step_checked(self, d: float, p: np.ndarray, n_steps: int, td: np.ndarray | None = None
+                      ) -> None:
+        """:meth:`step` after its checks (inputs already validated by the caller: a float
+        angle with |d| < 0.6 rad, pressures (4,) in [0, p_max], drive torques (4,) finite)."""
+        self._head = _integrate(self.state, self._buf, self._head, n_steps, self.dt, d,
+                                p, self._zero4 if td is None else td, self._prm, self.table.fx,
+                                self.table.fy, self._g, self.left_mirrored, self.fz_n,
+                                self.slip_ratio, self.slip_angle_rad)
 
     # ---- state views -----------------------------------------------------------------
     vx_mps = property(lambda self: float(self.state[_VX]))
