@@ -180,7 +180,24 @@ class ESCEnv(gym.Env):
     afs_max_deg=5.0, yaw_rate_noise_radps=0.002, accel_noise_mps2=0.05,
     speed_noise_mps=0.05, sideslip_weight=1.0, effort_weight=0.01, substeps=10,
     physics_dt=1e-3, vehicle=None, tir_path=None, footprint=None, driver=None,
-    cone_penalty=10.0, first_lobe="left")``; see :meth:`default_config`.
+    cone_penalty=10.0, first_lobe="left", plant=None, sensors="ideal")``; see
+    :meth:`default_config`.
+    ``plant``: None (the exact model, today's episodes bit for bit), ``"population"`` (a
+    plant of :mod:`tirenet.vehicle.plants` drawn from ``np_random`` at every reset) or a
+    :class:`~tirenet.vehicle.plants.Plant`. ``vehicle`` and ``tir_path`` are then the
+    *nominal* car and tire: the ESC's reference model (:attr:`reference`), the state
+    estimator, the wheel-speed scaling (:attr:`nominal_rolling_radius_m`) and the
+    friction-scale conversion use them, never the plant. A is found on the car driven (the
+    FMVSS 126 slowly increasing steer is run on the vehicle under test); with
+    ``"population"`` the observation bound of index 2 stays that of the exact model's A.
+    The simulated car and its truth (``plant``, ``params``, ``mu_peak``, rolling radius)
+    are in :attr:`truth` (:class:`tirenet.truth.Truth`): :attr:`vehicle` and
+    :attr:`mu_true` read it and raise outside :func:`tirenet.truth.scoring`; rewards,
+    termination and ``info`` are computed inside it.
+    ``sensors``: ``"ideal"`` (default, as before) or ``"production"``: yaw rate, lateral
+    acceleration and steering angle quantised as the Toyota RAV4 reports them on CAN
+    (0.244 deg/s, 0.03589 m/s^2, 0.1 deg; :mod:`tirenet.vehicle.sensors`), in both the
+    noisy-truth and the ``"estimated"`` sensor paths.
     ``first_lobe`` (sine with dwell): ``"left"`` (counter-clockwise first, default) or
     ``"right"``; the criteria are evaluated toward the first lobe either way.
     ``steering_amplitude_deg`` None finds A on ``surface``; a number sets A [deg].
