@@ -397,26 +397,27 @@ def _abs_section(out: Path, quick: bool) -> str:
 
 
 _ESC_COLUMNS = [
-    ("A [deg] (at [g])", "FMVSS 126's reference steering-wheel amplitude: the angle that gives "
-     "the lateral acceleration in brackets in a slowly increasing steer; the series runs "
-     "factor x A"),
-    ("FMVSS 126", "pass when every amplitude passes in both first-lobe directions (the failing "
-     "directions in brackets)"),
-    ("passed cases", "cases (amplitude x direction) passing / run"),
-    ("yaw criteria", "pass when every case meets both yaw-rate-ratio limits"),
+    ("plants passing FMVSS 126", "plants (one per seed, `plant_for_seed`) on which every "
+     "amplitude (1.5A..6.5A, A the plant's steering amplitude at 0.3 g) passes in both "
+     "first-lobe directions / plants run"),
     ("YRR 1.0 s / 1.75 s", "yaw-rate ratio: the yaw rate 1.0 s / 1.75 s after the end of the "
-     "steer over its first peak (FMVSS 126 limits: <= 0.35 / <= 0.20); `worst` = the largest "
-     "over the cases, `min` = the most negative"),
+     "steer over its first peak (FMVSS 126 limits: <= 0.35 / <= 0.20); per plant the worst "
+     "(largest) ratio, then median [bootstrap 90 % interval] (worst) over the plants"),
     ("lat. disp.", "lateral displacement of the centre of gravity 1.07 s after the steer "
-     "began (>= 1.83 m required for amplitudes from 5A on; `(n/a)` below 5A)"),
-    ("max |beta|", "the largest vehicle sideslip angle"),
+     "began (>= 1.83 m required for amplitudes from 5A on); per plant the smallest at >= 5A"),
+    ("max abs(beta)", "the largest vehicle sideslip angle [deg]"),
+    ("failing plants by criterion", "how many plants fail each criterion (lateral "
+     "displacement, yaw-rate ratios, spin)"),
 ]
 
 
 def _esc_section(out: Path, quick: bool) -> str:
     from tirenet.bench.esc_eval import format_esc, format_esc_cases, plot_esc, run_esc_eval
 
-    kw: dict[str, Any] = {"amplitude_factors": (1.5, 4.0, 6.5)} if quick else {}
+    from tirenet.bench.esc_eval import QUICK_SEEDS
+
+    kw: dict[str, Any] = ({"amplitude_factors": (1.5, 4.0, 6.5), "seeds": QUICK_SEEDS} if quick
+                          else {"jobs": os.cpu_count() or 1})
     res = run_esc_eval(**kw)
     figs = plot_esc(res, out)
     _write(out, "esc.json", res)
@@ -426,7 +427,8 @@ def _esc_section(out: Path, quick: bool) -> str:
                      "(`tirenet eval esc`); columns as in the report's ESC section.",
                      format_esc_cases(res), res["cases"])
     md = ["## ESC: FMVSS 126 sine with dwell", "",
-          "`tirenet/ESC-v0`, 80 km/h, dry asphalt and packed snow (`tirenet eval esc`).", "",
+          "`tirenet/ESC-v0`, 80 km/h, dry asphalt and packed snow (`tirenet eval esc"
+          + (" --quick`): a smoke run on 2 seeds, not a reported figure." if quick else "`)."), "",
           format_esc(res, per_case=False), "",
           f"Every case ({len(res['cases'])} rows): {link}.", "",
           _columns(_ESC_COLUMNS), "", _names(ctrls), ""] + [f"![esc]({Path(f).name})" for f in figs] + [""]
@@ -436,22 +438,26 @@ def _esc_section(out: Path, quick: bool) -> str:
 def _lane_change_part(out: Path, quick: bool) -> list[str]:
     """ISO 3888-2 lane change: the full run sweeps the CLI's speeds; the quick run a 5 km/h
     grid around the passing speeds."""
+    from tirenet.bench.esc_eval import QUICK_SEEDS
     from tirenet.bench.lane_change import (DEFAULT_SPEEDS_KMH, format_lane_change, plot_lane_change,
                                            run_lane_change)
+    from tirenet.seeds import REPORT_SEEDS
 
     speeds: dict[str, tuple[float, ...]]
     if quick:
         speeds = {"dry_asphalt": (40.0, 45.0, 50.0, 55.0), "packed_snow": (25.0, 30.0, 35.0, 40.0)}
         ctrls: tuple[str, ...] = ("none", "aware")
+        seeds: tuple[int, ...] = QUICK_SEEDS[:1]
         grid = ("Quick run: a 5 km/h grid around the passing speeds (the full report sweeps "
                 "30..100 km/h on dry asphalt and 20..70 km/h on packed snow, as "
                 "`tirenet eval esc --manoeuvre iso3888_2` and BENCHMARKS.md do).")
     else:
         speeds = {s: DEFAULT_SPEEDS_KMH[s] for s in ("dry_asphalt", "packed_snow")}
         ctrls = ("none", "unaware", "aware", "aware_estimated")
+        seeds = REPORT_SEEDS
         grid = ("The entry speeds of `tirenet eval esc --manoeuvre iso3888_2` (the sweep behind "
                 "BENCHMARKS.md's figures).")
-    res = run_lane_change(controllers=ctrls, speeds_kmh=speeds)
+    res = run_lane_change(controllers=ctrls, speeds_kmh=speeds, seeds=seeds)
     figs = plot_lane_change(res, out)
     _write(out, "esc_iso3888_2.json", res)
     return ["### ESC: ISO 3888-2 obstacle-avoidance lane change", "",
@@ -512,7 +518,9 @@ def _learned_esc_lines(out: Path, quick: bool) -> list[str]:
     esc = sorted(str(p) for p in DEFAULT_CNN.parent.glob("esc_ppo_aware_s*") if (p / "card.json").is_file())
     if not esc:
         return ["## Learned ESC", "", "No learned ESC checkpoints under `checkpoints/`.", ""]
-    kw: dict[str, Any] = {"amplitude_factors": (1.5, 4.0, 6.5)} if quick else {}
+    from tirenet.bench.esc_eval import QUICK_SEEDS
+
+    kw: dict[str, Any] = {"amplitude_factors": (1.5, 4.0, 6.5), "seeds": QUICK_SEEDS} if quick else {}
     res = run_esc_policy_eval(esc, controllers=(), keep_traces=False, **kw)
     _write(out, "esc_policies.json", res)
     link = _appendix(out, "esc_policy_cases", "Learned ESC: every FMVSS 126 case",
