@@ -432,6 +432,9 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("surfaces", help="list the road-surface catalogue",
                        description="The catalogue of road surfaces with peak friction and sources.")
     s.set_defaults(func=_cmd_surfaces)
+    from tirenet.sweep.cli import add_sweep_command
+
+    add_sweep_command(sub)
     _add_plugin_commands(sub)
     return p
 

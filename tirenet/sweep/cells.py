@@ -1,0 +1,368 @@
+"""One cell of an evaluation matrix, run by the serial benches' own per-episode code.
+
+This module is the adapter between the sweep engine and the benches
+(:mod:`tirenet.bench.abs_eval`, :mod:`tirenet.bench.esc_eval`, :mod:`tirenet.bench.cmbs`):
+each ``_*_cell`` function builds the environment and the controller of one case exactly
+as the serial ``run_*_eval`` loop does and runs one episode with the bench's own episode
+function, so that a sweep cell and the same case of ``tirenet eval`` give bit-identical
+numbers (``tests/test_sweep.py`` checks it). The benches themselves are not edited; if a
+bench changes how it builds a case, the identity test says so.
+
+The axes of each bench, their defaults and their checks are declared here (:data:`BENCHES`);
+:mod:`tirenet.sweep.config` validates a YAML file against them.
+
+Plants (``plant`` axis): ``"nominal"`` is the environment's default (the exact model);
+``"population"`` is the population plant of the cell's seed
+(:func:`tirenet.vehicle.plants.plant_for_seed`), an integer the plant of that population
+seed. A non-nominal plant is passed as the environment option ``plant`` (a
+:class:`~tirenet.vehicle.plants.Plant`); an environment that has no such option yet gives a
+clear error before the sweep starts (:func:`check_plant_support`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tirenet.errors import InputError
+
+__all__ = ["AxisSpec", "BenchSpec", "BENCHES", "run_cell", "cell_checkpoint", "check_plant_support",
+           "flatten_metrics"]
+
+# -- axis value checks ------------------------------------------------------------------------
+
+
+def _str_in(choices: Callable[[], Sequence[str]]) -> Callable[[Any], Any]:
+    def check(v: Any) -> Any:
+        ok = tuple(choices())
+        if not isinstance(v, str) or v not in ok:
+            raise InputError(f"must be one of {list(ok)}, got {v!r}")
+        return v
+    return check
+
+
+def _seed(v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise InputError(f"a seed must be an integer >= 0, got {v!r}")
+    return int(v)
+
+
+def _plant(v: Any) -> str | int:
+    if v in ("nominal", "population"):
+        return str(v)
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise InputError(f"a plant is 'nominal', 'population' (the plant of the cell's seed) or a "
+                         f"population seed (integer >= 0), got {v!r}")
+    return int(v)
+
+
+def _finite(lo: float | None = None, hi: float | None = None) -> Callable[[Any], float]:
+    def check(v: Any) -> float:
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
+                or (lo is not None and v < lo) or (hi is not None and v > hi):
+            rng = f" in [{lo:g}, {hi:g}]" if lo is not None and hi is not None else ""
+            raise InputError(f"must be a finite number{rng}, got {v!r}")
+        return float(v)
+    return check
+
+
+def _surfaces() -> Sequence[str]:
+    from tirenet.tire.surfaces import SURFACES
+
+    return tuple(SURFACES)
+
+
+def _abs_case(v: Any) -> str:
+    if not isinstance(v, str):
+        raise InputError(f"a case is a surface name or 'before->after', got {v!r}")
+    known = _surfaces()
+    parts = v.split("->")
+    if len(parts) > 2 or any(p not in known for p in parts):
+        raise InputError(f"a case is a catalogue surface or 'before->after' of two (known: {', '.join(known)}), "
+                         f"got {v!r}")
+    return v
+
+
+_ABS_RULE_BASED = ("bosch", "friction_aware", "locked")
+
+
+def _abs_controller(v: Any) -> str:
+    if isinstance(v, str) and v in _ABS_RULE_BASED:
+        return v
+    if isinstance(v, str) and v.startswith("learned:"):
+        folder = Path(v[len("learned:"):])
+        if not (folder / "card.json").is_file():
+            raise InputError(f"learned controller {v!r}: no card.json in {str(folder)!r}")
+        return v
+    raise InputError(f"must be one of {list(_ABS_RULE_BASED)} or 'learned:CHECKPOINT_DIR', got {v!r}")
+
+
+def _friction_modes() -> Sequence[str]:
+    from tirenet.friction_info import FRICTION_MODES
+
+    return FRICTION_MODES
+
+
+def _report_seeds() -> tuple[int, ...]:
+    from tirenet.seeds import REPORT_SEEDS
+
+    return REPORT_SEEDS
+
+
+def _esc_controllers() -> Sequence[str]:
+    from tirenet.control.esc import CONTROLLERS
+
+    return tuple(CONTROLLERS) + ("aware_estimated",)
+
+
+def _esc_amplitudes() -> tuple[float, ...]:
+    from tirenet.bench.esc_eval import AMPLITUDE_FACTORS
+
+    return tuple(AMPLITUDE_FACTORS)
+
+
+def _cmbs_scenarios() -> Sequence[str]:
+    from tirenet.bench.cmbs import SCENARIOS
+
+    return tuple(name for name, _ in SCENARIOS)
+
+
+@dataclass(frozen=True)
+class AxisSpec:
+    """One axis of a bench's matrix.
+
+    Attributes
+    ----------
+    default : callable
+        Returns the values used when the YAML file leaves the axis out.
+    check : callable
+        Returns the normalised value or raises :class:`~tirenet.errors.InputError`.
+    doc : str
+        What the values mean (shown in errors).
+    """
+
+    default: Callable[[], Sequence[Any]]
+    check: Callable[[Any], Any]
+    doc: str
+
+
+@dataclass(frozen=True)
+class BenchSpec:
+    """A bench that a sweep can run: its axes, fixed options, environment and cell runner."""
+
+    env: str
+    axes: Mapping[str, AxisSpec]
+    run: Callable[[dict[str, Any], dict[str, Any]], dict[str, Any]]
+    options: Mapping[str, Callable[[Any], Any]] = field(default_factory=dict)
+    normalize: Callable[[dict[str, Any]], dict[str, Any]] = staticmethod(lambda c: c)
+
+
+# -- plants ------------------------------------------------------------------------------------
+
+
+def _plant_option(cell: dict[str, Any]) -> dict[str, Any]:
+    p = cell.get("plant", "nominal")
+    if p == "nominal":
+        return {}
+    from tirenet.vehicle.plants import plant_for_seed
+
+    return {"plant": plant_for_seed(int(cell["seed"]) if p == "population" else int(p))}
+
+
+def check_plant_support(bench: str, cells: Sequence[dict[str, Any]]) -> None:
+    """Refuse non-nominal plants for an environment that takes no ``plant`` option.
+
+    Raises
+    ------
+    InputError
+        Naming the environment, when a cell asks for a population plant it cannot drive.
+    """
+    if all(c.get("plant", "nominal") == "nominal" for c in cells):
+        return
+    from tirenet.bench.envs import make_env
+
+    spec = BENCHES[bench]
+    env = make_env(spec.env)
+    if "plant" not in getattr(env, "config", {}):
+        raise InputError(f"tirenet/{spec.env}-v0 takes no 'plant' option yet (the plant population, "
+                         f"issue 14): this sweep can only use plant: [nominal] for bench {bench!r}")
+
+
+# -- the cells ----------------------------------------------------------------------------------
+
+
+def _abs_normalize(cell: dict[str, Any]) -> dict[str, Any]:
+    """Bosch-style and locked wheels use no friction information (the serial bench runs them
+    once, with ``friction_info="none"``); a learned policy uses its card's."""
+    c = cell["controller"]
+    if c in ("bosch", "locked"):
+        return {**cell, "friction_info": "none"}
+    if c.startswith("learned:"):
+        card = json.loads((Path(c[len("learned:"):]) / "card.json").read_text())
+        return {**cell, "friction_info": str(card.get("friction_info", "none"))}
+    return cell
+
+
+def _abs_cell(cell: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
+    """One stop of :func:`tirenet.bench.abs_eval.run_abs_eval` (same env, controller, episode)."""
+    from tirenet.bench import abs_eval as ae
+    from tirenet.bench.envs import make_env
+
+    surf, _, after = cell["case"].partition("->")
+    kw: dict[str, Any] = {} if not after else {"surface_after": after, "jump_at_m": ae.JUMP_AT_M}
+    env_options = {"speed_signal": cell["speed_signal"], "accel_bias_mps2": cell["accel_bias_mps2"]}
+    env = make_env("ABS", v0_kmh=ae.V0_KMH, surface=surf, friction_info=cell["friction_info"], max_time_s=40.0,
+                   **kw, **env_options, **_plant_option(cell))
+    name = cell["controller"]
+    if name.startswith("learned:"):
+        from tirenet.control.learned import LearnedABS, OnnxPolicy
+
+        ctrl = LearnedABS(OnnxPolicy(name[len("learned:"):]), env)
+    else:
+        ctrl = ae._controller(name, env)
+    return ae._episode(env, ctrl, int(cell["seed"]), False)
+
+
+def _esc_cell(cell: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
+    """One sine-with-dwell run of :func:`tirenet.bench.esc_eval.run_esc_eval`."""
+    from tirenet.bench.envs import make_env
+    from tirenet.bench.esc_eval import esc_case_row
+    from tirenet.control.esc import make_controller
+
+    c = cell["controller"]
+    mode = {"aware": "oracle", "aware_estimated": "estimated"}.get(c, "none")
+    af = cell["amplitude_factor"]
+    env = make_env("ESC", surface=cell["surface"], amplitude_factor=float(af), friction_info=mode,
+                   first_lobe=cell["first_lobe"], **_plant_option(cell))
+    ctl = make_controller("aware" if c == "aware_estimated" else c, env.reference, p_max_pa=env.p_max,
+                          rolling_radius_m=env.vehicle.rolling_radius_m)
+    t0 = time.perf_counter()
+    info = env.run_controller(ctl, seed=int(cell["seed"]))
+    row = esc_case_row(cell["surface"], c, af, env, info, time.perf_counter() - t0)
+    for k in ("surface", "controller", "first_lobe", "amplitude_factor", "runtime_s"):
+        row.pop(k)
+    return row
+
+
+def _cmbs_classifier(options: dict[str, Any]) -> str:
+    from tirenet.checkpoint import DEFAULT_SURFACE_CNN
+
+    return str(options.get("classifier") or DEFAULT_SURFACE_CNN)
+
+
+def _cmbs_cell(cell: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
+    """One scenario and friction mode of :func:`tirenet.bench.cmbs.run_cmbs_eval`."""
+    from tirenet.bench.cmbs import SCENARIOS
+    from tirenet.bench.envs import make_env
+    from tirenet.control.cmbs import CMBSController
+
+    cfg: dict[str, Any] = dict(dict(SCENARIOS)[cell["scenario"]])
+    mode = cell["friction_info"]
+    extra = {"classifier": str(options["classifier"])} if options.get("classifier") and mode == "estimated" else {}
+    env = make_env("CMBS", config={**cfg, "friction_info": mode, **extra}, **_plant_option(cell))
+    info = env.run_controller(CMBSController(), seed=int(cell["seed"]))
+    info.pop("trace", None)
+    return info
+
+
+def _path(v: Any) -> str:
+    if not isinstance(v, str) or not (Path(v) / "card.json").is_file():
+        raise InputError(f"must be a checkpoint folder with a card.json, got {v!r}")
+    return v
+
+
+_SEED_AXIS = AxisSpec(_report_seeds, _seed, "sensor-noise seeds (default: the 20 report seeds 1000-1019)")
+_PLANT_AXIS = AxisSpec(lambda: ("nominal",), _plant,
+                       "'nominal', 'population' (the cell seed's plant) or a population seed")
+
+BENCHES: dict[str, BenchSpec] = {
+    "abs": BenchSpec(
+        env="ABS",
+        axes={
+            "case": AxisSpec(lambda: ("dry_asphalt", "wet_asphalt", "gravel", "packed_snow", "ice",
+                                      "dry_asphalt->packed_snow", "packed_snow->dry_asphalt"), _abs_case,
+                             "a surface or a jump 'before->after' (jump at 15 m)"),
+            "controller": AxisSpec(lambda: _ABS_RULE_BASED, _abs_controller,
+                                   "bosch, friction_aware, locked or learned:CHECKPOINT_DIR"),
+            "friction_info": AxisSpec(_friction_modes, _str_in(_friction_modes),
+                                      "friction modes of the friction-aware ABS (others: 'none')"),
+            "speed_signal": AxisSpec(lambda: ("noisy_truth",), _str_in(lambda: ("noisy_truth", "observer")),
+                                     "noisy_truth or observer"),
+            "accel_bias_mps2": AxisSpec(lambda: (0.0,), _finite(-4.9, 4.9), "accelerometer offset [m/s^2]"),
+            "seed": _SEED_AXIS,
+            "plant": _PLANT_AXIS,
+        },
+        run=_abs_cell, normalize=_abs_normalize),
+    "esc": BenchSpec(
+        env="ESC",
+        axes={
+            "surface": AxisSpec(lambda: ("dry_asphalt", "packed_snow"), _str_in(_surfaces), "catalogue surface"),
+            "controller": AxisSpec(_esc_controllers, _str_in(_esc_controllers), "ESC controller"),
+            "first_lobe": AxisSpec(lambda: ("left", "right"), _str_in(lambda: ("left", "right")),
+                                   "first steering lobe"),
+            "amplitude_factor": AxisSpec(_esc_amplitudes, _finite(0.1, 20.0), "steering amplitude / A"),
+            "seed": _SEED_AXIS,
+            "plant": _PLANT_AXIS,
+        },
+        run=_esc_cell),
+    "cmbs": BenchSpec(
+        env="CMBS",
+        axes={
+            "scenario": AxisSpec(_cmbs_scenarios, _str_in(_cmbs_scenarios), "CMBS scenario"),
+            "friction_info": AxisSpec(_friction_modes, _str_in(_friction_modes), "friction mode"),
+            "seed": _SEED_AXIS,
+            "plant": _PLANT_AXIS,
+        },
+        run=_cmbs_cell, options={"classifier": _path}),
+}
+"""The benches a sweep can run (``bench:`` in the YAML file)."""
+
+
+def cell_checkpoint(bench: str, cell: dict[str, Any], options: dict[str, Any]) -> str | None:
+    """The ``card_sha256`` of the checkpoint a cell uses (None when it uses none)."""
+    folder: str | None = None
+    if bench == "abs" and str(cell["controller"]).startswith("learned:"):
+        folder = cell["controller"][len("learned:"):]
+    elif bench == "cmbs" and cell["friction_info"] == "estimated":
+        folder = _cmbs_classifier(options)
+    elif bench == "esc" and cell["controller"] == "aware_estimated":
+        folder = None       # the vehicle-state estimator: no checkpoint
+    if folder is None:
+        return None
+    card = json.loads((Path(folder) / "card.json").read_text())
+    h = card.get("card_sha256")
+    return None if h is None else str(h)
+
+
+def flatten_metrics(d: Mapping[str, Any]) -> dict[str, Any]:
+    """Scalars as they are (numpy scalars as Python's); lists and dicts as JSON text."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if hasattr(v, "item") and getattr(v, "ndim", 1) == 0:
+            v = v.item()
+        if v is None or isinstance(v, bool | int | float | str):
+            out[k] = v
+        else:
+            out[k] = json.dumps(v, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+    return out
+
+
+def run_cell(bench: str, cell: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
+    """The metrics of one cell (a flat dict), by the bench's per-episode code.
+
+    Parameters
+    ----------
+    bench : {"abs", "esc", "cmbs"}
+    cell : dict
+        One value per axis of the bench (normalised by :mod:`tirenet.sweep.config`).
+    options : dict
+        The sweep's fixed options.
+    """
+    if bench not in BENCHES:
+        raise InputError(f"unknown bench {bench!r}; known: {sorted(BENCHES)}")
+    return flatten_metrics(BENCHES[bench].run(cell, options))

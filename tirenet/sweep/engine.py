@@ -1,0 +1,288 @@
+"""The sweep engine: cells as Ray tasks (or in this process), rows into the sweep table.
+
+:func:`ray_session` starts Ray on this machine (``num_cpus`` = ``workers``) or joins a
+cluster (``address``); :func:`run_eval_sweep` runs the cells of an
+:class:`~tirenet.sweep.config.EvalSweep` that the table does not hold yet, one Ray task per
+cell (one CPU each), retries a failed cell ``retries`` times (an exception inside the task;
+Ray's task retries when a worker process or node dies) and then records it with its error,
+so one bad cell never ends the sweep.
+Rows are flushed to the table's journal every ``flush_s`` seconds (and every
+``flush_rows`` rows) and merged into the table at the end (:mod:`tirenet.sweep.table`).
+
+``serial=True`` runs the same cells through the same function in this process, without Ray
+(the reference of the identity test and of ``benchmarks/bench_sweep.py``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import subprocess
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tirenet.errors import ConfigError, InputError
+from tirenet.sweep.cells import cell_checkpoint, check_plant_support, run_cell
+from tirenet.sweep.config import EvalSweep, cell_id
+from tirenet.sweep.table import SweepTable
+
+__all__ = ["ray_session", "run_eval_sweep", "SweepSummary", "code_version", "cell_row", "attempt_cell"]
+
+_OBJECT_STORE_BYTES = 256 * 1024 ** 2
+"""Object store of a local Ray instance: the cells return small dicts."""
+
+
+def _ray():
+    try:
+        import ray
+    except ImportError as exc:
+        raise ConfigError("sweeps on Ray need the 'sweep' extra: pip install 'tirenet[sweep]'") from exc
+    return ray
+
+
+@contextlib.contextmanager
+def ray_session(address: str | None = None, workers: int | None = None) -> Iterator[Any]:
+    """Ray, initialised for the duration of the block (shut down after, if started here).
+
+    Parameters
+    ----------
+    address : str, optional
+        A running cluster (``"HOST:6379"``, ``"auto"``). None: a local instance on this
+        machine with ``workers`` CPUs (all its cores when None).
+    workers : int, optional
+        CPUs of the local instance; ignored (the cluster's CPUs count) with ``address``.
+
+    An instance already initialised in this process (a test's shared cluster, a user's
+    own ``ray.init``) is used as it is and left running.
+    """
+    ray = _ray()
+    if ray.is_initialized():
+        yield ray
+        return
+    if address is None:
+        ray.init(num_cpus=workers, include_dashboard=False, object_store_memory=_OBJECT_STORE_BYTES,
+                 log_to_driver=False, configure_logging=False)
+    else:
+        try:
+            ray.init(address=address, log_to_driver=False, configure_logging=False)
+        except (ConnectionError, RuntimeError) as exc:
+            raise ConfigError(f"--address {address!r}: no Ray cluster reachable there "
+                              f"({' '.join(str(exc).split())[:200]})") from exc
+    try:
+        yield ray
+    finally:
+        ray.shutdown()
+
+
+def code_version() -> str:
+    """``git describe --always --dirty --tags`` of the source tree, else ``tirenet <version>``."""
+    import tirenet
+
+    root = Path(tirenet.__file__).resolve().parents[1]
+    try:
+        out = subprocess.run(["git", "describe", "--always", "--dirty", "--tags"], cwd=root,
+                             capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+        if out:
+            return out
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return f"tirenet {tirenet.__version__}"
+
+
+def _node() -> str:
+    try:
+        import ray
+
+        if ray.is_initialized():
+            return str(ray.get_runtime_context().get_node_id())
+    except ImportError:  # pragma: no cover
+        pass
+    return "local"
+
+
+def cell_row(bench: str, cell: dict[str, Any], options: dict[str, Any], meta: dict[str, Any]) -> dict[str, Any]:
+    """The table row of a cell that succeeds (raises what the cell raises).
+
+    ``meta`` holds ``code_version`` and ``tirenet_version`` (the driver's, fixed per sweep).
+    """
+    t0 = time.perf_counter()
+    metrics = run_cell(bench, cell, options)
+    clash = sorted(set(metrics) & (set(cell) | set(meta) | {"cell_id", "status", "error"}))
+    if clash:
+        raise InputError(f"bench {bench!r} returned metrics named like columns: {clash}")
+    return {"cell_id": cell_id(bench, cell, options), "bench": bench, **cell, "status": "ok", "error": None,
+            **metrics, "checkpoint_sha256": cell_checkpoint(bench, cell, options), **meta,
+            "runtime_s": time.perf_counter() - t0, "node": _node(),
+            "finished_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
+
+
+def _failed_row(bench: str, cell: dict[str, Any], options: dict[str, Any], meta: dict[str, Any],
+                error: str, attempts: int) -> dict[str, Any]:
+    return {"cell_id": cell_id(bench, cell, options), "bench": bench, **cell, "status": "failed",
+            "error": error[-2000:], "attempts": attempts, **meta,
+            "finished_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
+
+
+def _describe(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}"
+
+
+@dataclass
+class SweepSummary:
+    """What a sweep did: ``n_cells`` in the matrix, ``n_skipped`` already in the table,
+    ``n_ok`` and ``n_failed`` run now, ``n_rows`` in the table, ``path``, ``wall_s``."""
+
+    n_cells: int
+    n_skipped: int
+    n_ok: int
+    n_failed: int
+    n_rows: int
+    path: Path
+    wall_s: float
+
+
+def run_eval_sweep(sweep: EvalSweep, out: str | Path, *, address: str | None = None,
+                   workers: int | None = None, serial: bool = False, progress: bool = True,
+                   flush_s: float = 5.0, flush_rows: int = 64, allow_mixed_versions: bool = False,
+                   on_row: Callable[[dict[str, Any]], None] | None = None) -> SweepSummary:
+    """Run the cells of ``sweep`` that the table ``out`` lacks; returns a :class:`SweepSummary`.
+
+    Parameters
+    ----------
+    sweep : EvalSweep
+        The matrix (:func:`tirenet.sweep.config.load_eval_sweep`).
+    out : str or Path
+        The Parquet table; created, or resumed: its ``ok`` cells are skipped, its
+        ``failed`` ones run again (and their rows replaced).
+    address, workers : see :func:`ray_session`. With ``address``, ``workers`` caps the cells
+        in flight (default: twice the cluster's CPUs).
+    serial : bool
+        Run in this process without Ray (same cells, same function, same rows).
+    progress : bool
+        A tqdm bar on stderr: cells done, failed, ETA.
+    flush_s, flush_rows : float, int
+        Journal flush interval and row count.
+    allow_mixed_versions : bool
+        Resume a table whose rows came from another code version (refused by default: a
+        table is one code version's numbers).
+    on_row : callable, optional
+        Called with every row recorded (tests interrupt a sweep from it).
+    """
+    from tqdm.auto import tqdm
+
+    import tirenet
+
+    t_start = time.perf_counter()
+    table = SweepTable(out)
+    cells = sweep.cells()
+    ids = [cell_id(sweep.bench, c, sweep.options) for c in cells]
+    meta = {"code_version": code_version(), "tirenet_version": tirenet.__version__}
+    existing = table.rows()
+    if existing and not allow_mixed_versions:
+        other = sorted({r.get("code_version") for r in existing} - {meta["code_version"]}, key=str)
+        if other:
+            raise ConfigError(f"{table.path} holds rows of code version {other[0]!r}, this is "
+                              f"{meta['code_version']!r}: write a new table or pass --allow-mixed-versions")
+    done = {r["cell_id"] for r in existing if r.get("status") == "ok"}
+    todo = [(i, c) for i, c in zip(ids, cells) if i not in done]
+    check_plant_support(sweep.bench, [c for _, c in todo])
+    n_ok = n_failed = 0
+    pending_rows: list[dict[str, Any]] = []
+    last_flush = time.monotonic()
+
+    bar = tqdm(total=len(todo), desc=f"sweep {sweep.name}", unit="cell", file=sys.stderr,
+               disable=not progress, dynamic_ncols=True)
+    if len(todo) < len(cells):
+        bar.write(f"{len(cells) - len(todo)} of {len(cells)} cells already in {table.path}", file=sys.stderr)
+
+    def record(row: dict[str, Any]) -> None:
+        nonlocal n_ok, n_failed, last_flush
+        if row["status"] == "ok":
+            n_ok += 1
+        else:
+            n_failed += 1
+            bar.write(f"cell failed: {row['cell_id']} {({k: row[k] for k in sweep.axes})}: {row['error'][:300]}",
+                      file=sys.stderr)
+        pending_rows.append(row)
+        bar.update(1)
+        bar.set_postfix(ok=n_ok, failed=n_failed, refresh=False)
+        if len(pending_rows) >= flush_rows or time.monotonic() - last_flush >= flush_s:
+            table.append(pending_rows)
+            pending_rows.clear()
+            last_flush = time.monotonic()
+        if on_row is not None:
+            on_row(row)
+
+    try:
+        if serial:
+            _run_serial(sweep, todo, meta, record)
+        else:
+            _run_ray(sweep, todo, meta, record, address, workers)
+    finally:
+        table.append(pending_rows)
+        pending_rows.clear()
+        bar.close()
+        n_rows = table.consolidate(ids)
+    return SweepSummary(n_cells=len(cells), n_skipped=len(cells) - len(todo), n_ok=n_ok, n_failed=n_failed,
+                        n_rows=n_rows, path=table.path, wall_s=time.perf_counter() - t_start)
+
+
+def attempt_cell(bench: str, cell: dict[str, Any], options: dict[str, Any], meta: dict[str, Any],
+                 retries: int) -> dict[str, Any]:
+    """The row of a cell after up to ``1 + retries`` attempts: ``ok``, or ``failed`` with the
+    last exception and its traceback's last frames. Never raises an ``Exception``."""
+    err = ""
+    for attempt in range(retries + 1):
+        try:
+            row = cell_row(bench, cell, options, meta)
+            row["attempts"] = attempt + 1
+            return row
+        except Exception as exc:  # a cell's failure is recorded, never the sweep's end
+            err = _describe(exc) + "\n" + traceback.format_exc(limit=-3)
+    return _failed_row(bench, cell, options, meta, err, retries + 1)
+
+
+def _run_serial(sweep: EvalSweep, todo, meta, record) -> None:
+    for _, cell in todo:
+        record(attempt_cell(sweep.bench, cell, sweep.options, meta, sweep.retries))
+
+
+def _run_ray(sweep: EvalSweep, todo, meta, record, address: str | None, workers: int | None) -> None:
+    with ray_session(address, workers) as ray:
+        # exceptions are retried inside the task (attempt_cell); Ray retries the task when its
+        # worker process or node dies (a crash, out of memory, a lost node)
+        task = ray.remote(num_cpus=1, max_retries=sweep.retries)(attempt_cell)
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        window = max(2, 2 * cpus if (address is None or workers is None) else workers)
+        it = iter(todo)
+        inflight: dict[Any, dict[str, Any]] = {}
+
+        def submit() -> None:
+            if len(inflight) >= window:
+                return
+            for _, cell in it:
+                inflight[task.remote(sweep.bench, cell, sweep.options, meta, sweep.retries)] = cell
+                if len(inflight) >= window:
+                    return
+
+        try:
+            submit()
+            while inflight:
+                ready, _ = ray.wait(list(inflight), num_returns=1)
+                for ref in ready:
+                    cell = inflight.pop(ref)
+                    try:
+                        row = ray.get(ref)
+                    except ray.exceptions.RayError as exc:   # the worker or node lost, retries spent
+                        row = _failed_row(sweep.bench, cell, sweep.options, meta, _describe(exc),
+                                          sweep.retries + 1)
+                    record(row)
+                submit()
+        finally:
+            for ref in inflight:
+                ray.cancel(ref, force=True)
