@@ -2,7 +2,8 @@
 
 ``tirenet train classifier ...``, ``tirenet train policy ...`` and ``tirenet export ...`` run
 exactly what ``python -m train.classifier``, ``python -m train.policy`` and
-``python -m train.export`` run, with the same options (``tirenet train classifier --help``
+``python -m train.export`` run, with the same options; ``tirenet sweep train`` runs training
+sweeps (:mod:`train.sweep`) (``tirenet train classifier --help``
 shows them). Registered through the ``tirenet.commands`` entry point in pyproject.toml: the
 core ``tirenet`` package never imports ``train``. The job modules (torch, stable-baselines3)
 are imported only when a job runs, so ``tirenet --help`` stays fast.
@@ -65,3 +66,5 @@ def register(sub: Any, _jobs: Sequence[str] | None = None) -> None:
     for name, (run, help_text) in JOBS.items():
         _passthrough(tsub, name, help_text, run, f"train.{name}")
     _passthrough(sub, "export", EXPORT_HELP, _export, "train.export")
+    if "sweep" in sub.choices:      # tirenet sweep train (train.sweep imports Ray only when it runs)
+        importlib.import_module("train.sweep").register(sub)

@@ -466,7 +466,8 @@ _TASKS: dict[str, type[_ABSTask] | type[_ESCTask]] = {"tirenet/ABS-v0": _ABSTask
 
 
 # -- training ------------------------------------------------------------------------------
-def _callbacks(total: int, task, vecnorm, eval_freq: int, history: list, time_limit_s: float | None = None):
+def _callbacks(total: int, task, vecnorm, eval_freq: int, history: list, time_limit_s: float | None = None,
+               on_eval=None):
     from stable_baselines3.common.callbacks import BaseCallback
     from tqdm.auto import tqdm
 
@@ -504,6 +505,8 @@ def _callbacks(total: int, task, vecnorm, eval_freq: int, history: list, time_li
             for k, v in scalars.items():
                 self.logger.record(f"heldout/{k}", v)
             history.append({"timesteps": steps, "wall_s": time.perf_counter() - cbs_t0[0], **scalars})
+            if on_eval is not None:     # a hook for the caller (train.sweep reports to Ray Tune)
+                on_eval(history[-1])
             tqdm.write(f"[{steps:>9d} steps] {task.summary(r)} ({time.perf_counter() - t:.1f} s)")
 
         def _on_step(self) -> bool:
@@ -635,7 +638,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
                 tensorboard_log=tb, policy_kwargs=pk, **hyper)
     history: list[dict] = []
     limit = None if args.time_limit_min is None else 60.0 * args.time_limit_min
-    cbs = _callbacks(total, task, vecnorm, eval_freq, history, limit)
+    cbs = _callbacks(total, task, vecnorm, eval_freq, history, limit, getattr(args, "on_eval", None))
     t0 = time.perf_counter()
     model.learn(total_timesteps=total, callback=cbs, tb_log_name=name, progress_bar=False)
     wall = time.perf_counter() - t0

@@ -261,7 +261,7 @@ def _cmbs_cell(cell: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
     from tirenet.bench.envs import make_env
     from tirenet.control.cmbs import CMBSController
 
-    cfg: dict[str, Any] = dict(dict(SCENARIOS)[cell["scenario"]])
+    cfg: dict[str, Any] = next(dict(c) for name, c in SCENARIOS if name == cell["scenario"])
     mode = cell["friction_info"]
     extra = {"classifier": str(options["classifier"])} if options.get("classifier") and mode == "estimated" else {}
     env = make_env("CMBS", config={**cfg, "friction_info": mode, **extra}, **_plant_option(cell))
