@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tirenet.errors import InputError
+from tirenet.errors import ConfigError, InputError
 
 __all__ = ["AxisSpec", "BenchSpec", "BENCHES", "run_cell", "cell_checkpoint", "check_plant_support",
            "flatten_metrics"]
@@ -179,7 +179,7 @@ def check_plant_support(bench: str, cells: Sequence[dict[str, Any]]) -> None:
 
     Raises
     ------
-    InputError
+    ConfigError
         Naming the environment, when a cell asks for a population plant it cannot drive.
     """
     if all(c.get("plant", "nominal") == "nominal" for c in cells):
@@ -189,7 +189,7 @@ def check_plant_support(bench: str, cells: Sequence[dict[str, Any]]) -> None:
     spec = BENCHES[bench]
     env = make_env(spec.env)
     if "plant" not in getattr(env, "config", {}):
-        raise InputError(f"tirenet/{spec.env}-v0 takes no 'plant' option yet (the plant population, "
+        raise ConfigError(f"tirenet/{spec.env}-v0 takes no 'plant' option yet (the plant population, "
                          f"issue 14): this sweep can only use plant: [nominal] for bench {bench!r}")
 
 

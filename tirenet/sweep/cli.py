@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from tirenet.clikit import int_at_least
+from tirenet.clikit import finite_float, int_at_least
 
 __all__ = ["add_sweep_command", "sweep_subparsers"]
 
@@ -23,7 +23,8 @@ def _cmd_sweep_eval(args: argparse.Namespace) -> int:
 
     sweep = load_eval_sweep(args.config)
     s = run_eval_sweep(sweep, args.out, address=args.address, workers=args.workers, serial=args.serial,
-                       progress=not args.no_progress, allow_mixed_versions=args.allow_mixed_versions)
+                       progress=not args.no_progress, allow_mixed_versions=args.allow_mixed_versions,
+                       flush_s=args.flush_s)
     print(f"{sweep.name}: {s.n_cells} cells, {s.n_skipped} already in the table, {s.n_ok} run now, "
           f"{s.n_failed} failed; {s.n_rows} rows in {s.path} ({s.wall_s:.1f} s)")
     return 1 if s.n_failed else 0
@@ -52,6 +53,9 @@ def add_sweep_command(sub: Any) -> None:
     ev.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     ev.add_argument("--allow-mixed-versions", action="store_true",
                     help="resume a table whose rows came from another code version")
+    ev.add_argument("--flush-s", type=finite_float(0.0), default=5.0, metavar="S",
+                    help="seconds between journal writes (default 5; 0: after every cell); a killed sweep "
+                         "loses at most the cells of the last S seconds")
     ev.set_defaults(func=_cmd_sweep_eval)
 
 
