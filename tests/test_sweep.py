@@ -313,21 +313,36 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _alive_nodes(addr: str, n: int, timeout_s: float = 120.0) -> bool:
+    """Wait until the cluster at ``addr`` has ``n`` live nodes."""
+    code = ("import ray; ray.init(address=%r, log_to_driver=False, configure_logging=False); "
+            "print(sum(x['Alive'] for x in ray.nodes()))" % addr)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+        if p.returncode == 0 and p.stdout.strip().splitlines()[-1:] == [str(n)]:
+            return True
+        time.sleep(2)
+    return False
+
+
 @pytest.mark.slow
 def test_two_nodes_on_one_machine_share_the_cells(tmp_path):
     """A head and a worker node (``ray start --address``); the cells run on both."""
     ray_bin = str(Path(sys.executable).with_name("ray"))
     port = _free_port()
     addr = f"127.0.0.1:{port}"
-    common = ["--num-cpus=1", "--block", "--disable-usage-stats"]
+    common = ["--num-cpus=1", "--block", "--disable-usage-stats", "--node-ip-address=127.0.0.1"]
+    logs = [open(tmp_path / "head.log", "w"), open(tmp_path / "worker.log", "w")]
     procs = [subprocess.Popen([ray_bin, "start", "--head", f"--port={port}", "--include-dashboard=false",
                                f"--ray-client-server-port={_free_port()}", *common],
-                              start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+                              start_new_session=True, stdout=logs[0], stderr=subprocess.STDOUT)]
     try:
-        time.sleep(8)
+        assert _alive_nodes(addr, 1), "the head node did not start: " + (tmp_path / "head.log").read_text()[-1500:]
         procs.append(subprocess.Popen([ray_bin, "start", f"--address={addr}", *common], start_new_session=True,
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        time.sleep(8)
+                                      stdout=logs[1], stderr=subprocess.STDOUT))
+        assert _alive_nodes(addr, 2), ("the worker node did not join the head: "
+                                       + (tmp_path / "worker.log").read_text()[-1500:])
         cfg = _write(tmp_path, {**TINY_ABS, "axes": {**TINY_ABS["axes"], "seed": [1000, 1001, 1002]}})
         out = tmp_path / "t.parquet"
         p = subprocess.run([sys.executable, "-m", "tirenet.cli", "sweep", "eval", str(cfg), "--out", str(out),
@@ -350,3 +365,5 @@ def test_two_nodes_on_one_machine_share_the_cells(tmp_path):
                 pr.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 os.killpg(pr.pid, signal.SIGKILL)
+        for f in logs:
+            f.close()
