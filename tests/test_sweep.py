@@ -40,7 +40,7 @@ TINY_ABS = {"bench": "abs", "axes": {"case": ["dry_asphalt", "dry_asphalt->packe
 
 @pytest.fixture(scope="module")
 def cluster():
-    ray.init(num_cpus=2, include_dashboard=False, object_store_memory=256 * 1024 ** 2, log_to_driver=False,
+    ray.init(address="local", num_cpus=2, include_dashboard=False, object_store_memory=256 * 1024 ** 2, log_to_driver=False,
              configure_logging=False)
     yield ray
     ray.shutdown()

@@ -65,7 +65,9 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
         yield ray
         return
     if address is None:
-        ray.init(num_cpus=workers, include_dashboard=False, object_store_memory=_OBJECT_STORE_BYTES,
+        # address="local": always a new instance, never a cluster that 'ray start' left on
+        # this machine (ray.init() alone would join that one)
+        ray.init(address="local", num_cpus=workers, include_dashboard=False, object_store_memory=_OBJECT_STORE_BYTES,
                  log_to_driver=False, configure_logging=False)
     else:
         try:
