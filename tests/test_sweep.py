@@ -331,8 +331,10 @@ def test_two_nodes_on_one_machine_share_the_cells(tmp_path):
     """A head and a worker node (``ray start --address``); the cells run on both."""
     ray_bin = str(Path(sys.executable).with_name("ray"))
     port = _free_port()
-    addr = f"127.0.0.1:{port}"
-    common = ["--num-cpus=1", "--block", "--disable-usage-stats", "--node-ip-address=127.0.0.1"]
+    from ray.util import get_node_ip_address
+
+    addr = f"{get_node_ip_address()}:{port}"       # where ray start binds the head
+    common = ["--num-cpus=1", "--block", "--disable-usage-stats"]
     logs = [open(tmp_path / "head.log", "w"), open(tmp_path / "worker.log", "w")]
     procs = [subprocess.Popen([ray_bin, "start", "--head", f"--port={port}", "--include-dashboard=false",
                                f"--ray-client-server-port={_free_port()}", *common],
