@@ -341,7 +341,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--workers", type=int_at_least(1), default=None, metavar="N",
                    help="CPUs of the local Ray instance (default: all cores)")
     p.add_argument("--summary", default=None, help="JSON summary of the runs (default OUT_DIR/sweep_train.json)")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     args = p.parse_args(list(sys.argv[1:] if argv is None else argv))
     return _run(args)
 
@@ -378,7 +378,7 @@ def register(sub: Any) -> None:
     p.add_argument("--workers", type=int_at_least(1), default=None, metavar="N",
                    help="CPUs of the local Ray instance (default: all cores)")
     p.add_argument("--summary", default=None, help="JSON summary of the runs (default OUT_DIR/sweep_train.json)")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=_run)
 
 
