@@ -374,7 +374,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Run every experiment with shipped defaults and write a Markdown "
                        "report with PNG figures and JSON results.")
     r.add_argument("--out", default="report", help="output folder (default: report)")
-    r.add_argument("--quick", action="store_true", help="smoke run: one seed, fewer points")
+    r.add_argument("--quick", action="store_true",
+                   help="smoke run: 2-3 report seeds, fewer cases and points (never a reported figure)")
     r.add_argument("--only", nargs="+", metavar="SECTION", choices=REPORT_SECTIONS,
                    help="run only these sections, of: " + ", ".join(REPORT_SECTIONS))
     r.set_defaults(func=_cmd_reproduce)

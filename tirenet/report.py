@@ -495,10 +495,12 @@ def _policy_section(out: Path, quick: bool) -> str:
                       f"(`tirenet eval abs --learned-aware ... --learned-unaware ... --seeds "
                       f"{' '.join(map(str, seeds))}`).", "",
                       format_policy_eval(res), "",
-                      _columns(_ABS_COLUMNS[:2] + [
-                          ("ratio cells", "stopping distance / bound, mean +- std: a learned "
-                           "controller over its checkpoints (one per training seed), a rule-based "
-                           "one over the sensor-noise seeds; `n` = how many"),
+                      _columns(_ABS_COLUMNS[:1] + [
+                          ("ratio cells", "stopping distance / bound of the plant driven, mean +- "
+                           "std: a learned controller over its checkpoints (one per training seed; "
+                           "each checkpoint's figure is its mean over the seeds), a rule-based one "
+                           "over the seeds (report seeds, each driving its own population plant); "
+                           "`n` = how many"),
                           ("gap to friction-aware", "(learned aware - rule-based friction-aware) / "
                            "rule-based friction-aware"),
                           ("vs Bosch", "% shorter than the Bosch-style ABS (jump cases only)"),

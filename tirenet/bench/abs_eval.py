@@ -366,7 +366,10 @@ def format_abs(res: dict) -> str:
                 met = "yes" if t["shorter_met"] else "NO"
                 out.append(f"| {case} | | | {met} | {t['pct_shorter_median']:+.1f} / "
                            f"{t['pct_shorter_worst']:+.1f} | {t['seeds_shorter']}/{t['n']} |")
-        out += ["", "All met: " + ", ".join(f"{k}: {'yes' if v else 'NO'}"
+        words = {"median_met": "median <= 1.05 on every uniform case",
+                 "worst_met": "worst seed <= 1.10 on every uniform case",
+                 "shorter_met": "shorter than Bosch on every jump case and seed"}
+        out += ["", "All met: " + "; ".join(f"{words.get(k, k.replace('_', ' '))}: {'yes' if v else 'NO'}"
                                             for k, v in res["targets"]["all"].items())]
     return "\n".join(out) + "\n"
 
@@ -431,8 +434,8 @@ def plot_abs(res: dict, out_dir: Path | str, *, traces_name: str = "abs_traces.p
     ax.axhline(1.0, color="k", lw=0.8)
     ax.axhline(_TARGET_MEDIAN, color="0.5", lw=0.6, ls="--", label="target (median)")
     ax.set_xticks(x + 0.4 - w / 2)
-    ax.set_xticklabels([readable(c).replace(" @", "\n") .replace(" -> ", "\n-> ") + " km/h"
-                        if "@" in c else readable(c) for c in cases], fontsize=7)
+    ax.set_xticklabels([readable(c).replace(" at ", "\nat ").replace(" -> ", "\n-> ") for c in cases],
+                       fontsize=7)
     ax.set_ylabel("stopping distance / bound [-]")
     ax.set_ylim(0.9, None)
     ax.legend(fontsize=7, ncol=1, loc="upper left", bbox_to_anchor=(1.01, 1.0))

@@ -42,6 +42,8 @@ _COLLECTORS: list[list[str]] = []
 
 _TOL_PX = 0.5
 """Tolerance [px] of both checks (antialiasing, rounding of the extents)."""
+_MIN_GAP_PX = 4.0
+"""Smallest gap [px] between two tick labels (closer ones read as one label)."""
 
 
 def _tick_labels(fig: Any) -> list[Text]:
@@ -116,12 +118,14 @@ def figure_problems(fig: Any) -> list[str]:
             problems.append(f"text {t.get_text()!r} lies outside the canvas "
                             f"(extent x {bb.x0:.0f}..{bb.x1:.0f}, y {bb.y0:.0f}..{bb.y1:.0f} px; "
                             f"canvas {canvas.width:.0f} x {canvas.height:.0f} px)")
-    boxes = [(t, t.get_window_extent(renderer).padded(-_TOL_PX)) for t in ticks]
+    # labels must keep a clear gap: two boxes closer than _MIN_GAP_PX read as one label
+    boxes = [(t, t.get_window_extent(renderer).padded(_MIN_GAP_PX / 2.0)) for t in ticks]
     for i in range(len(boxes)):
         for j in range(i + 1, len(boxes)):
             (ta, a), (tb, b) = boxes[i], boxes[j]
             if a.overlaps(b):
-                problems.append(f"tick labels {ta.get_text()!r} and {tb.get_text()!r} overlap")
+                problems.append(f"tick labels {ta.get_text()!r} and {tb.get_text()!r} overlap "
+                                f"or lie closer than {_MIN_GAP_PX:g} px")
     return problems
 
 
@@ -208,6 +212,9 @@ def readable(name: str) -> str:
     """
     if name in CONTROLLER_NAMES:
         return CONTROLLER_NAMES[name]
+    road, sep, speed = name.partition(" @")
+    if sep:
+        return f"{readable(road)} at {speed} km/h"
     if "->" in name:
         return " -> ".join(readable(p) for p in name.split("->"))
     if name.startswith("learned_aware@"):

@@ -201,7 +201,7 @@ def plot_policy_eval(res: dict, out_dir: Path | str) -> list[Path]:
         hi += list(m[ok] + s[ok])
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xticks(x + 0.4 - w / 2)
-    ax.set_xticklabels([readable(c).replace(" -> ", "\n-> ") for c in cases], fontsize=8)
+    ax.set_xticklabels([readable(c).replace(" -> ", "\n-> ").replace(" at ", "\nat ") for c in cases], fontsize=8)
     ax.set_ylabel("stopping distance / physical bound [-]")
     # the whole error bar in view: from below the lowest mean - std to above the highest mean + std
     span = max(hi) - min(lo)
