@@ -11,10 +11,15 @@ from highway_env.envs.common.abstract import AbstractEnv
 from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.kinematics import Vehicle
 
+from tirenet.control.cmbs import ABSUnitMonitor
 from tirenet.friction_info import FRICTION_MODES
 from tirenet.tire.surfaces import get_surface
+from tirenet.tire.tables import load_tire
+from tirenet.truth import Truth, scoring
 from tirenet.vehicle.longitudinal import G_MPS2, VehicleParams
-from tirenet.vehicle.point_mass import BrakeResponse, PointMass
+from tirenet.vehicle.plants import NOMINAL_TIRE, Plant, draw_plant
+from tirenet.vehicle.point_mass import BrakeResponse, BrakingSlip, PointMass
+from tirenet.vehicle.sensors import IMU, BodyAttitudeModel, IMUSpec, WheelSpeedSensors
 
 from envs._config import check_count, check_number, check_real
 from tirenet.errors import ConfigError, InputError
@@ -31,16 +36,17 @@ _SENSOR_PRESSURE_PA = 2.3e5
 # Wheel-speed based slip the car measures while cruising: 48-tooth sensor noise gives
 # about 0.2 % (tirenet.vehicle.sensors); the classifier's slip input is drawn from it.
 _CRUISE_SLIP_STD = 0.002
-# Longitudinal accelerometer noise, as ABS-v0's default accel_noise_mps2 (0.05 m/s^2,
-# a production ESC-cluster IMU, tirenet.vehicle.sensors).
-_ACCEL_NOISE_MPS2 = 0.05
 # Spread given to the friction read from an ABS-regulated stop (ours: the realised
 # fraction of the peak varies by a few % between ABS cycles, BrakeResponse docstring).
 _ABS_MU_STD = 0.04
-# Simulator side of the sensed tire while braking: the slip grows with the used friction
-# to the peak slip at the limit (the sample MF 6.1 tire's Fx peak is near 10 % slip,
-# tirenet.tire.SAMPLE_TIR_61) and ABS holds it there.
-_PEAK_SLIP = 0.10
+# Production host sensors (tirenet.vehicle.sensors): the IMU's accelerometer at its
+# 100 Hz (IMUSpec: noise 0.015 g per sample, bias 0.01 g and scale 0.5 % at 1 sigma);
+# the wheel-speed sensor of the front left wheel (48-tooth ring) read at the physics rate.
+_IMU_PERIOD_S = 0.01
+# Road grade drawn with road_grade="random": uniform +/-4 % (ours; within the 3-6 %
+# maximum grades of freeways, AASHTO "A Policy on Geometric Design of Highways and
+# Streets", 2011, section 8.2).
+_GRADE_RANGE = 0.04
 # Below this speed the rig simulator's revolution is too long for a useful chunk (ours).
 _SENSE_MIN_SPEED_MPS = 3.0
 
@@ -55,6 +61,12 @@ _MU_MAX = 2.5   # highest friction value accepted for mu_road / assumed_mu (as t
 _DECEL_MAX_MPS2 = 15.0
 
 
+def _curve_peak(tire, fz_n: float, mu_scale: float) -> float:
+    """Longitudinal peak ``max |Fx|/Fz`` [-] of a tire's pure-slip curve at a load and scale."""
+    k = np.linspace(0.0, 0.5, 2001)
+    return float(np.max(np.abs(tire.pure_fx(-k, fz_n, mu_scale=mu_scale)))) / fz_n
+
+
 class _PointMassVehicle(Vehicle):
     """highway-env vehicle whose longitudinal motion is a friction-limited :class:`PointMass`.
 
@@ -63,9 +75,10 @@ class _PointMassVehicle(Vehicle):
     """
 
     def __init__(self, road: Road, x_m: float, speed_mps: float, mu_peak: float, dt_s: float,
-                 brake: BrakeResponse) -> None:
+                 brake: BrakeResponse, *, decel_gain: float = 1.0, grade_rad: float = 0.0) -> None:
         super().__init__(road, np.array([x_m, 0.0]), 0.0, speed_mps)
-        self.dyn = PointMass(x_m, speed_mps, mu_peak, dt_s, brake)
+        self.dyn = PointMass(x_m, speed_mps, mu_peak, dt_s, brake, decel_gain=decel_gain,
+                             grade_rad=grade_rad)
         self.command_mps2 = 0.0
 
     def act(self, action=None) -> None:  # commands are set by the env
@@ -165,6 +178,33 @@ class CMBSEnv(AbstractEnv):
         Scenario (27.8 m/s, 50 m, 1.0 s, 20 s).
     radar_noise : bool
         Add radar noise (``self.np_random``).
+    plant : None, "population" or Plant
+        The host car the simulator drives (issue 14 item 3): None, the nominal car and tire
+        (exactly the earlier behaviour); ``"population"``, drawn at each reset from
+        ``self.np_random`` (:func:`tirenet.vehicle.plants.draw_plant`); a
+        :class:`~tirenet.vehicle.plants.Plant`, fixed. The plant sets the host's mass and
+        brake gain (the nominal car's brake pressure for a commanded deceleration gives
+        ``gain/mass`` times it), rolling radius (its wheel-speed sensor) and its tire's
+        peak friction on the road (the plant tire's longitudinal peak at the plant's static
+        corner load relative to the nominal tire's, times the road friction ``mu_road``,
+        which is the nominal tire's). The controller and the estimators keep the nominal
+        car. The lead car is the road friction's nominal car.
+    road_grade : float or "random"
+        Road grade (rise over run, positive uphill; default 0), or ``"random"``: uniform
+        within +/-4 % drawn at each reset (both cars; gravity along the road acts on the
+        braking cars, the friction limit has the ``cos(grade)``).
+    host_sensors : None, "ideal" or "production"
+        What observations 2-3 and the estimated friction are made of. ``"ideal"``: the
+        host's true speed and deceleration (the earlier behaviour). ``"production"``: the
+        host's own sensors (:mod:`tirenet.vehicle.sensors`): a longitudinal accelerometer
+        (IMU spec: noise, bias, scale error, the body's pitch, at 100 Hz), a 48-tooth
+        wheel-speed sensor on a wheel whose slip is the plant tire's at the used friction
+        (:class:`~tirenet.vehicle.point_mass.BrakingSlip`), and the ABS unit's reference
+        speed, slip and regulating flag computed from them
+        (:class:`~tirenet.control.cmbs.ABSUnitMonitor`, nominal rolling radius). The host
+        speed observed is the ABS unit's reference speed, the deceleration the
+        accelerometer's. None (default): ``"production"`` with ``friction_info="estimated"``,
+        ``"ideal"`` otherwise; benches comparing modes give ``"production"`` to all.
     simulation_frequency, policy_frequency : int
         Rates [Hz] (200, 20).
 
@@ -172,7 +212,8 @@ class CMBSEnv(AbstractEnv):
     ---------
     ``collision`` (bool), ``t_impact_s`` and ``v_rel_impact_mps`` (None until a
     collision), ``min_gap_m``, ``gap_m``, ``host_speed_mps``, ``lead_speed_mps``,
-    ``host_decel_mps2``, ``mu_road``, ``mu_given``, ``friction_info``, ``time_s``;
+    ``host_decel_mps2``, ``mu_road``, ``mu_host`` (the host plant tire's peak friction on
+    the road), ``road_grade``, ``mu_given``, ``friction_info``, ``time_s``;
     with ``estimated`` also ``mu_sigma`` (the fusion's standard deviation),
     ``surface_estimated`` (the most probable class) and ``revolutions_classified``.
     """
@@ -198,6 +239,9 @@ class CMBSEnv(AbstractEnv):
                 "simulation_frequency": 200,
                 "policy_frequency": 20,
                 "brake": BrakeResponse(),
+                "plant": None,
+                "road_grade": 0.0,
+                "host_sensors": None,
                 "screen_width": 900,
                 "screen_height": 120,
                 "scaling": 4.0,
@@ -249,13 +293,24 @@ class CMBSEnv(AbstractEnv):
         check_count("CMBSEnv", "screen_width", c["screen_width"])
         check_count("CMBSEnv", "screen_height", c["screen_height"])
         check_count("CMBSEnv", "policy_frequency", c["policy_frequency"])
+        if not (c["plant"] is None or c["plant"] == "population" or isinstance(c["plant"], Plant)):
+            raise ConfigError(f"plant must be None, 'population' or a Plant, got {c['plant']!r}")
+        if c["road_grade"] != "random":
+            check_number("CMBSEnv", "road_grade", c["road_grade"], lo=-0.15, hi=0.15)
+        if c["host_sensors"] not in (None, "ideal", "production"):
+            raise ConfigError(f"host_sensors must be None, 'ideal' or 'production', got "
+                              f"{c['host_sensors']!r}")
+        if c["friction_info"] == "estimated" and c["host_sensors"] == "ideal":
+            raise ConfigError("friction_info='estimated' reads the host's production sensors; "
+                              "host_sensors='ideal' would hand it the true deceleration")
         sf, pf = c["simulation_frequency"], c["policy_frequency"]
         if sf < 100 or sf % pf:
             raise ConfigError("simulation_frequency must be >= 100 Hz and a multiple of policy_frequency")
 
     @property
     def mu_road(self) -> float:
-        """The road's peak friction [-] (hidden from the agent unless ``oracle``)."""
+        """The road's peak friction [-] for the nominal tire (hidden from the agent unless
+        ``oracle``)."""
         c = self.config
         return float(c["mu_road"]) if c["mu_road"] is not None else get_surface(c["surface"]).mu_peak
 
@@ -264,10 +319,18 @@ class CMBSEnv(AbstractEnv):
         """The friction the host system is told [-]."""
         mode = self.config["friction_info"]
         if mode == "oracle":
-            return self.mu_road
+            return self._mu_host        # the oracle is told the truth (its definition)
         if mode == "estimated":
             return self._estimate.mu
         return float(self.config["assumed_mu"])
+
+    @property
+    def production_sensors(self) -> bool:
+        """True when the host observes through its production sensor models."""
+        hs = self.config["host_sensors"]
+        if hs is None:
+            return self.config["friction_info"] == "estimated"
+        return hs == "production"
 
     def _sensor(self):
         """The host's classifier + fusion, loaded once per env (ONNX Runtime session)."""
@@ -281,34 +344,39 @@ class CMBSEnv(AbstractEnv):
             self._sensor_folder = str(folder)
         return self._sensor_obj
 
-    def _sense_chunk(self, t0_s: float, speed_mps: float, slip_true: float, n_rev: int,
-                     at_s: float | None = None):
+    def _sense_chunk(self, t0_s: float, speed_true: float, slip_true: float, speed_meas: float,
+                     slip_meas: float, n_rev: int, at_s: float | None = None):
         """Simulate ``n_rev`` revolutions of the host's inner-liner signal and classify them.
 
-        The simulator (the hardware's stand-in) gets the road and the true slip; the
-        sensor gets only the signal, the car's speed and its measured slip.
+        The simulator (the hardware's stand-in) gets the road, the true speed and the true
+        slip; the sensor gets only the signal and the car's measured speed and slip.
         """
         from tirenet.sensing.rig import TIRES, RunConditions, simulate_run
 
         c, rng = self.config, self.np_random
-        fz = VehicleParams().mass_kg * G_MPS2 / 4.0
-        cond = RunConditions(c["surface"], float(speed_mps), fz_n=fz,
+        fz = self._host_mass_kg * G_MPS2 / 4.0
+        cond = RunConditions(c["surface"], float(speed_true), fz_n=fz,
                              pressure_pa=_SENSOR_PRESSURE_PA, slip_ratio=float(slip_true),
                              tire=TIRES[_SENSOR_TIRE])
         run, _truth = simulate_run(cond, rng, n_rev=n_rev)   # the truth is not used
-        slip_meas = float(slip_true + rng.normal(0.0, _CRUISE_SLIP_STD))
         out = self._sensor_obj.update(t0_s, run.radial, run.circumferential, run.fs_hz,
-                                      speed_mps=float(speed_mps), slip_ratio=slip_meas, at_s=at_s)
+                                      speed_mps=float(speed_meas), slip_ratio=float(slip_meas),
+                                      at_s=at_s)
         return out, run.duration_s
 
     def _estimate_friction(self):
-        """Classify the cruise before the event."""
+        """Classify the cruise before the event (speed and slip as the wheel-speed sensor
+        gives them: the nominal rolling radius on the plant's wheel, 0.2 % noise)."""
         c = self.config
         sensor = self._sensor()
         sensor.reset()
         t0, out = 0.0, None
+        v_wheel = c["speed_mps"] * self._re_nominal / self._re_plant
         while sensor.revolutions < c["estimation_revolutions"]:
-            res, dur = self._sense_chunk(t0, c["speed_mps"], float(self.np_random.normal(0.0, _CRUISE_SLIP_STD)), 8)
+            slip_true = float(self.np_random.normal(0.0, _CRUISE_SLIP_STD))
+            slip_meas = float(slip_true + self.np_random.normal(0.0, _CRUISE_SLIP_STD))
+            v_meas = v_wheel * (1.0 + float(self.np_random.normal(0.0, _CRUISE_SLIP_STD)))
+            res, dur = self._sense_chunk(t0, c["speed_mps"], slip_true, v_meas, slip_meas, 8)
             out = res or out
             t0 += dur
             if t0 > 60.0 and out is None:
@@ -321,25 +389,26 @@ class CMBSEnv(AbstractEnv):
         """The intelligent tire keeps classifying while the car drives (chunks of 4 revolutions,
         fed when each chunk is complete); at high slip the fusion's gate ignores it."""
         dyn = self.host.dyn
-        if self.sim_time < self._next_sense_s or dyn.speed_mps < _SENSE_MIN_SPEED_MPS:
+        if self.sim_time < self._next_sense_s or self._abs_unit.v_ref_mps < _SENSE_MIN_SPEED_MPS:
             return
-        used = dyn.decel_mps2 / (self.mu_road * G_MPS2)          # simulator side: true slip
-        slip_true = -_PEAK_SLIP * min(used / dyn.brake.abs_efficiency, 1.0)
-        if dyn.abs_active:
-            slip_true = -_PEAK_SLIP
         t_now = self._t_fusion0 + self.sim_time
-        out, dur = self._sense_chunk(t_now, dyn.speed_mps, slip_true, 4, at_s=t_now)
+        unit = self._abs_unit
+        # while the ABS unit regulates, the tire is at its limit, outside the classifier's
+        # free-rolling range: the fusion's slip gate is given the limit's slip (10 %)
+        slip_meas = -0.1 if unit.active else -unit.slip
+        out, dur = self._sense_chunk(t_now, dyn.speed_mps, -self._slip_true,
+                                     unit.v_ref_mps, slip_meas, 4, at_s=t_now)
         self._next_sense_s = self.sim_time + dur
         if out is not None:
             self._estimate = out
 
     def _abs_friction_update(self) -> None:
-        """Feed the fusion with the friction an ABS-regulated stop reveals (estimated mode)."""
-        dyn = self.host.dyn
-        if not dyn.abs_active or dyn.speed_mps < 2.0:
+        """Feed the fusion with the friction an ABS-regulated stop reveals (estimated mode):
+        the accelerometer's specific force while the ABS unit reports regulation."""
+        unit = self._abs_unit
+        if not unit.active or unit.v_ref_mps < 2.0:
             return
-        a_meas = dyn.decel_mps2 + float(self.np_random.normal(0.0, _ACCEL_NOISE_MPS2))
-        mu_obs = a_meas / (dyn.brake.abs_efficiency * G_MPS2)
+        mu_obs = -self._accel_x / (self.config["brake"].abs_efficiency * G_MPS2)
         out = self._sensor_obj.fusion.update(self._t_fusion0 + self.sim_time,
                                              estimates={"fx": (mu_obs, _ABS_MU_STD)},
                                              slip_ratio=-0.1)
@@ -359,16 +428,64 @@ class CMBSEnv(AbstractEnv):
         self._spaces_built = True
 
     # ------------------------------------------------------------------ scene
+    def _host_plant(self) -> Plant | None:
+        p = self.config["plant"]
+        if p == "population":
+            return draw_plant(self.np_random)
+        return p
+
+    def _setup_plant(self, plant: Plant | None) -> tuple[float, float]:
+        """Host parameters of the plant; returns ``(decel_gain, mu_host)``."""
+        nom = VehicleParams()
+        self._re_nominal = float(nom.rolling_radius_m(load_tire(NOMINAL_TIRE)))
+        self._plant = plant
+        if plant is None or plant.is_nominal:
+            self._host_mass_kg = nom.mass_kg
+            self._re_plant = self._re_nominal
+            self._host_tire = load_tire(NOMINAL_TIRE)
+            self._host_fz = nom.mass_kg * G_MPS2 / 4.0
+            return 1.0, self.mu_road
+        vp = plant.vehicle_params(nom)
+        b, bn = vp.brakes, nom.brakes
+        gain = ((b.gain_front_nm_per_pa + b.gain_rear_nm_per_pa)
+                / (bn.gain_front_nm_per_pa + bn.gain_rear_nm_per_pa))
+        self._host_mass_kg = vp.mass_kg
+        self._re_plant = float(cast(float, vp.effective_radius_m))
+        self._host_tire = plant.tire_model()
+        self._host_fz = vp.mass_kg * G_MPS2 / 4.0
+        return gain / plant.mass_factor, self.mu_road * self._peak_ratio()
+
+    def _road_scale(self) -> float:
+        """The road's friction scale on the nominal tire (the catalogue's, or the one that
+        gives the nominal tire ``mu_road``)."""
+        c = self.config
+        nom_fz = VehicleParams().mass_kg * G_MPS2 / 4.0
+        if c["mu_road"] is None:
+            return get_surface(c["surface"]).mf_mu_scale
+        return float(c["mu_road"]) / _curve_peak(load_tire(NOMINAL_TIRE), nom_fz, 1.0)
+
+    def _peak_ratio(self) -> float:
+        s = self._road_scale()
+        nom_fz = VehicleParams().mass_kg * G_MPS2 / 4.0
+        return (_curve_peak(self._host_tire, self._host_fz, s)
+                / _curve_peak(load_tire(NOMINAL_TIRE), nom_fz, s))
+
     def _reset(self) -> None:
         self._validate()
         c = self.config
         dt = 1.0 / c["simulation_frequency"]
+        plant = self._host_plant()
+        grade = c["road_grade"]
+        grade = float(self.np_random.uniform(-_GRADE_RANGE, _GRADE_RANGE)) if grade == "random" else float(grade)
+        self._grade_rad = math.atan(grade)
+        gain, self._mu_host = self._setup_plant(plant)
         self.road = Road(network=RoadNetwork.straight_road_network(lanes=1, length=2000.0),
                          np_random=self.np_random, record_history=False)
         x0 = 20.0
-        self.host = _PointMassVehicle(self.road, x0, c["speed_mps"], self.mu_road, dt, c["brake"])
+        self.host = _PointMassVehicle(self.road, x0, c["speed_mps"], self._mu_host, dt, c["brake"],
+                                      decel_gain=gain, grade_rad=self._grade_rad)
         self.lead = _PointMassVehicle(self.road, x0 + c["gap_m"] + Vehicle.LENGTH, c["speed_mps"],
-                                      self.mu_road, dt, c["brake"])
+                                      self.mu_road, dt, c["brake"], grade_rad=self._grade_rad)
         self.road.vehicles = [self.host, self.lead]
         self.controlled_vehicles = [self.host]
         self.sim_time = 0.0
@@ -376,8 +493,69 @@ class CMBSEnv(AbstractEnv):
         self.t_impact: float | None = None
         self.v_rel_impact: float | None = None
         self.min_gap = self._gap()
+        self._slip_true = 0.0
+        if self.production_sensors:
+            srng = np.random.default_rng(int(self.np_random.integers(2**63)))
+            self._imu = IMU(IMUSpec(), rng=srng)
+            self._wss = WheelSpeedSensors(1, rng=srng)
+            w0 = c["speed_mps"] / self._re_plant
+            self._wss.reset(np.array([w0]))
+            self._body = BodyAttitudeModel()
+            self._abs_unit = ABSUnitMonitor(self._re_nominal)
+            self._abs_unit.reset(w0)
+            self._slip_model = BrakingSlip.from_tire(self._host_tire, self._host_fz,
+                                                     self._road_scale())
+            self._accel_x = 0.0
+            self._next_imu_s = 0.0
+            self._measure(0.0)
+        self.truth = Truth("CMBSEnv", mu_road=self.mu_road, mu_host=self._mu_host,
+                           plant=plant, road_grade=grade)
+        self._update_truth()
         if c["friction_info"] == "estimated":
             self._estimate = self._estimate_friction()
+
+    def set_mu_road(self, mu: float) -> None:
+        """Change the road's friction now (both cars; simulator side, for tests of what the
+        estimate follows). ``mu`` is the nominal tire's [-]; the host's tire keeps its
+        ratio to it."""
+        check_number("CMBSEnv", "mu", mu, lo=0.0, lo_open=True, hi=_MU_MAX)
+        ratio = self._mu_host / self.mu_road
+        self.config["mu_road"] = float(mu)
+        self._mu_host = float(mu) * ratio
+        self.host.dyn.mu_peak = self._mu_host
+        self.lead.dyn.mu_peak = float(mu)
+        if self.production_sensors:
+            self._slip_model = BrakingSlip.from_tire(self._host_tire, self._host_fz,
+                                                     self._road_scale())
+        self.truth.update(mu_road=self.mu_road, mu_host=self._mu_host)
+
+    def _update_truth(self) -> None:
+        self.truth.update(host_speed_mps=self.host.dyn.speed_mps, lead_speed_mps=self.lead.dyn.speed_mps,
+                          host_decel_mps2=self.host.dyn.decel_mps2, gap_m=self._gap(),
+                          abs_regulating=self.host.dyn.abs_active, wheel_slip=self._slip_true)
+
+    def _measure(self, dt: float) -> None:
+        """The host's production sensors after a physics step of ``dt`` [s] (simulator side:
+        the sensor models read the physics; what leaves is measurements)."""
+        dyn = self.host.dyn
+        cap = dyn.max_decel_mps2 / dyn.brake.abs_efficiency      # mu*g*cos(grade)
+        self._slip_true = self._slip_model.slip(dyn.brake_decel_mps2 / cap, dyn.abs_active,
+                                                self.sim_time) if dyn.speed_mps > 0 else 0.0
+        if dt > 0:
+            omega = dyn.speed_mps * (1.0 - self._slip_true) / self._re_plant
+            self._wss.advance(np.array([omega]), dt)
+        if self.sim_time >= self._next_imu_s - 1e-9:
+            self._next_imu_s += _IMU_PERIOD_S
+            _roll, pitch, _rr, pr = self._body.step(-dyn.decel_mps2, 0.0, _IMU_PERIOD_S)
+            im = self._imu.measure(ax_kin=-dyn.decel_mps2, ay_kin=0.0, yaw_rate=0.0,
+                                   grade_rad=self._grade_rad, pitch_rad=pitch, pitch_rate=pr)
+            self._accel_x = float(im.accel_mps2[0])
+            self._imu_new = True
+        else:
+            self._imu_new = False
+        if dt > 0:
+            w_meas = float(self._wss.read()[0])
+            self._abs_unit.update(w_meas, self._accel_x, self.host.command_mps2 > 0.0, dt)
 
     def _gap(self) -> float:
         return self.lead.dyn.x_m - self.host.dyn.x_m - Vehicle.LENGTH
@@ -394,6 +572,7 @@ class CMBSEnv(AbstractEnv):
     def _simulate(self, action=None) -> None:
         c = self.config
         dt = 1.0 / c["simulation_frequency"]
+        prod = self.production_sensors
         for _ in range(int(c["simulation_frequency"] // c["policy_frequency"])):
             if self.collision:
                 break
@@ -403,9 +582,12 @@ class CMBSEnv(AbstractEnv):
             self.road.step(dt)
             self.sim_time += dt
             self.steps += 1
+            if prod:
+                self._measure(dt)
             if c["friction_info"] == "estimated":
                 self._sense_during_event()
-                self._abs_friction_update()
+                if self._imu_new:
+                    self._abs_friction_update()
             g1 = self._gap()
             self.min_gap = min(self.min_gap, max(g1, 0.0))
             if g1 <= 0.0:
@@ -415,6 +597,7 @@ class CMBSEnv(AbstractEnv):
                 self.t_impact = self.sim_time - dt + f * dt
                 self.v_rel_impact = vrel0 + f * (vrel1 - vrel0)
                 self.host.crashed = self.lead.crashed = True
+        self._update_truth()
 
     def observe(self) -> np.ndarray:
         """The observation vector (see the class docstring)."""
@@ -422,17 +605,22 @@ class CMBSEnv(AbstractEnv):
         if self.config["radar_noise"]:
             gap += self.np_random.normal(0.0, _RADAR_GAP_STD_M)
             rate += self.np_random.normal(0.0, _RADAR_RATE_STD_MPS)
+        if self.production_sensors:
+            v_host, a_host = self._abs_unit.v_ref_mps, -self._accel_x
+        else:
+            v_host, a_host = self.host.speed, self.host.dyn.decel_mps2
         mode = self.config["friction_info"]
         obs = np.array(
-            [gap / _GAP_MAX_M, rate / _SPEED_MAX_MPS, self.host.speed / _SPEED_MAX_MPS,
-             self.host.dyn.decel_mps2 / _DECEL_MAX_MPS2, self.mu_given,
+            [gap / _GAP_MAX_M, rate / _SPEED_MAX_MPS, v_host / _SPEED_MAX_MPS,
+             a_host / _DECEL_MAX_MPS2, self.mu_given,
              mode == "none", mode == "oracle", mode == "estimated"],
             dtype=np.float32,
         )
         return np.clip(obs, self.observation_space.low, self.observation_space.high)
 
     def _reward(self, action) -> float:
-        comfort = -0.001 * (self.host.dyn.decel_mps2 / G_MPS2) ** 2
+        with scoring():
+            comfort = -0.001 * (self.truth.host_decel_mps2 / G_MPS2) ** 2
         if self.collision:
             # set together with collision = True
             return comfort - 1.0 - (cast(float, self.v_rel_impact) / 10.0) ** 2
@@ -445,23 +633,28 @@ class CMBSEnv(AbstractEnv):
         return self.sim_time >= self.config["duration_s"] - 1e-9
 
     def _info(self, obs, action=None) -> dict:
-        return {
-            "collision": self.collision,
-            "t_impact_s": self.t_impact,
-            "v_rel_impact_mps": self.v_rel_impact,
-            "min_gap_m": self.min_gap,
-            "gap_m": self._gap(),
-            "host_speed_mps": self.host.speed,
-            "lead_speed_mps": self.lead.speed,
-            "host_decel_mps2": self.host.dyn.decel_mps2,
-            "mu_road": self.mu_road,
-            "mu_given": self.mu_given,
-            "friction_info": self.config["friction_info"],
-            "time_s": self.sim_time,
-            **({"mu_sigma": self._estimate.sigma, "surface_estimated": self._estimate.surface,
-                "revolutions_classified": self._sensor_obj.revolutions}
-               if self.config["friction_info"] == "estimated" else {}),
-        }
+        with scoring():
+            tr = self.truth
+            info = {
+                "collision": self.collision,
+                "t_impact_s": self.t_impact,
+                "v_rel_impact_mps": self.v_rel_impact,
+                "min_gap_m": self.min_gap,
+                "gap_m": tr.gap_m,
+                "host_speed_mps": tr.host_speed_mps,
+                "lead_speed_mps": tr.lead_speed_mps,
+                "host_decel_mps2": tr.host_decel_mps2,
+                "mu_road": tr.mu_road,
+                "mu_host": tr.mu_host,
+                "road_grade": tr.road_grade,
+                "mu_given": self.mu_given,
+                "friction_info": self.config["friction_info"],
+                "time_s": self.sim_time,
+            }
+        if self.config["friction_info"] == "estimated":
+            info.update({"mu_sigma": self._estimate.sigma, "surface_estimated": self._estimate.surface,
+                         "revolutions_classified": self._sensor_obj.revolutions})
+        return info
 
     def run_controller(self, controller, seed: int | None = None) -> dict:
         """Run a :class:`~tirenet.control.cmbs.CMBSController` in the env; returns the final info.

@@ -81,11 +81,19 @@ def _cmd_speed(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval_cmbs(args: argparse.Namespace) -> int:
-    from tirenet.bench.cmbs import format_cmbs, plot_cmbs, run_cmbs_eval
+    from tirenet.bench.cmbs import (format_cmbs, format_cmbs_population, plot_cmbs, run_cmbs_eval,
+                                    run_cmbs_population)
 
-    res = run_cmbs_eval(seed=args.seed, classifier=args.classifier)
-    return _emit(res, format_cmbs(res), args.out, "cmbs.json",
-                 lambda r, out: plot_cmbs(r, out / "cmbs_paper_scenario.png"))
+    if args.catalogue:
+        res = run_cmbs_eval(seed=args.seed, classifier=args.classifier)
+        return _emit(res, "Exact model (the nominal plant), one seed:\n\n" + format_cmbs(res), args.out,
+                     "cmbs.json", lambda r, out: plot_cmbs(r, out / "cmbs_paper_scenario.png"))
+    res = run_cmbs_population(seeds=tuple(args.seeds) if args.seeds else None, plant=args.plant,
+                              classifier=args.classifier)
+    head = ("Paper scenario (mu 0.25), " + ("population plants" if args.plant == "population"
+                                             else "exact model (nominal plant)")
+            + ", production host sensors, road grade +/-4 %:\n\n")
+    return _emit(res, head + format_cmbs_population(res), args.out, "cmbs_population.json")
 
 
 def _emit(res: dict, text: str, out_dir: str, json_name: str, plot=None) -> int:
@@ -395,11 +403,22 @@ def build_parser() -> argparse.ArgumentParser:
     ee.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     ee.set_defaults(func=_cmd_eval_esc)
     ec = esub.add_parser("cmbs", help="collision-mitigation braking: assumed vs known friction",
-                         description="The paper's CMBS scenario (27.8 m/s, 50 m, lead brakes hard) "
-                         "on mu = 0.25 and catalogue surfaces, with the friction assumed (0.8) or "
-                         "known; prints impact speeds and writes a gap/speed plot.")
+                         description="The paper's CMBS scenario (27.8 m/s, 50 m, lead brakes hard, "
+                         "mu = 0.25) on the report seeds with population host plants and the host's "
+                         "production sensors, friction assumed (0.8), known or estimated: impact "
+                         "speeds and the cut against the assumed friction. --catalogue: the "
+                         "earlier one-seed table on catalogue surfaces (exact model) with a plot.")
     ec.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
-    ec.add_argument("--seed", type=_SEED, default=0, help="radar-noise seed (default 0)")
+    ec.add_argument("--seeds", type=_SEED, nargs="+",
+                    help="seeds of the paper-scenario run (default: the 20 report seeds, "
+                    "tirenet.seeds.REPORT_SEEDS); each seed draws its plant and its noise")
+    ec.add_argument("--plant", choices=("population", "nominal"), default="population",
+                    help="host plants: drawn per seed from the population (default) or the exact "
+                    "model (a labelled comparison)")
+    ec.add_argument("--catalogue", action="store_true",
+                    help="instead: the paper scenario and the catalogue surfaces on the exact model "
+                    "with one seed (--seed), the earlier table")
+    ec.add_argument("--seed", type=_SEED, default=0, help="radar-noise seed of --catalogue (default 0)")
     ec.add_argument("--classifier", default=None,
                     help="surface-CNN checkpoint folder for the estimated friction "
                          "(default: CMBS-v0's, the shipped one)")

@@ -13,9 +13,13 @@ cruise before the event; see :class:`envs.cmbs.CMBSEnv`).
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -23,8 +27,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 from tirenet.bench.envs import make_env  # noqa: E402
 from tirenet.control.cmbs import CMBSController  # noqa: E402
 from tirenet.friction_info import FRICTION_MODES  # noqa: E402
+from tirenet.errors import InputError  # noqa: E402
+from tirenet.vehicle.plants import Plant  # noqa: E402
 
-__all__ = ["PAPER_CMBS", "run_cmbs_eval", "format_cmbs", "plot_cmbs"]
+__all__ = ["PAPER_CMBS", "run_cmbs_eval", "format_cmbs", "plot_cmbs", "run_cmbs_population",
+           "format_cmbs_population", "CUT_TARGET", "AVOID_SHARE_TARGET"]
 
 PAPER_CMBS = {"mu_road": 0.25, "assumed_v_rel_mps": 14.5, "known_v_rel_mps": 9.5}
 """The paper's figures (section 8): impact relative speeds on mu = 0.25."""
@@ -125,3 +132,155 @@ def plot_cmbs(res: dict, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+PAPER_SCENARIO = {"mu_road": PAPER_CMBS["mu_road"]}
+"""The paper's scenario (section 8) as CMBS-v0 config."""
+
+CUT_TARGET = 0.34
+"""Issue 14: the impact-speed cut of estimated friction against ``none`` (the paper's 34 %)."""
+
+AVOID_SHARE_TARGET = 0.90
+"""Issue 14: a seed succeeds with a cut >= :data:`CUT_TARGET` or no collision; the target is
+met when at least this share of the seeds succeeds."""
+
+
+def _cut(v_none: float | None, v_mode: float | None) -> float:
+    """Impact-speed cut against ``none`` [-] (1: collision avoided; 0 when ``none`` did not
+    collide and the mode did not either)."""
+    vn = v_none or 0.0
+    vm = v_mode or 0.0
+    if vn <= 0.0:
+        return 0.0 if vm <= 0.0 else -math.inf
+    return 1.0 - vm / vn
+
+
+def run_cmbs_population(seeds: Sequence[int] | None = None, *, plant: str | Plant = "population",
+                        modes: Sequence[str] = ("none", "oracle", "estimated"),
+                        classifier: str | Path | None = None, road_grade: float | str = "random",
+                        config: dict | None = None) -> dict:
+    """The paper scenario on report seeds with population plants (issue 14 item 4).
+
+    Every seed drives its plant (:func:`tirenet.vehicle.plants.plant_for_seed`, or the
+    given ``plant`` for all) in every mode with the same seed, the host's production
+    sensors in every mode (``host_sensors="production"``) and a random road grade
+    (+/-4 %); the cut is ``1 - v_impact(mode) / v_impact(none)`` of the same seed and plant.
+
+    Parameters
+    ----------
+    seeds : sequence of int, optional
+        Default: :data:`tirenet.seeds.REPORT_SEEDS` (checked); any other seeds are taken as
+        given (tuning runs).
+    plant : "population", "nominal" or Plant
+        The plants: drawn per seed, the exact model (a labelled comparison), or one plant.
+    modes : sequence of str
+        Friction modes (``none`` is always run: the cut refers to it).
+    classifier : path, optional
+        Surface-CNN checkpoint of the estimated mode.
+    road_grade : float or "random"
+    config : dict, optional
+        More CMBS-v0 config.
+
+    Returns
+    -------
+    dict
+        ``rows`` (per seed and mode), ``summary`` per mode (cut: :func:`summarize` with
+        ``worse="low"``, collision share), ``targets``, ``runtime_s``.
+    """
+    import time
+
+    from tirenet.bench.stats import summarize
+    from tirenet.seeds import REPORT_SEEDS, check_report_seeds
+    from tirenet.vehicle.plants import NOMINAL_PLANT, plant_for_seed
+
+    seeds = check_report_seeds(REPORT_SEEDS) if seeds is None else tuple(int(s) for s in seeds)
+    modes = tuple(dict.fromkeys(("none",) + tuple(modes)))
+    t0 = time.perf_counter()
+    rows = []
+    for s in seeds:
+        if isinstance(plant, Plant):
+            p = plant
+        elif plant == "nominal":
+            p = NOMINAL_PLANT
+        elif plant == "population":
+            p = plant_for_seed(s)
+        else:
+            raise InputError(f"plant must be 'population', 'nominal' or a Plant, got {plant!r}")
+        per: dict[str, dict] = {}
+        for mode in modes:
+            extra = {"classifier": str(classifier)} if classifier and mode == "estimated" else {}
+            env = make_env("CMBS", config={**PAPER_SCENARIO, **(config or {}), "friction_info": mode,
+                                           "plant": p, "host_sensors": "production",
+                                           "road_grade": road_grade, **extra})
+            info = env.run_controller(CMBSController(), seed=s)
+            info.pop("trace")
+            per[mode] = info
+        for mode, info in per.items():
+            rows.append({"seed": s, "plant": p.label, "friction_info": mode,
+                         "collision": bool(info["collision"]),
+                         "v_rel_impact_mps": info["v_rel_impact_mps"],
+                         "cut": _cut(per["none"]["v_rel_impact_mps"], info["v_rel_impact_mps"]),
+                         "mu_host": info["mu_host"], "road_grade": info["road_grade"],
+                         "mu_given_start": info["mu_given_start"], "mu_given_end": info["mu_given"],
+                         "min_gap_m": info["min_gap_m"],
+                         "surface_estimated": info.get("surface_estimated")})
+    summary: dict[str, dict[str, Any]] = {}
+    for mode in modes:
+        rs = [r for r in rows if r["friction_info"] == mode]
+        cuts = [max(r["cut"], -10.0) for r in rs]
+        summary[mode] = {"cut": summarize(cuts, worse="low"),
+                         "avoided_share": float(np.mean([not r["collision"] for r in rs])),
+                         "success_share": float(np.mean([(not r["collision"]) or r["cut"] >= CUT_TARGET
+                                                         for r in rs])),
+                         "v_rel_impact": summarize([r["v_rel_impact_mps"] or 0.0 for r in rs])}
+    est = summary.get("estimated")
+    met = None if est is None else bool(est["success_share"] >= AVOID_SHARE_TARGET)
+    return {"rows": rows, "summary": summary, "seeds": list(seeds),
+            "plant": plant if isinstance(plant, str) else plant.describe(),
+            "road_grade": road_grade,
+            "targets": {"cut": CUT_TARGET, "avoided_share": AVOID_SHARE_TARGET},
+            "target_met": met, "runtime_s": time.perf_counter() - t0}
+
+
+def format_cmbs_population(res: dict) -> str:
+    """Markdown tables of :func:`run_cmbs_population`."""
+    from tirenet.bench.stats import format_summary
+
+    lines = ["| friction info | impact-speed cut vs none: median [90 % CI] (worst) | "
+             "no collision | cut >= 34 % or no collision | impact rel. speed [m/s]: median (worst) |",
+             "|---|---|---|---|---|"]
+    for mode, s in res["summary"].items():
+        v = s["v_rel_impact"]
+        lines.append(f"| {mode} | {format_summary(s['cut'], '.2f')} | {100 * s['avoided_share']:.0f} % | "
+                     f"{100 * s['success_share']:.0f} % | {v['median']:.1f} ({v['worst']:.1f}) |")
+    lines.append("")
+    lines.append("| seed | plant tire | mu host | grade | " + " | ".join(
+        f"{m}: v_impact, cut" for m in res["summary"]) + " | estimated mu: start -> end |")
+    lines.append("|" + "---|" * (4 + len(res["summary"]) + 1))
+    by_seed: dict[int, dict[str, dict]] = {}
+    for r in res["rows"]:
+        by_seed.setdefault(r["seed"], {})[r["friction_info"]] = r
+    for s, per in by_seed.items():
+        n = per["none"]
+        cells = []
+        for m in res["summary"]:
+            r = per[m]
+            v = "none" if r["v_rel_impact_mps"] is None else f"{r['v_rel_impact_mps']:.1f}"
+            cells.append(f"{v}, {100 * r['cut']:.0f} %")
+        e = per.get("estimated")
+        mu_txt = "-" if e is None else f"{e['mu_given_start']:.2f} -> {e['mu_given_end']:.2f}"
+        lines.append(f"| {s} | {n['plant']} | {n['mu_host']:.3f} | {100 * n['road_grade']:+.1f} % | "
+                     + " | ".join(cells) + f" | {mu_txt} |")
+    lines.append("")
+    t = res["targets"]
+    if res["target_met"] is not None:
+        est = res["summary"]["estimated"]
+        lines.append(f"Target (issue 14): estimated friction cuts the impact speed by >= "
+                     f"{100 * t['cut']:.0f} % against none, or avoids the collision, on >= "
+                     f"{100 * t['avoided_share']:.0f} % of the seeds: "
+                     f"{'met' if res['target_met'] else 'missed'} ({100 * est['success_share']:.0f} %; "
+                     f"median cut {100 * est['cut']['median']:.0f} %, worst "
+                     f"{100 * est['cut']['worst']:.0f} %, no collision on "
+                     f"{100 * est['avoided_share']:.0f} %). "
+                     f"{len(res['seeds'])} seeds, {res['runtime_s']:.0f} s.")
+    return "\n".join(lines)

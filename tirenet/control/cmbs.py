@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from tirenet.vehicle.longitudinal import G_MPS2
 from tirenet.errors import InputError
 
-__all__ = ["CMBSParams", "CMBSController", "STAGES"]
+__all__ = ["CMBSParams", "CMBSController", "STAGES", "ABSUnitParams", "ABSUnitMonitor"]
 
 STAGES = ("none", "warning", "light", "strong")
 
@@ -147,3 +147,95 @@ class CMBSController:
             return p.light_fraction * a_h
         self.stage = "warning" if gap_m <= d_w else "none"
         return 0.0
+
+
+@dataclass(frozen=True)
+class ABSUnitParams:
+    """Tuning of :class:`ABSUnitMonitor` (ours; see its notes).
+
+    Attributes
+    ----------
+    slip_on : float
+        Measured braking slip [-] above which the unit's slip control regulates: 0.015
+        (ours: below the slip swing of an ABS cycle on a 0.25 road, where the population's
+        tires peak at 0.025-0.05 slip, and above the slip noise of a 48-tooth sensor, 0.2 %).
+    hold_s : float
+        The flag stays set this long after the last exceedance [s]: 0.3 (ours: longer than
+        one 5 Hz ABS cycle, so that the flag does not drop while the wheel recovers).
+    ref_margin_mps2 : float
+        The reference speed falls this much faster than the accelerometer says while the
+        car brakes [m/s^2]: 0.5 (ours: covers a 5 % road grade, which the accelerometer
+        does not see, and its bias, so that the reference stays below the car's speed).
+    min_speed_mps : float
+        Below this reference speed the unit reports no slip [m/s]: 2.0.
+    """
+
+    slip_on: float = 0.015
+    hold_s: float = 0.3
+    ref_margin_mps2: float = 0.3
+    min_speed_mps: float = 2.0
+
+
+class ABSUnitMonitor:
+    """The host ABS unit's view of its wheels: reference speed, braking slip, regulating flag.
+
+    Parameters
+    ----------
+    rolling_radius_m : float
+        The *nominal* car's rolling radius [m] (the unit's calibration, not the plant's).
+    params : ABSUnitParams, optional
+
+    Notes
+    -----
+    Measurements only: the wheel speed [rad/s] of the wheel-speed sensor, the
+    longitudinal accelerometer's specific force ``f_x`` [m/s^2] and whether the brake is
+    applied (the controller's own command). The reference speed follows the wheel while
+    the brake is released; while it is applied it is the larger of the wheel's speed and
+    the previous reference moved by the accelerometer less ``ref_margin_mps2`` (the
+    classic ABS reference: the wheels recover towards the car's speed in every ABS cycle).
+    The slip is ``1 - v_wheel/v_ref`` and the flag ("ABS regulating", what an ABS unit
+    reports on the bus) is set while it exceeds ``slip_on`` (held ``hold_s``).
+    """
+
+    def __init__(self, rolling_radius_m: float, params: ABSUnitParams | None = None) -> None:
+        if not (math.isfinite(rolling_radius_m) and rolling_radius_m > 0):
+            raise InputError(f"rolling_radius_m must be finite and > 0, got {rolling_radius_m}")
+        self.re = float(rolling_radius_m)
+        self.params = params or ABSUnitParams()
+        self.reset(0.0)
+
+    def reset(self, wheel_radps: float) -> None:
+        """Start with the wheel turning at ``wheel_radps`` [rad/s] (free rolling)."""
+        self.v_ref_mps = max(float(wheel_radps), 0.0) * self.re
+        self.slip = 0.0
+        self.active = False
+        self._since_on = math.inf
+
+    def update(self, wheel_radps: float, accel_x_mps2: float, braking: bool, dt_s: float) -> bool:
+        """One sample; returns the regulating flag (also :attr:`active`).
+
+        Parameters
+        ----------
+        wheel_radps : float
+            Measured wheel speed [rad/s].
+        accel_x_mps2 : float
+            Longitudinal specific force [m/s^2] (negative when braking).
+        braking : bool
+            The brake is applied.
+        dt_s : float
+            Time since the previous sample [s].
+        """
+        p = self.params
+        v_w = max(float(wheel_radps), 0.0) * self.re
+        if not braking:
+            self.v_ref_mps = v_w
+        else:
+            v_pred = self.v_ref_mps + (float(accel_x_mps2) - p.ref_margin_mps2) * dt_s
+            self.v_ref_mps = max(v_w, v_pred, 0.0)
+        if self.v_ref_mps > p.min_speed_mps:
+            self.slip = max(0.0, 1.0 - v_w / self.v_ref_mps)
+        else:
+            self.slip = 0.0
+        self._since_on = 0.0 if self.slip > p.slip_on else self._since_on + dt_s
+        self.active = braking and self._since_on <= p.hold_s
+        return self.active
