@@ -43,7 +43,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, cast
+from typing import Any, Callable, Iterable, Sequence, cast
 
 import matplotlib
 
@@ -59,8 +59,11 @@ from tirenet.sensing.rig import TIRES, RunConditions, simulate_run  # noqa: E402
 from tirenet.tire.magic_formula import MagicFormula  # noqa: E402
 from tirenet.tire.surfaces import get_surface  # noqa: E402
 from tirenet.tire.tir import SAMPLE_TIR_61  # noqa: E402
+from tirenet.truth import Truth, scoring  # noqa: E402
+from tirenet.vehicle.plants import NOMINAL_PLANT, Plant  # noqa: E402
 
-__all__ = ["CycleConfig", "run_fusion_bench", "format_fusion", "plot_fusion", "TARGETS", "FORCE_SOURCES"]
+__all__ = ["CycleConfig", "run_fusion_bench", "format_fusion", "plot_fusion", "TARGETS", "FORCE_SOURCES",
+           "run_fusion_population", "format_fusion_population"]
 
 TARGETS = {"within_frac": 0.95, "reconverge_s": 1.0, "update_us": 50.0}
 FORCE_SOURCES = ("observers", "direct")
@@ -177,7 +180,7 @@ def _set_surface(veh, surface: str) -> None:
 
 
 def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray, seg: np.ndarray,
-                      mu_peak_seg: np.ndarray) -> dict[str, np.ndarray]:
+                      mu_peak_seg: np.ndarray, plant: Plant | None = None) -> dict[str, np.ndarray]:
     """Drive the cycle with the two-track car; the front-left wheel's observer outputs.
 
     A driver (part of the simulated world, so it may read the truth) holds
@@ -194,9 +197,15 @@ def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray,
     go to :class:`~tirenet.estimation.vehicle_state.VehicleStateEstimator` at
     ``cfg.rate_hz``; the drive torques are known to it (powertrain CAN).
 
-    Returns per control step: ``sr_m, sa_m, fx_m, fy_m, fz_m`` (the estimator's FL
-    slip ratio, slip angle [rad], Fx, Fy, Fz [N]), and the truth for the accelerometer
-    simulation and the scoring: ``sr, sa, fx, fy, fz, v`` (FL wheel; car speed [m/s]).
+    The car driven is ``plant`` (None: the nominal car on ``cfg.tir_path``, the exact
+    model); the estimator and the ABS keep the nominal car and ``cfg.tir_path`` (the
+    nominal tire) and its rolling radius. The driver is part of the simulated world (it
+    reads the plant's mass and brake gains to aim its gentle braking).
+
+    Returns per control step: ``sr_m, sa_m, fx_m, fy_m, fz_m, v_m`` (the estimator's FL
+    slip ratio, slip angle [rad], Fx, Fy, Fz [N] and the car's speed [m/s]), and the truth
+    for the accelerometer simulation and the scoring: ``sr, sa, fx, fy, fz, v`` (FL wheel;
+    car speed [m/s]).
     """
     from tirenet.control.abs import BoschABS, Measurements
     from tirenet.estimation.observers import ObserverParams
@@ -208,11 +217,17 @@ def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray,
     dt = 1.0 / cfg.rate_hz
     g = 9.81
     v_set = cfg.speed_kmh / 3.6
-    veh = TwoTrackVehicle(surface=cfg.route[0], tir_path=cfg.tir_path)
+    if plant is None:
+        veh = TwoTrackVehicle(surface=cfg.route[0], tir_path=cfg.tir_path)
+    else:
+        veh = TwoTrackVehicle(surface=cfg.route[0], plant=plant)
     veh.reset(v_set)
-    re = veh.rolling_radius_m
-    vp = veh.params.vehicle
-    m = vp.mass_kg
+    # the control unit's design data: the nominal car and tire, never the simulator's
+    nominal = ObserverParams(tir_path=cfg.tir_path)
+    re = nominal.radius()
+    # the driver (simulated world) aims its braking with the car it drives
+    re_w = veh.rolling_radius_m
+    m = veh.params.vehicle.mass_kg
     gains = veh.params.brake_gains_nm_per_pa
     imu = IMU(rng=rng)
     wss = WheelSpeedSensors(4, rng=rng)
@@ -220,11 +235,12 @@ def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray,
     sws = SteeringSensor(rng=rng)
     prs = PressureSensors(rng=rng)
     body = BodyAttitudeModel()
-    est = VehicleStateEstimator(ObserverParams(veh.params, veh.tir_path, re), dt)
-    abs_ctl = BoschABS(vp, re_m=re)
+    est = VehicleStateEstimator(nominal, dt)
+    abs_ctl = BoschABS(nominal.planar.vehicle, re_m=re)
+    p_max = nominal.planar.vehicle.brakes.p_max_pa
     n_sub = int(round(dt / veh.dt))
     ratio = veh.params.steering_ratio
-    keys = ("sr_m", "sa_m", "fx_m", "fy_m", "fz_m", "sr", "sa", "fx", "fy", "fz", "v")
+    keys = ("sr_m", "sa_m", "fx_m", "fy_m", "fz_m", "v_m", "sr", "sa", "fx", "fy", "fz", "v")
     out = {k: np.empty(t.size) for k in keys}
     v_int = 0.0
     delta_i = 0.0
@@ -252,18 +268,18 @@ def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray,
             w2 = np.array([0.5 * (rd[0] + rd[1]), 0.5 * (rd[2] + rd[3])])
             meas = Measurements(float(t[i]), w2, e.speed_mps if e is not None else v_set, acc_x,
                                 np.array([pm[0], pm[2]]), 0.8)
-            pa = np.clip(abs_ctl.act(meas), 0.0, veh.p_max_pa)
+            pa = np.clip(abs_ctl.act(meas), 0.0, p_max)
             p_cmd = np.array([pa[0], pa[0], pa[1], pa[1]])
         else:
             in_hard = False
             if gentle > 0.0:
                 a_b = 0.25 * mu * g * gentle
-                p_cmd[:] = min(m * a_b * re / gains.sum(), veh.p_max_pa)
+                p_cmd[:] = min(m * a_b * re_w / gains.sum(), veh.p_max_pa)
             else:   # speed hold, PI, rear drive, traction-limited
                 err = v_set - veh.vx_mps
                 v_int = min(max(v_int + dt * err, -5.0), 5.0)
                 a_cmd = min(max(0.8 * err + 0.3 * v_int, 0.0), 0.2 * mu * g)
-                td[2:] = 0.5 * m * a_cmd * re + 0.5 * (0.015 * m * g) * re
+                td[2:] = 0.5 * m * a_cmd * re_w + 0.5 * (0.015 * m * g) * re_w
         # right-hand corner: the front-left wheel is the outer, loaded one
         ay_t = -0.9 * mu * g * corner
         vv = max(veh.vx_mps, 5.0)
@@ -295,7 +311,7 @@ def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray,
                               "choose a lower speed or longer segments")
         fx_t, fy_t = veh.table.lookup(veh.slip_ratio[0], veh.slip_angle_rad[0], veh.fz_n[0],
                                       veh.left_mirrored)
-        row = (e.slip_ratio[0], e.slip_angle_rad[0], e.fx_n[0], e.fy_n[0], e.fz_n[0],
+        row = (e.slip_ratio[0], e.slip_angle_rad[0], e.fx_n[0], e.fy_n[0], e.fz_n[0], e.speed_mps,
                veh.slip_ratio[0], veh.slip_angle_rad[0], float(fx_t), float(fy_t), veh.fz_n[0],
                veh.vx_mps)
         for k, val in zip(keys, row):
@@ -309,20 +325,35 @@ def _bump(u: float, lo: float, hi: float, ramp: float) -> float:
 
 
 def run_fusion_bench(checkpoint: str | Path, cfg: CycleConfig = CycleConfig(),
-                     progress: Callable[[Iterable], Iterable] | None = None) -> dict:
-    """Simulate the cycle, run every estimator, score them; returns a JSON-ready dict."""
+                     progress: Callable[[Iterable], Iterable] | None = None, *,
+                     plant: Plant | None = None) -> dict:
+    """Simulate the cycle, run every estimator, score them; returns a JSON-ready dict.
+
+    ``plant``: the car and tire the simulator drives (observers source only; None: the
+    nominal car on ``cfg.tir_path``, the exact model). The estimators keep the nominal
+    tire ``cfg.tir_path`` and the nominal car; the truth (the plant tire's longitudinal
+    peak friction per segment at the plant's static front-left load, the simulator's
+    speed, slips and forces) is kept in a :class:`tirenet.truth.Truth` and read by the
+    scoring only. The signal processing is given the observers' speed estimate.
+    """
     rng = np.random.default_rng(cfg.seed)
     clf = OnnxSurfaceClassifier(checkpoint)
     missing = [s for s in cfg.route if s not in clf.classes]
     if missing:
         raise InputError(f"route surfaces {missing} are not classes of the classifier {clf.classes}")
-    mf = MagicFormula.from_tir(cfg.tir_path)
     observers = cfg.force_source == "observers"
+    if plant is not None and not observers:
+        raise ConfigError("plant= drives the two-track car: it needs force_source='observers'")
+    mf = MagicFormula.from_tir(cfg.tir_path)        # the estimators' nominal tire
     if observers:   # the car's static front-left load: truth and class map refer to it
         from tirenet.vehicle.two_track import PlanarParams
         fz = float(PlanarParams().static_wheel_loads_n[0])
+        fz_plant = (fz if plant is None
+                    else float(plant.planar_params(PlanarParams()).static_wheel_loads_n[0]))
+        mf_plant = mf if plant is None else plant.tire_model()
     else:
-        fz = cfg.fz_n
+        fz = fz_plant = cfg.fz_n
+        mf_plant = mf
     v = cfg.speed_kmh / 3.6
     n_seg = len(cfg.route)
     dt = 1.0 / cfg.rate_hz
@@ -332,17 +363,26 @@ def run_fusion_bench(checkpoint: str | Path, cfg: CycleConfig = CycleConfig(),
     peaks = np.array([_peak_slips(mf, fz, s) for s in scales])
     sr, sa = _profile(t, cfg.segment_s, peaks[seg, 0], peaks[seg, 1])
     mu_x_file = float(mf.peak_friction(fz, direction="x"))
-    # truth: the tire's longitudinal peak friction on each surface (scoring only)
-    mu_true_seg = np.array([float(np.max(np.abs(mf.pure_fx(-np.linspace(0, 0.5, 5001), fz, mu_scale=s)))) / fz
+    kk, aa = np.linspace(0, 0.5, 5001), np.linspace(0, 0.4, 4001)
+    # truth: the plant tire's longitudinal peak friction on each surface (scoring only)
+    mu_true_seg = np.array([float(np.max(np.abs(mf_plant.pure_fx(-kk, fz_plant, mu_scale=s)))) / fz_plant
                             for s in scales])
-    mu_y_seg = np.array([float(np.max(np.abs(mf.pure_fy(np.linspace(0, 0.4, 4001), fz, mu_scale=s)))) / fz
-                         for s in scales])
-    ratio_xy = float(np.median(mu_true_seg / mu_y_seg))  # tire property (it does not vary with the scale)
+    # estimator side: the nominal tire's mu_x/mu_y ratio (a property of the tire file, it
+    # does not vary with the scale)
+    mu_x_nom = np.array([float(np.max(np.abs(mf.pure_fx(-kk, fz, mu_scale=s)))) / fz for s in scales])
+    mu_y_nom = np.array([float(np.max(np.abs(mf.pure_fy(aa, fz, mu_scale=s)))) / fz for s in scales])
+    ratio_xy = float(np.median(mu_x_nom / mu_y_nom))
     mu_true = mu_true_seg[seg]
     if observers:
-        st = _observer_streams(cfg, rng, t, seg, mu_true_seg)
+        # the driver (simulated world) aims at the plant tire's friction; a plant tire
+        # whose lateral peak is below its longitudinal one is cornered to its lateral peak
+        mu_drive = mu_true_seg if plant is None else np.minimum(mu_true_seg, np.array(
+            [float(np.max(np.abs(mf_plant.pure_fy(aa, fz_plant, mu_scale=s)))) / fz_plant
+             for s in scales]))
+        st = _observer_streams(cfg, rng, t, seg, mu_drive, plant)
         sr, sa, v_t, fz_t = st["sr"], st["sa"], st["v"], st["fz"]
         sr_m, sa_m, fx_m, fy_m, fz_m = st["sr_m"], st["sa_m"], st["fx_m"], st["fy_m"], st["fz_m"]
+        v_m = st["v_m"]          # the observers' speed: what the signal processing is given
         util = np.hypot(st["fx"], st["fy"]) / (mu_true * fz_t)
         mz_m = None
     else:
@@ -354,8 +394,16 @@ def run_fusion_bench(checkpoint: str | Path, cfg: CycleConfig = CycleConfig(),
         sr_m = sr + rng.normal(0, cfg.slip_noise, t.size)
         sa_m = sa + rng.normal(0, cfg.slip_noise, t.size)
         v_t = np.full(t.size, v)
+        v_m = v_t                # the stand-in's constant speed (its cycle's set speed)
         fz_t = fz_m = np.full(t.size, fz)
         util = np.hypot(f.fx, f.fy) / (mu_true * fz)
+    truth = Truth("fusion bench", mu_true=mu_true, mu_true_segments=mu_true_seg, utilization=util,
+                  speed_mps=v_t, slip_ratio=sr, slip_angle_rad=sa, fz_n=fz_t,
+                  plant=plant if plant is not None else NOMINAL_PLANT)
+    # the simulator's side of the rig chunks (the hardware's stand-in) runs on the truth;
+    # it is not an estimator: it is handed the arrays, not the record
+    sim_v, sim_sr, sim_sa, sim_fz = v_t, sr, sa, fz_t
+    del v_t, sr, sa, fz_t, mu_true, util
 
     # accelerometer -> per-revolution class probabilities (chunks at the current conditions)
     tire = TIRES[cfg.rig_tire]
@@ -366,20 +414,21 @@ def run_fusion_bench(checkpoint: str | Path, cfg: CycleConfig = CycleConfig(),
     while t0 < t[-1]:   # chunks of chunk_rev revolutions at the current speed
         starts.append(t0)
         i = min(int(t0 * cfg.rate_hz), t.size - 1)
-        t0 += cfg.chunk_rev * 2 * math.pi * tire.radius_m / max(float(v_t[i]), 3.0)
+        t0 += cfg.chunk_rev * 2 * math.pi * tire.radius_m / max(float(sim_v[i]), 3.0)
     starts.append(t0)
     for c, t0 in enumerate(progress(starts[:-1]) if progress else starts[:-1]):
         i = min(int(t0 * cfg.rate_hz), t.size - 1)
         j = max(min(int(starts[c + 1] * cfg.rate_hz), t.size), i + 1)
-        vc = max(float(np.mean(v_t[i:j])), 3.0)
-        cond = RunConditions(cfg.route[seg[i]], vc, fz_n=float(np.mean(fz_t[i:j])),
+        vc = max(float(np.mean(sim_v[i:j])), 3.0)
+        cond = RunConditions(cfg.route[seg[i]], vc, fz_n=float(np.mean(sim_fz[i:j])),
                              pressure_pa=cfg.pressure_pa,
-                             slip_ratio=float(np.clip(np.mean(sr[i:j]), -0.85, 0.95)),
-                             slip_angle_rad=float(np.clip(np.mean(sa[i:j]), -0.34, 0.34)), tire=tire)
+                             slip_ratio=float(np.clip(np.mean(sim_sr[i:j]), -0.85, 0.95)),
+                             slip_angle_rad=float(np.clip(np.mean(sim_sa[i:j]), -0.34, 0.34)), tire=tire)
         run, _truth = simulate_run(cond, rng, n_rev=cfg.chunk_rev + 1)
         # the checkpoint card's feature settings (classes, side inputs), not hard-coded;
-        # slip as the car measures it (the observers' streams)
-        inputs, res = clf.inputs_from_run(run.radial, run.circumferential, run.fs_hz, speed_mps=vc,
+        # speed and slip as the car measures them (the observers' streams)
+        v_meas = max(float(np.mean(v_m[i:j])), 0.1)
+        inputs, res = clf.inputs_from_run(run.radial, run.circumferential, run.fs_hz, speed_mps=v_meas,
                                           slip_ratio=float(np.mean(sr_m[i:j])),
                                           slip_angle_rad=float(np.mean(sa_m[i:j])))
         if res.n_accepted == 0:
@@ -429,7 +478,9 @@ def run_fusion_bench(checkpoint: str | Path, cfg: CycleConfig = CycleConfig(),
         out["fused"][i], out["fused_sigma"][i] = fused_out.mu, fused_out.sigma
         dominant.append(fused_out.dominant)
 
-    # scoring
+    # scoring (the only reader of the truth)
+    with scoring():
+        mu_true, util = truth.mu_true, truth.utilization
     scores = {}
     changes = [k * cfg.segment_s for k in range(1, n_seg)]
     for name in names + ("classifier", "fused"):
@@ -455,6 +506,7 @@ def run_fusion_bench(checkpoint: str | Path, cfg: CycleConfig = CycleConfig(),
     dom = {s: float(np.mean(np.asarray(dominant) == s)) for s in set(dominant)}
     return {
         "config": asdict(cfg),
+        "plant": (plant or NOMINAL_PLANT).describe(),
         "classes": list(clf.classes),
         "mu_true_segments": mu_true_seg.tolist(),
         "mu_x_over_mu_y": ratio_xy,
@@ -523,3 +575,77 @@ def plot_fusion(res: dict, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def run_fusion_population(checkpoint: str | Path, seeds: Sequence[int] | None = None,
+                          cfg: CycleConfig = CycleConfig(), *, plant: str | Plant = "population",
+                          progress: Callable[[Iterable], Iterable] | None = None) -> dict:
+    """The drive cycle on report seeds with population plants (issue 14 items 3, 4).
+
+    Every seed drives its plant (:func:`tirenet.vehicle.plants.plant_for_seed`;
+    ``"nominal"``: the exact model, a labelled comparison; a :class:`Plant`: that one) with
+    its own noise (``cfg.seed`` is replaced by the seed). Returns per-seed scores and, per
+    estimator, :func:`tirenet.bench.stats.summarize` of the share within the band (worse
+    low) and of the RMSE (worse high), the share of seeds meeting the fused target, and the
+    runtime.
+    """
+    import time
+    from dataclasses import replace
+
+    from tirenet.bench.stats import summarize
+    from tirenet.seeds import REPORT_SEEDS, check_report_seeds
+    from tirenet.vehicle.plants import plant_for_seed
+
+    if cfg.force_source != "observers":
+        raise ConfigError("the population cycle drives plants: it needs force_source='observers'")
+    seeds = check_report_seeds(REPORT_SEEDS) if seeds is None else tuple(int(s) for s in seeds)
+    t0 = time.perf_counter()
+    per_seed: list[dict[str, Any]] = []
+    for s in (progress(seeds) if progress else seeds):
+        if isinstance(plant, Plant):
+            p: Plant | None = plant
+        elif plant == "nominal":
+            p = None
+        elif plant == "population":
+            p = plant_for_seed(s)
+        else:
+            raise InputError(f"plant must be 'population', 'nominal' or a Plant, got {plant!r}")
+        try:
+            res = run_fusion_bench(checkpoint, replace(cfg, seed=int(s)), plant=p)
+        except ConfigError as exc:       # the cycle's driver spun this plant: reported, not hidden
+            per_seed.append({"seed": int(s), "plant": (p or NOMINAL_PLANT).describe(), "error": str(exc)})
+            continue
+        per_seed.append({"seed": int(s), "plant": res["plant"], "mu_true_segments": res["mu_true_segments"],
+                         "scores": res["scores"], "dominant_share": res["dominant_share"]})
+    ok = [r for r in per_seed if "error" not in r]
+    summary: dict[str, Any] = {}
+    if ok:
+        for name in ok[0]["scores"]:
+            summary[name] = {
+                "within_frac": summarize([r["scores"][name]["within_frac"] for r in ok], worse="low"),
+                "rmse": summarize([r["scores"][name]["rmse"] for r in ok], worse="high")}
+    fused_ok = [r["scores"]["fused"]["within_frac"] >= TARGETS["within_frac"] for r in ok]
+    return {"config": asdict(cfg), "seeds": list(seeds),
+            "plant": plant if isinstance(plant, str) else plant.describe(),
+            "per_seed": per_seed, "summary": summary, "targets": TARGETS,
+            "fused_target_share": float(np.mean(fused_ok)) if ok else 0.0,
+            "failed_seeds": [r["seed"] for r in per_seed if "error" in r],
+            "runtime_s": time.perf_counter() - t0}
+
+
+def format_fusion_population(res: dict) -> str:
+    """Markdown table of :func:`run_fusion_population`."""
+    from tirenet.bench.stats import format_summary
+
+    lines = ["| estimator | within +/-10 %: median [90 % CI] (worst) | RMSE: median [90 % CI] (worst) |",
+             "|---|---|---|"]
+    for name, s in res["summary"].items():
+        lines.append(f"| {name} | {format_summary(s['within_frac'], '.3f')} | "
+                     f"{format_summary(s['rmse'], '.3f')} |")
+    n_ok = len(res["per_seed"]) - len(res["failed_seeds"])
+    lines += ["", f"Fused within +/-10 % for >= {100 * res['targets']['within_frac']:.0f} % of the cycle "
+                  f"on {100 * res['fused_target_share']:.0f} % of {n_ok} seeds"
+                  + (f"; the cycle's driver spun the car on seeds {res['failed_seeds']} (not scored)"
+                     if res["failed_seeds"] else "")
+                  + f". {len(res['seeds'])} seeds, {res['runtime_s']:.0f} s."]
+    return "\n".join(lines)

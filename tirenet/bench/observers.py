@@ -6,15 +6,23 @@ manoeuvres on dry asphalt and packed snow, feeds the sensor models of
 :mod:`tirenet.vehicle.sensors` (IMU with noise, bias, scale error and gravity from grade,
 bank and a body roll/pitch stand-in; 48-tooth wheel-speed sensors; steering and pressure
 sensors) to :class:`~tirenet.estimation.vehicle_state.VehicleStateEstimator` at 100 Hz,
-and scores the estimates against the simulator's truth (read for scoring only):
+and scores the estimates against the simulator's truth, kept in a
+:class:`tirenet.truth.Truth` (``run["truth"]``) and read only inside
+:func:`tirenet.truth.scoring` (issue 14 item 2). The estimator, the ABS and the ESC are
+built from the *nominal* car (:class:`~tirenet.estimation.observers.ObserverParams`
+defaults: :class:`~tirenet.vehicle.two_track.PlanarParams`, the nominal tire, its rolling
+radius), never from the simulator; the simulator drives ``plant`` (issue 14 item 3; the
+bench's default is the population on the report seeds, :func:`run_observer_population`):
 
 - ``abs_stop``: straight stop from 25 m/s with the Bosch-style ABS of
   :mod:`tirenet.control.abs` per axle, fed the *estimated* speed (closed loop);
 - ``sine_with_dwell``: FMVSS 126 profile of :func:`tirenet.vehicle.protocols.sine_with_dwell_angle`
   (0.7 Hz, 500 ms dwell) at 80 km/h, amplitude ``swd_factor*A`` with A from
-  :func:`tirenet.vehicle.protocols.find_steering_amplitude`, no ESC;
-- ``lane_change``: the envs have none; ours: an open-loop double lane change (two opposite
-  0.5 Hz full sine periods of amplitude ``2A`` with 1 s between them) at 80 km/h;
+  :func:`tirenet.vehicle.protocols.find_steering_amplitude` (the nominal car's), with the
+  rule-based friction-aware ESC of :mod:`tirenet.control.esc` acting on the estimator's
+  speed and friction (``with_esc=False``: the labelled extra run without ESC);
+- ``lane_change``: ours: an open-loop double lane change (two opposite 0.5 Hz full sine
+  periods of amplitude ``2A`` with 1 s between them) at 80 km/h, with the same ESC;
 - ``grade_bank``: 20 m/s with a cruise-control drive torque (known to the estimator, as
   from the powertrain CAN), grade 0 -> +6 % -> -4 %, bank 0 -> +5 deg -> 0, a 0.3 g brake
   application and a gentle lane change. The road angles act on the car
@@ -41,13 +49,15 @@ from tirenet.estimation.observers import ObserverParams
 from tirenet.estimation.vehicle_state import SensorFrame, VehicleStateEstimator
 from tirenet.vehicle.longitudinal import G_MPS2
 from tirenet.vehicle.protocols import find_steering_amplitude, sine_with_dwell_angle
+from tirenet.vehicle.plants import NOMINAL_TIRE, Plant
 from tirenet.vehicle.sensors import (IMU, BodyAttitudeModel, IMUSpec, PressureSensors,
                                      SteeringSensor, WheelSpeedSensors, WheelSpeedSpec)
-from tirenet.vehicle.two_track import TwoTrackVehicle
+from tirenet.vehicle.two_track import PlanarParams, TwoTrackVehicle
 from tirenet.errors import InputError
+from tirenet.truth import Truth, scoring
 
 __all__ = ["MANOEUVRES", "simulate", "run_observer_bench", "format_observers", "plot_observers",
-           "TARGETS"]
+           "TARGETS", "run_observer_population", "format_observer_population", "truth_of"]
 
 MANOEUVRES = ("abs_stop", "sine_with_dwell", "lane_change", "grade_bank")
 DEG = math.pi / 180.0
@@ -80,18 +90,24 @@ def _road(man: str, t: float) -> tuple[float, float]:
 
 def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noise: bool = True,
              swd_factor: float = 5.0, mu0: float = 1.0, faults: dict | None = None,
-             with_esc: bool = True,
+             with_esc: bool = True, plant: Plant | None = None,
              dt_ctrl: float = 0.01) -> dict[str, Any]:
-    """Run one manoeuvre; returns per-control-step arrays ``true_*`` and ``est_*``.
+    """Run one manoeuvre; returns per-control-step arrays ``est_*`` and the truth.
 
     ``faults``: optional ``{"kind": "nan"|"stuck"|"dropout", "channel": ..., "t0": s,
-    "t1": s}`` applied to the readings (bench/test use).
+    "t1": s}`` applied to the readings (bench/test use). ``plant``: the car and tire the
+    simulator drives (None: the nominal, the exact model). The truth (``true_*`` arrays,
+    ``true_mu``, the plant) is ``out["truth"]``, a :class:`tirenet.truth.Truth`
+    (:func:`truth_of` reads it for scoring).
     """
     if manoeuvre not in MANOEUVRES:
         raise InputError(f"unknown manoeuvre {manoeuvre!r}; expected one of {MANOEUVRES}")
     rng = np.random.default_rng(seed)
-    veh = TwoTrackVehicle(surface=surface)
-    re = veh.rolling_radius_m
+    veh = TwoTrackVehicle(surface=surface, plant=plant)
+    # the control unit's design data: the nominal car and tire, never the simulator's
+    nominal = ObserverParams()
+    nom_car = nominal.planar
+    re = nominal.radius()
     v0 = {"abs_stop": 25.0, "grade_bank": 20.0}.get(manoeuvre, 80.0 / 3.6)
     veh.reset(v0)
     imu = IMU(IMUSpec() if noise else IMUSpec.ideal(), rng=rng)
@@ -100,19 +116,21 @@ def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noi
     sws = SteeringSensor(rng=rng) if noise else SteeringSensor(0.0, 0.0, rng=rng)
     prs = PressureSensors(rng=rng) if noise else PressureSensors(noise_pa=0.0, scale_sigma=0.0, rng=rng)
     body = BodyAttitudeModel()
-    est = VehicleStateEstimator(ObserverParams(veh.params, veh.tir_path, re), dt_ctrl, mu0=mu0)
+    est = VehicleStateEstimator(nominal, dt_ctrl, mu0=mu0)
     amp = 0.0
     if manoeuvre in ("sine_with_dwell", "lane_change", "grade_bank"):
         a_deg = _amp_cache(surface)
         amp = math.radians(a_deg) * (swd_factor if manoeuvre == "sine_with_dwell" else 2.0)
     t_end = {"abs_stop": 14.0, "sine_with_dwell": 6.5, "lane_change": 9.0, "grade_bank": 16.0}[manoeuvre]
-    abs_ctl = BoschABS(veh.params.vehicle, re_m=re) if manoeuvre == "abs_stop" else None
+    abs_ctl = BoschABS(nom_car.vehicle, re_m=re) if manoeuvre == "abs_stop" else None
+    p_max = nom_car.vehicle.brakes.p_max_pa
     esc = None
     if manoeuvre in ("sine_with_dwell", "lane_change") and with_esc:
         from tirenet.control.esc import ESCMeasurements, ReferenceModel, RuleBasedESC
-        ref = ReferenceModel(veh.params, *veh.axle_cornering_stiffness_npr())
-        esc = RuleBasedESC(ref, fixed_mu=veh.surface.mu_peak, p_max_pa=veh.p_max_pa,
-                           rolling_radius_m=re)
+        ref = ReferenceModel(nom_car, *_nominal_axle_stiffness(nom_car))
+        # friction from the state estimator (its EKF scale on the nominal tire's mu_y)
+        esc = RuleBasedESC(ref, fixed_mu=None, p_max_pa=p_max, rolling_radius_m=re)
+        mu_y_nominal = _nominal_mu_y(nom_car)
     afs = 0.0
     n_sub = int(round(dt_ctrl / veh.dt))
     p_cmd = np.zeros(4)
@@ -141,16 +159,16 @@ def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noi
                 w2 = np.array([0.5 * (rd[0] + rd[1]), 0.5 * (rd[2] + rd[3])]) if t > 0 else np.zeros(2)
                 m = Measurements(t, w2, e.speed_mps if e is not None else v0, acc_x,
                                  np.array([pm[0], pm[2]]), 0.8)
-                pa = np.clip(abs_ctl.act(m), 0.0, veh.p_max_pa)
+                pa = np.clip(abs_ctl.act(m), 0.0, p_max)
                 p_cmd = np.array([pa[0], pa[0], pa[1], pa[1]])
         elif esc is not None and e is not None:
             # e is set at the end of a step, together with the readings
             assert gyro is not None and accm is not None and swm is not None
             assert rd is not None and pm is not None
             em = ESCMeasurements(float(gyro[2]), float(accm[1]), swm, e.speed_mps, rd * re, pm,
-                                 veh.surface.mu_peak)
+                                 float(e.mu_scale) * mu_y_nominal)
             afs, pe = esc(em, dt_ctrl)
-            p_cmd = np.clip(pe, 0.0, veh.p_max_pa)
+            p_cmd = np.clip(pe, 0.0, p_max)
         elif manoeuvre == "grade_bank":
             v_set = 20.0
             if 6.0 <= t < 7.5:
@@ -159,7 +177,7 @@ def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noi
             else:
                 p_cmd = np.zeros(4)
                 grade, _ = _road(manoeuvre, t)
-                ff = (veh.params.vehicle.mass_kg * G_MPS2 * math.sin(grade)) * re / 2.0
+                ff = (nom_car.vehicle.mass_kg * G_MPS2 * math.sin(grade)) * re / 2.0
                 td = np.full(4, 0.0)
                 td[:2] = max(0.0, 300.0 * (v_set - veh.vx_mps) + ff)
         for _ in range(n_sub):
@@ -197,7 +215,7 @@ def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noi
         t0 = time.perf_counter()
         e = est.step(frame)
         cost.append(time.perf_counter() - t0)
-        # truth (scoring only)
+        # truth (the simulator writes it; scoring reads it)
         fz_sim = veh.fz_n.copy()
         fx_t = np.empty(4)
         fy_t = np.empty(4)
@@ -222,11 +240,38 @@ def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noi
             rec.setdefault(key, []).append(v)
         if manoeuvre == "abs_stop" and veh.vx_mps < 1.0:
             break
-    out: dict[str, Any] = {k: np.array(v) for k, v in rec.items()}
+    arrays = {k: np.array(v) for k, v in rec.items()}
+    out: dict[str, Any] = {k: v for k, v in arrays.items() if not k.startswith("true_")}
     out["cost_s"] = np.array(cost)
-    out["true_mu"] = veh.surface.mf_mu_scale
     out["fault_counts"] = est.fault_counts
+    out["truth"] = Truth("observer bench", true_mu=veh.surface.mf_mu_scale,
+                         plant=veh.plant, **{k: v for k, v in arrays.items() if k.startswith("true_")})
     return out
+
+
+def truth_of(run: dict[str, Any]) -> dict[str, Any]:
+    """The truth of a :func:`simulate` run as a dict (reads it: scoring only)."""
+    tr = run["truth"]
+    with scoring():
+        return {k: getattr(tr, k) for k in tr.fields()}
+
+
+def _nominal_axle_stiffness(car: PlanarParams) -> tuple[float, float]:
+    """Front and rear axle cornering stiffness [N/rad] of the nominal tire at the nominal
+    car's static loads (the ESC's reference model)."""
+    from tirenet.tire.tables import load_tire
+
+    f, r = car.vehicle.static_axle_loads_n / 2.0
+    c = load_tire(NOMINAL_TIRE).cornering_stiffness(np.array([f, r]))
+    return float(2.0 * c[0]), float(2.0 * c[1])
+
+
+def _nominal_mu_y(car: PlanarParams) -> float:
+    """The nominal tire's lateral peak friction at the nominal mean wheel load [-]."""
+    from tirenet.tire.tables import load_tire
+
+    return float(load_tire(NOMINAL_TIRE).peak_friction(car.vehicle.mass_kg * G_MPS2 / 4.0,
+                                                       direction="y"))
 
 
 _AMP: dict[str, float] = {}
@@ -244,7 +289,9 @@ def _rms(x: np.ndarray) -> float:
 
 
 def score(tr: dict, manoeuvre: str) -> dict[str, float]:
-    """Error metrics of one :func:`simulate` run (see the module docstring)."""
+    """Error metrics of one :func:`simulate` run (see the module docstring); the scoring
+    reads the run's truth."""
+    tr = {**tr, **truth_of(tr)}
     t = tr["t"]
     v = tr["true_vx"]
     mv = v > 3.0
@@ -254,7 +301,11 @@ def score(tr: dict, manoeuvre: str) -> dict[str, float]:
         win = (t >= 2.0) & mv
     else:
         win = (t >= 1.0) & mv
-    fz = tr["true_fz"][win]
+    # per-wheel errors are relative to the wheel's true load, floored at 5 % of the mean
+    # static wheel load (ours): a lifted wheel (a population plant in a sine with dwell)
+    # has no relative force error
+    fz_floor = 0.05 * float(np.mean(tr["true_fz"][0]))
+    fz = np.maximum(tr["true_fz"][win], fz_floor)
     rel_v = (tr["est_vx"] - v) / np.maximum(v, 1e-3)
     sv = (t >= 1.0) & (v > 1.0)
     res = {
@@ -270,6 +321,7 @@ def score(tr: dict, manoeuvre: str) -> dict[str, float]:
             (tr["est_fy"][win][:, 2:].sum(1) - tr["true_fy"][win][:, 2:].sum(1)) / fz[:, 2:].sum(1)]).ravel()),
         "speed_err_rms_v3_pct": 100 * _rms(rel_v[(t >= 1.0) & (v > 3.0)]),
         "load_err_rms_pct": 100 * _rms(((tr["est_fz"] - tr["true_fz"])[win] / fz).ravel()),
+        "wheel_lift_share": float(np.mean(tr["true_fz"][win] < fz_floor)),
         "load_err_max_pct": 100 * float(np.max(np.abs((tr["est_fz"] - tr["true_fz"])[win] / fz))),
         "kappa_rms": _rms((tr["est_kappa"] - tr["true_kappa"])[win].ravel()),
         "alpha_rms_deg": math.degrees(_rms((tr["est_alpha"] - tr["true_alpha"])[win].ravel())),
@@ -299,6 +351,93 @@ def run_observer_bench(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
             res["runs"][f"{m}/{s}"] = entry
     res["checks"] = _checks(res)
     return res
+
+
+_SUMMARY_METRICS = (("sideslip_rms_deg", "beta RMS [deg]"), ("speed_err_rms_pct", "v RMS [%]"),
+                    ("speed_err_max_pct", "v max [%]"), ("fx_rms_pct_fz", "Fx RMS [%Fz]"),
+                    ("fy_rms_pct_fz", "Fy RMS [%Fz]"), ("load_err_rms_pct", "Fz RMS [%]"),
+                    ("grade_rms_deg", "grade RMS [deg]"), ("update_us_median", "update [us]"))
+
+
+def _target_of(key: str, manoeuvre: str, surface: str) -> float | None:
+    if key == "sideslip_rms_deg" and manoeuvre == "sine_with_dwell":
+        return float(TARGETS["sideslip_rms_deg"].get(surface, 1.0))
+    if key in ("speed_err_rms_pct",) and manoeuvre == "abs_stop":
+        return float(TARGETS["speed_err_pct"])
+    if key in ("fx_rms_pct_fz", "fy_rms_pct_fz") and manoeuvre in ("abs_stop", "sine_with_dwell",
+                                                                     "lane_change"):
+        return float(TARGETS["force_rms_pct_fz"])
+    if key == "load_err_rms_pct":
+        return float(TARGETS["load_err_pct"])
+    if key == "update_us_median":
+        return float(TARGETS["update_us"])
+    return None
+
+
+def run_observer_population(seeds: Sequence[int] | None = None,
+                            surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
+                            manoeuvres: Sequence[str] = MANOEUVRES, *,
+                            plant: str | Plant = "population") -> dict[str, Any]:
+    """The observer bench on report seeds with population plants (issue 14 items 3, 4).
+
+    Every seed drives its plant (:func:`tirenet.vehicle.plants.plant_for_seed`; ``plant=
+    "nominal"``: the exact model, a labelled comparison; a :class:`Plant`: that one) with
+    its own sensor noise (``default_rng(seed)``) through every manoeuvre and surface.
+
+    Returns
+    -------
+    dict
+        ``runs[key]["per_seed"]`` (metrics per seed), ``runs[key]["summary"]`` (per metric:
+        :func:`tirenet.bench.stats.summarize`, worse high), ``checks`` (per run and target:
+        the share of seeds meeting it), ``runtime_s``.
+    """
+    from tirenet.bench.stats import summarize
+    from tirenet.seeds import REPORT_SEEDS, check_report_seeds
+    from tirenet.vehicle.plants import NOMINAL_PLANT, plant_for_seed
+
+    seeds = check_report_seeds(REPORT_SEEDS) if seeds is None else tuple(int(x) for x in seeds)
+    t0 = time.perf_counter()
+    runs: dict[str, Any] = {}
+    for sd in seeds:
+        if isinstance(plant, Plant):
+            p = plant
+        elif plant == "nominal":
+            p = NOMINAL_PLANT
+        elif plant == "population":
+            p = plant_for_seed(sd)
+        else:
+            raise InputError(f"plant must be 'population', 'nominal' or a Plant, got {plant!r}")
+        for surf in surfaces:
+            for m in manoeuvres:
+                tr = simulate(m, surf, seed=sd, plant=p)
+                e = runs.setdefault(f"{m}/{surf}", {"surface": surf, "manoeuvre": m, "per_seed": []})
+                e["per_seed"].append({"seed": sd, "plant": p.label, **score(tr, m),
+                                      "n_faults": int(sum(tr["fault_counts"].values()))})
+    checks: dict[str, float] = {}
+    for key, e in runs.items():
+        e["summary"] = {k: summarize([r[k] for r in e["per_seed"]]) for k, _ in _SUMMARY_METRICS}
+        for k, _ in _SUMMARY_METRICS:
+            tgt = _target_of(k, e["manoeuvre"], e["surface"])
+            if tgt is not None:
+                checks[f"{key} {k} <= {tgt:g}"] = float(np.mean([r[k] <= tgt for r in e["per_seed"]]))
+    return {"runs": runs, "checks": checks, "targets": TARGETS, "seeds": list(seeds),
+            "plant": plant if isinstance(plant, str) else plant.describe(),
+            "runtime_s": time.perf_counter() - t0}
+
+
+def format_observer_population(res: dict) -> str:
+    """Markdown table of :func:`run_observer_population`: median [90 % CI] (worst)."""
+    lines = ["| run | " + " | ".join(c[1] for c in _SUMMARY_METRICS) + " |",
+             "|" + "---|" * (len(_SUMMARY_METRICS) + 1)]
+    for key, e in res["runs"].items():
+        cells = [f"{s['median']:.3g} [{s['ci_lo']:.3g}, {s['ci_hi']:.3g}] ({s['worst']:.3g})"
+                 for s in (e["summary"][k] for k, _ in _SUMMARY_METRICS)]
+        lines.append(f"| {key} | " + " | ".join(cells) + " |")
+    lines += ["", "Cells: median [bootstrap 90 % interval] (worst) over the seeds. Share of seeds "
+              "meeting each target:", ""]
+    lines += [f"- {k}: {100 * v:.0f} %" for k, v in res["checks"].items()]
+    lines.append(f"\n{len(res['seeds'])} seeds, {res['runtime_s']:.0f} s.")
+    return "\n".join(lines)
 
 
 def _checks(res: dict) -> dict[str, bool]:
@@ -356,6 +495,7 @@ def plot_observers(res: dict, out_dir: str | Path) -> list[Path]:
         tr = e.get("trace")
         if tr is None:
             continue
+        tr = {**tr, **truth_of(tr)}
         t = tr["t"]
         fig, ax = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
         ax[0].plot(t, tr["true_vx"], "k", label="true")
