@@ -883,7 +883,7 @@ def test_fusion_cycle_spin_is_a_user_error_naming_the_speed(monkeypatch, capsys)
     in one line naming the speed, not with a RuntimeError traceback."""
     import tirenet.bench.fusion as fusion
 
-    def spin(checkpoint, cfg, progress=None):
+    def spin(checkpoint, cfg, progress=None, **kw):
         t = np.arange(1300) * 0.01
         seg = np.minimum((t // cfg.segment_s).astype(int), 1)
         fusion._observer_streams(cfg, np.random.default_rng(0), t, seg, np.array([1.14, 0.8]))

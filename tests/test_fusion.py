@@ -191,3 +191,55 @@ def test_observer_cycle_stops_loudly_when_its_driver_spins_the_car():
 
     with pytest.raises(ConfigError, match="spun the car.*speed_kmh = 80"):
         _observer_streams(cfg, np.random.default_rng(0), t, seg, np.array([1.14, 0.8]))
+
+
+# ---- issue 14: the observers' speed for the DSP, plants, the truth firewall ---------------
+
+def test_fusion_bench_firewall_plant_and_observer_speed_for_the_dsp(monkeypatch):
+    """Issue 14 items 1-3: on a population plant the cycle runs with the truth strict (no
+    read outside scoring), the truth is the plant tire's, and the signal processing is
+    given the observers' speed (offset here by 1 m/s to see it), not the true one."""
+    from pathlib import Path
+
+    import tirenet.bench.fusion as fusion
+    from tirenet.checkpoint import DEFAULT_SURFACE_CNN
+    from tirenet.classify.onnx_cnn import OnnxSurfaceClassifier
+    from tirenet.truth import reads_outside_scoring
+    from tirenet.vehicle.plants import plant_for_seed
+
+    if not Path(DEFAULT_SURFACE_CNN).is_dir():
+        pytest.skip("no shipped CNN checkpoint")
+    streams, speeds = {}, []
+    orig_streams = fusion._observer_streams
+
+    def offset_streams(*a, **kw):
+        st = orig_streams(*a, **kw)
+        st["v_m"] = st["v"] + 1.0
+        streams.update(st)
+        return st
+
+    orig_inputs = OnnxSurfaceClassifier.inputs_from_run
+
+    def spy(self, *a, speed_mps, **kw):
+        speeds.append(speed_mps)
+        return orig_inputs(self, *a, speed_mps=speed_mps, **kw)
+
+    monkeypatch.setattr(fusion, "_observer_streams", offset_streams)
+    monkeypatch.setattr(OnnxSurfaceClassifier, "inputs_from_run", spy)
+    reads_outside_scoring()
+    p = plant_for_seed(1002)
+    cfg = fusion.CycleConfig(route=("regular_asphalt",), segment_s=20.0, seed=1002)
+    res = fusion.run_fusion_bench(DEFAULT_SURFACE_CNN, cfg, plant=p)
+    assert reads_outside_scoring() == []
+    assert res["plant"]["label"] == "population seed 1002"
+    v_true = float(np.median(streams["v"]))
+    assert np.median(speeds) == pytest.approx(v_true + 1.0, abs=0.3)
+    # the truth is the plant tire's peak, not the nominal tire's
+    from tirenet.tire.magic_formula import MagicFormula
+    from tirenet.tire.surfaces import get_surface
+    from tirenet.vehicle.two_track import PlanarParams
+    fz = float(PlanarParams().static_wheel_loads_n[0])
+    k = np.linspace(0, 0.5, 5001)
+    mu_nom = float(np.max(np.abs(MagicFormula.from_tir(cfg.tir_path).pure_fx(
+        -k, fz, mu_scale=get_surface("regular_asphalt").mf_mu_scale)))) / fz
+    assert abs(res["mu_true_segments"][0] - mu_nom) > 0.01

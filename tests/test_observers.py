@@ -122,7 +122,8 @@ def test_bias_and_noise_do_not_diverge(swd_runs):
     assert s["speed_err_max_pct"] < 1.0
     assert s["load_err_rms_pct"] < 5.0
     assert np.all(np.isfinite(tr["est_beta"]))
-    assert abs(tr["est_beta"][-1] - tr["true_beta"][-1]) < 1.0 * DEG
+    from tirenet.bench.observers import truth_of
+    assert abs(tr["est_beta"][-1] - truth_of(tr)["true_beta"][-1]) < 1.0 * DEG
 
 
 def test_gyro_nan_reported_and_degrades_gracefully(swd_runs):
@@ -409,3 +410,65 @@ def test_force_reconciliation_lowers_the_abs_stop_fx_error():
     finally:
         bo.VehicleStateEstimator = orig
     assert s["fx_rms_pct_fz"] < s_off["fx_rms_pct_fz"] - 1.0
+
+
+# ---- issue 14: nominal design data, plants, the truth firewall ----------------------------
+
+def test_observer_bench_firewall_on_a_population_plant():
+    """Issue 14 item 2: a run on a population plant with the truth strict completes, no
+    read outside scoring; the truth holds the plant and is not in the run's arrays."""
+    from tirenet.bench.observers import score, simulate
+    from tirenet.truth import TruthAccessError, reads_outside_scoring
+    from tirenet.vehicle.plants import plant_for_seed
+
+    reads_outside_scoring()
+    p = plant_for_seed(1001)
+    tr = simulate("sine_with_dwell", "dry_asphalt", seed=1001, plant=p)
+    assert reads_outside_scoring() == []
+    assert not any(k.startswith("true_") for k in tr)
+    with pytest.raises(TruthAccessError):
+        _ = tr["truth"].plant
+    assert reads_outside_scoring() == [("observer bench", "plant")]   # counted, then cleared
+    s = score(tr, "sine_with_dwell")
+    assert np.isfinite(s["sideslip_rms_deg"]) and reads_outside_scoring() == []
+
+
+def test_observer_bench_esc_acts_on_the_estimators_friction(monkeypatch):
+    """The sine-with-dwell ESC is given the state estimator's friction (its EKF scale on
+    the nominal tire's mu_y), not the surface's true friction, and is built on the
+    nominal car."""
+    import tirenet.control.esc as esc_mod
+    from tirenet.bench.observers import simulate
+    from tirenet.tire.surfaces import get_surface
+    from tirenet.vehicle.two_track import PlanarParams
+
+    seen, refs = [], []
+    orig = esc_mod.RuleBasedESC
+
+    class Spy(orig):
+        def __init__(self, ref, **kw):
+            refs.append((ref, kw))
+            super().__init__(ref, **kw)
+
+        def __call__(self, m, dt):
+            seen.append(m.mu)
+            return super().__call__(m, dt)
+
+    monkeypatch.setattr(esc_mod, "RuleBasedESC", Spy)
+    from tirenet.vehicle.plants import plant_for_seed
+    simulate("sine_with_dwell", "packed_snow", seed=2, plant=plant_for_seed(2))
+    assert refs and refs[0][1]["fixed_mu"] is None
+    assert refs[0][0].params == PlanarParams()
+    mu = np.array(seen)
+    assert mu.size > 100 and np.ptp(mu) > 0.01              # it moves with the estimate
+    assert not np.allclose(mu, get_surface("packed_snow").mu_peak, atol=0.02)
+
+
+def test_observer_population_smoke():
+    from tirenet.bench.observers import format_observer_population, run_observer_population
+
+    res = run_observer_population(seeds=(4,), surfaces=("dry_asphalt",), manoeuvres=("lane_change",))
+    e = res["runs"]["lane_change/dry_asphalt"]
+    assert e["per_seed"][0]["plant"] == "population seed 4"
+    assert e["summary"]["load_err_rms_pct"]["n"] == 1
+    assert "lane_change/dry_asphalt" in format_observer_population(res)

@@ -180,16 +180,46 @@ def _cmd_bench_fusion(args: argparse.Namespace) -> int:
         return report_error("--force-noise-frac applies only with --force-source direct "
                             "(the observers' force errors come from their sensor models)")
     cfg = replace(cfg, **{k: v for k, v in over.items() if v is not None})
-    res = run_fusion_bench(args.checkpoint, cfg, progress=lambda it: tqdm(it, desc="accelerometer"))
-    return _emit(res, format_fusion(res), args.out, "fusion.json",
-                 lambda r, out: plot_fusion(r, out / "fusion_cycle.png"))
+    if args.seed is not None or cfg.force_source == "direct":
+        # one seed (the earlier bench, with its plot): the seed's plant or the exact model
+        plant = None
+        if args.plant == "population" and cfg.force_source == "observers":
+            from tirenet.vehicle.plants import plant_for_seed
+            plant = plant_for_seed(cfg.seed)
+        res = run_fusion_bench(args.checkpoint, cfg, progress=lambda it: tqdm(it, desc="accelerometer"),
+                               plant=plant)
+        head = ("One seed, " + (f"plant {plant.label}" if plant else "exact model (nominal plant)")
+                + ":\n\n")
+        return _emit(res, head + format_fusion(res), args.out, "fusion.json",
+                     lambda r, out: plot_fusion(r, out / "fusion_cycle.png"))
+    from tirenet.bench.fusion import format_fusion_population, run_fusion_population
+
+    res = run_fusion_population(args.checkpoint, tuple(args.seeds) if args.seeds else None, cfg,
+                                plant=args.plant, progress=lambda it: tqdm(it, desc="seeds"))
+    head = (("Population plants" if args.plant == "population" else "Exact model (nominal plant)")
+            + " on " + ("the report seeds" if not args.seeds else f"seeds {args.seeds}") + ":\n\n")
+    return _emit(res, head + format_fusion_population(res), args.out, "fusion_population.json")
 
 
 def _cmd_bench_observers(args: argparse.Namespace) -> int:
-    from tirenet.bench.observers import format_observers, plot_observers, run_observer_bench
+    from tirenet.bench.observers import (format_observer_population, format_observers, plot_observers,
+                                         run_observer_bench, run_observer_population)
 
-    res = run_observer_bench(surfaces=tuple(args.surfaces), seed=args.seed)
-    return _emit(res, format_observers(res), args.out, "observers.json", plot_observers)
+    if args.seed is not None:
+        # one seed with traces and plots (the earlier bench): the seed's plant or the exact model
+        plant = None
+        if args.plant == "population":
+            from tirenet.vehicle.plants import plant_for_seed
+            plant = plant_for_seed(args.seed)
+        res = run_observer_bench(surfaces=tuple(args.surfaces), seed=args.seed, plant=plant)
+        head = ("One seed, " + (f"plant {plant.label}" if plant else "exact model (nominal plant)")
+                + ":\n\n")
+        return _emit(res, head + format_observers(res), args.out, "observers.json", plot_observers)
+    res = run_observer_population(tuple(args.seeds) if args.seeds else None, tuple(args.surfaces),
+                                  plant=args.plant)
+    head = (("Population plants" if args.plant == "population" else "Exact model (nominal plant)")
+            + " on " + ("the report seeds" if not args.seeds else f"seeds {args.seeds}") + ":\n\n")
+    return _emit(res, head + format_observer_population(res), args.out, "observers_population.json")
 
 
 def _cmd_tire_info(args: argparse.Namespace) -> int:
@@ -339,7 +369,15 @@ def build_parser() -> argparse.ArgumentParser:
                     "(Magic Formula forces plus noise, the earlier stand-in)")
     bf.add_argument("--force-noise-frac", type=_NONNEG,
                     help="force noise / Fz with --force-source direct (default 0.03)")
-    bf.add_argument("--seed", type=_SEED, help="seed (default 0)")
+    bf.add_argument("--seeds", type=_SEED, nargs="+",
+                    help="seeds of the population run (default: the 20 report seeds); each draws "
+                    "its plant and its noise")
+    bf.add_argument("--plant", choices=("population", "nominal"), default="population",
+                    help="plants driven: drawn per seed (default) or the exact model (a labelled "
+                    "comparison)")
+    bf.add_argument("--seed", type=_SEED,
+                    help="instead: one run with this seed (its plant, or the exact model with "
+                    "--plant nominal) and the cycle plot")
     bf.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     bf.set_defaults(func=_cmd_bench_fusion)
     bo = bsub.add_parser("observers", help="vehicle-state observers on standard manoeuvres",
@@ -347,7 +385,15 @@ def build_parser() -> argparse.ArgumentParser:
                          "sideslip, tire forces and loads) from simulated production sensors over "
                          "an ABS stop, sine with dwell, a lane change and a grade/bank drive.")
     bo.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "packed_snow"])
-    bo.add_argument("--seed", type=_SEED, default=0)
+    bo.add_argument("--seeds", type=_SEED, nargs="+",
+                    help="seeds of the population run (default: the 20 report seeds); each draws "
+                    "its plant and its noise")
+    bo.add_argument("--plant", choices=("population", "nominal"), default="population",
+                    help="plants driven: drawn per seed (default) or the exact model (a labelled "
+                    "comparison)")
+    bo.add_argument("--seed", type=_SEED,
+                    help="instead: one run with this seed (its plant, or the exact model with "
+                    "--plant nominal), with traces and plots")
     bo.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     bo.set_defaults(func=_cmd_bench_observers)
 

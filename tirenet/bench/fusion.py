@@ -584,7 +584,9 @@ def run_fusion_population(checkpoint: str | Path, seeds: Sequence[int] | None = 
 
     Every seed drives its plant (:func:`tirenet.vehicle.plants.plant_for_seed`;
     ``"nominal"``: the exact model, a labelled comparison; a :class:`Plant`: that one) with
-    its own noise (``cfg.seed`` is replaced by the seed). Returns per-seed scores and, per
+    its own noise (``cfg.seed`` is replaced by the seed). A spin of the cycle's driver on
+    the first seed raises (:class:`~tirenet.errors.ConfigError`, as the one-seed bench);
+    on a later seed it is recorded (``failed_seeds``). Returns per-seed scores and, per
     estimator, :func:`tirenet.bench.stats.summarize` of the share within the band (worse
     low) and of the RMSE (worse high), the share of seeds meeting the fused target, and the
     runtime.
@@ -612,7 +614,12 @@ def run_fusion_population(checkpoint: str | Path, seeds: Sequence[int] | None = 
             raise InputError(f"plant must be 'population', 'nominal' or a Plant, got {plant!r}")
         try:
             res = run_fusion_bench(checkpoint, replace(cfg, seed=int(s)), plant=p)
-        except ConfigError as exc:       # the cycle's driver spun this plant: reported, not hidden
+        except ConfigError as exc:
+            # the cycle's driver spun the car: on the first seed the cycle settings are the
+            # likely cause (a user error, as in the one-seed bench); later, this plant's
+            # spin is reported in the result, not hidden
+            if not per_seed:
+                raise
             per_seed.append({"seed": int(s), "plant": (p or NOMINAL_PLANT).describe(), "error": str(exc)})
             continue
         per_seed.append({"seed": int(s), "plant": res["plant"], "mu_true_segments": res["mu_true_segments"],

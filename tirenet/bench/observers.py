@@ -338,12 +338,15 @@ def score(tr: dict, manoeuvre: str) -> dict[str, float]:
 
 def run_observer_bench(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
                        manoeuvres: Sequence[str] = MANOEUVRES, *, seed: int = 0,
-                       keep_traces: bool = True) -> dict[str, Any]:
-    """Every manoeuvre on every surface (noisy sensors, one seed); scores and traces."""
-    res: dict[str, Any] = {"runs": {}, "targets": TARGETS, "seed": seed}
+                       keep_traces: bool = True, plant: Plant | None = None) -> dict[str, Any]:
+    """Every manoeuvre on every surface (noisy sensors, one seed, one plant: None is the
+    exact model); scores and traces. The reported figures come from
+    :func:`run_observer_population`."""
+    res: dict[str, Any] = {"runs": {}, "targets": TARGETS, "seed": seed,
+                           "plant": (plant.describe() if plant is not None else "nominal")}
     for s in surfaces:
         for m in manoeuvres:
-            tr = simulate(m, s, seed=seed)
+            tr = simulate(m, s, seed=seed, plant=plant)
             entry = {"surface": s, "manoeuvre": m, "metrics": score(tr, m),
                      "fault_counts": tr["fault_counts"]}
             if keep_traces:
