@@ -36,9 +36,13 @@ _SENSOR_PRESSURE_PA = 2.3e5
 # Wheel-speed based slip the car measures while cruising: 48-tooth sensor noise gives
 # about 0.2 % (tirenet.vehicle.sensors); the classifier's slip input is drawn from it.
 _CRUISE_SLIP_STD = 0.002
-# Spread given to the friction read from an ABS-regulated stop (ours: the realised
-# fraction of the peak varies by a few % between ABS cycles, BrakeResponse docstring).
-_ABS_MU_STD = 0.04
+# The friction read from an ABS-regulated stop: the accelerometer's readings while the ABS
+# unit regulates, averaged with a 0.5 s time constant (ours: a few ABS cycles, short enough
+# to follow a friction change within a second); its standard deviation combines the
+# accelerometer noise over the samples averaged, its bias (IMUSpec, 1 sigma) and a 3 %
+# spread of the ABS efficiency (ours: "a few %", BrakeResponse).
+_ABS_READ_TAU_S = 0.5
+_ABS_ETA_SPREAD = 0.03
 # Production host sensors (tirenet.vehicle.sensors): the IMU's accelerometer at its
 # 100 Hz (IMUSpec: noise 0.015 g per sample, bias 0.01 g and scale 0.5 % at 1 sigma);
 # the wheel-speed sensor of the front left wheel (48-tooth ring) read at the physics rate.
@@ -404,13 +408,24 @@ class CMBSEnv(AbstractEnv):
 
     def _abs_friction_update(self) -> None:
         """Feed the fusion with the friction an ABS-regulated stop reveals (estimated mode):
-        the accelerometer's specific force while the ABS unit reports regulation."""
+        the accelerometer's specific force while the ABS unit reports regulation, averaged
+        (``_ABS_READ_TAU_S``) with its standard deviation from the sensor spec."""
         unit = self._abs_unit
         if not unit.active or unit.v_ref_mps < 2.0:
             return
-        mu_obs = -self._accel_x / (self.config["brake"].abs_efficiency * G_MPS2)
+        scale = self.config["brake"].abs_efficiency * G_MPS2
+        mu_obs = -self._accel_x / scale
+        if self._abs_n == 0:
+            self._abs_mean = mu_obs
+        else:
+            self._abs_mean += (1.0 - math.exp(-_IMU_PERIOD_S / _ABS_READ_TAU_S)) * (mu_obs - self._abs_mean)
+        self._abs_n += 1
+        spec = IMUSpec()
+        n_eff = min(self._abs_n, _ABS_READ_TAU_S / _IMU_PERIOD_S)
+        sd = math.sqrt((spec.accel_noise_mps2 / scale) ** 2 / n_eff + (spec.accel_bias_sigma_mps2 / scale) ** 2
+                       + (_ABS_ETA_SPREAD * self._abs_mean) ** 2)
         out = self._sensor_obj.fusion.update(self._t_fusion0 + self.sim_time,
-                                             estimates={"fx": (mu_obs, _ABS_MU_STD)},
+                                             estimates={"fx": (self._abs_mean, sd)},
                                              slip_ratio=-0.1)
         self._estimate = out
 
@@ -506,6 +521,7 @@ class CMBSEnv(AbstractEnv):
             self._slip_model = BrakingSlip.from_tire(self._host_tire, self._host_fz,
                                                      self._road_scale())
             self._accel_x = 0.0
+            self._abs_n, self._abs_mean = 0, 0.0
             self._next_imu_s = 0.0
             self._measure(0.0)
         self.truth = Truth("CMBSEnv", mu_road=self.mu_road, mu_host=self._mu_host,
