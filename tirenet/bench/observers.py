@@ -356,7 +356,8 @@ def run_observer_bench(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
     return res
 
 
-_SUMMARY_METRICS = (("sideslip_rms_deg", "beta RMS [deg]"), ("speed_err_rms_pct", "v RMS [%]"),
+_SUMMARY_METRICS = (("sideslip_rms_deg", "beta RMS [deg]"), ("sideslip_max_true_deg", "|beta| max [deg]"),
+                    ("speed_err_rms_pct", "v RMS [%]"),
                     ("speed_err_max_pct", "v max [%]"), ("fx_rms_pct_fz", "Fx RMS [%Fz]"),
                     ("fy_rms_pct_fz", "Fy RMS [%Fz]"), ("load_err_rms_pct", "Fz RMS [%]"),
                     ("grade_rms_deg", "grade RMS [deg]"), ("update_us_median", "update [us]"))
@@ -380,12 +381,15 @@ def _target_of(key: str, manoeuvre: str, surface: str) -> float | None:
 def run_observer_population(seeds: Sequence[int] | None = None,
                             surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
                             manoeuvres: Sequence[str] = MANOEUVRES, *,
-                            plant: str | Plant = "population") -> dict[str, Any]:
+                            plant: str | Plant = "population",
+                            no_esc_extra: bool = True) -> dict[str, Any]:
     """The observer bench on report seeds with population plants (issue 14 items 3, 4).
 
     Every seed drives its plant (:func:`tirenet.vehicle.plants.plant_for_seed`; ``plant=
     "nominal"``: the exact model, a labelled comparison; a :class:`Plant`: that one) with
     its own sensor noise (``default_rng(seed)``) through every manoeuvre and surface.
+    ``no_esc_extra``: also the sine with dwell without ESC, the labelled extra run
+    ``sine_with_dwell_no_esc/<surface>`` (scored as the sine with dwell).
 
     Returns
     -------
@@ -411,9 +415,12 @@ def run_observer_population(seeds: Sequence[int] | None = None,
         else:
             raise InputError(f"plant must be 'population', 'nominal' or a Plant, got {plant!r}")
         for surf in surfaces:
-            for m in manoeuvres:
-                tr = simulate(m, surf, seed=sd, plant=p)
-                e = runs.setdefault(f"{m}/{surf}", {"surface": surf, "manoeuvre": m, "per_seed": []})
+            jobs = [(m, m, True) for m in manoeuvres]
+            if no_esc_extra:
+                jobs.append(("sine_with_dwell_no_esc", "sine_with_dwell", False))
+            for name, m, with_esc in jobs:
+                tr = simulate(m, surf, seed=sd, plant=p, with_esc=with_esc)
+                e = runs.setdefault(f"{name}/{surf}", {"surface": surf, "manoeuvre": m, "per_seed": []})
                 e["per_seed"].append({"seed": sd, "plant": p.label, **score(tr, m),
                                       "n_faults": int(sum(tr["fault_counts"].values()))})
     checks: dict[str, float] = {}
