@@ -643,7 +643,7 @@ ENV_OUT_OF_RANGE = {
                "cone_penalty": -1.0, "steering_amplitude_deg": -1.0},
     "CMBSEnv": {"simulation_frequency": 50, "policy_frequency": 0, "assumed_mu": 0.0, "speed_mps": -1.0,
                 "gap_m": -1.0, "lead_brake_time_s": -1.0, "duration_s": 0.0, "estimation_revolutions": 2,
-                "mu_road": 0.0, "scaling": 0.0, "screen_width": 0, "screen_height": 0},
+                "mu_road": 0.0, "scaling": 0.0, "screen_width": 0, "screen_height": 0, "road_grade": 0.5},
     "ABSVecEnv": {"num_envs": 0, "jump_prob": 2.0, "assumed_mu": 0.0, "speed_noise_mps": -1.0,
                   "accel_noise_mps2": -1.0, "accel_bias_mps2": 1e3, "substeps": 0, "physics_dt": 0.0,
                   "max_time_s": 0.0, "lock_penalty": -1.0, "v_stop_mps": 0.0, "max_mass_kg": -1.0},
