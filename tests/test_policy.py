@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _extras import require_train
 
 from envs.abs import ABSEnv, run_episode
 from tirenet.control.learned import (ABS_MIN_RANGE, ABS_MU_FULL_RANGE, CheckpointError, LearnedABS,
@@ -21,6 +22,7 @@ SHIPPED = [ROOT / "checkpoints/abs_ppo_aware_s0", ROOT / "checkpoints/abs_ppo_un
 
 @pytest.fixture(scope="module")
 def ckpts(tmp_path_factory):
+    require_train()
     out = tmp_path_factory.mktemp("policies")
     cards = {}
     for kind, cfg in CONFIGS.items():
@@ -68,6 +70,7 @@ def test_card_detects_changed_files(ckpts, tmp_path):
 
 
 def _parity(folder):
+    require_train()
     pol = OnnxPolicy(folder)
     model = load_sb3(folder)
     rng = np.random.default_rng(0)
@@ -169,10 +172,10 @@ def test_policy_eval_table(ckpts, tmp_path):
     res = run_policy_eval(aware=[folders["aware"]], unaware=[folders["unaware"]], seeds=(0,),
                           surfaces=("dry_asphalt",), jumps=(("dry_asphalt", "packed_snow"),))
     s = res["summary"]
-    assert set(s) == {"dry_asphalt", "dry_asphalt->packed_snow"}
-    assert set(s["dry_asphalt"]) == {"bosch", "friction_aware/oracle", "learned_unaware", "learned_aware"}
-    assert s["dry_asphalt"]["learned_aware"]["n"] == 1
-    assert "shorter_than_bosch" in res["targets"]["cases"]["dry_asphalt->packed_snow"]
+    assert set(s) == {"dry_asphalt @100", "dry_asphalt->packed_snow @100"}
+    assert set(s["dry_asphalt @100"]) == {"bosch", "friction_aware/oracle", "learned_unaware", "learned_aware"}
+    assert s["dry_asphalt @100"]["learned_aware"]["n"] == 1
+    assert "shorter_than_bosch" in res["targets"]["cases"]["dry_asphalt->packed_snow @100"]
     text = format_policy_eval(res)
     assert "learned_aware (n=1)" in text and "All met" in text
     paths = plot_policy_eval(res, tmp_path)
@@ -182,9 +185,9 @@ def test_policy_eval_table(ckpts, tmp_path):
     # the env options reach the learned rows too (speed observer, accelerometer offset)
     obs = run_policy_eval(aware=[folders["aware"]], seeds=(0,), surfaces=("dry_asphalt",), jumps=(),
                           env_options={"speed_signal": "observer", "accel_bias_mps2": 0.1})
-    assert obs["summary"]["dry_asphalt"]["learned_aware"]["stopped"] == 1.0
-    assert (obs["summary"]["dry_asphalt"]["bosch"]["ratio_mean"]
-            != s["dry_asphalt"]["bosch"]["ratio_mean"])          # another speed signal: another stop
+    assert obs["summary"]["dry_asphalt @100"]["learned_aware"]["stopped"] == 1.0
+    assert (obs["summary"]["dry_asphalt @100"]["bosch"]["ratio_mean"]
+            != s["dry_asphalt @100"]["bosch"]["ratio_mean"])          # another speed signal: another stop
 
 
 def test_configs_are_plain_yaml_and_hold_out_the_benchmark_conditions():
@@ -216,6 +219,7 @@ def test_shipped_policy_checkpoints(folder):
 
 @pytest.mark.slow
 def test_sac_dry_run_trains_exports_and_acts(tmp_path):
+    require_train()
     card = main(["--env", "tirenet/ABS-v0", "--algo", "sac", "--config", str(CONFIGS["aware"]), "--seed", "1",
                  "--dry-run", "--out-dir", str(tmp_path), "--name", "tiny_sac"])
     folder = tmp_path / "tiny_sac"

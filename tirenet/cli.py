@@ -15,7 +15,14 @@ from tirenet.checkpoint import DEFAULT_SURFACE_CNN as DEFAULT_CNN  # noqa: E402
 from tirenet.bench.results import write_json  # noqa: E402
 from tirenet.clikit import (USER_ERRORS, ArgumentParser, finite_float,  # noqa: E402
                             float_in_range, int_at_least, report_error, run_parsed, surface_name)
-from tirenet.friction_info import FRICTION_MODES  # noqa: E402
+from tirenet.errors import InputError  # noqa: E402
+
+
+def _bar(desc: str, unit: str = "run"):
+    """A progress wrapper for a bench: a tqdm bar on stderr, so the table on stdout stays clean."""
+    from tqdm.auto import tqdm
+
+    return lambda it: tqdm(it, desc=desc, unit=unit, file=sys.stderr, mininterval=1.0)
 
 
 _SEED = int_at_least(0)
@@ -23,12 +30,27 @@ _POS = finite_float(0.0, strict=True)
 _NONNEG = finite_float(0.0)
 
 
+REPORT_SECTIONS = ("table3", "speed", "classifier", "fusion", "abs", "policies", "esc", "cmbs", "observers")
+"""The report's sections in order (``tirenet.report.SECTIONS``, listed here so that building
+the parser does not import the report; a test keeps the two equal)."""
+
+_SECTION_NEEDS = {"cmbs": ("highway_env", "the report's cmbs section (tirenet/CMBS-v0)")}
+"""Report sections that need an optional dependency: checked before anything runs."""
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from tirenet.extras import require
     from tirenet.report import reproduce
 
-    path = reproduce(args.out, quick=args.quick, only=args.only)
-    print(f"report written to {path}")
-    return 0
+    for name in args.only or REPORT_SECTIONS:
+        if name in _SECTION_NEEDS:
+            module, purpose = _SECTION_NEEDS[name]
+            require(module, purpose)
+    res = reproduce(args.out, quick=args.quick, only=args.only)
+    print(f"report written to {res.path}")
+    for name, why in res.failed.items():
+        print(f"tirenet: report section {name}: {why} (see {res.path})", file=sys.stderr)
+    return 1 if res.failed else 0
 
 
 def _cmd_table3(args: argparse.Namespace) -> int:
@@ -37,11 +59,21 @@ def _cmd_table3(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm
 
     from tirenet.bench.table3 import Table3Config, format_table, run_table3, save_json
+    from tirenet.seeds import REPORT_SEEDS
+    from tirenet.tire.tir import SAMPLE_TIR_61 as NOMINAL_TIRE  # plants.NOMINAL_TIRE
 
     cfg = Table3Config()
+    mismatch = args.plant_tir is not None or args.model_tir is not None or args.plants is not None
+    if args.plants is not None and args.plant_tir is not None:
+        return report_error("--plants and --plant-tir exclude each other (the population's "
+                            "plants are the plant tires)")
+    if args.tir is not None and mismatch:
+        return report_error("--tir is the exact-model table; under mismatch use --plant-tir "
+                            "and --model-tir")
     over = {
-        "tir_path": args.tir,
-        "seeds": tuple(args.seeds) if args.seeds else None,
+        "tir_path": args.plant_tir or args.tir,
+        "model_tir_path": args.model_tir or (str(NOMINAL_TIRE) if mismatch else None),
+        "seeds": tuple(args.seeds) if args.seeds else (REPORT_SEEDS if mismatch else None),
         "noise_force_frac": args.noise_force_frac,
         "noise_mz_nm": args.noise_mz,
         "n_points": args.n_points,
@@ -52,28 +84,51 @@ def _cmd_table3(args: argparse.Namespace) -> int:
         "sweep_beyond_peak": args.sweep_beyond_peak,
     }
     cfg = replace(cfg, **{k: v for k, v in over.items() if v is not None})
-    if not Path(cfg.tir_path).is_file():
-        return report_error(f".tir file not found: {cfg.tir_path}")
-    res = run_table3(cfg, progress=lambda it: tqdm(it, desc="table3"))
+    for path in (cfg.tir_path, cfg.model_tir_path):
+        if path is not None and not Path(path).is_file():
+            return report_error(f".tir file not found: {path}")
+    if args.plants is not None:
+        plant_seeds = tuple(args.plant_seeds) if args.plant_seeds else REPORT_SEEDS[:3]
+        runs = [replace(cfg, plant_seed=int(s)) for s in plant_seeds]
+    else:
+        if args.plant_seeds:
+            return report_error("--plant-seeds needs --plants population")
+        runs = [cfg]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = Path(cfg.tir_path).stem
-    save_json(res, out / f"table3_{stem}.json")
-    print(f"\nTable 3 on {cfg.tir_path} (MF {res['tire']['version']}, Fz = {res['tire']['fz_n']:.0f} N)")
-    print(format_table(res))
-    if not args.no_plots:
-        from tirenet.bench.plots import plot_convergence, plot_fits
+    written = []
+    for run in runs:
+        res = run_table3(run, progress=lambda it: tqdm(it, desc="table3"))
+        tire = res["tire"]
+        if run.plant_seed is not None:
+            stem = f"plant{run.plant_seed}_model_{Path(tire['model']).stem}"
+            title = (f"{tire['plant']} ({tire['plant_tire']['tir_path']}, MF {tire['version']}) "
+                     f"as plant, {Path(tire['model']).name} as model")
+        elif not run.exact_model:
+            stem = f"{Path(run.tir_path).stem}_model_{Path(tire['model']).stem}"
+            title = f"{run.tir_path} (MF {tire['version']}) as plant, {tire['model']} as model"
+        else:
+            stem = Path(run.tir_path).stem
+            title = f"{run.tir_path} (MF {tire['version']})"
+        save_json(res, out / f"table3_{stem}.json")
+        written.append(f"table3_{stem}.json")
+        print(f"\nTable 3 on {title}, Fz = {tire['fz_n']:.0f} N, noise seeds "
+              f"{run.seeds[0]}..{run.seeds[-1]} ({len(run.seeds)})")
+        print(format_table(res))
+        if not args.no_plots:
+            from tirenet.bench.plots import plot_convergence, plot_fits
 
-        plot_fits(cfg, out / f"fits_{stem}.png")
-        plot_convergence(res, out / f"convergence_{stem}.png")
-    print(f"\nresults in {out}/ (table3_{stem}.json{'' if args.no_plots else ', PNG figures'})")
+            if run.exact_model:
+                plot_fits(run, out / f"fits_{stem}.png")
+            plot_convergence(res, out / f"convergence_{stem}.png")
+    print(f"\nresults in {out}/ ({', '.join(written)}{'' if args.no_plots else ', PNG figures'})")
     return 0
 
 
 def _cmd_speed(args: argparse.Namespace) -> int:
     from tirenet.bench.speed import format_speed, run_speed
 
-    r = run_speed(repeat=args.repeat, baseline_repeat=args.baseline_repeat)
+    r = run_speed(repeat=args.repeat, baseline_repeat=args.baseline_repeat, progress=_bar("bench speed", "part"))
     print(format_speed(r))
     if args.json:
         Path(args.json).write_text(json.dumps(r, indent=1))
@@ -81,11 +136,14 @@ def _cmd_speed(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval_cmbs(args: argparse.Namespace) -> int:
+    from tirenet.extras import require
+
+    require("highway_env", "tirenet eval cmbs (tirenet/CMBS-v0)")
     from tirenet.bench.cmbs import (format_cmbs, format_cmbs_population, plot_cmbs, run_cmbs_eval,
                                     run_cmbs_population)
 
     if args.catalogue:
-        res = run_cmbs_eval(seed=args.seed, classifier=args.classifier)
+        res = run_cmbs_eval(seed=args.seed, classifier=args.classifier, progress=_bar("eval cmbs"))
         return _emit(res, "Exact model (the nominal plant), one seed:\n\n" + format_cmbs(res), args.out,
                      "cmbs.json", lambda r, out: plot_cmbs(r, out / "cmbs_paper_scenario.png"))
     res = run_cmbs_population(seeds=tuple(args.seeds) if args.seeds else None, plant=args.plant,
@@ -109,26 +167,56 @@ def _emit(res: dict, text: str, out_dir: str, json_name: str, plot=None) -> int:
 
 
 def _cmd_eval_abs(args: argparse.Namespace) -> int:
-    from tirenet.bench.abs_eval import format_abs, plot_abs, run_abs_eval
+    from tirenet.bench.abs_eval import SPEEDS_KMH, format_abs, plot_abs, quick_seeds, run_abs_eval
 
-    env_options = {"speed_signal": args.speed_signal, "accel_bias_mps2": args.accel_bias}
+    env_options = {"speed_signal": args.speed_signal, "accel_bias_mps2": args.accel_bias,
+                   "sensors": args.sensors}
+    seeds = tuple(args.seeds) if args.seeds else (quick_seeds() if args.quick else None)
+    speeds = tuple(args.speeds) if args.speeds else ((100.0,) if args.quick else None)
+    plants = "exact" if args.exact_model else "population"
     if args.learned_aware or args.learned_unaware:
         from tirenet.bench.policy_eval import format_policy_eval, plot_policy_eval, run_policy_eval
 
         res = run_policy_eval(aware=args.learned_aware or (), unaware=args.learned_unaware or (),
-                              seeds=tuple(args.seeds), surfaces=tuple(args.surfaces),
-                              env_options=env_options)
+                              seeds=seeds, surfaces=tuple(args.surfaces),
+                              env_options=env_options, plants=plants, progress=_bar("eval abs"))
         return _emit(res, format_policy_eval(res), args.out, "abs_policies.json", plot_policy_eval)
 
     res = run_abs_eval(surfaces=args.surfaces, controllers=tuple(args.controllers),
-                       friction_info=tuple(args.friction_info), seeds=tuple(args.seeds),
-                       env_options=env_options)
+                       friction_info=tuple(args.friction_info), seeds=seeds, plants=plants,
+                       env_options=env_options, include_locked=args.locked, workers=args.workers,
+                       speeds_kmh=SPEEDS_KMH if speeds is None else speeds, progress=_bar("eval abs"))
     return _emit(res, format_abs(res), args.out, "abs.json", plot_abs)
+
+
+def _esc_seeds(args: argparse.Namespace) -> tuple[int, ...]:
+    """``--seeds`` / ``--seed`` / ``--quick`` of ``eval esc`` (default the 20 report seeds)."""
+    from tirenet.bench.esc_eval import QUICK_SEEDS
+    from tirenet.seeds import REPORT_SEEDS
+
+    if args.seed is not None and args.seeds:
+        raise InputError("give --seeds or --seed, not both")
+    if args.seed is not None:
+        return (args.seed,)
+    if args.seeds:
+        return tuple(args.seeds)
+    return QUICK_SEEDS if args.quick else REPORT_SEEDS
+
+
+def _esc_amplitudes(args: argparse.Namespace) -> tuple[float, ...]:
+    """FMVSS 126 amplitude factors: 1.5A..6.5A, or 1.5A, 4A, 6.5A with ``--quick``."""
+    from tirenet.bench.esc_eval import AMPLITUDE_FACTORS
+
+    return (1.5, 4.0, 6.5) if args.quick else AMPLITUDE_FACTORS
 
 
 def _cmd_eval_esc(args: argparse.Namespace) -> int:
     from tirenet.bench.esc_eval import format_esc, plot_esc, run_esc_eval
 
+    try:
+        seeds = _esc_seeds(args)
+    except InputError as exc:
+        return report_error(str(exc))
     if args.learned_aware and args.manoeuvre != "sine_with_dwell":
         return report_error("--learned-aware runs the sine with dwell only (no --manoeuvre iso3888_2)")
     if args.learned_aware:
@@ -136,7 +224,10 @@ def _cmd_eval_esc(args: argparse.Namespace) -> int:
 
         res = run_esc_policy_eval(args.learned_aware, surfaces=tuple(args.surfaces),
                                   controllers=tuple(args.controllers or ["aware"]),
-                                  first_lobes=tuple(args.first_lobe), seed=args.seed)
+                                  first_lobes=tuple(args.first_lobe), seeds=seeds,
+                                  plants=args.plants, sensors=args.sensors,
+                                  amplitude_factors=_esc_amplitudes(args),
+                                  progress=_bar("eval esc"))
         return _emit(res, format_esc_policy(res), args.out, "esc_policies.json", plot_esc_policy)
     if args.manoeuvre == "iso3888_2":
         from tirenet.bench.lane_change import format_lane_change, plot_lane_change, run_lane_change
@@ -144,14 +235,18 @@ def _cmd_eval_esc(args: argparse.Namespace) -> int:
         res = run_lane_change(surfaces=tuple(args.surfaces),
                               controllers=tuple(args.controllers or ["none", "unaware", "aware",
                                                                      "aware_estimated"]),
-                              speeds_kmh=tuple(args.speeds) if args.speeds else None,
-                              seed=args.seed)
+                              speeds_kmh=(tuple(args.speeds) if args.speeds else
+                                          ((50.0,) if args.quick else None)),
+                              seeds=seeds, plants=args.plants, sensors=args.sensors,
+                              progress=_bar("eval esc iso3888_2"))
         return _emit(res, format_lane_change(res), args.out, "esc_iso3888_2.json", plot_lane_change)
     if args.speeds:
         return report_error("--speeds applies to --manoeuvre iso3888_2 only")
     res = run_esc_eval(surfaces=tuple(args.surfaces),
                        controllers=tuple(args.controllers or ["none", "unaware", "aware", "aware_estimated"]),
-                       first_lobes=tuple(args.first_lobe), seed=args.seed)
+                       first_lobes=tuple(args.first_lobe), seeds=seeds, plants=args.plants,
+                       sensors=args.sensors, jobs=args.jobs, amplitude_factors=_esc_amplitudes(args),
+                       progress=_bar("eval esc"))
     return _emit(res, format_esc(res), args.out, "esc.json", plot_esc)
 
 
@@ -211,7 +306,8 @@ def _cmd_bench_observers(args: argparse.Namespace) -> int:
         if args.plant == "population":
             from tirenet.vehicle.plants import plant_for_seed
             plant = plant_for_seed(args.seed)
-        res = run_observer_bench(surfaces=tuple(args.surfaces), seed=args.seed, plant=plant)
+        res = run_observer_bench(surfaces=tuple(args.surfaces), seed=args.seed, plant=plant,
+                                 progress=_bar("bench observers"))
         head = ("One seed, " + (f"plant {plant.label}" if plant else "exact model (nominal plant)")
                 + ":\n\n")
         return _emit(res, head + format_observers(res), args.out, "observers.json", plot_observers)
@@ -220,6 +316,14 @@ def _cmd_bench_observers(args: argparse.Namespace) -> int:
     head = (("Population plants" if args.plant == "population" else "Exact model (nominal plant)")
             + " on " + ("the report seeds" if not args.seeds else f"seeds {args.seeds}") + ":\n\n")
     return _emit(res, head + format_observer_population(res), args.out, "observers_population.json")
+
+
+def _braking_peak(mf, fz: float) -> float:
+    """Largest |Fx|/Fz of the pure braking curve (slip ratio 0 to -0.6, 0.001 steps) [-]."""
+    import numpy as np
+
+    slip = np.linspace(0.0, -0.6, 601)
+    return float(np.max(np.abs(mf.pure_fx(slip, fz))) / fz)
 
 
 def _cmd_tire_info(args: argparse.Namespace) -> int:
@@ -243,8 +347,11 @@ def _cmd_tire_info(args: argparse.Namespace) -> int:
         ("load for the figures below [N]", f"{fz:g}"),
         ("slip stiffness Kxk [N]", f"{float(mf.slip_stiffness(fz)):.0f}"),
         ("cornering stiffness |Kya| [N/rad]", f"{float(mf.cornering_stiffness(fz)):.0f}"),
-        ("peak friction mu_x / mu_y [-]",
-         f"{float(mf.peak_friction(fz, direction='x')):.3f} / {float(mf.peak_friction(fz, direction='y')):.3f}"),
+        ("peak factor D/Fz mu_x / mu_y [-]",
+         f"{float(mf.peak_friction(fz, direction='x')):.3f} / {float(mf.peak_friction(fz, direction='y')):.3f} "
+         "(Magic Formula D over the load)"),
+        ("braking peak max|Fx|/Fz [-]",
+         f"{_braking_peak(mf, fz):.3f} (peak of the pure braking curve: bench table3's true friction)"),
         ("contact half length a [m]", "n/a (no Q_RA1/Q_RA2)" if a is None else f"{float(a):.4f}"),
         ("zero-slip pneumatic trail t0 [m]", f"{float(mf.pneumatic_trail(1e-4, fz)):.4f}"),
     ]
@@ -262,7 +369,7 @@ def _cmd_tire_info(args: argparse.Namespace) -> int:
 def _cmd_replay(args: argparse.Namespace) -> int:
     from tirenet.replay import comma2k19_report
 
-    rep = comma2k19_report(args.folder)
+    rep = comma2k19_report(args.folder, progress=_bar("replay", "s of data"))
     raw = rep["raw_wheel_mean"]
     print(f"raw four-wheel mean: speed RMS {raw['rms_pct']:.3f} %, max at glitches "
           f"{max(raw['window_max_pct']):.2f} %")
@@ -307,7 +414,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "report with PNG figures and JSON results.")
     r.add_argument("--out", default="report", help="output folder (default: report)")
     r.add_argument("--quick", action="store_true", help="smoke run: one seed, fewer points")
-    r.add_argument("--only", nargs="+", metavar="SECTION", help="run only these sections")
+    r.add_argument("--only", nargs="+", metavar="SECTION", choices=REPORT_SECTIONS,
+                   help="run only these sections, of: " + ", ".join(REPORT_SECTIONS))
     r.set_defaults(func=_cmd_reproduce)
 
     b = sub.add_parser("bench", help="benchmarks (Table 3, speed, classifier, fusion, observers)",
@@ -316,12 +424,24 @@ def build_parser() -> argparse.ArgumentParser:
     t3 = bsub.add_parser(
         "table3", help="the paper's Table 3 on Magic Formula data",
         description="Friction utilisation at which each real-time estimator enters and stays "
-        "within +/-10%% of the true peak friction, on noisy pure-slip Magic Formula sweeps "
+        "within +/-10 % of the true peak friction, on noisy pure-slip Magic Formula sweeps "
         "from a .tir file, at high and low friction; printed beside the paper's Table 3.",
     )
-    t3.add_argument("--tir", help="Magic Formula .tir file (default: shipped MF 6.1 sample)")
+    t3.add_argument("--tir", help="Magic Formula .tir file of the exact-model table (data and "
+                    "estimators; default: shipped MF 6.1 sample)")
+    t3.add_argument("--plant-tir", metavar="FILE",
+                    help="mismatch: the .tir file that generates the data (the plant)")
+    t3.add_argument("--model-tir", metavar="FILE",
+                    help="mismatch: the estimators' (nominal) .tir file (default with "
+                    "--plant-tir/--plants: the nominal MF 6.1 sample)")
+    t3.add_argument("--plants", choices=["population"],
+                    help="mismatch: the data come from plants of the population "
+                    "(plant_for_seed(s).tire_model()), the estimators keep --model-tir")
+    t3.add_argument("--plant-seeds", type=_SEED, nargs="+", metavar="S",
+                    help="plant seeds of --plants (default: the first three report seeds)")
     t3.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
-    t3.add_argument("--seeds", type=_SEED, nargs="+", help="noise seeds (default: 0 1 2 3 4)")
+    t3.add_argument("--seeds", type=_SEED, nargs="+",
+                    help="noise seeds (default: 0 1 2 3 4; under mismatch the 20 report seeds)")
     t3.add_argument("--noise-force-frac", type=_NONNEG, help="force noise std / Fz (default 0.01)")
     t3.add_argument("--noise-mz", type=_NONNEG, help="Mz noise std [N m] (default 1.0)")
     t3.add_argument("--n-points", type=int_at_least(10), help="points per sweep (default 400, at least 10)")
@@ -384,7 +504,8 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Estimation error of the vehicle-state observer chain (speed, "
                          "sideslip, tire forces and loads) from simulated production sensors over "
                          "an ABS stop, sine with dwell, a lane change and a grade/bank drive.")
-    bo.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "packed_snow"])
+    bo.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "packed_snow"],
+                    help="catalogue surfaces of the manoeuvres (default: dry_asphalt packed_snow)")
     bo.add_argument("--seeds", type=_SEED, nargs="+",
                     help="seeds of the population run (default: the 20 report seeds); each draws "
                     "its plant and its noise")
@@ -401,19 +522,35 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Run controllers in the tirenet environments and compare them.")
     esub = ev.add_subparsers(dest="eval", required=True, metavar="ENV")
     ea = esub.add_parser("abs", help="ABS: Bosch-style vs friction-aware on surfaces and jump-mu",
-                         description="Straight-line ABS stops from 100 km/h on catalogue surfaces and "
-                         "jump-mu roads; stopping distance as a ratio to the physical bound.")
+                         description="Straight-line ABS stops on catalogue surfaces at 60, 100 and 130 km/h "
+                         "and jump-mu roads at 100 km/h, on the 20 report seeds, each seed driving its "
+                         "own population plant with the car's sensors and the speed observer; "
+                         "stopping distance as a ratio to the bound of the plant driven (median, "
+                         "worst, 90 % interval).")
     ea.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "wet_asphalt", "gravel",
                                                       "packed_snow", "ice"], help="uniform roads")
+    ea.add_argument("--speeds", nargs="+", type=finite_float(), metavar="KMH",
+                    help="initial speeds of the uniform roads [km/h] (default 60 100 130; --quick: 100)")
     ea.add_argument("--controllers", nargs="+", default=["bosch", "friction_aware"],
                     help="controllers (bosch, friction_aware)")
-    ea.add_argument("--friction-info", nargs="+", default=list(FRICTION_MODES),
-                    help="friction modes of the friction-aware ABS")
-    ea.add_argument("--seeds", type=_SEED, nargs="+", default=[0], help="sensor-noise seeds")
-    ea.add_argument("--speed-signal", choices=("noisy_truth", "observer"), default="noisy_truth",
-                    help="vehicle-speed signal: true speed + noise, or tirenet's speed observer")
+    ea.add_argument("--friction-info", nargs="+", default=["estimated", "oracle"],
+                    help="friction modes of the friction-aware ABS (default: estimated, and oracle "
+                    "as a labelled reference)")
+    ea.add_argument("--seeds", type=_SEED, nargs="+",
+                    help="seeds (default: the 20 report seeds 1000-1019; each also draws the plant)")
+    ea.add_argument("--quick", action="store_true",
+                    help="smoke run: 3 report seeds, 100 km/h only (never a reported figure)")
+    ea.add_argument("--exact-model", action="store_true",
+                    help="drive the nominal plant on every seed (the labelled exact-model comparison)")
+    ea.add_argument("--sensors", choices=("car", "ideal"), default="car",
+                    help="ABS-v0 sensors: car (CAN wheel-speed frames, pressure noise; default) or ideal")
+    ea.add_argument("--speed-signal", choices=("noisy_truth", "observer"), default="observer",
+                    help="vehicle-speed signal: tirenet's speed observer (default) or true speed + noise")
     ea.add_argument("--accel-bias", type=finite_float(), default=0.0, metavar="MPS2",
                     help="constant accelerometer offset [m/s^2] (ABS-v0 accel_bias_mps2; default 0)")
+    ea.add_argument("--locked", action="store_true", help="add the locked-wheel reference")
+    ea.add_argument("--workers", type=int_at_least(1), default=2,
+                    help="parallel processes (default 2; identical results with 1)")
     ea.add_argument("--learned-aware", nargs="+", metavar="CKPT",
                     help="friction-aware learned policies (one checkpoint per training seed): "
                     "compare them with the rule-based controllers")
@@ -434,7 +571,8 @@ def build_parser() -> argparse.ArgumentParser:
     ee.add_argument("--speeds", type=_POS, nargs="+", metavar="KMH",
                     help="iso3888_2 only: entry speeds [km/h] for every surface (default 30..100 "
                     "on dry asphalt, 20..70 on packed snow, 5 km/h steps)")
-    ee.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "packed_snow"])
+    ee.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "packed_snow"],
+                    help="catalogue surfaces (default: dry_asphalt packed_snow)")
     ee.add_argument("--controllers", nargs="+", default=None,
                     help="none, unaware (assumes 0.8), aware (oracle friction), aware_estimated "
                     "(friction from the vehicle-state estimator); default all four, or only aware "
@@ -445,7 +583,22 @@ def build_parser() -> argparse.ArgumentParser:
     ee.add_argument("--first-lobe", nargs="+", choices=("left", "right"), default=["left", "right"],
                     help="sine with dwell: direction(s) of the first steering lobe (default both, as "
                     "FMVSS 126 S7.9; a controller passes only if it passes every direction run)")
-    ee.add_argument("--seed", type=_SEED, default=0)
+    ee.add_argument("--seeds", type=_SEED, nargs="+", metavar="SEED",
+                    help="plant and sensor-noise seeds (default the 20 report seeds 1000-1019; "
+                    "seed s drives plant_for_seed(s); tuning seeds 0-99 for design work only)")
+    ee.add_argument("--seed", type=_SEED, default=None,
+                    help="one seed (the same as --seeds SEED)")
+    ee.add_argument("--plants", choices=("population", "exact"), default="population",
+                    help="population (default: a plant of the population per seed) or exact "
+                    "(the nominal car and tire: a labelled exact-model comparison)")
+    ee.add_argument("--sensors", choices=("production", "ideal"), default="production",
+                    help="ESC-v0 sensor models: production (default; the RAV4's CAN quantisation "
+                    "of yaw rate, acceleration and steering angle) or ideal")
+    ee.add_argument("--jobs", type=int_at_least(1), default=1,
+                    help="sine with dwell: worker processes (identical results; default 1)")
+    ee.add_argument("--quick", action="store_true",
+                    help="smoke run: 2 report seeds, amplitudes 1.5A, 4A, 6.5A (lane change: "
+                    "50 km/h only); never a reported figure")
     ee.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     ee.set_defaults(func=_cmd_eval_esc)
     ec = esub.add_parser("cmbs", help="collision-mitigation braking: assumed vs known friction",
@@ -497,6 +650,9 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("surfaces", help="list the road-surface catalogue",
                        description="The catalogue of road surfaces with peak friction and sources.")
     s.set_defaults(func=_cmd_surfaces)
+    from tirenet.sweep.cli import add_sweep_command
+
+    add_sweep_command(sub)
     _add_plugin_commands(sub)
     return p
 

@@ -2,7 +2,8 @@
 
 ``tirenet train classifier ...``, ``tirenet train policy ...`` and ``tirenet export ...`` run
 exactly what ``python -m train.classifier``, ``python -m train.policy`` and
-``python -m train.export`` run, with the same options (``tirenet train classifier --help``
+``python -m train.export`` run, with the same options; ``tirenet sweep train`` runs training
+sweeps (:mod:`train.sweep`) (``tirenet train classifier --help``
 shows them). Registered through the ``tirenet.commands`` entry point in pyproject.toml: the
 core ``tirenet`` package never imports ``train``. The job modules (torch, stable-baselines3)
 are imported only when a job runs, so ``tirenet --help`` stays fast.
@@ -47,7 +48,8 @@ def _passthrough(sub, name: str, help_text: str, run: Callable[[list[str]], Any]
     p = sub.add_parser(name, help=help_text, add_help=False, prefix_chars="\0",
                        description=f"{help_text}. Options: as 'python -m {module} --help' "
                                    f"(run 'tirenet ... {name} --help' for them).")
-    p.add_argument("job_args", nargs=argparse.REMAINDER)
+    p.add_argument("job_args", nargs=argparse.REMAINDER, metavar="...",
+                   help=f"the options of python -m {module} (listed by --help after {name!r})")
 
     def func(args: argparse.Namespace) -> int:
         run(list(args.job_args))
@@ -65,3 +67,5 @@ def register(sub: Any, _jobs: Sequence[str] | None = None) -> None:
     for name, (run, help_text) in JOBS.items():
         _passthrough(tsub, name, help_text, run, f"train.{name}")
     _passthrough(sub, "export", EXPORT_HELP, _export, "train.export")
+    if "sweep" in sub.choices:      # tirenet sweep train (train.sweep imports Ray only when it runs)
+        importlib.import_module("train.sweep").register(sub)

@@ -25,6 +25,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from tirenet.bench.envs import make_env  # noqa: E402
+from tirenet.bench.results import Progress, ticks  # noqa: E402
 from tirenet.control.cmbs import CMBSController  # noqa: E402
 from tirenet.friction_info import FRICTION_MODES  # noqa: E402
 from tirenet.errors import InputError  # noqa: E402
@@ -43,14 +44,18 @@ SCENARIOS = (("paper mu = 0.25", {"mu_road": PAPER_CMBS["mu_road"]}),
              ("ice", {"surface": "ice"}))
 
 
-def run_cmbs_eval(seed: int = 0, classifier: str | Path | None = None) -> dict:
+def run_cmbs_eval(seed: int = 0, classifier: str | Path | None = None,
+                  progress: Progress | None = None) -> dict:
     """Every scenario x friction mode; returns a JSON-ready dict (traces for the paper case).
+
+    ``progress``: wraps an iterable over the runs (``tqdm``), advanced as each one finishes.
 
     ``classifier``: the surface-CNN checkpoint folder of the "estimated" mode (default:
     CMBS-v0's, :data:`tirenet.checkpoint.DEFAULT_SURFACE_CNN`).
     """
     rows = []
     traces = {}
+    tick = ticks(progress, len(SCENARIOS) * len(FRICTION_MODES))
     for name, cfg in SCENARIOS:
         for mode in FRICTION_MODES:
             extra = {"classifier": str(classifier)} if classifier and mode == "estimated" else {}
@@ -60,6 +65,7 @@ def run_cmbs_eval(seed: int = 0, classifier: str | Path | None = None) -> dict:
             if name.startswith("paper"):
                 traces[mode] = trace
             rows.append({"scenario": name, "friction_info": mode, **info})
+            tick()
     paper = {r["friction_info"]: r for r in rows if r["scenario"].startswith("paper")}
     v_none = paper["none"]["v_rel_impact_mps"] or 0.0
     v_or = paper["oracle"]["v_rel_impact_mps"] or 0.0
@@ -111,7 +117,9 @@ def format_cmbs(res: dict) -> str:
 
 def plot_cmbs(res: dict, path: Path) -> Path:
     """Gap and speeds before impact in the paper scenario, assumed vs known mu."""
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    from tirenet.bench.figures import save_figure
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.4))
     labels = {"none": "assumed mu = 0.8", "oracle": "known mu", "estimated": "estimated mu (intelligent tire)"}
     for mode, color in (("none", "C3"), ("oracle", "C0"), ("estimated", "C2")):
         if mode not in res["traces"]:
@@ -123,15 +131,14 @@ def plot_cmbs(res: dict, path: Path) -> Path:
         if mode == "none":
             axes[1].plot(tr["t_s"], tr["lead_speed_mps"], color="k", ls="--", label="lead")
     axes[0].axhline(0, color="k", lw=0.8)
-    axes[0].set(xlabel="time [s]", ylabel="gap [m]", title="gap to the lead (mu = 0.25)")
-    axes[1].set(xlabel="time [s]", ylabel="speed [m/s]", title="speeds")
+    axes[0].set(xlabel="time [s]", ylabel="gap to the lead car [m]",
+                title="gap to the lead (road mu = 0.25)")
+    axes[1].set(xlabel="time [s]", ylabel="speed [m/s]", title="host and lead speeds")
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 PAPER_SCENARIO = {"mu_road": PAPER_CMBS["mu_road"]}
