@@ -139,11 +139,19 @@ def _cmd_eval_cmbs(args: argparse.Namespace) -> int:
     from tirenet.extras import require
 
     require("highway_env", "tirenet eval cmbs (tirenet/CMBS-v0)")
-    from tirenet.bench.cmbs import format_cmbs, plot_cmbs, run_cmbs_eval
+    from tirenet.bench.cmbs import (format_cmbs, format_cmbs_population, plot_cmbs, run_cmbs_eval,
+                                    run_cmbs_population)
 
-    res = run_cmbs_eval(seed=args.seed, classifier=args.classifier, progress=_bar("eval cmbs"))
-    return _emit(res, format_cmbs(res), args.out, "cmbs.json",
-                 lambda r, out: plot_cmbs(r, out / "cmbs_paper_scenario.png"))
+    if args.catalogue:
+        res = run_cmbs_eval(seed=args.seed, classifier=args.classifier, progress=_bar("eval cmbs"))
+        return _emit(res, "Exact model (the nominal plant), one seed:\n\n" + format_cmbs(res), args.out,
+                     "cmbs.json", lambda r, out: plot_cmbs(r, out / "cmbs_paper_scenario.png"))
+    res = run_cmbs_population(seeds=tuple(args.seeds) if args.seeds else None, plant=args.plant,
+                              classifier=args.classifier)
+    head = ("Paper scenario (mu 0.25), " + ("population plants" if args.plant == "population"
+                                             else "exact model (nominal plant)")
+            + ", production host sensors, road grade +/-4 %:\n\n")
+    return _emit(res, head + format_cmbs_population(res), args.out, "cmbs_population.json")
 
 
 def _emit(res: dict, text: str, out_dir: str, json_name: str, plot=None) -> int:
@@ -267,16 +275,47 @@ def _cmd_bench_fusion(args: argparse.Namespace) -> int:
         return report_error("--force-noise-frac applies only with --force-source direct "
                             "(the observers' force errors come from their sensor models)")
     cfg = replace(cfg, **{k: v for k, v in over.items() if v is not None})
-    res = run_fusion_bench(args.checkpoint, cfg, progress=lambda it: tqdm(it, desc="accelerometer"))
-    return _emit(res, format_fusion(res), args.out, "fusion.json",
-                 lambda r, out: plot_fusion(r, out / "fusion_cycle.png"))
+    if args.seed is not None or cfg.force_source == "direct":
+        # one seed (the earlier bench, with its plot): the seed's plant or the exact model
+        plant = None
+        if args.plant == "population" and cfg.force_source == "observers":
+            from tirenet.vehicle.plants import plant_for_seed
+            plant = plant_for_seed(cfg.seed)
+        res = run_fusion_bench(args.checkpoint, cfg, progress=lambda it: tqdm(it, desc="accelerometer"),
+                               plant=plant)
+        head = ("One seed, " + (f"plant {plant.label}" if plant else "exact model (nominal plant)")
+                + ":\n\n")
+        return _emit(res, head + format_fusion(res), args.out, "fusion.json",
+                     lambda r, out: plot_fusion(r, out / "fusion_cycle.png"))
+    from tirenet.bench.fusion import format_fusion_population, run_fusion_population
+
+    res = run_fusion_population(args.checkpoint, tuple(args.seeds) if args.seeds else None, cfg,
+                                plant=args.plant, progress=lambda it: tqdm(it, desc="seeds"))
+    head = (("Population plants" if args.plant == "population" else "Exact model (nominal plant)")
+            + " on " + ("the report seeds" if not args.seeds else f"seeds {args.seeds}") + ":\n\n")
+    return _emit(res, head + format_fusion_population(res), args.out, "fusion_population.json")
 
 
 def _cmd_bench_observers(args: argparse.Namespace) -> int:
-    from tirenet.bench.observers import format_observers, plot_observers, run_observer_bench
+    from tirenet.bench.observers import (format_observer_population, format_observers, plot_observers,
+                                         run_observer_bench, run_observer_population)
 
-    res = run_observer_bench(surfaces=tuple(args.surfaces), seed=args.seed, progress=_bar("bench observers"))
-    return _emit(res, format_observers(res), args.out, "observers.json", plot_observers)
+    if args.seed is not None:
+        # one seed with traces and plots (the earlier bench): the seed's plant or the exact model
+        plant = None
+        if args.plant == "population":
+            from tirenet.vehicle.plants import plant_for_seed
+            plant = plant_for_seed(args.seed)
+        res = run_observer_bench(surfaces=tuple(args.surfaces), seed=args.seed, plant=plant,
+                                 progress=_bar("bench observers"))
+        head = ("One seed, " + (f"plant {plant.label}" if plant else "exact model (nominal plant)")
+                + ":\n\n")
+        return _emit(res, head + format_observers(res), args.out, "observers.json", plot_observers)
+    res = run_observer_population(tuple(args.seeds) if args.seeds else None, tuple(args.surfaces),
+                                  plant=args.plant)
+    head = (("Population plants" if args.plant == "population" else "Exact model (nominal plant)")
+            + " on " + ("the report seeds" if not args.seeds else f"seeds {args.seeds}") + ":\n\n")
+    return _emit(res, head + format_observer_population(res), args.out, "observers_population.json")
 
 
 def _braking_peak(mf, fz: float) -> float:
@@ -451,7 +490,15 @@ def build_parser() -> argparse.ArgumentParser:
                     "(Magic Formula forces plus noise, the earlier stand-in)")
     bf.add_argument("--force-noise-frac", type=_NONNEG,
                     help="force noise / Fz with --force-source direct (default 0.03)")
-    bf.add_argument("--seed", type=_SEED, help="seed (default 0)")
+    bf.add_argument("--seeds", type=_SEED, nargs="+",
+                    help="seeds of the population run (default: the 20 report seeds); each draws "
+                    "its plant and its noise")
+    bf.add_argument("--plant", choices=("population", "nominal"), default="population",
+                    help="plants driven: drawn per seed (default) or the exact model (a labelled "
+                    "comparison)")
+    bf.add_argument("--seed", type=_SEED,
+                    help="instead: one run with this seed (its plant, or the exact model with "
+                    "--plant nominal) and the cycle plot")
     bf.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     bf.set_defaults(func=_cmd_bench_fusion)
     bo = bsub.add_parser("observers", help="vehicle-state observers on standard manoeuvres",
@@ -460,7 +507,15 @@ def build_parser() -> argparse.ArgumentParser:
                          "an ABS stop, sine with dwell, a lane change and a grade/bank drive.")
     bo.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "packed_snow"],
                     help="catalogue surfaces of the manoeuvres (default: dry_asphalt packed_snow)")
-    bo.add_argument("--seed", type=_SEED, default=0, help="sensor-noise and plant seed (default 0)")
+    bo.add_argument("--seeds", type=_SEED, nargs="+",
+                    help="seeds of the population run (default: the 20 report seeds); each draws "
+                    "its plant and its noise")
+    bo.add_argument("--plant", choices=("population", "nominal"), default="population",
+                    help="plants driven: drawn per seed (default) or the exact model (a labelled "
+                    "comparison)")
+    bo.add_argument("--seed", type=_SEED,
+                    help="instead: one run with this seed (its plant, or the exact model with "
+                    "--plant nominal), with traces and plots")
     bo.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     bo.set_defaults(func=_cmd_bench_observers)
 
@@ -548,11 +603,22 @@ def build_parser() -> argparse.ArgumentParser:
     ee.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     ee.set_defaults(func=_cmd_eval_esc)
     ec = esub.add_parser("cmbs", help="collision-mitigation braking: assumed vs known friction",
-                         description="The paper's CMBS scenario (27.8 m/s, 50 m, lead brakes hard) "
-                         "on mu = 0.25 and catalogue surfaces, with the friction assumed (0.8) or "
-                         "known; prints impact speeds and writes a gap/speed plot.")
+                         description="The paper's CMBS scenario (27.8 m/s, 50 m, lead brakes hard, "
+                         "mu = 0.25) on the report seeds with population host plants and the host's "
+                         "production sensors, friction assumed (0.8), known or estimated: impact "
+                         "speeds and the cut against the assumed friction. --catalogue: the "
+                         "earlier one-seed table on catalogue surfaces (exact model) with a plot.")
     ec.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
-    ec.add_argument("--seed", type=_SEED, default=0, help="radar-noise seed (default 0)")
+    ec.add_argument("--seeds", type=_SEED, nargs="+",
+                    help="seeds of the paper-scenario run (default: the 20 report seeds, "
+                    "tirenet.seeds.REPORT_SEEDS); each seed draws its plant and its noise")
+    ec.add_argument("--plant", choices=("population", "nominal"), default="population",
+                    help="host plants: drawn per seed from the population (default) or the exact "
+                    "model (a labelled comparison)")
+    ec.add_argument("--catalogue", action="store_true",
+                    help="instead: the paper scenario and the catalogue surfaces on the exact model "
+                    "with one seed (--seed), the earlier table")
+    ec.add_argument("--seed", type=_SEED, default=0, help="radar-noise seed of --catalogue (default 0)")
     ec.add_argument("--classifier", default=None,
                     help="surface-CNN checkpoint folder for the estimated friction "
                          "(default: CMBS-v0's, the shipped one)")
