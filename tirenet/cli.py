@@ -618,7 +618,8 @@ def build_parser() -> argparse.ArgumentParser:
     ec.add_argument("--catalogue", action="store_true",
                     help="instead: the paper scenario and the catalogue surfaces on the exact model "
                     "with one seed (--seed), the earlier table")
-    ec.add_argument("--seed", type=_SEED, default=0, help="radar-noise seed of --catalogue (default 0)")
+    ec.add_argument("--seed", type=_SEED, default=1000,
+                    help="radar-noise seed of --catalogue (default 1000, the first report seed)")
     ec.add_argument("--classifier", default=None,
                     help="surface-CNN checkpoint folder for the estimated friction "
                          "(default: CMBS-v0's, the shipped one)")

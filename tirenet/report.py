@@ -23,7 +23,7 @@ import platform
 import re
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
@@ -161,20 +161,34 @@ def _speed_section(out: Path, quick: bool) -> str:
 
 
 def _cmbs_section(out: Path, quick: bool) -> str:
-    from tirenet.bench.cmbs import format_cmbs, plot_cmbs, run_cmbs_eval
+    from tirenet.bench.cmbs import (format_cmbs, format_cmbs_population, plot_cmbs, run_cmbs_eval,
+                                    run_cmbs_population)
+    from tirenet.seeds import REPORT_SEEDS, report_seeds
 
-    res = run_cmbs_eval()
+    pop = run_cmbs_population(seeds=report_seeds(2) if quick else None)
+    _write(out, "cmbs_population.json", pop)
+    res = run_cmbs_eval(seed=REPORT_SEEDS[0])
     plot_cmbs(res, out / "cmbs_paper_scenario.png")
     (out / "cmbs.json").write_text(json.dumps({k: v for k, v in res.items() if k != "traces"}, indent=1))
     return "\n".join(
         [
             "## Collision-mitigation braking: assumed against known friction",
             "",
+            "### The paper scenario on population plants (headline)",
+            "",
+            ("`tirenet eval cmbs --seeds 1000 1001`: a smoke run on 2 report seeds, not a reported "
+             "figure." if quick else "`tirenet eval cmbs`: the 20 report seeds, each driving its own "
+             "population plant, production host sensors, a random road grade."),
+            "",
+            format_cmbs_population(pop),
+            "",
+            f"### Every scenario, nominal car, one report seed ({REPORT_SEEDS[0]})",
+            "",
             "`tirenet/CMBS-v0`: host and lead at 27.8 m/s, 50 m apart, the lead brakes at its "
             "friction limit 1 s in, the host's driver is unaware; tirenet's CMBS stage logic "
             "(`tirenet.control.cmbs`) with the friction assumed (0.8), known, or estimated by the host's "
             "intelligent tire (the shipped CNN and the fusion on the cruise before the event; "
-            "`tirenet eval cmbs`, seed 0).",
+            f"`tirenet eval cmbs --seed {REPORT_SEEDS[0]} --catalogue`).",
             "",
             format_cmbs(res),
             "",
@@ -300,7 +314,17 @@ def _fusion_section(out: Path, quick: bool) -> str:
     from tirenet.bench.fusion import CycleConfig, format_fusion, plot_fusion, run_fusion_bench
     from tirenet.bench.results import load_note
 
-    cfg = CycleConfig()   # 20 s segments even with quick: shorter ones spin the cycle's car
+    from tirenet.bench.fusion import format_fusion_population, run_fusion_population
+    from tirenet.seeds import REPORT_SEEDS, report_seeds
+
+    # 20 s segments even with quick: shorter ones spin the cycle's car; the one-cycle run of
+    # the figures on the first report seed, the nominal car (the population table is the
+    # headline)
+    cfg = replace(CycleConfig(), seed=REPORT_SEEDS[0])
+    t0 = time.perf_counter()
+    pop = run_fusion_population(_checkpoint(), seeds=report_seeds(2) if quick else None)
+    pop_wall = time.perf_counter() - t0
+    _write(out, "fusion_population.json", pop)
     t0 = time.perf_counter()
     res = run_fusion_bench(_checkpoint(), cfg)
     wall, load = time.perf_counter() - t0, load_note()
@@ -329,6 +353,16 @@ def _fusion_section(out: Path, quick: bool) -> str:
     ]
     return "\n".join([
         "## Integrated friction estimate over a drive cycle",
+        "",
+        "### On population plants (headline)",
+        "",
+        ("`tirenet bench fusion --seeds 1000 1001`: a smoke run on 2 report seeds, not a reported "
+         "figure" if quick else "`tirenet bench fusion`: the 20 report seeds, each driving its own "
+         "population plant") + f" ({pop_wall:.0f} s wall time at {load}).",
+        "",
+        format_fusion_population(pop),
+        "",
+        f"### One cycle, nominal car, report seed {REPORT_SEEDS[0]} (the figures)",
         "",
         f"{len(cfg.route)} segments of {cfg.segment_s:.0f} s at {cfg.speed_kmh:.0f} km/h "
         f"({', '.join(cfg.route)}), each with free rolling, gentle braking, hard braking and "
@@ -548,10 +582,23 @@ def _observer_section(out: Path, quick: bool) -> str:
     from tirenet.bench.observers import (OBSERVER_COLUMNS, format_observers, plot_observers,
                                          run_observer_bench)
 
-    res = run_observer_bench(surfaces=("dry_asphalt",) if quick else ("dry_asphalt", "packed_snow"))
+    from tirenet.bench.observers import format_observer_population, run_observer_population
+    from tirenet.seeds import REPORT_SEEDS, report_seeds
+
+    surfaces = ("dry_asphalt",) if quick else ("dry_asphalt", "packed_snow")
+    pop = run_observer_population(seeds=report_seeds(1) if quick else None, surfaces=surfaces)
+    _write(out, "observers_population.json", pop)
+    res = run_observer_bench(surfaces=surfaces, seed=REPORT_SEEDS[0])
     figs = plot_observers(res, out)
     _write(out, "observers.json", res)
     return "\n".join(["## Vehicle-state observers", "",
+                      "### On population plants (headline)", "",
+                      ("`tirenet bench observers --seeds 1000 --surfaces dry_asphalt`: a smoke run on "
+                       "one report seed, not a reported figure." if quick else
+                       "`tirenet bench observers`: the 20 report seeds, each driving its own "
+                       "population plant."), "",
+                      format_observer_population(pop), "",
+                      f"### Nominal car, report seed {REPORT_SEEDS[0]} (the figures)", "",
                       "Production-grade simulated sensors -> observer chain "
                       "(`tirenet bench observers`); one row per manoeuvre/surface, errors of the "
                       "estimates against the simulator's truth.", "",
