@@ -20,7 +20,7 @@ import h5py
 import numpy as np
 import pytest
 from _extras import require_train
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from tirenet.checkpoint import (CARD_HASH_KEY, CHECKPOINTS_DIR, DEFAULT_SURFACE_CNN, card_digest,
@@ -86,6 +86,7 @@ def test_garbage_bytes_are_rig_format_errors(tmp_path, data):
 
 @FAST
 @given(frac=st.floats(0.0, 0.999), flip=st.integers(0, 10**9))
+@example(frac=0.0, flip=27834298)   # a flipped bit in a float attribute's type: h5py's ValueError
 def test_truncated_or_bit_flipped_rig_files(tmp_path, rig_bytes, frac, flip):
     """A truncated file is refused naming the file; a flipped bit is refused or reads back
     (there is no checksum of the samples), never a raw h5py error."""

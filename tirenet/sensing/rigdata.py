@@ -322,7 +322,9 @@ def _attr(rg, name, path, rid):
     except OSError as exc:
         raise RigFileUnreadable(f"{path}, run {rid!r}, field {name!r}: cannot be read ({exc})") \
             from None
-    except (RuntimeError, KeyError) as exc:  # h5py on a damaged attribute heap
+    except (RuntimeError, KeyError, ValueError, TypeError) as exc:
+        # h5py on a damaged attribute heap or type message (e.g. a flipped bit in a float
+        # type's precision: "Insufficient precision in available types")
         raise RigFileUnreadable(f"{path}, run {rid!r}, field {name!r}: cannot be read "
                                 f"({type(exc).__name__}: {exc})") from None
     if isinstance(val, bytes):
