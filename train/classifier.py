@@ -64,8 +64,8 @@ from tirenet.tire.surfaces import SURFACES
 PARITY_TOL = 1e-5
 
 
-def get_args_parser(add_help: bool = True) -> argparse.ArgumentParser:
-    p = ArgumentParser(description=__doc__, add_help=add_help,
+def get_args_parser(add_help: bool = True, prog: str | None = None) -> argparse.ArgumentParser:
+    p = ArgumentParser(prog=prog or "python -m train.classifier", description=__doc__, add_help=add_help,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--data", help="rig file (HDF5, see tirenet.sensing.rigdata) to train on")
@@ -378,9 +378,9 @@ def _train(args, folder: Path, scratch: Path, discard: bool, t_start: float, tor
     return card
 
 
-def cli(argv: list[str] | None = None) -> dict:
+def cli(argv: list[str] | None = None, prog: str | None = None) -> dict:
     argv = sys.argv[1:] if argv is None else argv
-    args = get_args_parser().parse_args(argv)
+    args = get_args_parser(prog=prog).parse_args(argv)
     # the card's command states the level floor either way: its default changed once (now on)
     explicit = {"--level-noise-floor", "--no-level-noise-floor"} & set(argv)
     args._argv = list(argv) + ([] if explicit else

@@ -20,16 +20,16 @@ __all__ = ["JOBS", "register"]
 
 
 def _classifier(argv: list[str]) -> Any:
-    return importlib.import_module("train.classifier").cli(argv)
+    return importlib.import_module("train.classifier").cli(argv, prog="tirenet train classifier")
 
 
 def _policy(argv: list[str]) -> Any:
-    return importlib.import_module("train.policy").main(argv)
+    return importlib.import_module("train.policy").main(argv, prog="tirenet train policy")
 
 
 def _export(argv: list[str]) -> Any:
     mod = importlib.import_module("train.export")
-    return mod.main(mod.get_args_parser().parse_args(argv))
+    return mod.main(mod.get_args_parser(prog="tirenet export").parse_args(argv))
 
 
 JOBS: dict[str, tuple[Callable[[list[str]], Any], str]] = {

@@ -27,10 +27,11 @@ from tirenet.classify.onnx_cnn import read_card, sha256_file
 PARITY_TOL = 1e-5
 
 
-def get_args_parser() -> argparse.ArgumentParser:
+def get_args_parser(prog: str | None = None) -> argparse.ArgumentParser:
     from tirenet.clikit import ArgumentParser, int_at_least, int_in_range
 
-    p = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = ArgumentParser(prog=prog or "python -m train.export", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", required=True, help="checkpoint folder (with card.json)")
     p.add_argument("--out", help="write the ONNX file here instead of replacing the checkpoint's")
     p.add_argument("--n-check", type=int_in_range(1, 100000), default=256,

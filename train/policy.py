@@ -576,8 +576,8 @@ def parity(model, onnx_policy: OnnxPolicy, z: np.ndarray) -> float:
 
 
 # -- entry point ---------------------------------------------------------------------------
-def get_args_parser(add_help: bool = True) -> argparse.ArgumentParser:
-    p = ArgumentParser(description=__doc__, add_help=add_help,
+def get_args_parser(add_help: bool = True, prog: str | None = None) -> argparse.ArgumentParser:
+    p = ArgumentParser(prog=prog or "python -m train.policy", description=__doc__, add_help=add_help,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="tirenet/ABS-v0", choices=ENV_IDS,
                    help="environment id (default tirenet/ABS-v0)")
@@ -738,9 +738,9 @@ def _versions() -> dict[str, str]:
             "torch": torch.__version__, "gymnasium": gymnasium.__version__, "numpy": np.__version__}
 
 
-def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
+def main(argv: Sequence[str] | None = None, prog: str | None = None) -> dict[str, Any]:
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = get_args_parser().parse_args(argv)
+    args = get_args_parser(prog=prog).parse_args(argv)
     args._argv = argv
     return train(args)
 
