@@ -56,6 +56,39 @@ def test_figure_check_finds_overlapping_tick_labels_but_not_undrawn_ones():
     fig.tight_layout()
     assert figure_problems(fig) == []
     plt.close(fig)
+    # axes from (0, 0): the x and y labels "0.0" meet at the corner; different axes, fine
+    fig, ax = plt.subplots(figsize=(4, 3))
+    ax.plot([0, 1], [0, 1])
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    fig.tight_layout()
+    assert figure_problems(fig) == []
+    plt.close(fig)
+
+
+@pytest.mark.parametrize("gap_px, flagged", [(1.5, True), (8.0, False)])
+def test_figure_check_wants_a_gap_between_tick_labels_of_one_axis(gap_px, flagged):
+    """Two x labels that do not overlap but nearly touch read as one: flagged under 4 px."""
+    fig, ax = plt.subplots(figsize=(4, 3), dpi=100)
+    ax.set_xlim(0, 1)
+    ax.set_xticks([0.3, 0.7])
+    ax.set_xticklabels(["a long left label", "a long right label"])
+    ax.set_yticks([])
+    fig.tight_layout()
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    a, b = (t.get_window_extent(r) for t in ax.get_xticklabels())
+    # move the ticks so that the labels' boxes are gap_px apart
+    width_data = (ax.transData.inverted().transform((a.x1, 0))[0]
+                  - ax.transData.inverted().transform((a.x0, 0))[0])
+    px = ax.transData.inverted().transform((1, 0))[0] - ax.transData.inverted().transform((0, 0))[0]
+    wb = (b.x1 - b.x0) * px
+    c = 0.3 + width_data / 2 + gap_px * px + wb / 2
+    ax.set_xticks([0.3, c])
+    ax.set_xticklabels(["a long left label", "a long right label"])
+    problems = figure_problems(fig)
+    assert any("closer than" in p or "overlap" in p for p in problems) == flagged, problems
+    plt.close(fig)
 
 
 def test_save_figure_collects_problems_in_a_block_and_warns_outside(tmp_path):
@@ -182,3 +215,13 @@ def test_full_quick_report_has_no_broken_link_and_no_failed_section(tmp_path):
     res = report.reproduce(tmp_path, quick=True)
     assert res.ok, res.failed
     _check_written_report(tmp_path)
+
+
+def test_reproduce_checks_the_shared_data_before_anything_runs(tmp_path, monkeypatch, capsys):
+    from tirenet.cli import main
+
+    monkeypatch.setenv("TIRENET_SHARED_DATA", str(tmp_path / "nowhere"))
+    assert main(["reproduce", "--quick", "--only", "abs", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "TIRENET_SHARED_DATA" in err and "Shared data" in err
+    assert not (tmp_path / "r").exists()              # stopped before any section ran

@@ -37,6 +37,10 @@ the parser does not import the report; a test keeps the two equal)."""
 _SECTION_NEEDS = {"cmbs": ("highway_env", "the report's cmbs section (tirenet/CMBS-v0)")}
 """Report sections that need an optional dependency: checked before anything runs."""
 
+_SECTION_NEEDS_SHARED = ("fusion", "abs", "policies", "esc", "cmbs", "observers")
+"""Report sections that drive population plants (tire files of the shared data folder):
+the folder is checked before anything runs."""
+
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from tirenet.extras import require
@@ -46,6 +50,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         if name in _SECTION_NEEDS:
             module, purpose = _SECTION_NEEDS[name]
             require(module, purpose)
+    if set(args.only or REPORT_SECTIONS) & set(_SECTION_NEEDS_SHARED):
+        from tirenet.shared_data import require_shared_data
+
+        require_shared_data("tir-wild")
     res = reproduce(args.out, quick=args.quick, only=args.only)
     print(f"report written to {res.path}")
     for name, why in res.failed.items():

@@ -662,6 +662,7 @@ def check_links(folder: str | Path) -> list[str]:
 @dataclass
 class _Status:
     state: str = "not run yet"   # "running", "done", "failed", "figure check failed"
+    error: str = ""              # "<exception type>: <first line>" of a failed section
     seconds: float | None = None
     load: str = ""
     markdown: str = ""
@@ -709,6 +710,7 @@ def _run_section(name: str, fn: Section, out: Path, quick: bool) -> _Status:
                   f"after {time.perf_counter() - t0:.1f} s, so its results are missing from this report. "
                   "Traceback: [error.txt](error.txt). The other sections are unaffected.\n")
             st.state = "failed"
+            st.error = f"{type(e).__name__}: {first}"
     st.seconds = time.perf_counter() - t0
     st.load = load_note()
     st.problems = list(dict.fromkeys(problems))     # one line per distinct problem
@@ -791,7 +793,8 @@ def reproduce(out: str | Path = "report", *, quick: bool = False,
         _write_index(out, names, status, quick, t_start)
         status[name] = _run_section(name, SECTIONS[name], out, quick)
         path = _write_index(out, names, status, quick, t_start)
-    failed = {n: st.state for n, st in status.items() if st.state != "done"}
+    failed = {n: (f"{st.state} ({st.error})" if st.error else st.state)
+              for n, st in status.items() if st.state != "done"}
     broken = check_links(out)
     if broken:
         failed["links"] = f"{len(broken)} broken link(s)"

@@ -3,8 +3,10 @@
 Public ``.tir`` files from other projects (``tir-wild/``) and a real drive's CAN, IMU and
 GNSS (``real/comma2k19/``) live outside the repository, in the workplace's ``shared/data``
 folder beside the clone; they are read from there, never copied into the project. One
-setting finds them: the environment variable ``TIRENET_SHARED_DATA``, defaulting to
-``<repository>/../shared/data``.
+setting finds them: the environment variable ``TIRENET_SHARED_DATA``; without it
+``<repository>/../shared/data`` (a source checkout or ``pip install -e``), else
+``./../shared/data`` beside the current directory (a non-editable install run from the
+clone), else ``./shared/data``. Where the files come from: the README, "Shared data".
 """
 
 from __future__ import annotations
@@ -22,9 +24,15 @@ _REPO_ROOT: Final = Path(__file__).resolve().parents[1]
 
 
 def shared_data_dir() -> Path:
-    """The shared data folder: ``$TIRENET_SHARED_DATA`` or ``<repo>/../shared/data``."""
+    """The shared data folder: ``$TIRENET_SHARED_DATA``, else the first existing of
+    ``<repo>/../shared/data``, ``./../shared/data`` and ``./shared/data`` (the first when
+    none exists, for the error message)."""
     env = os.environ.get(SHARED_DATA_ENV)
-    return Path(env) if env else _REPO_ROOT.parent / "shared" / "data"
+    if env:
+        return Path(env)
+    candidates = [_REPO_ROOT.parent / "shared" / "data", Path.cwd().parent / "shared" / "data",
+                  Path.cwd() / "shared" / "data"]
+    return next((c for c in candidates if c.is_dir()), candidates[0])
 
 
 def require_shared_data(sub: str = "") -> Path:
@@ -33,5 +41,6 @@ def require_shared_data(sub: str = "") -> Path:
     path = shared_data_dir() / sub
     if not path.exists():
         raise InputError(f"shared data {path} not found: set {SHARED_DATA_ENV} to the folder "
-                         "that holds tir-wild/ and real/ (see tirenet.shared_data)")
+                         "that holds tir-wild/ and real/ (README, \"Shared data\": what they are "
+                         "and where they come from)")
     return path

@@ -46,9 +46,12 @@ _MIN_GAP_PX = 4.0
 """Smallest gap [px] between two tick labels (closer ones read as one label)."""
 
 
-def _tick_labels(fig: Any) -> list[Text]:
-    """The tick labels matplotlib actually draws (inside the view interval, visible, non-empty)."""
-    out: list[Text] = []
+def _tick_label_groups(fig: Any) -> list[list[Text]]:
+    """The tick labels matplotlib actually draws (inside the view interval, visible,
+    non-empty), one group per axis side (an axes' bottom x labels, its top ones, left y,
+    right y): labels of one group must not touch; the two axes' labels meeting at a
+    corner may."""
+    groups: list[list[Text]] = []
     for ax in fig.axes:
         if not ax.get_visible() or not ax.axison:
             continue
@@ -57,14 +60,22 @@ def _tick_labels(fig: Any) -> list[Text]:
                 continue
             lo, hi = sorted(axis.get_view_interval())
             span = abs(hi - lo) or 1.0
+            side1: list[Text] = []
+            side2: list[Text] = []
             for tick in axis.get_major_ticks() + axis.get_minor_ticks():
                 loc = tick.get_loc()
                 if loc is None or not (lo - 1e-9 * span <= loc <= hi + 1e-9 * span):
                     continue
-                for lab in (tick.label1, tick.label2):
+                for lab, side in ((tick.label1, side1), (tick.label2, side2)):
                     if lab.get_visible() and lab.get_text().strip():
-                        out.append(lab)
-    return out
+                        side.append(lab)
+            groups += [g for g in (side1, side2) if g]
+    return groups
+
+
+def _tick_labels(fig: Any) -> list[Text]:
+    """Every drawn tick label (see :func:`_tick_label_groups`)."""
+    return [t for g in _tick_label_groups(fig) for t in g]
 
 
 def _all_tick_label_objects(fig: Any) -> set[int]:
@@ -118,14 +129,19 @@ def figure_problems(fig: Any) -> list[str]:
             problems.append(f"text {t.get_text()!r} lies outside the canvas "
                             f"(extent x {bb.x0:.0f}..{bb.x1:.0f}, y {bb.y0:.0f}..{bb.y1:.0f} px; "
                             f"canvas {canvas.width:.0f} x {canvas.height:.0f} px)")
-    # labels must keep a clear gap: two boxes closer than _MIN_GAP_PX read as one label
-    boxes = [(t, t.get_window_extent(renderer).padded(_MIN_GAP_PX / 2.0)) for t in ticks]
+    # labels of one axis side must keep a clear gap: closer than _MIN_GAP_PX they read as one
+    # label; labels of different axes (x and y at a corner) or axes are compared by overlap
+    groups = _tick_label_groups(fig)
+    gid = {id(t): k for k, g in enumerate(groups) for t in g}
+    boxes = [(t, t.get_window_extent(renderer)) for t in ticks]
     for i in range(len(boxes)):
         for j in range(i + 1, len(boxes)):
             (ta, a), (tb, b) = boxes[i], boxes[j]
-            if a.overlaps(b):
-                problems.append(f"tick labels {ta.get_text()!r} and {tb.get_text()!r} overlap "
-                                f"or lie closer than {_MIN_GAP_PX:g} px")
+            same = gid.get(id(ta)) == gid.get(id(tb))
+            pad = _MIN_GAP_PX / 2.0 if same else -_TOL_PX
+            if a.padded(pad).overlaps(b.padded(pad)):
+                problems.append(f"tick labels {ta.get_text()!r} and {tb.get_text()!r} overlap"
+                                + (f" or lie closer than {_MIN_GAP_PX:g} px" if same else ""))
     return problems
 
 

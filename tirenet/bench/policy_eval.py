@@ -14,7 +14,8 @@ the learned friction-unaware policies (``friction_info`` none) and the learned
 friction-aware ones (oracle), each through :class:`tirenet.control.learned.LearnedABS`
 (ONNX Runtime, no SB3/torch). A learned controller is reported as mean +- std over its
 checkpoints (one per training seed; each checkpoint's value is its mean over the
-sensor-noise seeds); a rule-based one as mean +- std over the sensor-noise seeds.
+seeds); a rule-based one as mean +- std over the seeds (report seeds, each driving its
+own population plant).
 
 Targets checked: learned aware within 2 % of the friction-aware rule-based ABS
 on every case, and shorter than Bosch-style on every jump-mu case.
@@ -156,14 +157,16 @@ def format_policy_eval(res: dict) -> str:
         n = len(ck.get(g, [])) if g.startswith("learned_") else len(res.get("seeds", []))
         head.append(f"{g} (n={n})")
     out = [f"Stopping distance / physical bound, {res['v0_kmh']:.0f} km/h, jump at {res['jump_at_m']:.0f} m; "
-           "learned: mean ± std over training seeds (checkpoints); rule-based: over sensor-noise seeds", ""]
+           "learned: mean ± std over training seeds (checkpoints); rule-based: over the seeds (report "
+           "seeds, each driving its own population plant)", ""]
     out.append("| case | bound [m] | " + " | ".join(head) + " |")
     out.append("|---|---|" + "---|" * len(groups))
     for case, s in summ.items():
         out.append(f"| {case} | {res['bound_m'][case]:.1f} | " + " | ".join(_cell(s.get(g)) for g in groups) + " |")
     tg = res["targets"]["cases"]
     if any(tg.values()):
-        out += ["", "Targets (learned aware): within 2 % of friction-aware rule-based; jump-mu shorter than Bosch", ""]
+        out += ["", "Targets (learned aware): at most 2 % longer than the friction-aware rule-based ABS ('within 2 %'; "
+                "shorter counts as within); jump-mu shorter than Bosch", ""]
         out.append("| case | gap to friction-aware [%] | within 2 % | vs Bosch [% shorter] | shorter than Bosch |")
         out.append("|---|---|---|---|---|")
         for case, t in tg.items():
@@ -175,7 +178,11 @@ def format_policy_eval(res: dict) -> str:
                        f"{within} | "
                        f"{'' if vb is None else f'{vb:+.1f}'} | "
                        f"{'' if 'shorter_than_bosch' not in t else ('yes' if t['shorter_than_bosch'] else 'NO')} |")
-        out += ["", "All met: " + ", ".join(f"{k}: {'yes' if v else 'NO'}" for k, v in res["targets"]["all"].items())]
+        words = {"within_2pct_of_friction_aware": "learned aware at most 2 % longer than the rule-based "
+                 "friction-aware ABS on every case",
+                 "shorter_than_bosch": "learned aware shorter than Bosch on every jump case"}
+        out += ["", "All met: " + "; ".join(f"{words.get(k, k.replace('_', ' '))}: {'yes' if v else 'NO'}"
+                                            for k, v in res["targets"]["all"].items())]
     return "\n".join(out) + "\n"
 
 
