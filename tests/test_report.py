@@ -142,7 +142,7 @@ def test_sections_write_into_their_own_folders_and_a_failure_stands_alone(tmp_pa
     # the index was rewritten after the first section, before the second ran
     assert "## one" in seen_after_first[0] and "| [boom](#boom) | running |" in seen_after_first[0]
     # the failing section: one paragraph with its error, the traceback in a linked file
-    assert res.failed == {"boom": "failed"} and not res.ok
+    assert res.failed == {"boom": "failed (RuntimeError: simulated failure)"} and not res.ok
     assert "RuntimeError: simulated failure`" in text and "[error.txt](boom/error.txt)" in text
     assert "Traceback" in (tmp_path / "boom" / "error.txt").read_text()
     # the sections after it still ran; same file names in different folders, both kept
