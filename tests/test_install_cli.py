@@ -159,7 +159,7 @@ def test_ticks_drive_a_progress_bar_to_its_total():
 
 def test_eval_esc_shows_progress_on_stderr(capsys, tmp_path):
     assert main(["eval", "esc", "--manoeuvre", "iso3888_2", "--speeds", "40", "--surfaces", "dry_asphalt",
-                 "--controllers", "none", "--out", str(tmp_path)]) == 0
+                 "--controllers", "none", "--seeds", "1000", "--out", str(tmp_path)]) == 0
     cap = capsys.readouterr()
     assert "eval esc iso3888_2" in cap.err and "1/1" in cap.err
     assert "1/1" not in cap.out                                     # the table on stdout stays clean

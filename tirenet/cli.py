@@ -15,6 +15,7 @@ from tirenet.checkpoint import DEFAULT_SURFACE_CNN as DEFAULT_CNN  # noqa: E402
 from tirenet.bench.results import write_json  # noqa: E402
 from tirenet.clikit import (USER_ERRORS, ArgumentParser, finite_float,  # noqa: E402
                             float_in_range, int_at_least, report_error, run_parsed, surface_name)
+from tirenet.errors import InputError  # noqa: E402
 
 
 def _bar(desc: str, unit: str = "run"):
@@ -36,6 +37,10 @@ the parser does not import the report; a test keeps the two equal)."""
 _SECTION_NEEDS = {"cmbs": ("highway_env", "the report's cmbs section (tirenet/CMBS-v0)")}
 """Report sections that need an optional dependency: checked before anything runs."""
 
+_SECTION_NEEDS_SHARED = ("fusion", "abs", "policies", "esc", "cmbs", "observers")
+"""Report sections that drive population plants (tire files of the shared data folder):
+the folder is checked before anything runs."""
+
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from tirenet.extras import require
@@ -45,6 +50,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         if name in _SECTION_NEEDS:
             module, purpose = _SECTION_NEEDS[name]
             require(module, purpose)
+    if set(args.only or REPORT_SECTIONS) & set(_SECTION_NEEDS_SHARED):
+        from tirenet.shared_data import require_shared_data
+
+        require_shared_data("tir-wild")
     res = reproduce(args.out, quick=args.quick, only=args.only)
     print(f"report written to {res.path}")
     for name, why in res.failed.items():
@@ -138,11 +147,19 @@ def _cmd_eval_cmbs(args: argparse.Namespace) -> int:
     from tirenet.extras import require
 
     require("highway_env", "tirenet eval cmbs (tirenet/CMBS-v0)")
-    from tirenet.bench.cmbs import format_cmbs, plot_cmbs, run_cmbs_eval
+    from tirenet.bench.cmbs import (format_cmbs, format_cmbs_population, plot_cmbs, run_cmbs_eval,
+                                    run_cmbs_population)
 
-    res = run_cmbs_eval(seed=args.seed, classifier=args.classifier, progress=_bar("eval cmbs"))
-    return _emit(res, format_cmbs(res), args.out, "cmbs.json",
-                 lambda r, out: plot_cmbs(r, out / "cmbs_paper_scenario.png"))
+    if args.catalogue:
+        res = run_cmbs_eval(seed=args.seed, classifier=args.classifier, progress=_bar("eval cmbs"))
+        return _emit(res, "Exact model (the nominal plant), one seed:\n\n" + format_cmbs(res), args.out,
+                     "cmbs.json", lambda r, out: plot_cmbs(r, out / "cmbs_paper_scenario.png"))
+    res = run_cmbs_population(seeds=tuple(args.seeds) if args.seeds else None, plant=args.plant,
+                              classifier=args.classifier)
+    head = ("Paper scenario (mu 0.25), " + ("population plants" if args.plant == "population"
+                                             else "exact model (nominal plant)")
+            + ", production host sensors, road grade +/-4 %:\n\n")
+    return _emit(res, head + format_cmbs_population(res), args.out, "cmbs_population.json")
 
 
 def _emit(res: dict, text: str, out_dir: str, json_name: str, plot=None) -> int:
@@ -180,9 +197,34 @@ def _cmd_eval_abs(args: argparse.Namespace) -> int:
     return _emit(res, format_abs(res), args.out, "abs.json", plot_abs)
 
 
+def _esc_seeds(args: argparse.Namespace) -> tuple[int, ...]:
+    """``--seeds`` / ``--seed`` / ``--quick`` of ``eval esc`` (default the 20 report seeds)."""
+    from tirenet.bench.esc_eval import QUICK_SEEDS
+    from tirenet.seeds import REPORT_SEEDS
+
+    if args.seed is not None and args.seeds:
+        raise InputError("give --seeds or --seed, not both")
+    if args.seed is not None:
+        return (args.seed,)
+    if args.seeds:
+        return tuple(args.seeds)
+    return QUICK_SEEDS if args.quick else REPORT_SEEDS
+
+
+def _esc_amplitudes(args: argparse.Namespace) -> tuple[float, ...]:
+    """FMVSS 126 amplitude factors: 1.5A..6.5A, or 1.5A, 4A, 6.5A with ``--quick``."""
+    from tirenet.bench.esc_eval import AMPLITUDE_FACTORS
+
+    return (1.5, 4.0, 6.5) if args.quick else AMPLITUDE_FACTORS
+
+
 def _cmd_eval_esc(args: argparse.Namespace) -> int:
     from tirenet.bench.esc_eval import format_esc, plot_esc, run_esc_eval
 
+    try:
+        seeds = _esc_seeds(args)
+    except InputError as exc:
+        return report_error(str(exc))
     if args.learned_aware and args.manoeuvre != "sine_with_dwell":
         return report_error("--learned-aware runs the sine with dwell only (no --manoeuvre iso3888_2)")
     if args.learned_aware:
@@ -190,7 +232,9 @@ def _cmd_eval_esc(args: argparse.Namespace) -> int:
 
         res = run_esc_policy_eval(args.learned_aware, surfaces=tuple(args.surfaces),
                                   controllers=tuple(args.controllers or ["aware"]),
-                                  first_lobes=tuple(args.first_lobe), seed=args.seed,
+                                  first_lobes=tuple(args.first_lobe), seeds=seeds,
+                                  plants=args.plants, sensors=args.sensors,
+                                  amplitude_factors=_esc_amplitudes(args),
                                   progress=_bar("eval esc"))
         return _emit(res, format_esc_policy(res), args.out, "esc_policies.json", plot_esc_policy)
     if args.manoeuvre == "iso3888_2":
@@ -199,14 +243,18 @@ def _cmd_eval_esc(args: argparse.Namespace) -> int:
         res = run_lane_change(surfaces=tuple(args.surfaces),
                               controllers=tuple(args.controllers or ["none", "unaware", "aware",
                                                                      "aware_estimated"]),
-                              speeds_kmh=tuple(args.speeds) if args.speeds else None,
-                              seed=args.seed, progress=_bar("eval esc iso3888_2"))
+                              speeds_kmh=(tuple(args.speeds) if args.speeds else
+                                          ((50.0,) if args.quick else None)),
+                              seeds=seeds, plants=args.plants, sensors=args.sensors,
+                              progress=_bar("eval esc iso3888_2"))
         return _emit(res, format_lane_change(res), args.out, "esc_iso3888_2.json", plot_lane_change)
     if args.speeds:
         return report_error("--speeds applies to --manoeuvre iso3888_2 only")
     res = run_esc_eval(surfaces=tuple(args.surfaces),
                        controllers=tuple(args.controllers or ["none", "unaware", "aware", "aware_estimated"]),
-                       first_lobes=tuple(args.first_lobe), seed=args.seed, progress=_bar("eval esc"))
+                       first_lobes=tuple(args.first_lobe), seeds=seeds, plants=args.plants,
+                       sensors=args.sensors, jobs=args.jobs, amplitude_factors=_esc_amplitudes(args),
+                       progress=_bar("eval esc"))
     return _emit(res, format_esc(res), args.out, "esc.json", plot_esc)
 
 
@@ -235,16 +283,47 @@ def _cmd_bench_fusion(args: argparse.Namespace) -> int:
         return report_error("--force-noise-frac applies only with --force-source direct "
                             "(the observers' force errors come from their sensor models)")
     cfg = replace(cfg, **{k: v for k, v in over.items() if v is not None})
-    res = run_fusion_bench(args.checkpoint, cfg, progress=lambda it: tqdm(it, desc="accelerometer"))
-    return _emit(res, format_fusion(res), args.out, "fusion.json",
-                 lambda r, out: plot_fusion(r, out / "fusion_cycle.png"))
+    if args.seed is not None or cfg.force_source == "direct":
+        # one seed (the earlier bench, with its plot): the seed's plant or the exact model
+        plant = None
+        if args.plant == "population" and cfg.force_source == "observers":
+            from tirenet.vehicle.plants import plant_for_seed
+            plant = plant_for_seed(cfg.seed)
+        res = run_fusion_bench(args.checkpoint, cfg, progress=lambda it: tqdm(it, desc="accelerometer"),
+                               plant=plant)
+        head = ("One seed, " + (f"plant {plant.label}" if plant else "exact model (nominal plant)")
+                + ":\n\n")
+        return _emit(res, head + format_fusion(res), args.out, "fusion.json",
+                     lambda r, out: plot_fusion(r, out / "fusion_cycle.png"))
+    from tirenet.bench.fusion import format_fusion_population, run_fusion_population
+
+    res = run_fusion_population(args.checkpoint, tuple(args.seeds) if args.seeds else None, cfg,
+                                plant=args.plant, progress=lambda it: tqdm(it, desc="seeds"))
+    head = (("Population plants" if args.plant == "population" else "Exact model (nominal plant)")
+            + " on " + ("the report seeds" if not args.seeds else f"seeds {args.seeds}") + ":\n\n")
+    return _emit(res, head + format_fusion_population(res), args.out, "fusion_population.json")
 
 
 def _cmd_bench_observers(args: argparse.Namespace) -> int:
-    from tirenet.bench.observers import format_observers, plot_observers, run_observer_bench
+    from tirenet.bench.observers import (format_observer_population, format_observers, plot_observers,
+                                         run_observer_bench, run_observer_population)
 
-    res = run_observer_bench(surfaces=tuple(args.surfaces), seed=args.seed, progress=_bar("bench observers"))
-    return _emit(res, format_observers(res), args.out, "observers.json", plot_observers)
+    if args.seed is not None:
+        # one seed with traces and plots (the earlier bench): the seed's plant or the exact model
+        plant = None
+        if args.plant == "population":
+            from tirenet.vehicle.plants import plant_for_seed
+            plant = plant_for_seed(args.seed)
+        res = run_observer_bench(surfaces=tuple(args.surfaces), seed=args.seed, plant=plant,
+                                 progress=_bar("bench observers"))
+        head = ("One seed, " + (f"plant {plant.label}" if plant else "exact model (nominal plant)")
+                + ":\n\n")
+        return _emit(res, head + format_observers(res), args.out, "observers.json", plot_observers)
+    res = run_observer_population(tuple(args.seeds) if args.seeds else None, tuple(args.surfaces),
+                                  plant=args.plant)
+    head = (("Population plants" if args.plant == "population" else "Exact model (nominal plant)")
+            + " on " + ("the report seeds" if not args.seeds else f"seeds {args.seeds}") + ":\n\n")
+    return _emit(res, head + format_observer_population(res), args.out, "observers_population.json")
 
 
 def _braking_peak(mf, fz: float) -> float:
@@ -342,7 +421,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Run every experiment with shipped defaults and write a Markdown "
                        "report with PNG figures and JSON results.")
     r.add_argument("--out", default="report", help="output folder (default: report)")
-    r.add_argument("--quick", action="store_true", help="smoke run: one seed, fewer points")
+    r.add_argument("--quick", action="store_true",
+                   help="smoke run: 2-3 report seeds, fewer cases and points (never a reported figure)")
     r.add_argument("--only", nargs="+", metavar="SECTION", choices=REPORT_SECTIONS,
                    help="run only these sections, of: " + ", ".join(REPORT_SECTIONS))
     r.set_defaults(func=_cmd_reproduce)
@@ -418,7 +498,15 @@ def build_parser() -> argparse.ArgumentParser:
                     "(Magic Formula forces plus noise, the earlier stand-in)")
     bf.add_argument("--force-noise-frac", type=_NONNEG,
                     help="force noise / Fz with --force-source direct (default 0.03)")
-    bf.add_argument("--seed", type=_SEED, help="seed (default 0)")
+    bf.add_argument("--seeds", type=_SEED, nargs="+",
+                    help="seeds of the population run (default: the 20 report seeds); each draws "
+                    "its plant and its noise")
+    bf.add_argument("--plant", choices=("population", "nominal"), default="population",
+                    help="plants driven: drawn per seed (default) or the exact model (a labelled "
+                    "comparison)")
+    bf.add_argument("--seed", type=_SEED,
+                    help="instead: one run with this seed (its plant, or the exact model with "
+                    "--plant nominal) and the cycle plot")
     bf.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     bf.set_defaults(func=_cmd_bench_fusion)
     bo = bsub.add_parser("observers", help="vehicle-state observers on standard manoeuvres",
@@ -427,7 +515,15 @@ def build_parser() -> argparse.ArgumentParser:
                          "an ABS stop, sine with dwell, a lane change and a grade/bank drive.")
     bo.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "packed_snow"],
                     help="catalogue surfaces of the manoeuvres (default: dry_asphalt packed_snow)")
-    bo.add_argument("--seed", type=_SEED, default=0, help="sensor-noise and plant seed (default 0)")
+    bo.add_argument("--seeds", type=_SEED, nargs="+",
+                    help="seeds of the population run (default: the 20 report seeds); each draws "
+                    "its plant and its noise")
+    bo.add_argument("--plant", choices=("population", "nominal"), default="population",
+                    help="plants driven: drawn per seed (default) or the exact model (a labelled "
+                    "comparison)")
+    bo.add_argument("--seed", type=_SEED,
+                    help="instead: one run with this seed (its plant, or the exact model with "
+                    "--plant nominal), with traces and plots")
     bo.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     bo.set_defaults(func=_cmd_bench_observers)
 
@@ -439,7 +535,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "and jump-mu roads at 100 km/h, on the 20 report seeds, each seed driving its "
                          "own population plant with the car's sensors and the speed observer; "
                          "stopping distance as a ratio to the bound of the plant driven (median, "
-                         "worst, 90 %% interval).")
+                         "worst, 90 % interval).")
     ea.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "wet_asphalt", "gravel",
                                                       "packed_snow", "ice"], help="uniform roads")
     ea.add_argument("--speeds", nargs="+", type=finite_float(), metavar="KMH",
@@ -496,15 +592,42 @@ def build_parser() -> argparse.ArgumentParser:
     ee.add_argument("--first-lobe", nargs="+", choices=("left", "right"), default=["left", "right"],
                     help="sine with dwell: direction(s) of the first steering lobe (default both, as "
                     "FMVSS 126 S7.9; a controller passes only if it passes every direction run)")
-    ee.add_argument("--seed", type=_SEED, default=0, help="sensor-noise seed (default 0)")
+    ee.add_argument("--seeds", type=_SEED, nargs="+", metavar="SEED",
+                    help="plant and sensor-noise seeds (default the 20 report seeds 1000-1019; "
+                    "seed s drives plant_for_seed(s); tuning seeds 0-99 for design work only)")
+    ee.add_argument("--seed", type=_SEED, default=None,
+                    help="one seed (the same as --seeds SEED)")
+    ee.add_argument("--plants", choices=("population", "exact"), default="population",
+                    help="population (default: a plant of the population per seed) or exact "
+                    "(the nominal car and tire: a labelled exact-model comparison)")
+    ee.add_argument("--sensors", choices=("production", "ideal"), default="production",
+                    help="ESC-v0 sensor models: production (default; the RAV4's CAN quantisation "
+                    "of yaw rate, acceleration and steering angle) or ideal")
+    ee.add_argument("--jobs", type=int_at_least(1), default=1,
+                    help="sine with dwell: worker processes (identical results; default 1)")
+    ee.add_argument("--quick", action="store_true",
+                    help="smoke run: 2 report seeds, amplitudes 1.5A, 4A, 6.5A (lane change: "
+                    "50 km/h only); never a reported figure")
     ee.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     ee.set_defaults(func=_cmd_eval_esc)
     ec = esub.add_parser("cmbs", help="collision-mitigation braking: assumed vs known friction",
-                         description="The paper's CMBS scenario (27.8 m/s, 50 m, lead brakes hard) "
-                         "on mu = 0.25 and catalogue surfaces, with the friction assumed (0.8) or "
-                         "known; prints impact speeds and writes a gap/speed plot.")
+                         description="The paper's CMBS scenario (27.8 m/s, 50 m, lead brakes hard, "
+                         "mu = 0.25) on the report seeds with population host plants and the host's "
+                         "production sensors, friction assumed (0.8), known or estimated: impact "
+                         "speeds and the cut against the assumed friction. --catalogue: the "
+                         "earlier one-seed table on catalogue surfaces (exact model) with a plot.")
     ec.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
-    ec.add_argument("--seed", type=_SEED, default=0, help="radar-noise seed (default 0)")
+    ec.add_argument("--seeds", type=_SEED, nargs="+",
+                    help="seeds of the paper-scenario run (default: the 20 report seeds, "
+                    "tirenet.seeds.REPORT_SEEDS); each seed draws its plant and its noise")
+    ec.add_argument("--plant", choices=("population", "nominal"), default="population",
+                    help="host plants: drawn per seed from the population (default) or the exact "
+                    "model (a labelled comparison)")
+    ec.add_argument("--catalogue", action="store_true",
+                    help="instead: the paper scenario and the catalogue surfaces on the exact model "
+                    "with one seed (--seed), the earlier table")
+    ec.add_argument("--seed", type=_SEED, default=1000,
+                    help="radar-noise seed of --catalogue (default 1000, the first report seed)")
     ec.add_argument("--classifier", default=None,
                     help="surface-CNN checkpoint folder for the estimated friction "
                          "(default: CMBS-v0's, the shipped one)")
@@ -537,6 +660,9 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("surfaces", help="list the road-surface catalogue",
                        description="The catalogue of road surfaces with peak friction and sources.")
     s.set_defaults(func=_cmd_surfaces)
+    from tirenet.sweep.cli import add_sweep_command
+
+    add_sweep_command(sub)
     _add_plugin_commands(sub)
     return p
 

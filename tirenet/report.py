@@ -23,7 +23,7 @@ import platform
 import re
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
@@ -161,20 +161,34 @@ def _speed_section(out: Path, quick: bool) -> str:
 
 
 def _cmbs_section(out: Path, quick: bool) -> str:
-    from tirenet.bench.cmbs import format_cmbs, plot_cmbs, run_cmbs_eval
+    from tirenet.bench.cmbs import (format_cmbs, format_cmbs_population, plot_cmbs, run_cmbs_eval,
+                                    run_cmbs_population)
+    from tirenet.seeds import REPORT_SEEDS, report_seeds
 
-    res = run_cmbs_eval()
+    pop = run_cmbs_population(seeds=report_seeds(2) if quick else None)
+    _write(out, "cmbs_population.json", pop)
+    res = run_cmbs_eval(seed=REPORT_SEEDS[0])
     plot_cmbs(res, out / "cmbs_paper_scenario.png")
     (out / "cmbs.json").write_text(json.dumps({k: v for k, v in res.items() if k != "traces"}, indent=1))
     return "\n".join(
         [
             "## Collision-mitigation braking: assumed against known friction",
             "",
+            "### The paper scenario on population plants (headline)",
+            "",
+            ("`tirenet eval cmbs --seeds 1000 1001`: a smoke run on 2 report seeds, not a reported "
+             "figure." if quick else "`tirenet eval cmbs`: the 20 report seeds, each driving its own "
+             "population plant, production host sensors, a random road grade."),
+            "",
+            format_cmbs_population(pop),
+            "",
+            f"### Every scenario, nominal car, one report seed ({REPORT_SEEDS[0]})",
+            "",
             "`tirenet/CMBS-v0`: host and lead at 27.8 m/s, 50 m apart, the lead brakes at its "
             "friction limit 1 s in, the host's driver is unaware; tirenet's CMBS stage logic "
             "(`tirenet.control.cmbs`) with the friction assumed (0.8), known, or estimated by the host's "
             "intelligent tire (the shipped CNN and the fusion on the cruise before the event; "
-            "`tirenet eval cmbs`, seed 0).",
+            f"`tirenet eval cmbs --seed {REPORT_SEEDS[0]} --catalogue`).",
             "",
             format_cmbs(res),
             "",
@@ -300,7 +314,17 @@ def _fusion_section(out: Path, quick: bool) -> str:
     from tirenet.bench.fusion import CycleConfig, format_fusion, plot_fusion, run_fusion_bench
     from tirenet.bench.results import load_note
 
-    cfg = CycleConfig()   # 20 s segments even with quick: shorter ones spin the cycle's car
+    from tirenet.bench.fusion import format_fusion_population, run_fusion_population
+    from tirenet.seeds import REPORT_SEEDS, report_seeds
+
+    # 20 s segments even with quick: shorter ones spin the cycle's car; the one-cycle run of
+    # the figures on the first report seed, the nominal car (the population table is the
+    # headline)
+    cfg = replace(CycleConfig(), seed=REPORT_SEEDS[0])
+    t0 = time.perf_counter()
+    pop = run_fusion_population(_checkpoint(), seeds=report_seeds(2) if quick else None)
+    pop_wall = time.perf_counter() - t0
+    _write(out, "fusion_population.json", pop)
     t0 = time.perf_counter()
     res = run_fusion_bench(_checkpoint(), cfg)
     wall, load = time.perf_counter() - t0, load_note()
@@ -329,6 +353,16 @@ def _fusion_section(out: Path, quick: bool) -> str:
     ]
     return "\n".join([
         "## Integrated friction estimate over a drive cycle",
+        "",
+        "### On population plants (headline)",
+        "",
+        ("`tirenet bench fusion --seeds 1000 1001`: a smoke run on 2 report seeds, not a reported "
+         "figure" if quick else "`tirenet bench fusion`: the 20 report seeds, each driving its own "
+         "population plant") + f" ({pop_wall:.0f} s wall time at {load}).",
+        "",
+        format_fusion_population(pop),
+        "",
+        f"### One cycle, nominal car, report seed {REPORT_SEEDS[0]} (the figures)",
         "",
         f"{len(cfg.route)} segments of {cfg.segment_s:.0f} s at {cfg.speed_kmh:.0f} km/h "
         f"({', '.join(cfg.route)}), each with free rolling, gentle braking, hard braking and "
@@ -397,26 +431,27 @@ def _abs_section(out: Path, quick: bool) -> str:
 
 
 _ESC_COLUMNS = [
-    ("A [deg] (at [g])", "FMVSS 126's reference steering-wheel amplitude: the angle that gives "
-     "the lateral acceleration in brackets in a slowly increasing steer; the series runs "
-     "factor x A"),
-    ("FMVSS 126", "pass when every amplitude passes in both first-lobe directions (the failing "
-     "directions in brackets)"),
-    ("passed cases", "cases (amplitude x direction) passing / run"),
-    ("yaw criteria", "pass when every case meets both yaw-rate-ratio limits"),
+    ("plants passing FMVSS 126", "plants (one per seed, `plant_for_seed`) on which every "
+     "amplitude (1.5A..6.5A, A the plant's steering amplitude at 0.3 g) passes in both "
+     "first-lobe directions / plants run"),
     ("YRR 1.0 s / 1.75 s", "yaw-rate ratio: the yaw rate 1.0 s / 1.75 s after the end of the "
-     "steer over its first peak (FMVSS 126 limits: <= 0.35 / <= 0.20); `worst` = the largest "
-     "over the cases, `min` = the most negative"),
+     "steer over its first peak (FMVSS 126 limits: <= 0.35 / <= 0.20); per plant the worst "
+     "(largest) ratio, then median [bootstrap 90 % interval] (worst) over the plants"),
     ("lat. disp.", "lateral displacement of the centre of gravity 1.07 s after the steer "
-     "began (>= 1.83 m required for amplitudes from 5A on; `(n/a)` below 5A)"),
-    ("max |beta|", "the largest vehicle sideslip angle"),
+     "began (>= 1.83 m required for amplitudes from 5A on); per plant the smallest at >= 5A"),
+    ("max abs(beta)", "the largest vehicle sideslip angle [deg]"),
+    ("failing plants by criterion", "how many plants fail each criterion (lateral "
+     "displacement, yaw-rate ratios, spin)"),
 ]
 
 
 def _esc_section(out: Path, quick: bool) -> str:
     from tirenet.bench.esc_eval import format_esc, format_esc_cases, plot_esc, run_esc_eval
 
-    kw: dict[str, Any] = {"amplitude_factors": (1.5, 4.0, 6.5)} if quick else {}
+    from tirenet.bench.esc_eval import QUICK_SEEDS
+
+    kw: dict[str, Any] = ({"amplitude_factors": (1.5, 4.0, 6.5), "seeds": QUICK_SEEDS} if quick
+                          else {"jobs": os.cpu_count() or 1})
     res = run_esc_eval(**kw)
     figs = plot_esc(res, out)
     _write(out, "esc.json", res)
@@ -426,7 +461,8 @@ def _esc_section(out: Path, quick: bool) -> str:
                      "(`tirenet eval esc`); columns as in the report's ESC section.",
                      format_esc_cases(res), res["cases"])
     md = ["## ESC: FMVSS 126 sine with dwell", "",
-          "`tirenet/ESC-v0`, 80 km/h, dry asphalt and packed snow (`tirenet eval esc`).", "",
+          "`tirenet/ESC-v0`, 80 km/h, dry asphalt and packed snow (`tirenet eval esc"
+          + (" --quick`): a smoke run on 2 seeds, not a reported figure." if quick else "`)."), "",
           format_esc(res, per_case=False), "",
           f"Every case ({len(res['cases'])} rows): {link}.", "",
           _columns(_ESC_COLUMNS), "", _names(ctrls), ""] + [f"![esc]({Path(f).name})" for f in figs] + [""]
@@ -436,22 +472,26 @@ def _esc_section(out: Path, quick: bool) -> str:
 def _lane_change_part(out: Path, quick: bool) -> list[str]:
     """ISO 3888-2 lane change: the full run sweeps the CLI's speeds; the quick run a 5 km/h
     grid around the passing speeds."""
+    from tirenet.bench.esc_eval import QUICK_SEEDS
     from tirenet.bench.lane_change import (DEFAULT_SPEEDS_KMH, format_lane_change, plot_lane_change,
                                            run_lane_change)
+    from tirenet.seeds import REPORT_SEEDS
 
     speeds: dict[str, tuple[float, ...]]
     if quick:
         speeds = {"dry_asphalt": (40.0, 45.0, 50.0, 55.0), "packed_snow": (25.0, 30.0, 35.0, 40.0)}
         ctrls: tuple[str, ...] = ("none", "aware")
+        seeds: tuple[int, ...] = QUICK_SEEDS[:1]
         grid = ("Quick run: a 5 km/h grid around the passing speeds (the full report sweeps "
                 "30..100 km/h on dry asphalt and 20..70 km/h on packed snow, as "
                 "`tirenet eval esc --manoeuvre iso3888_2` and BENCHMARKS.md do).")
     else:
         speeds = {s: DEFAULT_SPEEDS_KMH[s] for s in ("dry_asphalt", "packed_snow")}
         ctrls = ("none", "unaware", "aware", "aware_estimated")
+        seeds = REPORT_SEEDS
         grid = ("The entry speeds of `tirenet eval esc --manoeuvre iso3888_2` (the sweep behind "
                 "BENCHMARKS.md's figures).")
-    res = run_lane_change(controllers=ctrls, speeds_kmh=speeds)
+    res = run_lane_change(controllers=ctrls, speeds_kmh=speeds, seeds=seeds)
     figs = plot_lane_change(res, out)
     _write(out, "esc_iso3888_2.json", res)
     return ["### ESC: ISO 3888-2 obstacle-avoidance lane change", "",
@@ -489,10 +529,12 @@ def _policy_section(out: Path, quick: bool) -> str:
                       f"(`tirenet eval abs --learned-aware ... --learned-unaware ... --seeds "
                       f"{' '.join(map(str, seeds))}`).", "",
                       format_policy_eval(res), "",
-                      _columns(_ABS_COLUMNS[:2] + [
-                          ("ratio cells", "stopping distance / bound, mean +- std: a learned "
-                           "controller over its checkpoints (one per training seed), a rule-based "
-                           "one over the sensor-noise seeds; `n` = how many"),
+                      _columns(_ABS_COLUMNS[:1] + [
+                          ("ratio cells", "stopping distance / bound of the plant driven, mean +- "
+                           "std: a learned controller over its checkpoints (one per training seed; "
+                           "each checkpoint's figure is its mean over the seeds), a rule-based one "
+                           "over the seeds (report seeds, each driving its own population plant); "
+                           "`n` = how many"),
                           ("gap to friction-aware", "(learned aware - rule-based friction-aware) / "
                            "rule-based friction-aware"),
                           ("vs Bosch", "% shorter than the Bosch-style ABS (jump cases only)"),
@@ -512,7 +554,9 @@ def _learned_esc_lines(out: Path, quick: bool) -> list[str]:
     esc = sorted(str(p) for p in DEFAULT_CNN.parent.glob("esc_ppo_aware_s*") if (p / "card.json").is_file())
     if not esc:
         return ["## Learned ESC", "", "No learned ESC checkpoints under `checkpoints/`.", ""]
-    kw: dict[str, Any] = {"amplitude_factors": (1.5, 4.0, 6.5)} if quick else {}
+    from tirenet.bench.esc_eval import QUICK_SEEDS
+
+    kw: dict[str, Any] = {"amplitude_factors": (1.5, 4.0, 6.5), "seeds": QUICK_SEEDS} if quick else {}
     res = run_esc_policy_eval(esc, controllers=(), keep_traces=False, **kw)
     _write(out, "esc_policies.json", res)
     link = _appendix(out, "esc_policy_cases", "Learned ESC: every FMVSS 126 case",
@@ -538,10 +582,23 @@ def _observer_section(out: Path, quick: bool) -> str:
     from tirenet.bench.observers import (OBSERVER_COLUMNS, format_observers, plot_observers,
                                          run_observer_bench)
 
-    res = run_observer_bench(surfaces=("dry_asphalt",) if quick else ("dry_asphalt", "packed_snow"))
+    from tirenet.bench.observers import format_observer_population, run_observer_population
+    from tirenet.seeds import REPORT_SEEDS, report_seeds
+
+    surfaces = ("dry_asphalt",) if quick else ("dry_asphalt", "packed_snow")
+    pop = run_observer_population(seeds=report_seeds(1) if quick else None, surfaces=surfaces)
+    _write(out, "observers_population.json", pop)
+    res = run_observer_bench(surfaces=surfaces, seed=REPORT_SEEDS[0])
     figs = plot_observers(res, out)
     _write(out, "observers.json", res)
     return "\n".join(["## Vehicle-state observers", "",
+                      "### On population plants (headline)", "",
+                      ("`tirenet bench observers --seeds 1000 --surfaces dry_asphalt`: a smoke run on "
+                       "one report seed, not a reported figure." if quick else
+                       "`tirenet bench observers`: the 20 report seeds, each driving its own "
+                       "population plant."), "",
+                      format_observer_population(pop), "",
+                      f"### Nominal car, report seed {REPORT_SEEDS[0]} (the figures)", "",
                       "Production-grade simulated sensors -> observer chain "
                       "(`tirenet bench observers`); one row per manoeuvre/surface, errors of the "
                       "estimates against the simulator's truth.", "",
@@ -605,6 +662,7 @@ def check_links(folder: str | Path) -> list[str]:
 @dataclass
 class _Status:
     state: str = "not run yet"   # "running", "done", "failed", "figure check failed"
+    error: str = ""              # "<exception type>: <first line>" of a failed section
     seconds: float | None = None
     load: str = ""
     markdown: str = ""
@@ -652,6 +710,7 @@ def _run_section(name: str, fn: Section, out: Path, quick: bool) -> _Status:
                   f"after {time.perf_counter() - t0:.1f} s, so its results are missing from this report. "
                   "Traceback: [error.txt](error.txt). The other sections are unaffected.\n")
             st.state = "failed"
+            st.error = f"{type(e).__name__}: {first}"
     st.seconds = time.perf_counter() - t0
     st.load = load_note()
     st.problems = list(dict.fromkeys(problems))     # one line per distinct problem
@@ -734,7 +793,8 @@ def reproduce(out: str | Path = "report", *, quick: bool = False,
         _write_index(out, names, status, quick, t_start)
         status[name] = _run_section(name, SECTIONS[name], out, quick)
         path = _write_index(out, names, status, quick, t_start)
-    failed = {n: st.state for n, st in status.items() if st.state != "done"}
+    failed = {n: (f"{st.state} ({st.error})" if st.error else st.state)
+              for n, st in status.items() if st.state != "done"}
     broken = check_links(out)
     if broken:
         failed["links"] = f"{len(broken)} broken link(s)"
