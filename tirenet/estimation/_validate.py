@@ -90,3 +90,45 @@ def check_int(name: str, value, *, lo: int, hi: int) -> int:
     if not lo <= i <= hi:
         raise EstimationInputError(f"{name} must be in [{lo}, {hi}], got {value!r}")
     return i
+
+
+def check_point(slip, measured, fz, fx_mode: bool) -> tuple[float, float, float]:
+    """One streamed data point as floats, or a clear error naming the bad value.
+
+    Parameters
+    ----------
+    slip : float
+        Slip ratio [-] (``fx_mode``: > -1) or slip angle [rad] (``|alpha| < pi/2``).
+    measured : float
+        The measured force [N] or moment [N m]; finite.
+    fz : float
+        Vertical load [N], in ``(0, FZ_MAX_N]``.
+    fx_mode : bool
+        True for a longitudinal point (the slip is a ratio).
+
+    Returns
+    -------
+    tuple of float
+        ``(slip, measured, fz)``.
+
+    Raises
+    ------
+    EstimationInputError
+        For a bool, a non-number, a non-finite value or one out of range.
+    """
+    try:  # fast path (this runs at every sample); the checks below name a bad value
+        if bool in (type(slip), type(measured), type(fz)):
+            raise TypeError("a bool is not a number here")
+        s, m, f = float(slip), float(measured), float(fz)
+        ok = (math.isfinite(m) and 0.0 < f <= FZ_MAX_N
+              and ((-1.0 < s < math.inf) if fx_mode else (abs(s) < math.pi / 2)))
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        check_real("slip", slip, lo=-1.0 if fx_mode else -math.pi / 2, lo_open=True,
+                   hi=math.inf if fx_mode else math.pi / 2, hi_open=not fx_mode,
+                   unit="" if fx_mode else "rad")
+        check_real("measured", measured)
+        check_real("fz", fz, lo=0.0, hi=FZ_MAX_N, lo_open=True, unit="N")
+        raise EstimationInputError(f"bad data point slip={slip!r}, measured={measured!r}, fz={fz!r}")
+    return s, m, f

@@ -53,8 +53,8 @@ import numba
 import numpy as np
 
 from tirenet.estimation import _mf_kernels as K
-from tirenet.estimation._validate import (FZ_MAX_N, MU_MAX, EstimationInputError, check_int,
-                                          check_real)
+from tirenet.estimation._validate import (MU_MAX, EstimationInputError, check_int,
+                                          check_point, check_real)
 from tirenet.estimation.fit import MAX_UTILIZATION
 from tirenet.tire.magic_formula import MagicFormula
 from tirenet.tire.tables import load_tire
@@ -339,20 +339,7 @@ def mf_update(state: MFState, slip: float, measured: float, fz: float,
     p = state.params
     mode = p.mode
     fx_mode = mode == "fx"
-    try:  # fast path; the checks below name a bad value
-        if bool in (type(slip), type(measured), type(fz)):
-            raise TypeError("a bool is not a number here")
-        slip, measured, fz = float(slip), float(measured), float(fz)
-        ok = (math.isfinite(measured) and 0.0 < fz <= FZ_MAX_N
-              and ((-1.0 < slip < math.inf) if fx_mode else (abs(slip) < math.pi / 2)))
-    except (TypeError, ValueError, OverflowError):
-        ok = False
-    if not ok:
-        check_real("slip", slip, lo=-1.0 if fx_mode else -math.pi / 2, lo_open=True,
-                   hi=math.inf if fx_mode else math.pi / 2, hi_open=not fx_mode,
-                   unit="" if fx_mode else "rad")
-        check_real("measured", measured)
-        check_real("fz", fz, lo=0.0, hi=FZ_MAX_N, lo_open=True, unit="N")
+    slip, measured, fz = check_point(slip, measured, fz, fx_mode)
     if mode == "fy+mz":
         if fy is None:
             raise EstimationInputError("mode 'fy+mz' fits Fy and Mz together: pass fy")

@@ -41,8 +41,9 @@ from typing import NamedTuple
 import numpy as np
 
 from tirenet.estimation import _kernels as K
-from tirenet.estimation._validate import (FZ_MAX_N, HALF_CONTACT_MAX_M, MU_MAX, STIFFNESS_MAX,
-                                          EstimationInputError, check_int, check_real)
+from tirenet.estimation._validate import (HALF_CONTACT_MAX_M, MU_MAX, STIFFNESS_MAX,
+                                          EstimationInputError, check_int, check_point,
+                                          check_real)
 from tirenet.estimation.fit import MAX_UTILIZATION, MODES, covariance_std
 
 __all__ = ["Estimate", "RealtimeEstimator", "PAPER_SLIP_THRESHOLDS"]
@@ -280,21 +281,7 @@ class RealtimeEstimator:
         a : float, optional
             Half contact length [m] (``mz``; default: the constructor's ``a``).
         """
-        fx_mode = self.mode == "fx"
-        try:  # fast path (this runs at every sample); the checks below name a bad value
-            if bool in (type(slip), type(measured), type(fz)):
-                raise TypeError("a bool is not a number here")
-            slip, measured, fz = float(slip), float(measured), float(fz)
-            ok = (math.isfinite(measured) and 0.0 < fz <= FZ_MAX_N
-                  and ((-1.0 < slip < math.inf) if fx_mode else (abs(slip) < math.pi / 2)))
-        except (TypeError, ValueError, OverflowError):
-            ok = False
-        if not ok:
-            check_real("slip", slip, lo=-1.0 if fx_mode else -math.pi / 2, lo_open=True,
-                       hi=math.inf if fx_mode else math.pi / 2, hi_open=not fx_mode,
-                       unit="" if fx_mode else "rad")
-            check_real("measured", measured)
-            check_real("fz", fz, lo=0.0, hi=FZ_MAX_N, lo_open=True, unit="N")
+        slip, measured, fz = check_point(slip, measured, fz, self.mode == "fx")
         if self._kind == K.KIND_FORCE:
             if self.mode == "fx":
                 s = slip / (1.0 + slip)
