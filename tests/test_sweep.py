@@ -118,17 +118,6 @@ def test_cli_reports_a_bad_file_in_one_line(tmp_path):
     assert "Traceback" not in p.stderr
 
 
-def test_population_plants_refused_where_the_env_has_no_plant_option(tmp_path):
-    sw = parse_eval_sweep({"bench": "abs", "axes": {"case": ["dry_asphalt"], "controller": ["bosch"],
-                                                    "seed": [1000], "plant": ["population"]}})
-    from tirenet.bench.envs import make_env
-
-    if "plant" in make_env("ABS").config:
-        pytest.skip("ABS-v0 takes plants now: this refusal is gone")
-    with pytest.raises(ConfigError, match="takes no 'plant' option"):
-        run_eval_sweep(sw, tmp_path / "t.parquet", serial=True, progress=False)
-
-
 # -- the matrix on Ray ---------------------------------------------------------------------------------
 
 
@@ -328,10 +317,9 @@ def _alive_nodes(addr: str, n: int, timeout_s: float = 120.0) -> bool:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="known failure (issue 20, open): with a head and a worker "
-                   "node started by `ray start` on this machine the sweep ran every cell on one node, "
-                   "and the driver's check cannot connect to the head (Ray 2.60 token "
-                   "authentication suspected); kept running so a fix shows as XPASS")
+@pytest.mark.xfail(strict=False, reason="flaky (issue 20, open): passed in two runs on a clean "
+                   "clone; failed in runs beside other engineers' Ray instances on the same machine "
+                   "(every cell on one node, then the driver could not reach the head)")
 def test_two_nodes_on_one_machine_share_the_cells(tmp_path):
     """A head and a worker node (``ray start --address``); the cells run on both."""
     ray_bin = str(Path(sys.executable).with_name("ray"))

@@ -11,12 +11,10 @@ bench changes how it builds a case, the identity test says so.
 The axes of each bench, their defaults and their checks are declared here (:data:`BENCHES`);
 :mod:`tirenet.sweep.config` validates a YAML file against them.
 
-Plants (``plant`` axis): ``"nominal"`` is the environment's default (the exact model);
-``"population"`` is the population plant of the cell's seed
-(:func:`tirenet.vehicle.plants.plant_for_seed`), an integer the plant of that population
-seed. A non-nominal plant is passed as the environment option ``plant`` (a
-:class:`~tirenet.vehicle.plants.Plant`); an environment that has no such option yet gives a
-clear error before the sweep starts (:func:`check_plant_support`).
+Plants (``plant`` axis): ``"population"`` (the default, as the benches) is the population
+plant of the cell's seed (:func:`tirenet.vehicle.plants.plant_for_seed`), an integer the
+plant of that population seed, ``"nominal"`` the exact model; the plant is passed as the environment option
+``plant`` (a :class:`~tirenet.vehicle.plants.Plant`), as the serial benches do.
 """
 
 from __future__ import annotations
@@ -29,10 +27,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tirenet.errors import ConfigError, InputError
+from tirenet.errors import InputError
 
-__all__ = ["AxisSpec", "BenchSpec", "BENCHES", "run_cell", "cell_checkpoint", "check_plant_support",
-           "flatten_metrics"]
+__all__ = ["AxisSpec", "BenchSpec", "BENCHES", "run_cell", "cell_checkpoint", "flatten_metrics"]
 
 # -- axis value checks ------------------------------------------------------------------------
 
@@ -178,25 +175,6 @@ def _plant_of(cell: dict[str, Any]) -> Any:
 def _plant_option(cell: dict[str, Any]) -> dict[str, Any]:
     p = _plant_of(cell)
     return {} if p.is_nominal else {"plant": p}
-
-
-def check_plant_support(bench: str, cells: Sequence[dict[str, Any]]) -> None:
-    """Refuse non-nominal plants for an environment that takes no ``plant`` option.
-
-    Raises
-    ------
-    ConfigError
-        Naming the environment, when a cell asks for a population plant it cannot drive.
-    """
-    if all(c.get("plant", "population") == "nominal" for c in cells):
-        return
-    from tirenet.bench.envs import make_env
-
-    spec = BENCHES[bench]
-    env = make_env(spec.env)
-    if "plant" not in getattr(env, "config", {}):
-        raise ConfigError(f"tirenet/{spec.env}-v0 takes no 'plant' option yet (the plant population, "
-                         f"issue 14): this sweep can only use plant: [nominal] for bench {bench!r}")
 
 
 # -- the cells ----------------------------------------------------------------------------------

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from tirenet.errors import ConfigError, InputError
-from tirenet.sweep.cells import cell_checkpoint, check_plant_support, run_cell
+from tirenet.sweep.cells import cell_checkpoint, run_cell
 from tirenet.sweep.config import EvalSweep, cell_id
 from tirenet.sweep.table import SweepTable
 
@@ -192,7 +192,6 @@ def run_eval_sweep(sweep: EvalSweep, out: str | Path, *, address: str | None = N
                               f"{meta['code_version']!r}: write a new table or pass --allow-mixed-versions")
     done = {r["cell_id"] for r in existing if r.get("status") == "ok"}
     todo = [(i, c) for i, c in zip(ids, cells) if i not in done]
-    check_plant_support(sweep.bench, [c for _, c in todo])
     n_ok = n_failed = 0
     pending_rows: list[dict[str, Any]] = []
     last_flush = time.monotonic()
