@@ -44,19 +44,22 @@ def main(argv: list[str] | None = None) -> int:
                                                        "friction_info": ["none", "oracle"]}})
     n = len(sweep.cells())
     run_abs_eval(surfaces=surfaces[:1] or ["dry_asphalt"], jumps=(), controllers=("bosch",), seeds=seeds[:1],
-                 include_locked=False)                                    # warm-up: compile / load kernels
+                 include_locked=False, speeds_kmh=(100.0,))                # warm-up: compile / load kernels
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
+    # the bench's defaults (population plants, car sensors, speed observer) at 100 km/h, as the
+    # sweep's axis defaults
     ref = run_abs_eval(surfaces=surfaces, jumps=jumps, controllers=("bosch", "friction_aware"),
                        friction_info=("none", "oracle"), seeds=seeds, include_locked=False,
-                       env_options={"speed_signal": "noisy_truth", "accel_bias_mps2": 0.0})
+                       speeds_kmh=(100.0,), env_options={"accel_bias_mps2": 0.0})
     t_serial = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as tmp:
         s_local = run_eval_sweep(sweep, Path(tmp) / "serial.parquet", serial=True, progress=False)
         s_ray = run_eval_sweep(sweep, Path(tmp) / "ray.parquet", workers=args.workers, progress=False)
         rows = read_table_rows(Path(tmp) / "ray.parquet")
     by = {(r["case"], r["controller"], r["friction_info"] or "none", r["seed"]): r for r in ref["cases"]}
-    same = all(r["ratio"] == by[(r["case"], r["controller"], r["friction_info"], r["seed"])]["ratio"]
+    same = all(r["ratio"] == by[(f"{r['case']} @{r['v0_kmh']:.0f}", r["controller"], r["friction_info"],
+                                 r["seed"])]["ratio"]
                or (r["ratio"] != r["ratio"]) for r in rows)
     load1 = os.getloadavg()[0]
     print(f"{n} cells (ABS, {len(args.cases)} roads x 3 controller/modes x {len(seeds)} seeds), "
