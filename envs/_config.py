@@ -14,8 +14,9 @@ from typing import Any
 import numpy as np
 
 from tirenet.errors import ConfigError
+from tirenet.vehicle.plants import Plant
 
-__all__ = ["check_real", "check_number", "check_count", "check_instance", "ConfigError"]
+__all__ = ["check_real", "check_number", "check_count", "check_instance", "check_plant", "ConfigError"]
 
 
 def check_real(env: str, cfg: dict, keys, *, none_ok: tuple[str, ...] = ()) -> None:
@@ -65,3 +66,11 @@ def check_instance(env: str, key: str, value: Any, cls: type, what: str) -> None
     """``value`` must be None or an instance of ``cls`` (``what`` names it in the message)."""
     if value is not None and not isinstance(value, cls):
         raise ConfigError(f"{env}: {key} must be {what} or None, got {value!r:.80}")
+
+
+def check_plant(plant: Any) -> None:
+    """An env's ``plant`` option: None (the nominal plant), ``"population"`` (drawn at each
+    reset) or a :class:`~tirenet.vehicle.plants.Plant`."""
+    if not (plant is None or plant == "population" or isinstance(plant, Plant)):
+        raise ConfigError(f"plant must be None, 'population' or a tirenet.vehicle.plants.Plant, "
+                          f"got {plant!r}")

@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 from numba import njit
 
-from envs._config import check_count, check_instance, check_number, check_real
+from envs._config import check_count, check_instance, check_number, check_plant, check_real
 from tirenet.control.abs import Measurements
 from tirenet.friction_info import FRICTION_MODES
 from tirenet.estimation.realtime import RealtimeEstimator
@@ -72,12 +72,6 @@ class _Sim(NamedTuple):
     oracle_mu: list[float]
     mu_tab: np.ndarray
     info_const: dict[str, Any]
-
-
-def _check_plant(plant: Any) -> None:
-    if not (plant is None or plant == "population" or isinstance(plant, Plant)):
-        raise ConfigError(f"plant must be None, 'population' or a tirenet.vehicle.plants.Plant, "
-                          f"got {plant!r}")
 
 
 class ABSEnv(gym.Env):
@@ -316,7 +310,7 @@ class ABSEnv(gym.Env):
 
         if cfg["sensors"] not in ("ideal", "car"):
             raise ConfigError(f"sensors must be 'ideal' or 'car', got {cfg['sensors']!r}")
-        _check_plant(cfg["plant"])
+        check_plant(cfg["plant"])
         ecp = cfg["estimator_change_points"]
         if ecp is not None and not (isinstance(ecp, int) and not isinstance(ecp, bool) and 3 <= ecp <= 200):
             raise ConfigError(f"estimator_change_points must be None or an int in [3, 200], got {ecp!r}")
@@ -542,7 +536,7 @@ class ABSEnv(gym.Env):
         if unknown:
             raise ConfigError(f"unknown ABSEnv reset options {sorted(unknown)}; known: ['plant']")
         choice = opts.get("plant", self.config["plant"])
-        _check_plant(choice)
+        check_plant(choice)
         plant: Plant | None
         if choice == "population":
             plant = draw_plant(self.np_random)

@@ -21,7 +21,7 @@ from tirenet.vehicle.plants import NOMINAL_TIRE, Plant, draw_plant
 from tirenet.vehicle.point_mass import BrakeResponse, BrakingSlip, PointMass
 from tirenet.vehicle.sensors import IMU, BodyAttitudeModel, IMUSpec, WheelSpeedSensors
 
-from envs._config import check_count, check_number, check_real
+from envs._config import check_count, check_number, check_plant, check_real
 from tirenet.errors import ConfigError, InputError
 
 __all__ = ["CMBSEnv", "FRICTION_MODES"]
@@ -297,8 +297,7 @@ class CMBSEnv(AbstractEnv):
         check_count("CMBSEnv", "screen_width", c["screen_width"])
         check_count("CMBSEnv", "screen_height", c["screen_height"])
         check_count("CMBSEnv", "policy_frequency", c["policy_frequency"])
-        if not (c["plant"] is None or c["plant"] == "population" or isinstance(c["plant"], Plant)):
-            raise ConfigError(f"plant must be None, 'population' or a Plant, got {c['plant']!r}")
+        check_plant(c["plant"])
         if c["road_grade"] != "random":
             check_number("CMBSEnv", "road_grade", c["road_grade"], lo=-0.15, hi=0.15)
         if c["host_sensors"] not in (None, "ideal", "production"):

@@ -26,7 +26,7 @@ from tirenet.vehicle.plants import NOMINAL_TIRE, Plant, draw_plant
 from tirenet.vehicle.sensors import RAV4_STEERING_LSB_RAD, IMUSpec, quantise
 from tirenet.vehicle.two_track import PlanarParams, TwoTrackVehicle
 
-from envs._config import check_number
+from envs._config import check_number, check_plant
 from tirenet.errors import ConfigError, InputError
 
 if TYPE_CHECKING:
@@ -339,9 +339,7 @@ class ESCEnv(gym.Env):
                      lo_open=True, hi=720.0, none_ok=True)
 
         plant = cfg["plant"]
-        if not (plant is None or plant == "population" or isinstance(plant, Plant)):
-            raise ConfigError(f"plant must be None, 'population' or a tirenet.vehicle.plants.Plant, "
-                              f"got {plant!r}")
+        check_plant(plant)
         if cfg["sensors"] not in SENSOR_MODELS:
             raise ConfigError(f"sensors must be one of {SENSOR_MODELS}, got {cfg['sensors']!r}")
 

@@ -28,7 +28,6 @@ from tirenet.bench.envs import make_env  # noqa: E402
 from tirenet.bench.results import Progress, ticks  # noqa: E402
 from tirenet.control.cmbs import CMBSController  # noqa: E402
 from tirenet.friction_info import FRICTION_MODES  # noqa: E402
-from tirenet.errors import InputError  # noqa: E402
 from tirenet.vehicle.plants import Plant  # noqa: E402
 
 __all__ = ["PAPER_CMBS", "run_cmbs_eval", "format_cmbs", "plot_cmbs", "run_cmbs_population",
@@ -198,21 +197,14 @@ def run_cmbs_population(seeds: Sequence[int] | None = None, *, plant: str | Plan
 
     from tirenet.bench.stats import summarize
     from tirenet.seeds import REPORT_SEEDS, check_report_seeds
-    from tirenet.vehicle.plants import NOMINAL_PLANT, plant_for_seed
+    from tirenet.vehicle.plants import bench_plant
 
     seeds = check_report_seeds(REPORT_SEEDS) if seeds is None else tuple(int(s) for s in seeds)
     modes = tuple(dict.fromkeys(("none",) + tuple(modes)))
     t0 = time.perf_counter()
     rows = []
     for s in seeds:
-        if isinstance(plant, Plant):
-            p = plant
-        elif plant == "nominal":
-            p = NOMINAL_PLANT
-        elif plant == "population":
-            p = plant_for_seed(s)
-        else:
-            raise InputError(f"plant must be 'population', 'nominal' or a Plant, got {plant!r}")
+        p = bench_plant(plant, s)
         per: dict[str, dict] = {}
         for mode in modes:
             extra = {"classifier": str(classifier)} if classifier and mode == "estimated" else {}

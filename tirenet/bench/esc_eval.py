@@ -35,7 +35,7 @@ from tirenet.bench.stats import format_summary, summarize
 from tirenet.control.esc import CONTROLLERS, make_controller
 from tirenet.errors import InputError
 from tirenet.seeds import REPORT_SEEDS, TUNING_SEEDS, check_report_seeds
-from tirenet.vehicle.plants import NOMINAL_PLANT, plant_for_seed
+from tirenet.vehicle.plants import bench_plant
 
 __all__ = ["run_esc_eval", "esc_case_row", "esc_summary", "population_summary", "format_esc", "plot_esc",
            "AMPLITUDE_FACTORS", "FIRST_LOBES", "PLANT_MODES", "QUICK_SEEDS", "check_bench_seeds",
@@ -132,7 +132,7 @@ def plant_of(seed: int, plants: str):
     """The plant a bench drives for ``seed``: ``plant_for_seed(seed)`` or the exact model."""
     if plants not in PLANT_MODES:
         raise InputError(f"plants must be one of {PLANT_MODES}, got {plants!r}")
-    return plant_for_seed(seed) if plants == "population" else NOMINAL_PLANT
+    return bench_plant("nominal" if plants == "exact" else plants, seed)
 
 
 def _friction_mode(controller: str) -> str:

@@ -596,7 +596,7 @@ def run_fusion_population(checkpoint: str | Path, seeds: Sequence[int] | None = 
 
     from tirenet.bench.stats import summarize
     from tirenet.seeds import REPORT_SEEDS, check_report_seeds
-    from tirenet.vehicle.plants import plant_for_seed
+    from tirenet.vehicle.plants import bench_plant
 
     if cfg.force_source != "observers":
         raise ConfigError("the population cycle drives plants: it needs force_source='observers'")
@@ -604,14 +604,8 @@ def run_fusion_population(checkpoint: str | Path, seeds: Sequence[int] | None = 
     t0 = time.perf_counter()
     per_seed: list[dict[str, Any]] = []
     for s in (progress(seeds) if progress else seeds):
-        if isinstance(plant, Plant):
-            p: Plant | None = plant
-        elif plant == "nominal":
-            p = None
-        elif plant == "population":
-            p = plant_for_seed(s)
-        else:
-            raise InputError(f"plant must be 'population', 'nominal' or a Plant, got {plant!r}")
+        # "nominal": the bench's own exact-model path (plant=None)
+        p: Plant | None = None if plant == "nominal" else bench_plant(plant, s)
         try:
             res = run_fusion_bench(checkpoint, replace(cfg, seed=int(s)), plant=p)
         except ConfigError as exc:

@@ -408,20 +408,13 @@ def run_observer_population(seeds: Sequence[int] | None = None,
     """
     from tirenet.bench.stats import summarize
     from tirenet.seeds import REPORT_SEEDS, check_report_seeds
-    from tirenet.vehicle.plants import NOMINAL_PLANT, plant_for_seed
+    from tirenet.vehicle.plants import bench_plant
 
     seeds = check_report_seeds(REPORT_SEEDS) if seeds is None else tuple(int(x) for x in seeds)
     t0 = time.perf_counter()
     runs: dict[str, Any] = {}
     for sd in seeds:
-        if isinstance(plant, Plant):
-            p = plant
-        elif plant == "nominal":
-            p = NOMINAL_PLANT
-        elif plant == "population":
-            p = plant_for_seed(sd)
-        else:
-            raise InputError(f"plant must be 'population', 'nominal' or a Plant, got {plant!r}")
+        p = bench_plant(plant, sd)
         for surf in surfaces:
             jobs = [(m, m, True) for m in manoeuvres]
             if no_esc_extra:

@@ -164,12 +164,10 @@ class BenchSpec:
 
 def _plant_of(cell: dict[str, Any]) -> Any:
     """The cell's :class:`~tirenet.vehicle.plants.Plant` (the benches' own choice per seed)."""
-    from tirenet.vehicle.plants import NOMINAL_PLANT, plant_for_seed
+    from tirenet.vehicle.plants import bench_plant, plant_for_seed
 
     p = cell.get("plant", "population")
-    if p == "nominal":
-        return NOMINAL_PLANT
-    return plant_for_seed(int(cell["seed"]) if p == "population" else int(p))
+    return plant_for_seed(int(p)) if isinstance(p, int) else bench_plant(p, int(cell["seed"]))
 
 
 def _plant_option(cell: dict[str, Any]) -> dict[str, Any]:

@@ -65,7 +65,8 @@ from tirenet.vehicle.longitudinal import VehicleParams
 _P = TypeVar("_P")
 
 __all__ = ["Plant", "TirePlant", "NOMINAL_PLANT", "NOMINAL_TIRE", "POPULATION_TIRES",
-           "HELD_OUT_TIRES", "RANGES", "draw_plant", "plant_for_seed", "resolve_tire_path"]
+           "HELD_OUT_TIRES", "RANGES", "draw_plant", "plant_for_seed", "bench_plant",
+           "resolve_tire_path"]
 
 NOMINAL_TIRE: Final[str] = str(SAMPLE_TIR_61)
 """The estimators' and controllers' nominal tire: the shipped MF 6.1 sample."""
@@ -287,3 +288,28 @@ def plant_for_seed(seed: int, *, tires: Literal["all", "train", "held_out"] = "a
     rng = np.random.default_rng([int(seed), PLANT_STREAM])
     return draw_plant(rng, tires=tires, label=f"population seed {int(seed)}")
 
+
+def bench_plant(plant: str | Plant, seed: int) -> Plant:
+    """The plant a bench drives on one seed.
+
+    Parameters
+    ----------
+    plant : {"population", "nominal"} or Plant
+        ``"population"``: :func:`plant_for_seed` of the seed; ``"nominal"``:
+        :data:`NOMINAL_PLANT` (the labelled exact-model comparison); a :class:`Plant`: that
+        one on every seed.
+    seed : int
+        The case's seed.
+
+    Raises
+    ------
+    InputError
+        For any other value.
+    """
+    if isinstance(plant, Plant):
+        return plant
+    if plant == "population":
+        return plant_for_seed(seed)
+    if plant == "nominal":
+        return NOMINAL_PLANT
+    raise InputError(f"plant must be 'population', 'nominal' or a Plant, got {plant!r}")
