@@ -9,10 +9,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from numba import njit
+from numba.typed import List as _TypedList
 
+from envs import _abs_meas as AM
 from envs._config import check_count, check_instance, check_number, check_plant, check_real
 from tirenet.control.abs import Measurements
 from tirenet.friction_info import FRICTION_MODES
+from tirenet.estimation import _kernels as EK
+from tirenet.estimation.observers import speed as _SO
 from tirenet.estimation.realtime import RealtimeEstimator
 from tirenet.estimation.observers import SpeedObserver
 from tirenet.tire.surfaces import SURFACES
@@ -364,6 +368,15 @@ class ABSEnv(gym.Env):
         self._t_wheel = 0.0
         self._mu_valid = False
         self._mu_std = math.inf
+        # the compiled measurement stage (envs._abs_meas): car sensors, observer, estimator
+        # feed; off for the default signals (then nothing changes) and for the observer's
+        # upper speed bound (kept in Python: SpeedObserver with tire data)
+        self._use_obs = cfg["speed_signal"] == "observer"
+        self._compiled = (self._car or self._use_obs or self.mode == "estimated") \
+            and not cfg["observer_speed_bound"]
+        self._m = _MeasArrays(1, self._car, self._use_obs, self.mode == "estimated",
+                              self.substeps if self._car else 0, 200)
+        self._sel = np.ones(1, dtype=bool)
 
     def _sim_for(self, plant: Plant | None) -> _Sim:
         """The simulator of ``plant`` (None: the nominal car), built once and kept."""
@@ -419,6 +432,26 @@ class ABSEnv(gym.Env):
             if code == 1:
                 raise InputError(f"action must be 2 finite values in [-1, 1], got {action!r}")
             raise InputError(f"a tire load exceeded the tire table's {veh.tire_table.fz_max_n:.0f} N")
+        if self._compiled:
+            m = self._m
+            AM.measure_kernel(n_steps, veh.dt, self.dt, self._v_stop, self.p_max, _SPEED_RANGE,
+                              _MU_RANGE, self._car, self._use_obs, self.mode == "estimated",
+                              self._sel, self._out, obs, self._w_hist, self._v0, self._re_meas,
+                              *m.args())
+            self._o = o = self._out.tolist()
+            self._meas = None
+            self.truth.update(speed_mps=o[O_V], distance_m=o[O_X],
+                              slip=np.array(o[O_SLIP:O_SLIP + 2]))
+            if self._car:
+                self._t_wheel = float(m.car[0, AM.CAR_T])
+            if self._use_obs:
+                self._v_hat = o[O_VMEAS]
+            if self.mode == "estimated":
+                self._last_mu = o[O_MU]
+                self._util_ema = float(m.feed[0, AM.FD_UTIL])
+                ef = m.est_ef[0]
+                self._mu_valid, self._mu_std = bool(ef[EK.EF_VALID]), float(ef[EK.EF_STD])
+            return obs
         self._o = o = self._out.tolist()
         self._meas = None
         self.truth.update(speed_mps=o[O_V], distance_m=o[O_X], slip=np.array(o[O_SLIP:O_SLIP + 2]))
@@ -582,6 +615,15 @@ class ABSEnv(gym.Env):
             self._wheel_sensor = CanWheelSpeeds(2, self.re_m, rng=rng)
             self._pressure_sensor = PressureSensors(2, rng=rng)
             self._wheel_sensor.reset(0.0, np.full(2, self.v0_mps / self.re_m))
+        if self._compiled:
+            m = self._m
+            if self._car:
+                m.start_car(0, self._wheel_sensor, self._pressure_sensor)
+            if self._speed_obs is not None:
+                m.start_observer(0, self._speed_obs)
+            if self._estimator is not None:
+                m.start_estimator(0, self._estimator, float(self.config["assumed_mu"]))
+                m.feed_p[0] = _feed_params(self.params)
         obs = self._kernel(0, self._zero_action)
         self._ready = True
         return obs, self._info()
@@ -727,6 +769,83 @@ def step_kernel(n_steps, action, noise, k0, e, v0, mu_tab, onehot, obs, out, re_
         out[o + O_AMEAS] = am
         out[o + O_LOCKED] = locked
     return 0
+
+
+_NO_GENERATORS = None
+
+
+def _no_generators() -> Any:
+    """A typed list of one unused generator (the kernel's ``gens`` without car sensors)."""
+    global _NO_GENERATORS
+    if _NO_GENERATORS is None:
+        _NO_GENERATORS = _TypedList([np.random.default_rng(0)])
+    return _NO_GENERATORS
+
+
+def _feed_params(p: VehicleParams) -> np.ndarray:
+    """The nominal car data of the estimator feed (envs._abs_meas.N_FP layout)."""
+    st = p.static_axle_loads_n
+    g = p.brakes.gains_nm_per_pa
+    return np.array([g[0], g[1], p.wheel_inertia_kgm2, st[0], st[1], p.mass_kg, p.cg_height_m,
+                     p.wheelbase_m])
+
+
+class _MeasArrays:
+    """Per-car arrays of :func:`envs._abs_meas.measure_kernel` for ``n`` cars (ABSEnv: 1)."""
+
+    def __init__(self, n: int, car: bool, observer: bool, estimated: bool, hist: int,
+                 window: int) -> None:
+        self.n = n
+        m_car, m_obs, m_est = (n if car else 1), (n if observer else 1), (n if estimated else 1)
+        self.gens: Any = _TypedList([np.random.default_rng(0) for _ in range(n)]) if car \
+            else _no_generators()
+        self.car = np.zeros((m_car, AM.N_CAR))
+        self.cc = np.zeros(AM.N_CC)
+        self.obs_cfg = np.zeros((m_obs, _SO.N_OC))
+        self.obs_st = np.zeros((m_obs, _SO.speed_observer_state_size(2)))
+        self.obs_x = np.zeros((m_obs, 2))
+        self.obs_p = np.zeros((m_obs, 2, 2))
+        self.est_cfg = np.zeros(EK.N_EC)
+        self.est_buf = np.ones((m_est, 5, window))
+        self.est_slip = np.zeros((m_est, window))
+        self.est_st = np.zeros((m_est, EK.N_STATE))
+        self.est_ef = np.zeros((m_est, EK.N_EF))
+        self.feed_p = np.zeros((m_est, AM.N_FP))
+        self.feed = np.zeros((m_est, AM.N_FD))
+
+    def args(self) -> tuple:
+        return (self.gens, self.car, self.cc, self.obs_cfg, self.obs_st, self.obs_x, self.obs_p,
+                self.est_cfg, self.est_buf, self.est_slip, self.est_st, self.est_ef, self.feed_p,
+                self.feed)
+
+    def start_car(self, i: int, ws: CanWheelSpeeds, ps: PressureSensors) -> None:
+        """Car ``i``'s sensors from freshly reset sensor objects (their generator goes on)."""
+        self.gens[i] = ws.rng
+        c = self.car[i]
+        c[AM.CAR_W:AM.CAR_W + 2] = ws.value
+        c[AM.CAR_T], c[AM.CAR_NEXT] = ws.t_frame, ws._next
+        c[AM.CAR_SCALE:AM.CAR_SCALE + 2] = ps.scale
+        sp = ws.spec
+        self.cc[:] = (ws._k if math.isfinite(ws._k) else 0.0, ws._theta, sp.noise_mps,
+                      sp.resolution_mps, sp.interval_mean_s, ps.noise)
+
+    def start_observer(self, i: int, so: SpeedObserver) -> None:
+        """Car ``i``'s speed observer from a fresh :class:`SpeedObserver` (no upper bound)."""
+        self.obs_cfg[i] = so._cfg
+        self.obs_st[i] = so.kernel_state(2)
+        self.obs_x[i] = so.x
+        self.obs_p[i] = so.P
+
+    def start_estimator(self, i: int, est: RealtimeEstimator, mu0: float) -> None:
+        """Car ``i``'s estimator from a fresh :class:`RealtimeEstimator` and the feed state."""
+        cfg, buf, slip, st, ef = est.kernel_arrays()
+        self.est_cfg[:] = cfg
+        if buf.shape[1] != self.est_buf.shape[2]:
+            self.est_buf = np.ones((self.est_buf.shape[0], 5, buf.shape[1]))
+            self.est_slip = np.zeros((self.est_buf.shape[0], buf.shape[1]))
+        self.est_buf[i], self.est_slip[i], self.est_st[i], self.est_ef[i] = buf, slip, st, ef
+        self.feed[i] = 0.0
+        self.feed[i, AM.FD_LAST_MU] = mu0
 
 
 class Controller(Protocol):

@@ -270,3 +270,226 @@ def realtime_step(kind, buf, n, weight_power, state, max_iter, intercept):
         if u > util:
             util = u
     return mse_line, 2.0 * cost / wsum, k, wsum, util, distinct3
+
+
+# ---------------------------------------------------------------------------------------
+# The whole real-time update (RealtimeEstimator.update, issue 16: callable from the ABS
+# envs' compiled step). Config ``cfg`` (EC_*), estimate and bookkeeping ``ef`` (EF_*).
+# ---------------------------------------------------------------------------------------
+EC_KIND, EC_SIGN, EC_FX, EC_WINDOW, EC_MIN_POINTS, EC_THRESHOLD, EC_NLR, EC_WPOW = range(8)
+EC_MAX_ITER, EC_INTERCEPT, EC_MAX_UTIL, EC_CHANGE_POINTS, EC_CHANGE_RATIO = range(8, 13)
+EC_LO_MU, EC_HI_MU = 13, 14
+N_EC = 15
+"""Config layout: kind, measurement sign, fx mode (1/0), window, min_points, slip
+threshold (NaN: none), nonlinearity ratio, weight power, LM iterations, intercept (1/0),
+max utilisation, change points (0: off), change ratio, log mu bounds."""
+EF_MU, EF_STD, EF_VALID, EF_UPDATED, EF_C, EF_NONLIN, EF_NPTS, EF_UTIL = range(8)
+EF_COUNT, EF_HEAD, EF_NCHANGES, EF_CREF = range(8, 12)
+N_EF = 12
+"""Estimate layout: the :class:`~tirenet.estimation.realtime.Estimate` fields, then the
+window's point count and ring head, the change count and the reference stiffness of the
+change detection (NaN: none)."""
+
+
+@numba.njit(cache=True)
+def covariance_std(j00, j01, j11, b00, b01, b11, sse, n, mu, c):  # pragma: no cover
+    """See :func:`tirenet.estimation.fit.covariance_std` (the one implementation)."""
+    if n - 2 < 1 or not (math.isfinite(sse) and math.isfinite(j00) and math.isfinite(j11)):
+        return math.inf, math.inf
+    s2 = sse / (n - 2)
+    det = j00 * j11 - j01 * j01
+    if det > 1e-10 * j00 * j11 and det > 0.0:
+        a00, a01, a11 = j11 / det, -j01 / det, j00 / det
+        v0 = a00 * (a00 * b00 + a01 * b01) + a01 * (a00 * b01 + a01 * b11)
+        v1 = a01 * (a01 * b00 + a11 * b01) + a11 * (a01 * b01 + a11 * b11)
+        return mu * math.sqrt(max(s2 * v0, 0.0)), c * math.sqrt(max(s2 * v1, 0.0))
+    if j00 > 0.0 and j11 <= 1e-12 * j00:
+        return mu * math.sqrt(s2 * b00) / j00, math.inf
+    return math.inf, math.inf
+
+
+@numba.njit(cache=True)
+def np_sum(a):  # pragma: no cover
+    """``numpy.sum`` of a contiguous 1-D float64 array, bit for bit (numpy's pairwise
+    summation: a plain loop below 8 values, eight accumulators up to 128, halves above)."""
+    n = a.shape[0]
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[i]
+        return res
+    if n <= 128:
+        r0, r1, r2, r3 = a[0], a[1], a[2], a[3]
+        r4, r5, r6, r7 = a[4], a[5], a[6], a[7]
+        i = 8
+        while i < n - (n % 8):
+            r0 += a[i]
+            r1 += a[i + 1]
+            r2 += a[i + 2]
+            r3 += a[i + 3]
+            r4 += a[i + 4]
+            r5 += a[i + 5]
+            r6 += a[i + 6]
+            r7 += a[i + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            res += a[i]
+            i += 1
+        return res
+    n2 = n // 2
+    n2 -= n2 % 8
+    return np_sum(a[:n2]) + np_sum(a[n2:])
+
+
+@numba.njit(cache=True)
+def _detect_change(cfg, buf, slip, st, ef):  # pragma: no cover
+    """Change detection of :meth:`RealtimeEstimator.update` (see ``change_points``)."""
+    k = int(cfg[EC_CHANGE_POINTS])
+    win = int(cfg[EC_WINDOW])
+    head = int(ef[EF_HEAD])
+    idx = np.empty(k, dtype=np.int64)
+    for j in range(k):
+        idx[j] = (head - 1 - j) % win
+    mu = ef[EF_MU]
+    c = ef[EF_C] if math.isnan(ef[EF_CREF]) else ef[EF_CREF]
+    err = np.empty(k)
+    mm = np.empty(k)
+    used_max = -math.inf
+    for j in range(k):
+        s = buf[ROW_S, idx[j]]
+        y = buf[ROW_Y, idx[j]]
+        fz = buf[ROW_FZ, idx[j]]
+        m = mu * fz
+        theta = c / (3.0 * m)
+        a = abs(s)
+        if a >= 1.0 / theta:
+            u = 1.0
+        else:
+            u = 1.0 - math.pow(1.0 - theta * a, 3.0)
+        err[j] = abs(y) - m * u
+        mm[j] = m
+        used = abs(y) / fz
+        if used > used_max:
+            used_max = used
+    bias = np_sum(err) / k
+    noise = math.sqrt(max(st[ST_SSE], 0.0) / max(ef[EF_COUNT], 1.0))
+    tol = max(cfg[EC_CHANGE_RATIO] * (np_sum(mm) / k), 3.0 * noise / math.sqrt(k))
+    if not abs(bias) > tol:
+        return
+    ef[EF_NCHANGES] += 1.0
+    tmp = np.empty((buf.shape[0], k))
+    tsl = np.empty(k)
+    for j in range(k):                  # oldest first
+        src = idx[k - 1 - j]
+        for r in range(buf.shape[0]):
+            tmp[r, j] = buf[r, src]
+        tsl[j] = slip[src]
+    for j in range(k):
+        for r in range(buf.shape[0]):
+            buf[r, j] = tmp[r, j]
+        slip[j] = tsl[j]
+    for j in range(k, win):
+        for r in range(buf.shape[0]):
+            buf[r, j] = 1.0
+    ef[EF_COUNT] = k
+    ef[EF_HEAD] = k % win
+    for q in range(ST_J00, st.shape[0]):
+        st[q] = 0.0
+    lo, hi = cfg[EC_LO_MU], cfg[EC_HI_MU]
+    st[ST_P0] = min(max(math.log(max(used_max, 1e-9)), lo + 1e-6), hi - 1e-6)
+    ef[EF_CREF] = math.nan
+    ef[EF_STD] = math.inf
+    ef[EF_VALID] = 0.0
+    ef[EF_UPDATED] = 0.0
+    ef[EF_NPTS] = k
+
+
+@numba.njit(cache=True)
+def realtime_update(cfg, buf, slip_raw, st, ef, slip, measured, fz, av):  # pragma: no cover
+    """One point into a real-time estimator, in place (:meth:`RealtimeEstimator.update`).
+
+    Parameters
+    ----------
+    cfg : ndarray (N_EC,)
+        The estimator's settings (``EC_*``).
+    buf : ndarray (5, window)
+        Window rows ``s, y, fz, a, sw`` (``ROW_*``); ``slip_raw`` (window,) the raw slips.
+    st : ndarray (N_STATE,)
+        Fit state (``ST_*``); ``ef`` (N_EF,) the estimate and bookkeeping (``EF_*``).
+    slip, measured, fz, av : float
+        The point: slip ratio [-] or slip angle [rad], Fx / Fy [N] or Mz [N m], load [N],
+        half contact length [m] (``mz``; 1 otherwise). Checked by the caller.
+    """
+    kind = int(cfg[EC_KIND])
+    if kind == KIND_FORCE:
+        if cfg[EC_FX] > 0.0:
+            s = slip / (1.0 + slip)
+        else:
+            s = math.tan(slip)
+    else:
+        s = math.tan(slip)
+    win = int(cfg[EC_WINDOW])
+    i = int(ef[EF_HEAD])
+    buf[0, i] = s
+    buf[1, i] = cfg[EC_SIGN] * measured
+    buf[2, i] = fz
+    buf[3, i] = av
+    slip_raw[i] = slip
+    ef[EF_HEAD] = (i + 1) % win
+    if ef[EF_COUNT] < win:
+        ef[EF_COUNT] += 1.0
+    n = int(ef[EF_COUNT])
+    thr = cfg[EC_THRESHOLD]
+    below = False
+    if not math.isnan(thr):
+        smax = 0.0
+        for j in range(n):
+            smax = max(smax, abs(slip_raw[j]))
+        below = smax < thr
+    if n < cfg[EC_MIN_POINTS] or below:
+        ef[EF_UPDATED] = 0.0
+        ef[EF_NONLIN] = 0.0
+        ef[EF_NPTS] = n
+        return
+    lo, hi = cfg[EC_LO_MU], cfg[EC_HI_MU]
+    if st[0] <= lo or st[0] >= hi:
+        st[0] = math.log(ef[EF_MU])       # the last fit stuck on a bound: restart
+    mse_line, mse_fit, _k, _wsum, util, distinct3 = realtime_step(
+        kind, buf, n, cfg[EC_WPOW], st, int(cfg[EC_MAX_ITER]), cfg[EC_INTERCEPT] > 0.0)
+    if not mse_fit >= 0.0:
+        ratio = 0.0
+    elif mse_fit > 0.0:
+        ratio = mse_line / mse_fit
+    else:
+        ratio = math.inf if mse_line > 0.0 else 0.0
+    p0 = st[0]
+    physical = kind != KIND_FORCE or util <= cfg[EC_MAX_UTIL]
+    accepted = False
+    if ratio > cfg[EC_NLR] and lo + 1e-9 < p0 < hi - 1e-9 and distinct3 and physical:
+        mu = math.exp(p0)
+        c = math.exp(st[1])
+        mu_std, _cs = covariance_std(st[ST_J00], st[ST_J01], st[ST_J11], st[ST_B00],
+                                     st[ST_B01], st[ST_B11], st[ST_SSE], n, mu, c)
+        if kind != KIND_FORCE:
+            util = math.nan
+        if math.isfinite(mu_std):
+            was_valid = ef[EF_VALID] > 0.0
+            ef[EF_MU] = mu
+            ef[EF_STD] = mu_std
+            ef[EF_VALID] = 1.0
+            ef[EF_UPDATED] = 1.0
+            ef[EF_C] = c
+            ef[EF_NONLIN] = ratio
+            ef[EF_NPTS] = n
+            ef[EF_UTIL] = util
+            if not was_valid:
+                ef[EF_CREF] = c
+            accepted = True
+    if not accepted:
+        ef[EF_UPDATED] = 0.0
+        ef[EF_NONLIN] = ratio
+        ef[EF_NPTS] = n
+    cp = cfg[EC_CHANGE_POINTS]
+    if cp > 0.0 and ef[EF_VALID] > 0.0 and kind == KIND_FORCE and n >= cp:
+        _detect_change(cfg, buf, slip_raw, st, ef)

@@ -206,20 +206,10 @@ def covariance_std(
         point in full sliding, ``dF/dC = 0``) the friction still is: its variance
         ``s^2 b00 / j00^2`` is returned and the stiffness std is ``inf``.
     """
-    if n - 2 < 1 or not (math.isfinite(sse) and math.isfinite(j00) and math.isfinite(j11)):
-        return math.inf, math.inf  # no residual degree of freedom: the noise is unknown
-    s2 = sse / (n - 2)
-    det = j00 * j11 - j01 * j01
-    if det > 1e-10 * j00 * j11 and det > 0.0:
-        a00, a01, a11 = j11 / det, -j01 / det, j00 / det
-        # (A B A) diagonal
-        v0 = a00 * (a00 * b00 + a01 * b01) + a01 * (a00 * b01 + a01 * b11)
-        v1 = a01 * (a01 * b00 + a11 * b01) + a11 * (a01 * b01 + a11 * b11)
-        return mu * math.sqrt(max(s2 * v0, 0.0)), c * math.sqrt(max(s2 * v1, 0.0))
-    if j00 > 0.0 and j11 <= 1e-12 * j00:
-        # full sliding everywhere: dF/dC = 0, only the friction is identifiable
-        return mu * math.sqrt(s2 * b00) / j00, math.inf
-    return math.inf, math.inf
+    # one implementation: the compiled one the real-time estimator runs (_kernels)
+    mu_std, c_std = K.covariance_std(float(j00), float(j01), float(j11), float(b00), float(b01),
+                                     float(b11), float(sse), int(n), float(mu), float(c))
+    return float(mu_std), float(c_std)
 
 
 def fit_brush(

@@ -44,7 +44,7 @@ from tirenet.estimation import _kernels as K
 from tirenet.estimation._validate import (HALF_CONTACT_MAX_M, MU_MAX, STIFFNESS_MAX,
                                           EstimationInputError, check_int, check_point,
                                           check_real)
-from tirenet.estimation.fit import MAX_UTILIZATION, MODES, covariance_std
+from tirenet.estimation.fit import MAX_UTILIZATION, MODES
 
 __all__ = ["Estimate", "RealtimeEstimator", "PAPER_SLIP_THRESHOLDS"]
 
@@ -240,6 +240,19 @@ class RealtimeEstimator:
         self._state[K.ST_HI0:K.ST_HI1 + 1] = np.log([mu_bounds[1], c_bounds[1]])
         self._lo_mu = float(self._state[K.ST_LO0])
         self._hi_mu = float(self._state[K.ST_HI0])
+        # the settings as the compiled update reads them (_kernels.EC_*)
+        cfg = np.zeros(K.N_EC)
+        cfg[K.EC_KIND], cfg[K.EC_SIGN], cfg[K.EC_FX] = self._kind, self._sign, mode == "fx"
+        cfg[K.EC_WINDOW], cfg[K.EC_MIN_POINTS] = self.window, self.min_points
+        cfg[K.EC_THRESHOLD] = math.nan if slip_threshold is None else slip_threshold
+        cfg[K.EC_NLR], cfg[K.EC_WPOW] = self.nonlinearity_ratio, self.weight_power
+        cfg[K.EC_MAX_ITER], cfg[K.EC_INTERCEPT] = self.max_iter, self.line_intercept
+        cfg[K.EC_MAX_UTIL] = self.max_utilization
+        cfg[K.EC_CHANGE_POINTS] = 0 if change_points is None else change_points
+        cfg[K.EC_CHANGE_RATIO] = self.change_ratio
+        cfg[K.EC_LO_MU], cfg[K.EC_HI_MU] = self._lo_mu, self._hi_mu
+        self._cfg = cfg
+        self._ef = np.zeros(K.N_EF)
         self.reset()
 
     @classmethod
@@ -252,19 +265,39 @@ class RealtimeEstimator:
 
     def reset(self) -> None:
         """Forget all data; back to ``mu0``."""
-        self._count = 0
-        self._head = 0
-        self.n_changes = 0
-        self._c_ref: float | None = None
         self._buf[:] = 1.0
         self._state[K.ST_J00:] = 0.0  # no curvature information left from before
         self._state[K.ST_P0] = math.log(self.mu0)
         self._state[K.ST_P1] = math.log(self.c0)
+        ef = self._ef
+        ef[:] = 0.0
+        ef[K.EF_MU], ef[K.EF_STD], ef[K.EF_C] = self.mu0, math.inf, self.c0
+        ef[K.EF_CREF] = math.nan
         self._estimate = Estimate(self.mu0, math.inf, False, False, self.c0, 0.0, 0)
+
+    @property
+    def n_changes(self) -> int:
+        """Window trims by the change detection since the last :meth:`reset`."""
+        return int(self._ef[K.EF_NCHANGES])
 
     @property
     def estimate(self) -> Estimate:
         """The latest :class:`Estimate`."""
+        return self._estimate
+
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(cfg, buf, slip, state, ef)``: the arrays :func:`._kernels.realtime_update` works on
+        (settings, window, raw slips, fit state, estimate), live: a compiled caller (the ABS
+        envs' step) updates this estimator through them, and :meth:`sync` reads the result."""
+        return self._cfg, self._buf, self._slip, self._state, self._ef
+
+    def sync(self) -> Estimate:
+        """Re-read :attr:`estimate` from the kernel arrays (after a compiled caller's updates)."""
+        ef = self._ef
+        self._estimate = Estimate(float(ef[K.EF_MU]), float(ef[K.EF_STD]), bool(ef[K.EF_VALID]),
+                                  bool(ef[K.EF_UPDATED]), float(ef[K.EF_C]),
+                                  float(ef[K.EF_NONLIN]), int(ef[K.EF_NPTS]),
+                                  float(ef[K.EF_UTIL]))
         return self._estimate
 
     def update(self, slip: float, measured: float, fz: float, a: float | None = None) -> Estimate:
@@ -280,107 +313,20 @@ class RealtimeEstimator:
             Normal load [N], > 0.
         a : float, optional
             Half contact length [m] (``mz``; default: the constructor's ``a``).
+
+        Notes
+        -----
+        The arithmetic is one compiled call (:func:`._kernels.realtime_update`), the same
+        one the batched ABS env runs for each of its cars.
         """
         slip, measured, fz = check_point(slip, measured, fz, self.mode == "fx")
-        if self._kind == K.KIND_FORCE:
-            if self.mode == "fx":
-                s = slip / (1.0 + slip)
-            else:
-                s = math.tan(slip)
-            av = 1.0
-        else:
-            s = math.tan(slip)
+        av = 1.0
+        if self._kind != K.KIND_FORCE:
             a_mz: float | None = self.a if a is None else a
             if a_mz is None:
                 raise EstimationInputError("mode 'mz' needs a half contact length a > 0 m")
             av = check_real("a", a_mz, lo=0.0, hi=HALF_CONTACT_MAX_M, lo_open=True, unit="m")
-        i = self._head
-        buf = self._buf
-        buf[0, i] = s
-        buf[1, i] = self._sign * measured
-        buf[2, i] = fz
-        buf[3, i] = av
-        self._slip[i] = slip
-        self._head = (i + 1) % self.window
-        if self._count < self.window:
-            self._count += 1
-        n = self._count
-        prev = self._estimate
-        if n < self.min_points or (
-            self.slip_threshold is not None
-            and np.max(np.abs(self._slip[:n])) < self.slip_threshold
-        ):
-            self._estimate = prev._replace(updated=False, nonlinearity=0.0, n_points=n)
-            return self._estimate
-        st = self._state
-        lo, hi = self._lo_mu, self._hi_mu
-        if st[0] <= lo or st[0] >= hi:
-            # the last fit stuck on a bound (linear data): restart from the held mu
-            st[0] = math.log(prev.mu)
-        mse_line, mse_fit, _k, wsum, util, distinct3 = K.realtime_step(
-            self._kind, buf, n, self.weight_power, st, self.max_iter, self.line_intercept
-        )
-        if not mse_fit >= 0.0:  # NaN: no slip in the window, no information
-            ratio = 0.0
-        elif mse_fit > 0.0:
-            ratio = mse_line / mse_fit
-        else:  # an exact fit: informative only if the line does not fit too
-            ratio = math.inf if mse_line > 0.0 else 0.0
-        p0 = st[0]
-        physical = self._kind != K.KIND_FORCE or util <= self.max_utilization
-        if (ratio > self.nonlinearity_ratio and lo + 1e-9 < p0 < hi - 1e-9 and distinct3
-                and physical):
-            mu, c = math.exp(p0), math.exp(st[1])
-            mu_std, _ = covariance_std(
-                st[K.ST_J00], st[K.ST_J01], st[K.ST_J11], st[K.ST_B00], st[K.ST_B01],
-                st[K.ST_B11], st[K.ST_SSE], n, mu, c,
-            )
-            if self._kind != K.KIND_FORCE:
-                util = math.nan
-            if math.isfinite(mu_std):
-                self._estimate = Estimate(mu, mu_std, True, True, c, ratio, n, util)
-                if not prev.valid:
-                    self._c_ref = c         # stiffness of the first valid fit (change detection)
-            else:
-                self._estimate = prev._replace(updated=False, nonlinearity=ratio, n_points=n)
-        else:
-            self._estimate = prev._replace(updated=False, nonlinearity=ratio, n_points=n)
-        if (self.change_points is not None and self._estimate.valid
-                and self._kind == K.KIND_FORCE and n >= self.change_points):
-            self._detect_change(self._estimate)
-        return self._estimate
+        K.realtime_update(self._cfg, self._buf, self._slip, self._state, self._ef,
+                          slip, measured, fz, av)
+        return self.sync()
 
-    def _detect_change(self, held: Estimate) -> None:
-        """Change detection (see ``change_points``): trim the window when the latest
-        points contradict the held estimate."""
-        k = int(self.change_points)  # type: ignore[arg-type]
-        idx = (self._head - 1 - np.arange(k)) % self.window
-        s, y, fz = self._buf[0, idx], self._buf[1, idx], self._buf[2, idx]
-        mu = held.mu
-        c = held.stiffness if self._c_ref is None else self._c_ref
-        m = mu * fz
-        theta = c / (3.0 * m)
-        a = np.abs(s)
-        sl = a >= 1.0 / theta
-        u = np.where(sl, 1.0, 1.0 - (1.0 - theta * a) ** 3)     # brush |F|/(mu*Fz)
-        pred = m * u
-        used = np.abs(y) / fz
-        # the latest points' mean force error under the held fit, against mu*Fz and the
-        # window's noise: a friction drop (or rise) leaves them all on one side
-        bias = float(np.mean(np.abs(y) - pred))
-        noise = math.sqrt(max(float(self._state[K.ST_SSE]), 0.0) / max(self._count, 1))
-        tol = max(self.change_ratio * float(np.mean(m)), 3.0 * noise / math.sqrt(k))
-        if not abs(bias) > tol:
-            return
-        self.n_changes += 1
-        keep = idx[::-1]                       # oldest first
-        self._buf[:, :k] = self._buf[:, keep]
-        self._slip[:k] = self._slip[keep]
-        self._buf[:, k:] = 1.0
-        self._count, self._head = k, k % self.window
-        st = self._state
-        st[K.ST_J00:] = 0.0
-        lo, hi = self._lo_mu, self._hi_mu
-        st[K.ST_P0] = min(max(math.log(max(float(np.max(used)), 1e-9)), lo + 1e-6), hi - 1e-6)
-        self._c_ref = None
-        self._estimate = held._replace(mu_std=math.inf, valid=False, updated=False, n_points=k)

@@ -253,3 +253,172 @@ def speed_update_wheels_chain(x, P, v_wheel, valid, ref, braking, sigma_w, k_sli
         speed_update(x, P, med, sigma_w * sigma_w + (0.5 * (med - x[0])) ** 2)
         used = -1
     return used
+
+
+# ---------------------------------------------------------------------------------------
+# SpeedObserver (straight road, no upper bound) as one compiled update (issue 16: the ABS
+# envs call it from their compiled step; SpeedObserver.update calls it too)
+# ---------------------------------------------------------------------------------------
+OC_RE, OC_DT, OC_SIGMA_W, OC_K_SLIP, OC_GATE, OC_Q_V, OC_Q_B, OC_P_BRAKE = range(8)
+OC_REF_TOL, OC_RELEASE_HOLD, OC_REF_STEPS, OC_RA_MIN, OC_RA_VAR, OC_RA_BMAX = range(8, 14)
+OC_RA_SPREAD = 14
+N_OC = 15
+"""Settings of :func:`speed_observer_update` (SpeedObserver's attributes of the same names)."""
+OS_INIT, OS_N_USED, OS_SINCE_BRAKE, OS_VI, OS_TI, OS_EP_D, OS_EP_T, OS_EP_N = range(8)
+OS_N_REANCHOR, OS_WHEELS = 8, 9
+"""State layout: init flag, wheels used, time since the last braked sample [s], the
+accelerometer integrated since the last anchor [m/s] and its time [s], the re-anchor
+episode sums, re-anchor count; then per wheel ``w_prev`` [m/s], ``aw`` [m/s^2] and
+``n_stable`` (3 blocks of n)."""
+
+
+def speed_observer_state_size(n_wheels: int) -> int:
+    """Length of the state vector of :func:`speed_observer_update` for ``n_wheels``."""
+    return OS_WHEELS + 3 * int(n_wheels)
+
+
+@njit(cache=True)
+def _reanchor(cfg, st, x, P, v_w, ref, braking):  # pragma: no cover
+    """SpeedObserver._reanchor_step (see its doc)."""
+    if not braking:
+        st[OS_EP_N] = 0.0
+        st[OS_EP_D] = 0.0
+        st[OS_EP_T] = 0.0
+        return
+    n = v_w.shape[0]
+    m = 0
+    vmax = -math.inf
+    vmin = math.inf
+    for k in range(n):
+        if ref[k]:
+            m += 1
+            vmax = max(vmax, v_w[k])
+            vmin = min(vmin, v_w[k])
+    if m > 0:
+        if math.isfinite(st[OS_VI]) and st[OS_TI] >= cfg[OC_RA_MIN] and vmax - vmin <= cfg[OC_RA_SPREAD]:
+            vr = np.empty(m)
+            j = 0
+            for k in range(n):
+                if ref[k]:
+                    vr[j] = v_w[k]
+                    j += 1
+            st[OS_EP_D] += st[OS_VI] - np.median(vr)
+            st[OS_EP_T] += st[OS_TI]
+            st[OS_EP_N] += 1.0
+        return
+    ep_n = st[OS_EP_N]
+    if ep_n >= 2.0:
+        ni = int(ep_n)
+        t = st[OS_EP_T] / ni
+        e = (st[OS_EP_D] / ni) / t
+        sw = cfg[OC_SIGMA_W]
+        r = (sw * sw / ni + cfg[OC_RA_VAR] + cfg[OC_Q_V] * t / cfg[OC_DT]) / (t * t)
+        p11 = P[1, 1]
+        kk = p11 / (p11 + r)
+        bmax = cfg[OC_RA_BMAX]
+        x[1] = min(max(x[1] + kk * e, -bmax), bmax)
+        P[1, 1] = (1.0 - kk) * p11
+        P[0, 1] *= (1.0 - kk)
+        P[1, 0] = P[0, 1]
+        st[OS_N_REANCHOR] += 1.0
+    if ep_n > 0.0 or not math.isfinite(st[OS_VI]):
+        st[OS_VI] = x[0]
+        st[OS_TI] = 0.0
+    st[OS_EP_N] = 0.0
+    st[OS_EP_D] = 0.0
+    st[OS_EP_T] = 0.0
+
+
+@njit(cache=True)
+def speed_observer_update(cfg, st, x, P, w, a, p):  # pragma: no cover
+    """One :meth:`SpeedObserver.update` without the upper speed bound, in place.
+
+    Parameters
+    ----------
+    cfg : ndarray (N_OC,)
+        Settings (``OC_*``).
+    st : ndarray
+        State (``OS_*``, :func:`speed_observer_state_size`); ``x`` (2,) the speed [m/s] and
+        accelerometer offset [m/s^2], ``P`` (2, 2) their covariance.
+    w : ndarray (n,)
+        Wheel spin [rad/s] (NaN or < 0: invalid).
+    a : float
+        Longitudinal acceleration measured [m/s^2] (NaN: none).
+    p : ndarray (n,)
+        Brake pressures [Pa].
+
+    Returns
+    -------
+    float
+        The speed estimate [m/s].
+    """
+    n = w.shape[0]
+    re, dt = cfg[OC_RE], cfg[OC_DT]
+    o_w, o_aw, o_ns = OS_WHEELS, OS_WHEELS + n, OS_WHEELS + 2 * n
+    valid = np.empty(n, dtype=np.bool_)
+    v_w = np.empty(n)
+    any_valid = False
+    for k in range(n):
+        valid[k] = math.isfinite(w[k]) and w[k] >= 0
+        v_w[k] = w[k] * re if valid[k] else 0.0
+        any_valid = any_valid or valid[k]
+    if st[OS_INIT] == 0.0:
+        best = -math.inf
+        for k in range(n):
+            if valid[k] and v_w[k] > best:
+                best = v_w[k]
+        x[0] = best
+        st[OS_INIT] = 1.0
+        for k in range(n):
+            st[o_w + k] = v_w[k]
+            st[o_aw + k] = 0.0
+            st[o_ns + k] = 0.0
+        return x[0]
+    fin = math.isfinite(a)
+    a_car = a - x[1] if fin else 0.0
+    speed_predict(x, P, a if fin else x[1], 0.0, 0.0, dt, cfg[OC_Q_V] if fin else 25.0 * dt,
+                  cfg[OC_Q_B])
+    if math.isfinite(st[OS_VI]):
+        st[OS_VI] += dt * ((a if fin else x[1]) - x[1])
+        st[OS_TI] += dt
+        if not fin:
+            st[OS_VI] = math.nan
+    any_braked = False
+    braked = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        braked[k] = p[k] > cfg[OC_P_BRAKE]
+        any_braked = any_braked or braked[k]
+    st[OS_SINCE_BRAKE] = 0.0 if any_braked else st[OS_SINCE_BRAKE] + dt
+    braking = st[OS_SINCE_BRAKE] <= cfg[OC_RELEASE_HOLD]
+    ref = np.empty(n, dtype=np.bool_)
+    any_ref = False
+    tol = cfg[OC_REF_TOL]
+    for k in range(n):
+        aw_raw = (v_w[k] - st[o_w + k]) / dt
+        st[o_aw + k] += 0.3 * (aw_raw - st[o_aw + k])
+        st[o_w + k] = v_w[k]
+        ok = abs(st[o_aw + k] - a_car) < tol and abs(aw_raw - a_car) < tol
+        st[o_ns + k] = st[o_ns + k] + 1.0 if ok else 0.0
+        ref[k] = valid[k] and not braked[k] and st[o_ns + k] >= cfg[OC_REF_STEPS]
+        any_ref = any_ref or ref[k]
+    _reanchor(cfg, st, x, P, v_w, ref, braking)
+    sw = cfg[OC_SIGMA_W]
+    if braking and not any_ref:
+        st[OS_N_USED] = 0.0
+        if any_valid:
+            best = -math.inf
+            for k in range(n):
+                if valid[k] and v_w[k] > best:
+                    best = v_w[k]
+            if best > x[0]:
+                speed_update_held_bias(x, P, best, sw * sw)
+                st[OS_N_USED] = 1.0
+        x[0] = max(x[0], 0.0)
+        return x[0]
+    st[OS_N_USED] = speed_update_wheels_chain(x, P, v_w, valid, ref, braking, sw,
+                                              cfg[OC_K_SLIP], cfg[OC_GATE], v_w, np.zeros(n))
+    x[0] = max(x[0], 0.0)
+    if not braking:
+        st[OS_VI] = x[0]
+        st[OS_TI] = 0.0
+    return x[0]

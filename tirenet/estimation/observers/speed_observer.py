@@ -11,6 +11,7 @@ from tirenet.tire.magic_formula import MagicFormula
 from tirenet.tire.tables import braking_peak_ratio
 
 
+from tirenet.estimation.observers import speed as _S
 from tirenet.estimation.observers.speed import (speed_predict, speed_update_held_bias,  # noqa: F401
                                                speed_update_wheels_chain)
 from tirenet.errors import InputError
@@ -178,7 +179,25 @@ class SpeedObserver:
         self.ra_var = float(reanchor_sigma_mps) ** 2
         self.ra_b_max = float(reanchor_bias_max_mps2)
         self.ra_spread = float(reanchor_spread_mps)
+        cfg = np.zeros(_S.N_OC)
+        cfg[_S.OC_RE], cfg[_S.OC_DT], cfg[_S.OC_SIGMA_W] = self.re_m, self.dt, self.sigma_w
+        cfg[_S.OC_K_SLIP], cfg[_S.OC_GATE] = self.k_slip, self.gate
+        cfg[_S.OC_Q_V], cfg[_S.OC_Q_B], cfg[_S.OC_P_BRAKE] = self.q_v, self.q_b, self.p_brake
+        cfg[_S.OC_REF_TOL], cfg[_S.OC_RELEASE_HOLD] = self.ref_tol, self.release_hold_s
+        cfg[_S.OC_REF_STEPS], cfg[_S.OC_RA_MIN] = self.ref_stable_steps, self.ra_min_s
+        cfg[_S.OC_RA_VAR], cfg[_S.OC_RA_BMAX] = self.ra_var, self.ra_b_max
+        cfg[_S.OC_RA_SPREAD] = self.ra_spread
+        self._cfg = cfg
+        """Settings of the compiled update (:func:`.speed.speed_observer_update`)."""
+        self._st: np.ndarray | None = None
         self.reset()
+
+    def kernel_state(self, n_wheels: int) -> np.ndarray:
+        """A fresh state vector of the compiled update for ``n_wheels`` (no upper bound)."""
+        st = np.zeros(_S.speed_observer_state_size(n_wheels))
+        st[_S.OS_SINCE_BRAKE] = math.inf
+        st[_S.OS_VI] = math.nan
+        return st
 
     def reset(self) -> None:
         self.x = np.zeros(2)
@@ -201,6 +220,7 @@ class SpeedObserver:
         self._ep_t = 0.0         # ... sum of the times since the anchor [s]
         self._ep_n = 0           # ... samples
         self.n_reanchor = 0      # offset updates from re-anchors (diagnostics)
+        self._st = None          # compiled update's state (no upper bound), at the first update
 
     def _slip_max(self, p, aw, a_car):
         """Largest stable-side slip per wheel for the pressures ``p`` and spin accelerations."""
@@ -211,7 +231,24 @@ class SpeedObserver:
         return np.where(f > 0.0, ratio * f, 0.0) + self._s_margin
 
     def update(self, wheel_speed_radps, accel_mps2: float, pressure_pa=None) -> float:
+        """One sample: wheel spin [rad/s] (n,), acceleration [m/s^2], pressures [Pa] (n,)
+        (None: unbraked) -> the speed estimate [m/s].
+
+        Without the upper bound this is one compiled call
+        (:func:`.speed.speed_observer_update`, which the ABS envs' step also runs)."""
         w = np.asarray(wheel_speed_radps, float)
+        if not self._bound_on:
+            if self._st is None:
+                if not (np.isfinite(w) & (w >= 0)).any():
+                    raise InputError("SpeedObserver: the first update needs a valid wheel speed")
+                self._st = self.kernel_state(w.size)
+            p = np.zeros(w.size) if pressure_pa is None else np.asarray(pressure_pa, float)
+            v = _S.speed_observer_update(self._cfg, self._st, self.x, self.P, np.ascontiguousarray(w),
+                                         float(accel_mps2), np.ascontiguousarray(p))
+            self._init = True
+            self.n_used = int(self._st[_S.OS_N_USED])
+            self.n_reanchor = int(self._st[_S.OS_N_REANCHOR])
+            return float(v)
         valid = np.isfinite(w) & (w >= 0)
         v_w = np.where(valid, w * self.re_m, 0.0)
         if not self._init:
