@@ -24,7 +24,6 @@ No gymnasium import (the firewall test reads this module's imports).
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from numba import njit

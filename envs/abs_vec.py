@@ -14,8 +14,15 @@ Differences from a ``DummyVecEnv`` of ABS-v0:
 - the conditions of each episode (surface, jump-mu road, initial speed, mass) are drawn
   per vehicle (domain randomisation) from a ``numpy.random.Generator`` seeded by
   ``seed()`` (or ``seed=``), which also draws the sensor noise;
-- ``friction_info`` is ``"none"`` or ``"oracle"`` (the estimator of ``"estimated"``
-  is not batched: use :class:`~envs.abs.ABSEnv`);
+- ``friction_info`` is ``"none"``, ``"oracle"`` or ``"estimated"`` (issue 16: the
+  RealtimeEstimator of ABS-v0, same window, update rate and feed, inside the compiled
+  step, :mod:`envs._abs_meas`); ``speed_signal="observer"`` and ``sensors="car"`` as in
+  ABS-v0 (the observer without its upper speed bound, which is not batched);
+- with any of these three (estimated friction, observer, car sensors) every episode of
+  every car draws its noise as ``ABSEnv.reset(seed=s)`` does, from its own episode seed
+  ``s`` (the sampler's ``"seed"`` key, else drawn from the env's generator): a car's
+  episode is then the scalar env's for the same seed, plant and conditions (to rounding;
+  ``tests/test_abs_vec.py``). Without them the noise stream is the one before issue 16;
 - infos are empty dicts except at an episode's end (``terminal_observation``,
   ``TimeLimit.truncated``, ``stopping_distance_m``, ``stopping_time_s``, ``conditions``),
   and there is no ``bound_m`` per step (see :meth:`ABSVecEnv.bound`);
@@ -27,8 +34,6 @@ Differences from a ``DummyVecEnv`` of ABS-v0:
   across its vehicles (:class:`~tirenet.vehicle.LongitudinalVehicle`), so sub-envs cannot
   drive different tires; use several ``ABSVecEnv`` (one per plant) or
   :class:`~envs.abs.ABSEnv` with ``plant="population"``;
-- sensors are ABS-v0's ``"ideal"`` ones (the CAN wheel-speed frames of
-  ``sensors="car"`` are not batched).
 """
 
 from __future__ import annotations
@@ -40,8 +45,10 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env import VecEnv
 
+from envs import _abs_meas as AM
 from envs.abs import (
     _ACCEL_RANGE_G,
     _MU_RANGE,
@@ -55,11 +62,15 @@ from envs.abs import (
     O_TRUNC,
     _check_abs_numbers,
     _check_accel_bias,
+    _feed_params,
+    _MeasArrays,
     env_constants,
     step_kernel,
 )
 from envs._config import check_count, check_number, check_real
 from tirenet.errors import ConfigError, InputError
+from tirenet.estimation.observers import SpeedObserver
+from tirenet.estimation.realtime import RealtimeEstimator
 from tirenet.tire.surfaces import SURFACES
 from tirenet.tire.tables import load_tire
 from tirenet.vehicle.longitudinal import (
@@ -70,6 +81,7 @@ from tirenet.vehicle.longitudinal import (
     stopping_bound,
 )
 from tirenet.vehicle.plants import Plant
+from tirenet.vehicle.sensors import CanWheelSpeeds, PressureSensors
 
 __all__ = ["ABSVecEnv", "CATALOGUE"]
 
@@ -110,11 +122,17 @@ class ABSVecEnv(VecEnv):
     sampler : callable, optional
         ``sampler(rng, i) -> dict`` replacing the draws above; keys ``surface``,
         ``surface_after`` (None for a uniform road), ``jump_at_m``, ``v0_kmh``,
-        ``mass_kg`` (None: the base vehicle's). The per-vehicle randomisation hook.
+        ``mass_kg`` (None: the base vehicle's), and ``seed`` (the episode's noise seed,
+        with the estimated friction, observer or car sensors). The per-vehicle
+        randomisation hook.
     max_mass_kg : float, optional
         Heaviest mass the tire table must carry (default: the largest of ``mass_kg`` and
         the base vehicle's; set it when a ``sampler`` draws heavier cars).
-    friction_info : {"none", "oracle"}
+    friction_info : {"none", "oracle", "estimated"}
+    speed_signal : {"noisy_truth", "observer"}
+    sensors : {"ideal", "car"}
+    estimator_change_points : int or None
+        As in :class:`~envs.abs.ABSEnv`.
     plant : Plant or None
         The plant every sub-env drives (None: ``vehicle`` on ``tire``, the nominal car);
         the observations convert wheel spin with the nominal car's rolling radius. The
@@ -138,13 +156,19 @@ class ABSVecEnv(VecEnv):
                  accel_bias_mps2: float = 0.0, substeps: int = 10, physics_dt: float = 1.0e-3, max_time_s: float = 10.0,
                  lock_penalty: float = 0.5, v_stop_mps: float = 1.0,
                  vehicle: VehicleParams | None = None, tire: Any = None,
-                 plant: Plant | None = None) -> None:
+                 plant: Plant | None = None, speed_signal: str = "noisy_truth",
+                 sensors: str = "ideal", estimator_change_points: int | None = None) -> None:
         check_count("ABSVecEnv", "num_envs", num_envs)
         n = int(num_envs)
         if friction_info not in FRICTION_MODES:
             raise ConfigError(f"friction_info must be one of {FRICTION_MODES}, got {friction_info!r}")
-        if friction_info == "estimated":
-            raise ConfigError("friction_info='estimated' is not batched; use envs.abs.ABSEnv")
+        if speed_signal not in ("noisy_truth", "observer"):
+            raise ConfigError(f"speed_signal must be 'noisy_truth' or 'observer', got {speed_signal!r}")
+        if sensors not in ("ideal", "car"):
+            raise ConfigError(f"sensors must be 'ideal' or 'car', got {sensors!r}")
+        ecp = estimator_change_points
+        if ecp is not None and not (isinstance(ecp, int) and not isinstance(ecp, bool) and 3 <= ecp <= 200):
+            raise ConfigError(f"estimator_change_points must be None or an int in [3, 200], got {ecp!r}")
         if isinstance(plant, str) and plant == "population":
             raise ConfigError("ABSVecEnv: plant='population' is not batched (the kernel shares one "
                               "tire table and one set of brake gains across its vehicles); pass one "
@@ -224,7 +248,23 @@ class ABSVecEnv(VecEnv):
         self._v0 = np.zeros(n)
         self._mu_tab = np.zeros((n, 2))
         self._re_meas = np.full(n, self.re_m)
-        self._w_hist = np.zeros((n, 0, 2))
+        self._car = sensors == "car"
+        self._use_obs = speed_signal == "observer"
+        self._use_est = friction_info == "estimated"
+        self._episodes = self._car or self._use_obs or self._use_est
+        self._w_hist = np.zeros((n, self.substeps if self._car else 0, 2))
+        self.accel_noise_mps2 = float(accel_noise_mps2)
+        if self._episodes:
+            # per-episode noise as ABSEnv.reset(seed=...) draws it (see the module doc)
+            self._noise_rows = int(math.ceil(max_time_s / self.dt)) + 2
+            self._ep_noise = np.zeros((n, self._noise_rows, 2))
+            self._k = np.zeros(n, dtype=np.intp)
+            self._rows = np.arange(n)
+            self._m = _MeasArrays(n, self._car, self._use_obs, self._use_est,
+                                  self.substeps if self._car else 0, 200)
+            self._est_template = (RealtimeEstimator("fx", mu0=self.assumed_mu, change_points=ecp)
+                                  if self._use_est else None)
+            self._sel_all = np.ones(n, dtype=bool)
         self._out = np.zeros(N_OUT * n)
         self._obs = np.zeros((n, 10), dtype=np.float32)
         self._zero_actions = np.zeros(2 * n)
@@ -284,7 +324,33 @@ class ABSVecEnv(VecEnv):
             self._v0[i] = v0
             self.conditions[i] = c
             v0s.append(v0)
+            if self._episodes:
+                self._start_measurement(i, c, v0)
         veh.reset(np.array(v0s), idx=np.asarray(idx, dtype=np.intp))
+
+    def _start_measurement(self, i: int, c: dict[str, Any], v0: float) -> None:
+        """Car ``i``'s episode noise, sensors, observer and estimator, drawn as
+        ``ABSEnv.reset(seed=c["seed"])`` draws them (from the car's nominal data only)."""
+        seed = c.get("seed")
+        if seed is None:
+            seed = int(self._rng.integers(2 ** 63))
+            c["seed"] = seed
+        gen, _ = seeding.np_random(int(seed))
+        self._ep_noise[i] = gen.standard_normal((self._noise_rows, 2))
+        self._k[i] = 0
+        re = float(self._re_meas[i])
+        m = self._m
+        if self._car:
+            rng = np.random.default_rng(int(gen.integers(2 ** 63)))
+            ws = CanWheelSpeeds(2, re, rng=rng)
+            ps = PressureSensors(2, rng=rng)
+            ws.reset(0.0, np.full(2, v0 / re))
+            m.start_car(i, ws, ps)
+        if self._use_obs:
+            m.start_observer(i, SpeedObserver(re, self.dt, accel_noise_mps2=max(self.accel_noise_mps2, 0.05)))
+        if self._est_template is not None:
+            m.start_estimator(i, self._est_template, self.assumed_mu)
+            m.feed_p[i] = _feed_params(self._nominal_car(c))
 
     def _nominal_car(self, c: dict[str, Any]) -> VehicleParams:
         """The nominal car of conditions ``c`` (its sampled mass, no plant factors)."""
@@ -298,13 +364,19 @@ class ABSVecEnv(VecEnv):
 
     def _measure(self, n_steps: int, actions: np.ndarray, sel: np.ndarray | None) -> np.ndarray:
         veh = self.vehicle
-        noise = self._rng.standard_normal((self.num_envs, 2))
+        if self._episodes:
+            if n_steps > 0:
+                self._k += 1
+            noise = self._ep_noise[self._rows, self._k]
+        else:
+            noise = self._rng.standard_normal((self.num_envs, 2))
         obs = np.empty((self.num_envs, 10), dtype=np.float32)
         if sel is not None:                     # keep the others' observations
             obs[:] = self._obs
         # float64 actions, as the single env passes them: one compiled specialisation of the
         # kernel for both envs (it reads each action as float64 anyway; the cast is exact)
         actions = np.ascontiguousarray(actions, dtype=np.float64)
+        out_prev = self._out.copy() if (sel is not None and self._episodes) else None
         code = step_kernel(n_steps, actions, noise, 0, self._env_consts, self._v0, self._mu_tab,
                            self._onehot, obs.reshape(-1), self._out, self._re_meas, self._w_hist,
                            veh.consts, *veh.kernel_args)
@@ -312,10 +384,22 @@ class ABSVecEnv(VecEnv):
             raise InputError("actions must be finite and in [-1, 1], shape (num_envs, 2)")
         if code:
             raise InputError(f"a tire load exceeded the tire table's {veh.tire_table.fz_max_n:.0f} N")
+        if self._episodes:
+            which = self._sel_all
+            if sel is not None:
+                which = np.zeros(self.num_envs, dtype=bool)
+                which[sel] = True
+            AM.measure_kernel(n_steps, veh.dt, self.dt, veh.v_stop_mps, self.p_max, _SPEED_RANGE,
+                              _MU_RANGE, self._car, self._use_obs, self._use_est, which,
+                              self._out, obs.reshape(-1), self._w_hist, self._v0, self._re_meas,
+                              *self._m.args())
         if sel is not None:
             keep = np.ones(self.num_envs, dtype=bool)
             keep[sel] = False
             obs[keep] = self._obs[keep]
+            if out_prev is not None:       # the others' measured signals stay theirs
+                out = self._out.reshape(self.num_envs, N_OUT)
+                out[keep] = out_prev.reshape(self.num_envs, N_OUT)[keep]
         return obs
 
     def reset(self) -> np.ndarray:

@@ -125,3 +125,113 @@ def test_sb3_vecenv_checks_and_ppo_smoke():
     model.learn(256)
     act, _ = model.predict(obs, deterministic=True)
     assert act.shape == (16, 2)
+
+
+# -- issue 16: estimated friction, observer and car sensors inside the batched kernel -------
+_EST = dict(friction_info="estimated", speed_signal="observer", sensors="car",
+            estimator_change_points=20)
+
+
+def _est_cases():
+    from tirenet.vehicle.plants import plant_for_seed
+    return [
+        ("dry_asphalt", None, None, None, 100.0),
+        ("dry_asphalt", "packed_snow", 15.0, None, 90.0),
+        ("wet_asphalt", None, None, plant_for_seed(1003), 110.0),
+    ]
+
+
+@pytest.mark.parametrize("case", range(3))
+def test_estimated_mode_reproduces_single_env(case):
+    """Each car of the batched estimated mode (observer speed, car sensors, change detection)
+    is ABS-v0's episode for the same seed and plant, to 1e-9 relative: a uniform surface, a
+    jump, a population plant; four seeds per case."""
+    surface, after, at, plant, v0 = _est_cases()[case]
+    seeds = [1000, 1001, 1002, 1003]
+
+    def sampler(rng, i):
+        return dict(surface=surface, surface_after=after, jump_at_m=at, v0_kmh=v0, seed=seeds[i])
+
+    venv = ABSVecEnv(4, sampler=sampler, plant=plant, **_EST)
+    singles = [ABSEnv(surface=surface, surface_after=after, jump_at_m=at, v0_kmh=v0, plant=plant,
+                      **_EST) for _ in seeds]
+    obs1 = [e.reset(seed=s)[0] for e, s in zip(singles, seeds)]
+    ov = venv.reset()
+    for i in range(4):
+        np.testing.assert_allclose(ov[i], obs1[i], rtol=1e-9, atol=0)
+    rng = np.random.default_rng(case)
+    alive = [True] * 4
+    n_valid = 0
+    for _ in range(3000):
+        a = rng.uniform(-0.2, 1.0, (4, 2)).astype(np.float32)
+        ov, rv, dv, iv = venv.step(a)
+        for i, env in enumerate(singles):
+            if not alive[i]:
+                continue
+            o1, r1, te, tr, info = env.step(a[i])
+            obs = iv[i]["terminal_observation"] if dv[i] else ov[i]
+            np.testing.assert_allclose(obs, o1, rtol=1e-9, atol=1e-12)
+            assert abs(r1 - float(rv[i])) <= 1e-6 * max(1.0, abs(r1))       # float32 rewards
+            if not dv[i]:          # (a finished car's out row holds its next episode's start)
+                out = venv._out.reshape(4, -1)[i]      # friction, speed signal, wheels, pressures
+                np.testing.assert_allclose(out[[9, 12, 14, 15, 16, 17]],
+                                           np.array(env._o)[[9, 12, 14, 15, 16, 17]], rtol=1e-9,
+                                           atol=1e-9)
+            n_valid += bool(env.measurements().mu_valid)
+            assert dv[i] == (te or tr)
+            if te or tr:
+                assert iv[i]["stopping_distance_m"] == pytest.approx(info["stopping_distance_m"], rel=1e-9)
+                alive[i] = False
+        if not any(alive):
+            break
+    assert not any(alive)
+    assert n_valid > 0              # the estimator produced valid estimates along the way
+
+
+def test_estimated_kernel_reads_no_truth(monkeypatch):
+    """Firewall of the batched measurement stage (issue 16): at every step the compiled car
+    sensors, observer and estimator feed give the same result with every truth entry of the
+    step's output (true distance, speed, slip, road segment, stop, lock) replaced by NaN,
+    and the feed uses the nominal car, not the plant (population plant, other mass)."""
+    import envs._abs_meas as AM
+    from envs.abs import O_LOCKED, O_REWARD, O_SEG, O_SLIP, O_STOPT, O_STOPX, O_TERM, O_TRUNC, O_V, O_X
+    from envs.abs import _feed_params
+    from tirenet.vehicle.plants import plant_for_seed
+
+    truth_rows = [O_REWARD, O_TERM, O_TRUNC, O_X, O_V, O_SLIP, O_SLIP + 1, O_SEG, O_STOPX, O_STOPT,
+                  O_LOCKED]
+    real = AM.measure_kernel
+    fed = []
+
+    def checked(*a):
+        head, (out, obs), rest = a[:11], a[11:13], a[13:]
+        gens = rest[3]
+        states = [g.bit_generator.state for g in gens]
+        out_p, obs_p = out.copy(), obs.copy()
+        out_p.reshape(-1, 19)[:, truth_rows] = np.nan
+        rest_p = [np.copy(x) if isinstance(x, np.ndarray) else x for x in rest]
+        real(*head, out_p, obs_p, *rest_p)
+        for g, st in zip(gens, states):
+            g.bit_generator.state = st                    # the same draws for the real call
+        before = rest[14][:, 8].copy()                    # points in each estimator's window
+        real(*a)
+        fed.append(int(np.sum(rest[14][:, 8] != before)))
+        keep = [j for j in range(19) if j not in truth_rows]
+        np.testing.assert_array_equal(out.reshape(-1, 19)[:, keep], out_p.reshape(-1, 19)[:, keep])
+        np.testing.assert_array_equal(obs, obs_p)
+        for x, y in zip(rest, rest_p):
+            if isinstance(x, np.ndarray):
+                np.testing.assert_array_equal(x, y)
+
+    monkeypatch.setattr(AM, "measure_kernel", checked)
+    plant = plant_for_seed(1002)
+    assert plant.mass_factor != 1.0
+    venv = ABSVecEnv(3, seed=3, plant=plant, v0_kmh=100.0, surfaces=("packed_snow",), **_EST)
+    venv.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        venv.step(rng.uniform(-0.9, -0.3, (3, 2)).astype(np.float32))
+    assert sum(fed) > 100                                 # the feed ran (points added)
+    for i in range(3):
+        np.testing.assert_array_equal(venv._m.feed_p[i],
+                                      _feed_params(venv._nominal_car(venv.conditions[i])))
