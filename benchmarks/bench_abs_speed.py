@@ -7,7 +7,13 @@ Prints the median time per step [us] over ``--repeats`` runs of ``--steps`` step
 ABS-v0 in each friction mode and CartPole-v1, measured in the same process, both
 unwrapped and through ``gymnasium.make`` (its checker/order wrappers), with the ratio
 ABS/CartPole; then control steps per second of :class:`envs.abs_vec.ABSVecEnv`
-(random actions in [-1, 1], auto-reset, oracle friction, jump-mu and mass randomised).
+(random actions in [-1, 1], auto-reset, jump-mu and mass randomised) in each of
+``--vec-modes``.
+
+Modes (issue 16): ``none``, ``oracle``, ``estimated`` (ideal sensors, noisy true speed: the
+env's defaults besides the friction) and ``estimated-car`` (estimated friction with change
+detection on 20 points, the speed observer and the car sensors: what the benches and
+``tirenet eval abs`` run).
 """
 
 from __future__ import annotations
@@ -39,8 +45,15 @@ def _us_per_step(env, action, steps: int, repeats: int) -> float:
     return float(np.median(times))
 
 
-def _vec_steps_per_s(n: int, steps: int, repeats: int) -> float:
-    venv = ABSVecEnv(n, seed=0, jump_prob=0.3, mass_kg=(1300.0, 1800.0), friction_info="oracle")
+CAR = dict(friction_info="estimated", speed_signal="observer", sensors="car", estimator_change_points=20)
+
+
+def _options(mode: str) -> dict:
+    return dict(CAR) if mode == "estimated-car" else {"friction_info": mode}
+
+
+def _vec_steps_per_s(n: int, steps: int, repeats: int, mode: str = "oracle") -> float:
+    venv = ABSVecEnv(n, seed=0, jump_prob=0.3, mass_kg=(1300.0, 1800.0), **_options(mode))
     venv.reset()
     acts = np.random.default_rng(0).uniform(-1, 1, (64, n, 2)).astype(np.float32)
     for k in range(20):
@@ -58,7 +71,8 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=2000, help="steps per repeat (single envs)")
     p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--modes", nargs="+", default=["none", "oracle", "estimated"])
+    p.add_argument("--modes", nargs="+", default=["none", "oracle", "estimated", "estimated-car"])
+    p.add_argument("--vec-modes", nargs="+", default=["oracle", "estimated", "estimated-car"])
     p.add_argument("--n-envs", type=int, nargs="+", default=[256], help="ABSVecEnv batch sizes")
     p.add_argument("--vec-steps", type=int, default=200, help="ABSVecEnv steps per repeat")
     args = p.parse_args(argv)
@@ -72,19 +86,20 @@ def main(argv: list[str] | None = None) -> None:
         tag = "gym.make" if wrapped else "unwrapped"
         rows.append((f"CartPole-v1 ({tag})", cp_us, 1.0))
         for mode in args.modes:
-            env = gym.make("tirenet/ABS-v0", friction_info=mode)
+            env = gym.make("tirenet/ABS-v0", **_options(mode))
             env = env if wrapped else env.unwrapped
-            steps = args.steps if mode != "estimated" else max(args.steps // 5, 100)
+            steps = args.steps
             us = _us_per_step(env, act, steps, args.repeats)
             rows.append((f"ABS-v0 {mode} ({tag})", us, us / cp_us))
     print(f"{'env':34s} {'us/step':>9s} {'x CartPole':>11s}")
     for name, us, ratio in rows:
         print(f"{name:34s} {us:9.1f} {ratio:11.2f}")
     print()
-    print(f"{'ABSVecEnv n_envs':>16s} {'steps/s':>12s} {'us/step/env':>12s}")
-    for n in args.n_envs:
-        rate = _vec_steps_per_s(n, args.vec_steps, args.repeats)
-        print(f"{n:16d} {rate:12.0f} {1e6 / rate:12.2f}")
+    print(f"{'ABSVecEnv mode':>16s} {'n_envs':>8s} {'steps/s':>12s} {'us/step/env':>12s}")
+    for mode in args.vec_modes:
+        for n in args.n_envs:
+            rate = _vec_steps_per_s(n, args.vec_steps, args.repeats, mode)
+            print(f"{mode:>16s} {n:8d} {rate:12.0f} {1e6 / rate:12.2f}")
 
 
 if __name__ == "__main__":

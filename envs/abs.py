@@ -142,7 +142,9 @@ class ABSEnv(gym.Env):
       ``max|Fx|/Fz`` of the scaled MF tire at the mean static tire load ``m*g/4``
       (catalogue scaling ``mf_mu_scale``); it changes at a friction jump;
     - ``"estimated"``: tirenet's :class:`~tirenet.estimation.RealtimeEstimator`
-      (``"fx"`` mode) fed once per control step and axle with what the car computes:
+      (``"fx"`` mode; its compiled update runs inside the env's compiled measurement stage,
+      :mod:`envs._abs_meas`, shared with :class:`envs.abs_vec.ABSVecEnv`; issue 16)
+      fed once per control step and axle with what the car computes:
       ``Fx = -(gain*p_meas + I*domega_meas/dt)/Re`` (the wheel's moment balance),
       ``Fz`` = static load + load transfer from the measured deceleration, slip from
       the wheel speed and the vehicle-speed signal. Points from a wheel turning
@@ -182,6 +184,14 @@ class ABSEnv(gym.Env):
       points (``RealtimeEstimator(change_points=k)``: a contradicted estimate is
       flagged not valid and the window trimmed; 20 points are 100 ms of both axles at
       100 Hz). The benches use 20.
+
+    Compiled measurement stage (issue 16): with car sensors, the observer or the estimated
+    friction, those run in one compiled call after the physics
+    (:func:`envs._abs_meas.measure_kernel`, the same one :class:`~envs.abs_vec.ABSVecEnv`
+    runs for each of its cars), drawing the car sensors' noise from the same generator in
+    the same order as the Python sensor classes (trajectories bit-identical to before). With
+    ``observer_speed_bound=True`` the Python path (sensor objects, SpeedObserver with the
+    tire data, RealtimeEstimator.update) is kept: the bound is not compiled.
 
     Truth (``env.truth``, a :class:`tirenet.truth.Truth`): the plant, the simulator
     (:attr:`vehicle`), the bound, the oracle friction and the true speed, distance and
@@ -618,6 +628,7 @@ class ABSEnv(gym.Env):
         if self._compiled:
             m = self._m
             if self._car:
+                assert self._wheel_sensor is not None and self._pressure_sensor is not None
                 m.start_car(0, self._wheel_sensor, self._pressure_sensor)
             if self._speed_obs is not None:
                 m.start_observer(0, self._speed_obs)

@@ -87,7 +87,11 @@ def test_autoreset_spaces_and_seeding():
 
 def test_bad_inputs():
     with pytest.raises(ValueError):
-        ABSVecEnv(4, friction_info="estimated")
+        ABSVecEnv(4, friction_info="guessed")
+    for bad in (dict(speed_signal="gps"), dict(sensors="lidar"), dict(estimator_change_points=2),
+                dict(estimator_change_points=True)):
+        with pytest.raises(ValueError):
+            ABSVecEnv(4, friction_info="estimated", **bad)
     with pytest.raises(ValueError):
         ABSVecEnv(4, surfaces=("tarmac",))
     venv = ABSVecEnv(4, seed=0)
