@@ -27,11 +27,13 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numba.typed import List
 
 from tirenet.estimation import _kernels as EK
 from tirenet.estimation.observers.speed import speed_observer_update
 
-__all__ = ["measure_kernel", "CAR_W", "CAR_T", "CAR_NEXT", "CAR_SCALE", "N_CAR",
+__all__ = ["measure_kernel", "measure_kernel_car", "make_generators", "set_generator",
+           "CAR_W", "CAR_T", "CAR_NEXT", "CAR_SCALE", "N_CAR",
            "FD_PREV_W", "FD_PREV_T", "FD_UTIL", "FD_LAST_MU", "FD_HAS_PREV", "N_FD", "N_FP"]
 
 # row indices of out (envs.abs.O_*; repeated here to keep this module free of gymnasium)
@@ -74,10 +76,24 @@ def _frame(gen, cc, car, i, om0, om1, re):  # pragma: no cover
 
 
 @njit(cache=True)
-def measure_kernel(n_steps, phys_dt, dt_ctrl, v_stop, p_max, speed_rng, mu_rng, use_car,
-                   use_obs, use_est, sel, out, obs, w_hist, v0, re, gens, car, cc, obs_cfg,
-                   obs_st, obs_x, obs_p, est_cfg, est_buf, est_slip, est_st, est_ef, feed_p,
+def measure_kernel(n_steps, phys_dt, dt_ctrl, v_stop, p_max, speed_rng, mu_rng, use_obs,
+                   use_est, sel, out, obs, w_hist, v0, re, car, cc, obs_cfg, obs_st, obs_x,
+                   obs_p, est_cfg, est_buf, est_slip, est_st, est_ef, feed_p,
                    feed):  # pragma: no cover
+    """The measurement stage of one control step for the cars with ``sel[i]``, in place,
+    without car sensors (see :func:`measure_kernel_car`)."""
+    for i in range(sel.shape[0]):
+        if sel[i]:
+            _observe(i, True, False, dt_ctrl, v_stop, speed_rng, mu_rng, use_obs, use_est, out,
+                     obs, v0, re, car, obs_cfg, obs_st, obs_x, obs_p, est_cfg, est_buf, est_slip,
+                     est_st, est_ef, feed_p, feed)
+
+
+@njit(cache=True)
+def measure_kernel_car(n_steps, phys_dt, dt_ctrl, v_stop, p_max, speed_rng, mu_rng, use_obs,
+                       use_est, sel, out, obs, w_hist, v0, re, gens, car, cc, obs_cfg, obs_st,
+                       obs_x, obs_p, est_cfg, est_buf, est_slip, est_st, est_ef, feed_p,
+                       feed):  # pragma: no cover
     """The measurement stage of one control step for the cars with ``sel[i]``, in place.
 
     Parameters
@@ -87,18 +103,18 @@ def measure_kernel(n_steps, phys_dt, dt_ctrl, v_stop, p_max, speed_rng, mu_rng, 
     phys_dt, dt_ctrl : float
         Physics and control periods [s]; ``v_stop`` [m/s] the low-speed guard; ``p_max``
         [Pa] the pressure range; ``speed_rng``, ``mu_rng`` the observation bounds.
-    use_car, use_obs, use_est : bool
-        Car sensors, speed observer, estimated friction.
+    use_obs, use_est : bool
+        Speed observer, estimated friction.
     sel : ndarray (n,) bool
         Cars measured now (others untouched).
     out, obs : ndarray
         :func:`envs.abs.step_kernel`'s outputs (N_OUT*n float64, 10*n float32), rewritten.
     w_hist : ndarray (n, h, 2)
-        Wheel spin after each physics step of this call [rad/s] (car sensors).
+        Wheel spin after each physics step of this call [rad/s] (the sensors' input).
     v0, re : ndarray (n,)
         Initial speed [m/s]; the car's nominal rolling radius [m].
     gens : numba.typed.List of numpy.random.Generator
-        Each car's sensor generator (car sensors only).
+        Each car's sensor generator.
     car, cc : ndarray
         Car-sensor state (n, N_CAR) and settings (N_CC,).
     obs_cfg, obs_st, obs_x, obs_p : ndarray
@@ -108,53 +124,79 @@ def measure_kernel(n_steps, phys_dt, dt_ctrl, v_stop, p_max, speed_rng, mu_rng, 
         :func:`tirenet.estimation._kernels.realtime_update`.
     feed_p, feed : ndarray
         Nominal car data (n, N_FP) and feed state (n, N_FD).
+
+    :func:`measure_kernel` is the same without car sensors (and without ``gens``).
     """
-    n = sel.shape[0]
-    for i in range(n):
+    for i in range(sel.shape[0]):
         if not sel[i]:
             continue
         o = _N_OUT * i
         v0i = v0[i]
         rei = re[i]
-        new_frame = True
-        if use_car:
-            gen = gens[i]
-            t_prev = car[i, CAR_T]
-            t_end = out[o + _O_T]
-            for j in range(n_steps):
-                tj = t_end - phys_dt * float(n_steps - 1 - j)
-                if tj >= car[i, CAR_NEXT] - 1e-12:
-                    _frame(gen, cc, car, i, w_hist[i, j, 0], w_hist[i, j, 1], rei)
-                    car[i, CAR_T] = tj
+        gen = gens[i]
+        t_prev = car[i, CAR_T]
+        t_end = out[o + _O_T]
+        for j in range(n_steps):
+            tj = t_end - phys_dt * float(n_steps - 1 - j)
+            if tj >= car[i, CAR_NEXT] - 1e-12:
+                _frame(gen, cc, car, i, w_hist[i, j, 0], w_hist[i, j, 1], rei)
+                car[i, CAR_T] = tj
+                car[i, CAR_NEXT] += _interval(gen, cc)
+                while car[i, CAR_NEXT] <= tj:
                     car[i, CAR_NEXT] += _interval(gen, cc)
-                    while car[i, CAR_NEXT] <= tj:
-                        car[i, CAR_NEXT] += _interval(gen, cc)
-            for a in range(2):
-                pa = car[i, CAR_SCALE + a] * out[o + _O_P + a] + cc[CC_P_NOISE] * gen.standard_normal()
-                pa = min(max(pa, 0.0), p_max)
-                wa = car[i, CAR_W + a]
-                out[o + _O_W + a] = wa
-                out[o + _O_P + a] = pa
-                obs[10 * i + a] = min(max(wa * rei / v0i, 0.0), speed_rng)
-                obs[10 * i + 4 + a] = pa / p_max
-            new_frame = n_steps == 0 or car[i, CAR_T] > t_prev
-        if use_obs:
-            w2 = np.empty(2)
-            p2 = np.empty(2)
-            for a in range(2):
-                w2[a] = out[o + _O_W + a]
-                p2[a] = out[o + _O_P + a]
-            v_hat = speed_observer_update(obs_cfg[i], obs_st[i], obs_x[i], obs_p[i], w2,
-                                          out[o + _O_AMEAS], p2)
-            out[o + _O_VMEAS] = v_hat
-            obs[10 * i + 2] = min(v_hat / v0i, speed_rng)
-        if use_est:
-            mu = feed[i, FD_LAST_MU]
-            if new_frame:
-                mu = _feed(i, o, use_car, dt_ctrl, v_stop, out, rei, car, est_cfg, est_buf[i],
-                           est_slip[i], est_st[i], est_ef[i], feed_p[i], feed)
-            out[o + _O_MU] = mu
-            obs[10 * i + 6] = min(mu, mu_rng)
+        for a in range(2):
+            pa = car[i, CAR_SCALE + a] * out[o + _O_P + a] + cc[CC_P_NOISE] * gen.standard_normal()
+            pa = min(max(pa, 0.0), p_max)
+            wa = car[i, CAR_W + a]
+            out[o + _O_W + a] = wa
+            out[o + _O_P + a] = pa
+            obs[10 * i + a] = min(max(wa * rei / v0i, 0.0), speed_rng)
+            obs[10 * i + 4 + a] = pa / p_max
+        new_frame = n_steps == 0 or car[i, CAR_T] > t_prev
+        _observe(i, new_frame, True, dt_ctrl, v_stop, speed_rng, mu_rng, use_obs, use_est, out,
+                 obs, v0, re, car, obs_cfg, obs_st, obs_x, obs_p, est_cfg, est_buf, est_slip,
+                 est_st, est_ef, feed_p, feed)
+
+
+@njit(cache=True)
+def _observe(i, new_frame, use_car, dt_ctrl, v_stop, speed_rng, mu_rng, use_obs, use_est, out,
+             obs, v0, re, car, obs_cfg, obs_st, obs_x, obs_p, est_cfg, est_buf, est_slip,
+             est_st, est_ef, feed_p, feed):  # pragma: no cover
+    """Speed observer and estimator feed of car ``i`` (after its sensors)."""
+    o = _N_OUT * i
+    if use_obs:
+        w2 = np.empty(2)
+        p2 = np.empty(2)
+        for a in range(2):
+            w2[a] = out[o + _O_W + a]
+            p2[a] = out[o + _O_P + a]
+        v_hat = speed_observer_update(obs_cfg[i], obs_st[i], obs_x[i], obs_p[i], w2,
+                                      out[o + _O_AMEAS], p2)
+        out[o + _O_VMEAS] = v_hat
+        obs[10 * i + 2] = min(v_hat / v0[i], speed_rng)
+    if use_est:
+        mu = feed[i, FD_LAST_MU]
+        if new_frame:
+            mu = _feed(i, o, use_car, dt_ctrl, v_stop, out, re[i], car, est_cfg, est_buf[i],
+                       est_slip[i], est_st[i], est_ef[i], feed_p[i], feed)
+        out[o + _O_MU] = mu
+        obs[10 * i + 6] = min(mu, mu_rng)
+
+
+@njit(cache=True)
+def make_generators(gen, n):  # pragma: no cover
+    """A typed list of ``n`` references to ``gen`` (compiled and cached: a typed list built
+    from Python compiles its methods anew in every process, seconds)."""
+    lst = List()
+    for _ in range(n):
+        lst.append(gen)
+    return lst
+
+
+@njit(cache=True)
+def set_generator(lst, i, gen):  # pragma: no cover
+    """``lst[i] = gen`` (compiled, see :func:`make_generators`)."""
+    lst[i] = gen
 
 
 @njit(cache=True)

@@ -9,7 +9,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from numba import njit
-from numba.typed import List as _TypedList
 
 from envs import _abs_meas as AM
 from envs._config import check_count, check_instance, check_number, check_plant, check_real
@@ -444,10 +443,9 @@ class ABSEnv(gym.Env):
             raise InputError(f"a tire load exceeded the tire table's {veh.tire_table.fz_max_n:.0f} N")
         if self._compiled:
             m = self._m
-            AM.measure_kernel(n_steps, veh.dt, self.dt, self._v_stop, self.p_max, _SPEED_RANGE,
-                              _MU_RANGE, self._car, self._use_obs, self.mode == "estimated",
-                              self._sel, self._out, obs, self._w_hist, self._v0, self._re_meas,
-                              *m.args())
+            m.run(n_steps, veh.dt, self.dt, self._v_stop, self.p_max, self._use_obs,
+                  self.mode == "estimated", self._sel, self._out, obs, self._w_hist, self._v0,
+                  self._re_meas)
             self._o = o = self._out.tolist()
             self._meas = None
             self.truth.update(speed_mps=o[O_V], distance_m=o[O_X],
@@ -782,17 +780,6 @@ def step_kernel(n_steps, action, noise, k0, e, v0, mu_tab, onehot, obs, out, re_
     return 0
 
 
-_NO_GENERATORS = None
-
-
-def _no_generators() -> Any:
-    """A typed list of one unused generator (the kernel's ``gens`` without car sensors)."""
-    global _NO_GENERATORS
-    if _NO_GENERATORS is None:
-        _NO_GENERATORS = _TypedList([np.random.default_rng(0)])
-    return _NO_GENERATORS
-
-
 def _feed_params(p: VehicleParams) -> np.ndarray:
     """The nominal car data of the estimator feed (envs._abs_meas.N_FP layout)."""
     st = p.static_axle_loads_n
@@ -808,8 +795,7 @@ class _MeasArrays:
                  window: int) -> None:
         self.n = n
         m_car, m_obs, m_est = (n if car else 1), (n if observer else 1), (n if estimated else 1)
-        self.gens: Any = _TypedList([np.random.default_rng(0) for _ in range(n)]) if car \
-            else _no_generators()
+        self.gens: Any = AM.make_generators(np.random.default_rng(0), n) if car else None
         self.car = np.zeros((m_car, AM.N_CAR))
         self.cc = np.zeros(AM.N_CC)
         self.obs_cfg = np.zeros((m_obs, _SO.N_OC))
@@ -825,13 +811,24 @@ class _MeasArrays:
         self.feed = np.zeros((m_est, AM.N_FD))
 
     def args(self) -> tuple:
-        return (self.gens, self.car, self.cc, self.obs_cfg, self.obs_st, self.obs_x, self.obs_p,
+        """The per-car arguments of :func:`envs._abs_meas.measure_kernel`; with car sensors
+        those of :func:`~envs._abs_meas.measure_kernel_car` (the generators first)."""
+        rest = (self.car, self.cc, self.obs_cfg, self.obs_st, self.obs_x, self.obs_p,
                 self.est_cfg, self.est_buf, self.est_slip, self.est_st, self.est_ef, self.feed_p,
                 self.feed)
+        return rest if self.gens is None else (self.gens, *rest)
+
+    def run(self, n_steps: int, phys_dt: float, dt_ctrl: float, v_stop: float, p_max: float,
+            use_obs: bool, use_est: bool, sel: np.ndarray, out: np.ndarray, obs: np.ndarray,
+            w_hist: np.ndarray, v0: np.ndarray, re: np.ndarray) -> None:
+        """One compiled measurement stage (with or without car sensors)."""
+        kernel = AM.measure_kernel if self.gens is None else AM.measure_kernel_car
+        kernel(n_steps, phys_dt, dt_ctrl, v_stop, p_max, _SPEED_RANGE, _MU_RANGE, use_obs,
+               use_est, sel, out, obs, w_hist, v0, re, *self.args())
 
     def start_car(self, i: int, ws: CanWheelSpeeds, ps: PressureSensors) -> None:
         """Car ``i``'s sensors from freshly reset sensor objects (their generator goes on)."""
-        self.gens[i] = ws.rng
+        AM.set_generator(self.gens, i, ws.rng)
         c = self.car[i]
         c[AM.CAR_W:AM.CAR_W + 2] = ws.value
         c[AM.CAR_T], c[AM.CAR_NEXT] = ws.t_frame, ws._next

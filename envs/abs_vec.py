@@ -48,7 +48,6 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env import VecEnv
 
-from envs import _abs_meas as AM
 from envs.abs import (
     _ACCEL_RANGE_G,
     _MU_RANGE,
@@ -389,10 +388,9 @@ class ABSVecEnv(VecEnv):
             if sel is not None:
                 which = np.zeros(self.num_envs, dtype=bool)
                 which[sel] = True
-            AM.measure_kernel(n_steps, veh.dt, self.dt, veh.v_stop_mps, self.p_max, _SPEED_RANGE,
-                              _MU_RANGE, self._car, self._use_obs, self._use_est, which,
-                              self._out, obs.reshape(-1), self._w_hist, self._v0, self._re_meas,
-                              *self._m.args())
+            self._m.run(n_steps, veh.dt, self.dt, veh.v_stop_mps, self.p_max, self._use_obs,
+                        self._use_est, which, self._out, obs.reshape(-1), self._w_hist, self._v0,
+                        self._re_meas)
         if sel is not None:
             keep = np.ones(self.num_envs, dtype=bool)
             keep[sel] = False

@@ -204,11 +204,11 @@ def test_estimated_kernel_reads_no_truth(monkeypatch):
 
     truth_rows = [O_REWARD, O_TERM, O_TRUNC, O_X, O_V, O_SLIP, O_SLIP + 1, O_SEG, O_STOPX, O_STOPT,
                   O_LOCKED]
-    real = AM.measure_kernel
+    real = AM.measure_kernel_car
     fed = []
 
     def checked(*a):
-        head, (out, obs), rest = a[:11], a[11:13], a[13:]
+        head, (out, obs), rest = a[:10], a[10:12], a[12:]
         gens = rest[3]
         states = [g.bit_generator.state for g in gens]
         out_p, obs_p = out.copy(), obs.copy()
@@ -227,7 +227,7 @@ def test_estimated_kernel_reads_no_truth(monkeypatch):
             if isinstance(x, np.ndarray):
                 np.testing.assert_array_equal(x, y)
 
-    monkeypatch.setattr(AM, "measure_kernel", checked)
+    monkeypatch.setattr(AM, "measure_kernel_car", checked)
     plant = plant_for_seed(1002)
     assert plant.mass_factor != 1.0
     venv = ABSVecEnv(3, seed=3, plant=plant, v0_kmh=100.0, surfaces=("packed_snow",), **_EST)

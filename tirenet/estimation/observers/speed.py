@@ -278,6 +278,26 @@ def speed_observer_state_size(n_wheels: int) -> int:
 
 
 @njit(cache=True)
+def _median(v):  # pragma: no cover
+    """``numpy.median`` of a few values, bit for bit (sorted copy; even: the mean of the
+    two middle values as numpy computes it), without numba's general median (slow to
+    compile)."""
+    m = v.shape[0]
+    a = v.copy()
+    for i in range(1, m):                       # insertion sort
+        x = a[i]
+        j = i - 1
+        while j >= 0 and a[j] > x:
+            a[j + 1] = a[j]
+            j -= 1
+        a[j + 1] = x
+    h = m // 2
+    if m % 2 == 1:
+        return a[h]
+    return (0.0 + a[h - 1] + a[h]) / 2.0
+
+
+@njit(cache=True)
 def _reanchor(cfg, st, x, P, v_w, ref, braking):  # pragma: no cover
     """SpeedObserver._reanchor_step (see its doc)."""
     if not braking:
@@ -302,7 +322,7 @@ def _reanchor(cfg, st, x, P, v_w, ref, braking):  # pragma: no cover
                 if ref[k]:
                     vr[j] = v_w[k]
                     j += 1
-            st[OS_EP_D] += st[OS_VI] - np.median(vr)
+            st[OS_EP_D] += st[OS_VI] - _median(vr)
             st[OS_EP_T] += st[OS_TI]
             st[OS_EP_N] += 1.0
         return
