@@ -52,10 +52,14 @@ def _options(mode: str) -> dict:
     return dict(CAR) if mode == "estimated-car" else {"friction_info": mode}
 
 
-def _vec_steps_per_s(n: int, steps: int, repeats: int, mode: str = "oracle") -> float:
+def _vec_steps_per_s(n: int, steps: int, repeats: int, mode: str = "oracle",
+                     actions: str = "random") -> float:
     venv = ABSVecEnv(n, seed=0, jump_prob=0.3, mass_kg=(1300.0, 1800.0), **_options(mode))
     venv.reset()
-    acts = np.random.default_rng(0).uniform(-1, 1, (64, n, 2)).astype(np.float32)
+    if actions == "random":
+        acts = np.random.default_rng(0).uniform(-1, 1, (64, n, 2)).astype(np.float32)
+    else:       # the single env's partial braking: wheels rolling with slip, fed every step
+        acts = np.broadcast_to(np.array([0.2, -0.3], dtype=np.float32), (64, n, 2))
     for k in range(20):
         venv.step(acts[k])
     rates = []
@@ -75,6 +79,10 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--vec-modes", nargs="+", default=["oracle", "estimated", "estimated-car"])
     p.add_argument("--n-envs", type=int, nargs="+", default=[256], help="ABSVecEnv batch sizes")
     p.add_argument("--vec-steps", type=int, default=200, help="ABSVecEnv steps per repeat")
+    p.add_argument("--vec-actions", nargs="+", default=["random", "constant"],
+                   help="ABSVecEnv actions: uniform random in [-1, 1] (often locked or unbraked "
+                        "wheels, which the estimator is not fed), or the single env's constant "
+                        "partial braking (0.2, -0.3)")
     args = p.parse_args(argv)
 
     act = np.array([0.2, -0.3], dtype=np.float32)   # partial braking: long episodes, few resets
@@ -95,11 +103,12 @@ def main(argv: list[str] | None = None) -> None:
     for name, us, ratio in rows:
         print(f"{name:34s} {us:9.1f} {ratio:11.2f}")
     print()
-    print(f"{'ABSVecEnv mode':>16s} {'n_envs':>8s} {'steps/s':>12s} {'us/step/env':>12s}")
-    for mode in args.vec_modes:
-        for n in args.n_envs:
-            rate = _vec_steps_per_s(n, args.vec_steps, args.repeats, mode)
-            print(f"{mode:>16s} {n:8d} {rate:12.0f} {1e6 / rate:12.2f}")
+    print(f"{'ABSVecEnv mode':>16s} {'actions':>9s} {'n_envs':>8s} {'steps/s':>12s} {'us/step/env':>12s}")
+    for acts in args.vec_actions:
+        for mode in args.vec_modes:
+            for n in args.n_envs:
+                rate = _vec_steps_per_s(n, args.vec_steps, args.repeats, mode, acts)
+                print(f"{mode:>16s} {acts:>9s} {n:8d} {rate:12.0f} {1e6 / rate:12.2f}")
 
 
 if __name__ == "__main__":

@@ -809,6 +809,7 @@ class _MeasArrays:
         self.est_ef = np.zeros((m_est, EK.N_EF))
         self.feed_p = np.zeros((m_est, AM.N_FP))
         self.feed = np.zeros((m_est, AM.N_FD))
+        self._args: tuple | None = None
 
     def args(self) -> tuple:
         """The per-car arguments of :func:`envs._abs_meas.measure_kernel`; with car sensors
@@ -822,9 +823,12 @@ class _MeasArrays:
             use_obs: bool, use_est: bool, sel: np.ndarray, out: np.ndarray, obs: np.ndarray,
             w_hist: np.ndarray, v0: np.ndarray, re: np.ndarray) -> None:
         """One compiled measurement stage (with or without car sensors)."""
+        args = self._args
+        if args is None or args[-6] is not self.est_buf:     # built once (per window size)
+            args = self._args = self.args()
         kernel = AM.measure_kernel if self.gens is None else AM.measure_kernel_car
         kernel(n_steps, phys_dt, dt_ctrl, v_stop, p_max, _SPEED_RANGE, _MU_RANGE, use_obs,
-               use_est, sel, out, obs, w_hist, v0, re, *self.args())
+               use_est, sel, out, obs, w_hist, v0, re, *args)
 
     def start_car(self, i: int, ws: CanWheelSpeeds, ps: PressureSensors) -> None:
         """Car ``i``'s sensors from freshly reset sensor objects (their generator goes on)."""
