@@ -220,3 +220,36 @@ def test_vec_env_plant_fixed_and_population_refused():
         ov, *_ = venv.step(a)
     np.testing.assert_allclose(ov[0], o1, rtol=0, atol=1e-5)
     assert isinstance(p, Plant)
+
+
+_EST_MAIN = Path(__file__).parent / "data" / "abs_v0_main_fbfb540_estimated.npz"
+_EST_CASES = {
+    "est_car_obs_jump": (dict(surface="dry_asphalt", surface_after="packed_snow", jump_at_m=15.0), None),
+    "est_car_obs_pop": (dict(surface="wet_asphalt", accel_bias_mps2=0.1), 1003),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_EST_CASES))
+def test_compiled_measurement_stage_gives_mains_episodes(name):
+    """Issue 16: ABS-v0's estimated friction, observer and car sensors run compiled
+    (envs._abs_meas); the episodes are bit-identical to main at fbfb540 (Python estimator
+    feed and sensors), recorded with the friction-aware ABS on seed 1000: a jump and a
+    population plant with an accelerometer offset."""
+    kw, plant_seed = _EST_CASES[name]
+    env = ABSEnv(friction_info="estimated", sensors="car", speed_signal="observer",
+                 estimator_change_points=20, **kw)
+    ctl = FrictionAwareABS(env.params, re_m=env.re_m, tire=env.nominal_tire)
+    opts = {"plant": plant_for_seed(plant_seed)} if plant_seed is not None else None
+    obs, _ = env.reset(seed=1000, options=opts)
+    ctl.reset()
+    got, rew = [obs], [0.0]
+    done = False
+    while not done:
+        p = ctl.act(env.measurements())
+        obs, r, te, tr, _ = env.step(env.pressure_to_action(np.clip(p, 0, env.p_max)))
+        got.append(obs)
+        rew.append(r)
+        done = te or tr
+    ref = np.load(_EST_MAIN)
+    np.testing.assert_array_equal(np.array(got), ref[name + "_obs"])
+    np.testing.assert_array_equal(np.array(rew), ref[name + "_reward"])
