@@ -50,14 +50,15 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from tirenet.classify.dataset import (DEFAULT_CLASSES, DatasetSpec, FeatureSettings, add_sensor_noise,
-                                      revolutions_from_runs, simulate_rig_file)
+from tirenet.classify.dataset import (DEFAULT_CLASSES, SPREAD_TRAINING, DatasetSpec, FeatureSettings,
+                                      add_sensor_noise, revolutions_from_runs, simulate_rig_file)
 from tirenet.classify.fuzzy import FuzzyClassifier
 from tirenet.clikit import ArgumentParser, finite_float, float_in_range, int_at_least, int_in_range, surface_name
 from tirenet.errors import InputError
 from tirenet.checkpoint import new_checkpoint_folder, seal_card
 from tirenet.classify.onnx_cnn import CARD_FORMAT, CARD_VERSION, OnnxSurfaceClassifier, sha256_file
 from tirenet.sensing.rig import TIRES
+from tirenet.sensing.tire_family import TIRE_FAMILY
 from tirenet.sensing.rigdata import read_rig
 from tirenet.tire.surfaces import SURFACES
 
@@ -118,6 +119,16 @@ def get_args_parser(add_help: bool = True, prog: str | None = None) -> argparse.
                    help="--simulate: uniform inflation-pressure range [bar] (default %(default)s)")
     p.add_argument("--tire", default=DatasetSpec.tire, choices=sorted(TIRES),
                    help="--simulate: tire size (default %(default)s)")
+    p.add_argument("--tires", nargs="+", default=None, choices=sorted(TIRE_FAMILY), metavar="SIZE",
+                   help="--simulate: sizes of the tire family (tirenet.sensing.tire_family), one "
+                        "drawn per run (instead of --tire)")
+    p.add_argument("--noise-mg", type=float_in_range(0.0, 200.0), nargs=2, metavar=("LO", "HI"), default=None,
+                   help="--simulate: sensor noise density range [mg/sqrt(Hz)] drawn per run (default: "
+                        "the rig's 5)")
+    p.add_argument("--spread", action="store_true",
+                   help="--simulate: the real-world spread of issue 15 (SPREAD_TRAINING: six family "
+                        "sizes, 20-140 km/h, 2.5-7 kN, 1.8-3.0 bar, noise 5-10 mg/sqrt(Hz)); replaces "
+                        "--speed-kmh, --fz-n, --pressure-bar, --tire(s) and --noise-mg")
     p.add_argument("--augment-noise", type=finite_float(0.0), default=0.0, metavar="MG",
                    help="add one copy of every training run with extra white sensor noise of "
                         "density U(0, MG) mg/sqrt(Hz) (robustness to a noisier sensor and to the "
@@ -151,14 +162,19 @@ def _split_by_run(run_ids: np.ndarray, labels: np.ndarray, frac: float, seed: in
 
 def _simulate_spec(args: argparse.Namespace) -> DatasetSpec:
     """The simulated training set of ``--simulate`` (ValueError on bad ranges)."""
+    ranges: dict = dict(speed_kmh=tuple(args.speed_kmh), fz_n=tuple(args.fz_n),
+                        pressure_bar=tuple(args.pressure_bar), tire=args.tire,
+                        tires=tuple(args.tires or ()),
+                        noise_mg=None if args.noise_mg is None else tuple(args.noise_mg))
+    if getattr(args, "spread", False):
+        ranges.update(SPREAD_TRAINING)
     return DatasetSpec(
         classes=tuple(args.classes or DEFAULT_CLASSES),
         runs_per_class=8 if args.dry_run else args.runs_per_class,
         n_rev=8 if args.dry_run else args.n_rev,
         high_slip_fraction=0.25 if args.dry_run else DatasetSpec.high_slip_fraction,
         seed=args.seed if args.data_seed is None else args.data_seed,
-        speed_kmh=tuple(args.speed_kmh), fz_n=tuple(args.fz_n),
-        pressure_bar=tuple(args.pressure_bar), tire=args.tire,
+        **ranges,
     )
 
 

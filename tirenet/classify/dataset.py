@@ -35,6 +35,7 @@ from tirenet.sensing.dsp import (LEVEL_FLOOR_BANDS, SPEC_FRAME_M, SPEC_MAX_CPM, 
                                   TEXTURE_SPEED_EXP, process_run)
 from tirenet.sensing.rig import G, TIRES, RunConditions, simulate_run
 from tirenet.sensing.rigdata import RigRun, read_rig, write_rig
+from tirenet.sensing.tire_family import TRAIN_SIZES, family_tire
 from tirenet.tire.surfaces import PAPER_SURFACES, get_surface
 from tirenet.errors import InputError
 
@@ -45,6 +46,7 @@ __all__ = [
     "LEGACY_FEATURES",
     "CONDITION_NAMES",
     "DatasetSpec",
+    "SPREAD_TRAINING",
     "RevolutionDataset",
     "simulate_rig_file",
     "simulate_runs",
@@ -305,7 +307,13 @@ class DatasetSpec:
     speed_kmh, fz_n, pressure_bar : (float, float)
         Uniform ranges of speed [km/h], load [N] and pressure [bar].
     tire : str
-        Key of :data:`tirenet.sensing.rig.TIRES`.
+        Key of :data:`tirenet.sensing.rig.TIRES` (used when ``tires`` is empty).
+    tires : tuple of str
+        Sizes of the tire family (:data:`tirenet.sensing.tire_family.TIRE_FAMILY`), one
+        drawn uniformly per run; empty (default): every run on ``tire``.
+    noise_mg : (float, float) or None
+        Uniform range of the sensor's white-noise density [mg/sqrt(Hz)], drawn per run;
+        None (default): the rig's own 5 mg/sqrt(Hz).
     high_slip_fraction : float
         Fraction of runs at high slip: |slip ratio| 5-15 % or |slip angle| 3-6 deg;
         the others at low slip: |slip ratio| < 3 %, |slip angle| < 1 deg.
@@ -321,12 +329,22 @@ class DatasetSpec:
     tire: str = "205/55R16"
     high_slip_fraction: float = 0.5
     seed: int = 0
+    tires: tuple[str, ...] = ()
+    noise_mg: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         for c in self.classes:
             get_surface(c)
         if self.tire not in TIRES:
             raise InputError(f"unknown tire {self.tire!r}; known: {sorted(TIRES)}")
+        object.__setattr__(self, "tires", tuple(self.tires))
+        for t in self.tires:
+            family_tire(t)
+        if self.noise_mg is not None:
+            lo, hi = self.noise_mg
+            if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 <= lo <= hi <= 200.0):
+                raise InputError(f"noise_mg must be a range 0 <= lo <= hi <= 200 mg/sqrt(Hz), got {self.noise_mg}")
+            object.__setattr__(self, "noise_mg", (float(lo), float(hi)))
         if self.runs_per_class < 1 or self.n_rev < 3:
             raise InputError("runs_per_class must be >= 1 and n_rev >= 3")
         if not 0.0 <= self.high_slip_fraction <= 1.0:
@@ -335,6 +353,17 @@ class DatasetSpec:
             lo, hi = getattr(self, name)
             if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo <= hi):
                 raise InputError(f"{name} must be a range 0 < lo <= hi, got ({lo}, {hi})")
+
+
+SPREAD_TRAINING: dict[str, Any] = dict(
+    speed_kmh=(20.0, 140.0), fz_n=(2500.0, 7000.0), pressure_bar=(1.8, 3.0),
+    tires=TRAIN_SIZES, noise_mg=(5.0, 10.0))
+"""The real-world spread of issue 15 (``python -m train.classifier --spread``): six sizes of
+:data:`tirenet.sensing.tire_family.TRAIN_SIZES`, 20-140 km/h, 2.5-7 kN, 1.8-3.0 bar, and the
+sensor's noise density drawn per run from 5 mg/sqrt(Hz) (the rig's own) to twice that
+(ours: a part of the same class with a poorer noise figure, or a noisier installation).
+Held out of it (``tirenet bench classifier --spread``): sizes 225/45R17 and 185/60R14,
+140-160 km/h, 1.6-1.8 and 3.0-3.2 bar."""
 
 
 def _draw_slip(rng: np.random.Generator, high: bool) -> tuple[float, float]:
@@ -347,22 +376,24 @@ def _draw_slip(rng: np.random.Generator, high: bool) -> tuple[float, float]:
 
 def simulate_runs(spec: DatasetSpec, progress: Callable[[Iterable], Iterable] | None = None
                   ) -> tuple[list[RigRun], dict]:
-    """Simulate the runs of ``spec``; returns ``(runs, truths)`` (truths for scoring only)."""
+    """Simulate the runs of ``spec``; returns ``(runs, truths)`` (truths for scoring only).
+
+    With ``spec.tires`` and ``spec.noise_mg`` empty the random stream is the one of the
+    specs before them (same runs); otherwise each run also draws its size and then its
+    noise density after its other conditions.
+    """
     rng = np.random.default_rng(spec.seed)
     jobs = [(c, k) for c in spec.classes for k in range(spec.runs_per_class)]
     runs, truths = [], {}
     for c, k in (progress(jobs) if progress else jobs):
         high = rng.random() < spec.high_slip_fraction
         sr, sa = _draw_slip(rng, high)
-        cond = RunConditions(
-            c,
-            rng.uniform(*spec.speed_kmh) / 3.6,
-            fz_n=rng.uniform(*spec.fz_n),
-            pressure_pa=rng.uniform(*spec.pressure_bar) * 1e5,
-            slip_ratio=sr,
-            slip_angle_rad=sa,
-            tire=TIRES[spec.tire],
-        )
+        speed, fz, p = (rng.uniform(*spec.speed_kmh) / 3.6, rng.uniform(*spec.fz_n),
+                        rng.uniform(*spec.pressure_bar) * 1e5)
+        tire = family_tire(spec.tires[int(rng.integers(len(spec.tires)))]) if spec.tires else TIRES[spec.tire]
+        noise = None if spec.noise_mg is None else float(rng.uniform(*spec.noise_mg))
+        cond = RunConditions(c, speed, fz_n=fz, pressure_pa=p, slip_ratio=sr, slip_angle_rad=sa,
+                             tire=tire, noise_density_mg=noise)
         run, truth = simulate_run(cond, rng, n_rev=spec.n_rev)
         run.run_id = f"{c}_{k:04d}"
         runs.append(run)

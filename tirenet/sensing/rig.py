@@ -76,7 +76,8 @@ patch, -1 at the leading edge, +1 at the trailing edge)
   liner's change of tangential velocity, set by the geometry, not by how fast it is
   reached; width ``sqrt(w^2 + L^2/12)``, a Gaussian convolved with the arc, ours).
   Without sinkage (asphalt, ice, dense snow) nothing changes.
-* Sensor: white noise density 5 mg/sqrt(Hz) (ours, order of +-500 g MEMS/piezoresistive
+* Sensor: white noise density 5 mg/sqrt(Hz) (``RunConditions.noise_density_mg`` sets
+  another per run; ours, order of +-500 g MEMS/piezoresistive
   parts), zero-phase anti-alias low-pass (8th-order Butterworth magnitude at 0.39 fs,
   like a DAQ's linear-phase digital filter with its delay compensated; ours).
 * Nuisance per run (``nuisance=True``): sensor gain per axis N(1, 0.05) (datasheet
@@ -165,7 +166,10 @@ class TireSpec:
     315 kN/m); ``pfz1``, ``q_ra1``, ``q_ra2`` from the MF 6.1 sample ``.tir`` file;
     ``cx_n`` = the paper's C_init 110 kN; ``cy_npr`` = 52 kN/rad (ours, inside the 52-53 kN/rad
     that brush fits to a real test vehicle are reported to give; the source could not be
-    confirmed); ``pitch_m`` 30 mm (ours, typical); belt modes ours inside 80-300 Hz [Kindt2009].
+    confirmed); ``pitch_m`` 30 mm (ours, typical); belt modes ours inside 80-300 Hz [Kindt2009]
+    (at ``nominal_pressure_pa``); ``mode_pressure_share`` None keeps them fixed, a share
+    in [0, 1] lets them follow the run's pressure (the size family,
+    :mod:`tirenet.sensing.tire_family`).
     """
 
     tire_id: str = "205/55R16"
@@ -181,6 +185,21 @@ class TireSpec:
     cy_npr: float = 52e3
     pitch_m: float = 0.030
     belt_modes_hz: tuple[float, ...] = (90.0, 140.0, 260.0)
+    mode_pressure_share: float | None = None
+
+    def belt_modes_at(self, pressure_pa: float) -> tuple[float, ...]:
+        """Belt-mode frequencies [Hz] at inflation pressure ``pressure_pa`` [Pa].
+
+        ``belt_modes_hz`` unchanged when ``mode_pressure_share`` is None (the shipped
+        tires: modes fixed); otherwise the share ``s`` of each squared frequency that
+        the ring model puts on the inflation terms scales with the pressure:
+        ``f = f_nom sqrt(s p / p_nom + 1 - s)`` (:mod:`tirenet.sensing.tire_family`).
+        """
+        if self.mode_pressure_share is None:
+            return self.belt_modes_hz
+        s = self.mode_pressure_share
+        k = float(np.sqrt(s * float(pressure_pa) / self.nominal_pressure_pa + 1.0 - s))
+        return tuple(f * k for f in self.belt_modes_hz)
 
     def vertical_stiffness(self, pressure_pa):
         dp = (np.asarray(pressure_pa) - self.nominal_pressure_pa) / self.nominal_pressure_pa
@@ -217,9 +236,14 @@ class RunConditions:
     slip_ratio: float = 0.0
     slip_angle_rad: float = 0.0
     tire: TireSpec = field(default_factory=TireSpec)
+    noise_density_mg: float | None = None
+    """Sensor white-noise density [mg/sqrt(Hz)] of this run; None: the rig's
+    :data:`NOISE_DENSITY` (5 mg/sqrt(Hz))."""
 
     def __post_init__(self) -> None:
         get_surface(self.surface)
+        if self.noise_density_mg is not None and not (0.0 <= self.noise_density_mg <= 200.0):
+            raise InputError(f"noise_density_mg {self.noise_density_mg} outside 0..200 mg/sqrt(Hz)")
         if not (1.0 <= self.speed_mps <= 60.0):
             raise InputError(f"speed_mps {self.speed_mps} outside 1..60 m/s")
         if not (200.0 <= self.fz_n <= 20000.0):
@@ -460,7 +484,7 @@ def simulate_run(cond: RunConditions, rng: np.random.Generator, *, n_rev: int = 
     sig_r += 0.5 * pitch
 
     # ---- belt and cavity modes -------------------------------------------------------------
-    modes = [(fm * s * f_temp, 0.04, 1.0) for fm, s in zip(tire.belt_modes_hz, belt_scale)]
+    modes = [(fm * s * f_temp, 0.04, 1.0) for fm, s in zip(tire.belt_modes_at(cond.pressure_pa), belt_scale)]
     modes.append((tire.cavity_hz(), 0.02, 0.5))
     th = np.arange(int(0.15 * fs)) / fs
     h = np.zeros_like(th)
@@ -507,7 +531,8 @@ def simulate_run(cond: RunConditions, rng: np.random.Generator, *, n_rev: int = 
     cm, sm = np.cos(mis), np.sin(mis)
     r_m = gain_r * (cm * radial + sm * circ)
     c_m = gain_c * (cm * circ - sm * radial)
-    noise_rms = NOISE_DENSITY * np.sqrt(fs / 2)
+    density = NOISE_DENSITY if cond.noise_density_mg is None else cond.noise_density_mg * 1e-3 * G
+    noise_rms = density * np.sqrt(fs / 2)
     r_m = r_m + noise_rms * rng.standard_normal(n)
     c_m = c_m + noise_rms * rng.standard_normal(n)
     from scipy.fft import irfft, next_fast_len, rfft, rfftfreq
