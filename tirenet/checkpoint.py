@@ -36,7 +36,8 @@ from tirenet.errors import CheckpointError, parse_json_bytes
 
 __all__ = ["CARD_FORMAT", "CARD_HASH_KEY", "CheckpointError", "sha256_file", "read_card",
            "card_digest", "seal_card", "onnx_session", "read_json", "CHECKPOINTS_DIR",
-           "CHECKPOINTS_ENV", "new_checkpoint_folder", "DEFAULT_SURFACE_CNN", "PAPER5_SURFACE_CNN"]
+           "CHECKPOINTS_ENV", "new_checkpoint_folder", "DEFAULT_SURFACE_CNN", "PAPER5_SURFACE_CNN",
+           "SPREAD_SURFACE_CNN", "SPREAD5_SURFACE_CNN"]
 
 CHECKPOINTS_ENV = "TIRENET_CHECKPOINTS"
 """Environment variable naming another folder of checkpoints (overrides the lookup below)."""
@@ -65,6 +66,12 @@ DEFAULT_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_v5"
 
 PAPER5_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_paper5_v3"
 """The shipped CNN on the paper's five surfaces only (its own problem; in the report)."""
+
+SPREAD_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_spread7_v1"
+"""Seven classes trained over the real-world spread of issue 15 (``tirenet bench classifier --spread``)."""
+
+SPREAD5_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_spread5_v1"
+"""The paper's five surfaces trained over the same spread."""
 
 def new_checkpoint_folder(out_dir: str | Path, name: str, *, overwrite: bool = False) -> Path:
     """The folder ``out_dir/name`` a training job will write a checkpoint to, checked first.

@@ -263,8 +263,19 @@ def _cmd_bench_classifier(args: argparse.Namespace) -> int:
 
     from tirenet.bench.classifier import format_classifier, plot_confusions, run_classifier_bench
 
-    res = run_classifier_bench(args.checkpoint, runs_per_class=args.runs_per_class, n_rev=args.n_rev,
-                               progress=lambda it: tqdm(it, desc="held-out sets"))
+    if args.spread:
+        from tirenet.bench.classifier_spread import format_spread, run_spread_bench
+        from tirenet.checkpoint import SPREAD_SURFACE_CNN
+        from tirenet.seeds import report_seeds
+
+        res = run_spread_bench(args.checkpoint or SPREAD_SURFACE_CNN, seeds=tuple(args.seeds or report_seeds()),
+                               runs_per_class=args.runs_per_class or 3, n_rev=args.n_rev or 12,
+                               progress=lambda it: tqdm(it, desc="report seeds x sets"))
+        return _emit(res, format_spread(res), args.out, "classifier_spread.json")
+    if args.seeds:
+        raise InputError("--seeds is for --spread (the default bench has its own fixed seeds)")
+    res = run_classifier_bench(args.checkpoint or DEFAULT_CNN, runs_per_class=args.runs_per_class or 30,
+                               n_rev=args.n_rev or 8, progress=lambda it: tqdm(it, desc="held-out sets"))
     return _emit(res, format_classifier(res), args.out, "classifier.json", plot_confusions)
 
 
@@ -475,11 +486,20 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Accuracy of a checkpoint's CNN and fuzzy classifiers on freshly "
                          "simulated held-out conditions (speeds, loads, second tire) at low and high "
                          "slip, confusion matrices, sensitivity to noise and speed, per-revolution costs.")
-    bc.add_argument("--checkpoint", default=str(DEFAULT_CNN), help=f"checkpoint folder (default {DEFAULT_CNN})")
-    bc.add_argument("--runs-per-class", type=int_at_least(1), default=30,
+    bc.add_argument("--checkpoint", default=None,
+                    help=f"checkpoint folder (default {DEFAULT_CNN}; with --spread checkpoints/cnn_surface_spread7_v1)")
+    bc.add_argument("--runs-per-class", type=int_at_least(1), default=None,
                     help="runs per class and set (default 30; per-class recalls move by about +-10 points "
-                         "at 30, +-17 at 10)")
-    bc.add_argument("--n-rev", type=int_at_least(1), default=8, help="revolutions per run (default 8)")
+                         "at 30, +-17 at 10); with --spread: per class, set and seed at low slip (default 3; "
+                         "high slip 2)")
+    bc.add_argument("--n-rev", type=int_at_least(1), default=None,
+                    help="revolutions per run (default 8; with --spread 12)")
+    bc.add_argument("--spread", action="store_true",
+                    help="issue 15: a checkpoint trained over the real-world spread (train.classifier "
+                         "--spread) on sets held out of it (sizes 225/45R17 and 185/60R14, 140-160 km/h, "
+                         "1.6-1.8 and 3.0-3.2 bar) on the report seeds; accuracy per causal 3-revolution "
+                         "decision and per revolution, dangerous over-estimates, DSP + CNN cost")
+    bc.add_argument("--seeds", type=_SEED, nargs="+", help="--spread: report seeds (default all 20)")
     bc.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     bc.set_defaults(func=_cmd_bench_classifier)
     bf = bsub.add_parser("fusion", help="integrated friction estimate over a drive cycle",

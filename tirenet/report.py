@@ -17,6 +17,7 @@ of tirenet add theirs to :data:`SECTIONS`.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import platform
@@ -284,7 +285,34 @@ def _classifier_section(out: Path, quick: bool) -> str:
         "",
         "![confusion matrices](classifier_confusion.png)",
         "",
-    ] + _paper5_classifier_lines(out, quick))
+    ] + _paper5_classifier_lines(out, quick) + _spread_classifier_lines(out, quick))
+
+
+def _spread_classifier_lines(out: Path, quick: bool) -> list[str]:
+    """Issue 15: the checkpoints trained over the real-world spread, on its held-out sets."""
+    from tirenet.bench.classifier_spread import format_spread, run_spread_bench
+    from tirenet.bench.results import load_note
+    from tirenet.checkpoint import SPREAD5_SURFACE_CNN, SPREAD_SURFACE_CNN
+    from tirenet.seeds import report_seeds
+
+    lines = ["### Over real-world spread (issue 15): tire sizes, speed, pressure, load, sensor noise", "",
+             "Trained on six tire sizes, 20-140 km/h, 2.5-7 kN, 1.8-3.0 bar and 5-10 mg/sqrt(Hz) of "
+             "sensor noise; each set below is held out on one axis (sizes 225/45R17 and 185/60R14, "
+             "140-160 km/h, 1.6-1.8 and 3.0-3.2 bar); a decision per 3 revolutions (causal, the "
+             "product of their probabilities) as a car acts, per-revolution figures beside it "
+             "(`tirenet bench classifier --spread`"
+             f"{'; --quick: 2 report seeds, 1 run per class' if quick else ', the 20 report seeds'}).",
+             ""]
+    for ckpt, sub in ((SPREAD_SURFACE_CNN, "classifier_spread7"), (SPREAD5_SURFACE_CNN, "classifier_spread5")):
+        res = run_spread_bench(_checkpoint(ckpt), seeds=report_seeds(2 if quick else None),
+                               runs_per_class=1 if quick else 3, runs_per_class_high=1 if quick else 2,
+                               progress=functools.partial(tqdm, desc=f"classifier spread ({ckpt.name})",
+                                                          leave=False))
+        (out / sub).mkdir(parents=True, exist_ok=True)
+        _write(out / sub, "classifier_spread.json", res)
+        lines += [f"#### `{ckpt.name}` ({len(res['classes'])} classes; timings at {load_note()})", "",
+                  format_spread(res), ""]
+    return lines
 
 
 def _paper5_classifier_lines(out: Path, quick: bool) -> list[str]:
