@@ -122,11 +122,14 @@ def test_held_out_sets_are_disjoint_from_the_shipped_cards_training_ranges(ckpt)
 def test_a_card_trained_on_a_held_out_condition_is_caught():
     ranges = {"speed_kmh": [20.0, 140.0], "fz_n": [2500.0, 7000.0], "pressure_bar": [1.8, 3.0],
               "tires": list(TRAIN_SIZES)}
-    assert held_out_axes(SPREAD_SETS["3.0-3.2 bar"], ranges) == []   # touching counts as inside
-    assert held_out_axes(SPREAD_SETS["140-160 km/h"], ranges) == []
-    ranges2 = {**ranges, "pressure_bar": [1.80001, 2.99999], "speed_kmh": [20.001, 139.99]}
-    assert held_out_axes(SPREAD_SETS["3.0-3.2 bar"], ranges2) == ["pressure_bar"]
-    wider = {**ranges2, "tires": list(TRAIN_SIZES) + ["185/60R14"]}
+    # touching at an end point counts as outside (the card's ranges are rounded)
+    assert held_out_axes(SPREAD_SETS["3.0-3.2 bar"], ranges) == ["pressure_bar"]
+    assert held_out_axes(SPREAD_SETS["140-160 km/h"], ranges) == ["speed_kmh"]
+    ranges2 = {**ranges, "pressure_bar": [1.7, 3.05], "speed_kmh": [20.0, 141.0]}
+    assert held_out_axes(SPREAD_SETS["3.0-3.2 bar"], ranges2) == []
+    assert held_out_axes(SPREAD_SETS["1.6-1.8 bar"], ranges2) == []
+    assert held_out_axes(SPREAD_SETS["140-160 km/h"], ranges2) == []
+    wider = {**ranges, "tires": list(TRAIN_SIZES) + ["185/60R14"]}
     assert held_out_axes(SPREAD_SETS["size 185/60R14"], wider) == []
     with pytest.raises(InputError, match="not held out"):
         check_spread_card({"name": "x", "data": {"ranges": wider}})

@@ -77,8 +77,11 @@ def held_out_axes(set_kwargs: dict, ranges: dict | None) -> list[str] | None:
     list of str or None
         Subset of ``["tire", "speed_kmh", "fz_n", "pressure_bar"]``: ``tire`` when none of
         the set's sizes was trained on, a range axis when the set's interval and the
-        training interval do not overlap (touching counts as overlap). Empty: the set is
-        not held out. None: the card records no ranges.
+        training interval share no more than an end point (as
+        :func:`tirenet.bench.classifier.is_held_out`: the card rounds its ranges to 3
+        decimals, so training pressures of 1.8003-2.9996 bar read 1.8-3.0, touching the
+        1.6-1.8 and 3.0-3.2 bar sets). Empty: the set is not held out. None: the card
+        records no ranges.
     """
     if ranges is None:
         return None
@@ -90,7 +93,7 @@ def held_out_axes(set_kwargs: dict, ranges: dict | None) -> list[str] | None:
     for key in ("speed_kmh", "fz_n", "pressure_bar"):
         lo, hi = getattr(spec, key)
         tlo, thi = ranges[key]
-        if hi < tlo or lo > thi:
+        if hi <= tlo or lo >= thi:
             axes.append(key)
     return axes
 
