@@ -191,6 +191,15 @@ def run_spread_bench(checkpoint: str | Path, *, seeds: Sequence[int] = REPORT_SE
             continue
         pr: dict[str, list] = {k: sum((rows[(n, slip)][k] for n in held), []) for k in rows[(held[0], slip)]}
         pooled[slip] = figures(pr)
+        dt, dc = np.asarray(pr["dec_true"], dtype=object), np.asarray(pr["dec_cnn"], dtype=object)
+        conf = np.array([[int(np.sum((dt == a) & (dc == b))) for b in classes] for a in classes])
+        pooled[slip]["decision_confusion"] = conf.tolist()   # rows: true class, columns: decided
+        pooled[slip]["decision_recall"] = {c: (float(conf[i, i] / conf[i].sum()) if conf[i].sum() else None)
+                                           for i, c in enumerate(classes)}
+        pooled[slip]["dangerous_pairs"] = {f"{a}->{b}": int(conf[i, j]) for i, a in enumerate(classes)
+                                           for j, b in enumerate(classes)
+                                           if get_surface(b).mu_peak - get_surface(a).mu_peak > MU_OVER_MARGIN + 1e-9
+                                           and conf[i, j] > 0}
         ds_, rs_ = np.asarray(pr["seed"]), np.asarray(pr["rev_seed"])
         vals: dict[str, list] = {"decision": [], "revolution": [], "dangerous_decisions": []}
         for s in seeds:
@@ -317,6 +326,12 @@ def format_spread(res: dict) -> str:
     for slip, s in res["per_seed"].items():
         lines.append(f"| {slip} | {format_summary(s['decision'])} | {format_summary(s['revolution'])} | "
                      f"{format_summary(s['dangerous_decisions'])} |")
+    for slip, pl in res["pooled"].items():
+        if "decision_recall" in pl:
+            lines += ["", f"Per class, {slip} slip, per decision (held-out sets pooled, recall): "
+                      + ", ".join(f"{c} {p(v)}" for c, v in pl["decision_recall"].items())
+                      + ". Dangerous decisions by (true -> decided): "
+                      + (", ".join(f"{k} {v}" for k, v in pl["dangerous_pairs"].items()) or "none") + "."]
     if res["sets_not_held_out"]:
         lines += ["", "Inside the card's training ranges, so not held out and left out of the targets: "
                   + ", ".join(res["sets_not_held_out"]) + "."]
