@@ -275,6 +275,21 @@ def _cmd_bench_fusion(args: argparse.Namespace) -> int:
 
     from tirenet.bench.fusion import CycleConfig, format_fusion, plot_fusion, run_fusion_bench
 
+    if args.cycle == "random":
+        fixed_only = [o for o, v in (("--route", args.route), ("--speed-kmh", args.speed_kmh),
+                                     ("--segment-s", args.segment_s), ("--force-source", args.force_source),
+                                     ("--force-noise-frac", args.force_noise_frac)) if v is not None]
+        if fixed_only:
+            return report_error(f"{', '.join(fixed_only)} apply only with --cycle fixed")
+        from tirenet.bench.fusion_cycles import format_cycle_population, run_cycle_population
+
+        seeds = [args.seed] if args.seed is not None else args.seeds
+        res = run_cycle_population(args.checkpoint, tuple(seeds) if seeds else None, plant=args.plant,
+                                   progress=lambda it: tqdm(it, desc="cycles"))
+        head = ("Random cycles, " + ("population plants" if args.plant == "population" else
+                                     "exact model (nominal plant)")
+                + " on " + ("the report seeds" if not seeds else f"seeds {list(seeds)}") + ":\n\n")
+        return _emit(res, head + format_cycle_population(res), args.out, "fusion_cycles.json")
     cfg = CycleConfig()
     over = {"route": tuple(args.route) if args.route else None, "speed_kmh": args.speed_kmh,
             "segment_s": args.segment_s, "force_noise_frac": args.force_noise_frac, "seed": args.seed,
@@ -486,14 +501,18 @@ def build_parser() -> argparse.ArgumentParser:
                          description="A drive cycle over surface changes with free rolling, braking and "
                          "cornering: LM-only, classifier-only and fused estimates against the truth.")
     bf.add_argument("--checkpoint", default=str(DEFAULT_CNN), help=f"CNN checkpoint (default {DEFAULT_CNN})")
+    bf.add_argument("--cycle", choices=("random", "fixed"), default="random",
+                    help="'random' (default, issue 15): one random cycle per seed "
+                    "(tirenet.bench.cycles), driven by the seed's plant; 'fixed': the earlier "
+                    "fixed cycle of five 20 s segments at 80 km/h (the options below marked fixed)")
     bf.add_argument("--route", nargs="+", type=surface_name,
-                    help="surfaces of the segments (classes of the checkpoint)")
+                    help="fixed cycle: surfaces of the segments (classes of the checkpoint)")
     bf.add_argument("--speed-kmh", type=float_in_range(20.0, 250.0),
-                    help="vehicle speed [km/h], 20 to 250 (default 80)")
+                    help="fixed cycle: vehicle speed [km/h], 20 to 250 (default 80)")
     bf.add_argument("--segment-s", type=float_in_range(2.0, 600.0),
-                    help="segment duration [s], 2 to 600 (default 20)")
+                    help="fixed cycle: segment duration [s], 2 to 600 (default 20)")
     bf.add_argument("--force-source", choices=("observers", "direct"),
-                    help="where the estimators' forces and slips come from: 'observers' (default: "
+                    help="fixed cycle: where the estimators' forces and slips come from: 'observers' (default: "
                     "VehicleStateEstimator on production sensor models of a two-track car) or 'direct' "
                     "(Magic Formula forces plus noise, the earlier stand-in)")
     bf.add_argument("--force-noise-frac", type=_NONNEG,
@@ -506,7 +525,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "comparison)")
     bf.add_argument("--seed", type=_SEED,
                     help="instead: one run with this seed (its plant, or the exact model with "
-                    "--plant nominal) and the cycle plot")
+                    "--plant nominal); with --cycle fixed also the cycle plot")
     bf.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     bf.set_defaults(func=_cmd_bench_fusion)
     bo = bsub.add_parser("observers", help="vehicle-state observers on standard manoeuvres",

@@ -321,6 +321,12 @@ def _fusion_section(out: Path, quick: bool) -> str:
     # the figures on the first report seed, the nominal car (the population table is the
     # headline)
     cfg = replace(CycleConfig(), seed=REPORT_SEEDS[0])
+    from tirenet.bench.fusion_cycles import format_cycle_population, run_cycle_population
+
+    t0 = time.perf_counter()   # issue 15: the random cycles are the headline
+    rnd = run_cycle_population(_checkpoint(), seeds=report_seeds(2) if quick else None)
+    rnd_wall = time.perf_counter() - t0
+    _write(out, "fusion_cycles.json", rnd)
     t0 = time.perf_counter()
     pop = run_fusion_population(_checkpoint(), seeds=report_seeds(2) if quick else None)
     pop_wall = time.perf_counter() - t0
@@ -354,15 +360,23 @@ def _fusion_section(out: Path, quick: bool) -> str:
     return "\n".join([
         "## Integrated friction estimate over a drive cycle",
         "",
-        "### On population plants (headline)",
+        "### Random cycles on population plants (headline, issue 15)",
         "",
         ("`tirenet bench fusion --seeds 1000 1001`: a smoke run on 2 report seeds, not a reported "
-         "figure" if quick else "`tirenet bench fusion`: the 20 report seeds, each driving its own "
-         "population plant") + f" ({pop_wall:.0f} s wall time at {load}).",
+         "figure" if quick else "`tirenet bench fusion`: one random cycle (`tirenet.bench.cycles`) "
+         "per report seed, each driving its own population plant") + f" ({rnd_wall:.0f} s wall time).",
+        "",
+        format_cycle_population(rnd),
+        "",
+        "### The fixed cycle on population plants",
+        "",
+        ("`tirenet bench fusion --cycle fixed --seeds 1000 1001`: a smoke run on 2 report seeds, not "
+         "a reported figure" if quick else "`tirenet bench fusion --cycle fixed`: the 20 report seeds, "
+         "each driving its own population plant") + f" ({pop_wall:.0f} s wall time at {load}).",
         "",
         format_fusion_population(pop),
         "",
-        f"### One cycle, nominal car, report seed {REPORT_SEEDS[0]} (the figures)",
+        f"### The fixed cycle, nominal car, report seed {REPORT_SEEDS[0]} (the figures)",
         "",
         f"{len(cfg.route)} segments of {cfg.segment_s:.0f} s at {cfg.speed_kmh:.0f} km/h "
         f"({', '.join(cfg.route)}), each with free rolling, gentle braking, hard braking and "
@@ -370,7 +384,8 @@ def _fusion_section(out: Path, quick: bool) -> str:
         + ("force and slip inputs from the vehicle-state observers on simulated production "
            "sensors" if cfg.force_source == "observers" else
            f"force noise {100 * cfg.force_noise_frac:.0f} % of Fz")
-        + f" (`tirenet bench fusion`; {wall:.0f} s wall time at {load}).",
+        + f" (`tirenet bench fusion --cycle fixed --seed {REPORT_SEEDS[0]} --plant nominal`; "
+        f"{wall:.0f} s wall time at {load}).",
         "",
         format_fusion(res),
         "",

@@ -105,6 +105,15 @@ class FusionParams:
         once the classifier has changed its mind.
     prior_mu, prior_std : float
         Friction assumed with no information at all.
+    change_rel : float
+        Surface-change detection on the class friction: a held estimate is dropped at a
+        low-slip revolution when the class-mixture friction has moved by more than this
+        fraction (``|log(mu_c/mu_c_then)|``) since the estimate was made (default inf:
+        off, the fixed-cycle behaviour). A class says which range the friction is in,
+        not its value: a move of the class friction says the surface changed, whatever
+        the held estimate's distance from it.
+    sigma_scale : float
+        Factor on the output ``sigma`` (its calibration; default 1).
     """
 
     switch_rate_hz: float = 0.2
@@ -120,6 +129,8 @@ class FusionParams:
     reject_sigma: float = 3.0
     prior_mu: float = 0.8
     prior_std: float = 0.4
+    change_rel: float = math.inf
+    sigma_scale: float = 1.0
 
     def __post_init__(self) -> None:
         inf = math.inf
@@ -131,9 +142,12 @@ class FusionParams:
             ("nonlinearity_scale", 0.0, inf, False), ("settle_time_s", 0.0, inf, False),
             ("rate_smoothing", 0.0, 1.0, False), ("drift_rate", 0.0, inf, False),
             ("reject_sigma", 0.0, inf, True), ("prior_mu", 0.0, MU_MAX, True),
-            ("prior_std", 0.0, inf, True),
+            ("prior_std", 0.0, inf, True), ("sigma_scale", 0.0, inf, True),
         ):
             check_real(f"FusionParams.{name}", getattr(self, name), lo=lo, hi=hi, lo_open=lo_open)
+        if not (isinstance(self.change_rel, (int, float)) and self.change_rel > 0):
+            raise EstimationInputError(f"FusionParams.change_rel must be > 0 (inf: off), got "
+                                       f"{self.change_rel!r}")
 
 
 @dataclass
@@ -148,6 +162,7 @@ class FusionState:
     has_classifier: bool = False
     estimates: dict[str, tuple[float, float, float]] = field(default_factory=dict)  # name -> (mu, var, t)
     rates: dict[str, tuple[float, float, float]] = field(default_factory=dict)  # name -> (mu, t, rate EMA)
+    anchors: dict[str, float] = field(default_factory=dict)  # name -> class friction when made
 
 
 @dataclass(frozen=True)
@@ -182,7 +197,8 @@ class FusionOutput:
 
 
 def class_friction_map(
-    classes: Sequence[str], *, tire=None, fz_n: float | None = None
+    classes: Sequence[str], *, tire=None, fz_n: float | None = None,
+    extra_rel_std: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Peak friction mean and variance of each surface class, from the catalogue.
 
@@ -195,6 +211,11 @@ def class_friction_map(
         tire on that surface), and the spread is scaled alike.
     fz_n : float, optional
         Load for ``tire`` [N] (default: its FNOMIN).
+    extra_rel_std : float
+        Relative spread added (in quadrature) to each class's: what a class does not tell
+        about the friction beyond the catalogue's range, e.g. the spread of the car's
+        actual tire about the nominal one and of the road about the catalogue value
+        (default 0: the catalogue's spread alone) [-].
 
     Returns
     -------
@@ -212,6 +233,9 @@ def class_friction_map(
         mu_tire = float(tire.peak_friction(fz_n or tire.fnomin_n, direction="x"))
         scale = np.array([s.mf_mu_scale for s in surfaces]) * mu_tire / mean
         mean, std = mean * scale, std * scale
+    if extra_rel_std:
+        check_real("extra_rel_std", extra_rel_std, lo=0.0)
+        std = np.hypot(std, extra_rel_std * mean)
     return mean, std**2
 
 
@@ -322,6 +346,11 @@ def fusion_step(
             post = [q / s for q in post]
             state.has_classifier = True
     state.posterior = post
+    # 2. class friction (posterior mixture)
+    cm, cv = state.class_mu, state.class_var
+    mu_c = sum(q * m for q, m in zip(post, cm))
+    var_c = sum(q * (v + m * m) for q, m, v in zip(post, cm, cv)) - mu_c * mu_c
+    map_k = max(range(k), key=post.__getitem__)
     # 3. model-based estimates: keep fresh values with their time
     if estimates is not None and not isinstance(estimates, Mapping):
         raise EstimationInputError(f"estimates must be a mapping of source name to estimate, "
@@ -368,11 +397,7 @@ def fusion_step(
                 state.rates[name] = (mu, t, r_ema)
                 sd = math.hypot(sd, params.settle_time_s * r_ema)
                 state.estimates[name] = (mu, max(sd, params.std_floor) ** 2, t)
-    # 2. class friction (posterior mixture)
-    cm, cv = state.class_mu, state.class_var
-    mu_c = sum(q * m for q, m in zip(post, cm))
-    var_c = sum(q * (v + m * m) for q, m, v in zip(post, cm, cv)) - mu_c * mu_c
-    map_k = max(range(k), key=post.__getitem__)
+                state.anchors[name] = mu_c
     # change detection: a low-slip revolution that contradicts a *held* estimate
     # (one not refreshed at this step) drops it
     if heard:
@@ -382,7 +407,8 @@ def fusion_step(
             if name in fresh_now and t_e == t:
                 continue
             var_t = var + params.drift_rate * (t - t_e)
-            if abs(mu - mu_c) > params.reject_sigma * math.sqrt(var_t + var_c):
+            moved = abs(math.log(mu_c / state.anchors.get(name, mu_c))) > params.change_rel
+            if moved or abs(mu - mu_c) > params.reject_sigma * math.sqrt(var_t + var_c):
                 del state.estimates[name]
     # 4. precision-weighted combination
     if state.has_classifier:
@@ -404,7 +430,7 @@ def fusion_step(
     dominant = max(weights, key=weights.__getitem__)
     return FusionOutput(
         mu=acc / total,
-        sigma=math.sqrt(1.0 / total),
+        sigma=params.sigma_scale * math.sqrt(1.0 / total),
         dominant=dominant,
         weights=weights,
         surface=state.classes[map_k] if state.has_classifier else None,
