@@ -243,3 +243,52 @@ def test_fusion_bench_firewall_plant_and_observer_speed_for_the_dsp(monkeypatch)
     mu_nom = float(np.max(np.abs(MagicFormula.from_tir(cfg.tir_path).pure_fx(
         -k, fz, mu_scale=get_surface("regular_asphalt").mf_mu_scale)))) / fz
     assert abs(res["mu_true_segments"][0] - mu_nom) > 0.01
+
+
+# ---- issue 15: the class map as a prior, change detection on the class friction ------------
+
+def test_class_map_extra_spread_is_added_in_quadrature():
+    mean0, var0 = class_friction_map(CLASSES)
+    mean, var = class_friction_map(CLASSES, extra_rel_std=0.14)
+    assert np.array_equal(mean, mean0)
+    assert np.allclose(var, var0 + (0.14 * mean0) ** 2)
+    with pytest.raises(ValueError, match="extra_rel_std"):
+        class_friction_map(CLASSES, extra_rel_std=-0.1)
+
+
+def _held_then_change(params):
+    """An fx estimate on dry (0.8, 20 % under the class friction), held; then the
+    classifier hears wet asphalt. Returns the output before and after the change."""
+    f = FrictionFusion(CLASSES, params=params)
+    t = 0.0
+    for _ in range(40):
+        t += 0.07
+        f.update(t, class_proba=onehot("dry_asphalt"), slip_ratio=0.001)
+    for _ in range(20):
+        t += 0.01
+        f.update(t, slip_ratio=-0.1, estimates={"fx": (0.8, 0.03)})
+    before = f.update(t + 0.5, class_proba=onehot("dry_asphalt"), slip_ratio=0.001)
+    t += 0.5
+    for _ in range(15):
+        t += 0.07
+        after = f.update(t, class_proba=onehot("wet_asphalt"), slip_ratio=0.001)
+    return before, after
+
+
+def test_change_detection_on_the_class_friction_drops_a_held_estimate():
+    p = FusionParams(drift_rate=1e-4, change_rel=0.15)
+    before, after = _held_then_change(p)
+    assert before.dominant == "fx" and before.mu == pytest.approx(0.8, abs=0.03)
+    assert "fx" not in after.weights          # the surface changed: the held value is gone
+    assert after.mu == pytest.approx(get_surface("wet_asphalt").mu_peak, abs=0.05)
+    # off (the default): the held value survives the same change (0.8 is within 3 sigma of wet)
+    _, kept = _held_then_change(FusionParams(drift_rate=1e-4))
+    assert "fx" in kept.weights
+
+
+def test_sigma_scale_scales_the_output_sigma():
+    a = FrictionFusion(CLASSES).update(0.1, class_proba=onehot("gravel"))
+    b = FrictionFusion(CLASSES, params=FusionParams(sigma_scale=2.0)).update(0.1, class_proba=onehot("gravel"))
+    assert b.mu == a.mu and b.sigma == pytest.approx(2 * a.sigma)
+    with pytest.raises(ValueError, match="change_rel"):
+        FusionParams(change_rel=0.0)

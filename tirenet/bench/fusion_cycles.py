@@ -250,9 +250,13 @@ def simulate_cycle(checkpoint: str | Path, cycle: DriveCycle, plant: Plant | Non
                for ev in sg.events] for k, sg in enumerate(cycle.segments)]
     truth = Truth("fusion cycle bench", mu_true=mu_true, mu_true_segments=mu_true_seg,
                   utilization=util, segment=seg, events=events, cycle=cycle,
-                  plant=plant if plant is not None else NOMINAL_PLANT)
+                  plant=plant if plant is not None else NOMINAL_PLANT,
+                  **{k + "_true": st[k] for k in ("sr", "sa", "fx", "fy", "fz", "v")})
     # the rig chunks (the hardware's stand-in) run on the simulator's arrays
     sim_v, sim_sr, sim_sa, sim_fz = st["v"], st["sr"], st["sa"], st["fz"]
+    # the CNN's slip-angle side input: the observers' slip angle where the measured force
+    # bears it out (SA_CONSISTENCY)
+    _, sa_side = _slip_angle_checked({"sa": st["sa_m"], "fy": st["fy_m"]}, tir_path)
     tire = TIRES[cycle.rig_tire]
     chunk_starts = []
     t0 = 0.0
@@ -277,7 +281,7 @@ def simulate_cycle(checkpoint: str | Path, cycle: DriveCycle, plant: Plant | Non
         inputs, res = clf.inputs_from_run(run.radial, run.circumferential, run.fs_hz,
                                           speed_mps=max(float(np.mean(st["v_m"][i:j])), 0.1),
                                           slip_ratio=float(np.mean(st["sr_m"][i:j])),
-                                          slip_angle_rad=float(np.mean(st["sa_m"][i:j])))
+                                          slip_angle_rad=float(np.mean(sa_side[i:j])))
         if res.n_accepted == 0:
             continue
         p = clf.predict_proba(inputs)
@@ -305,75 +309,136 @@ def lag_filter(x: np.ndarray, tau_s: float, dt: float) -> np.ndarray:
     return y
 
 
-def estimate_cycle(meas: dict, *, tir_path: str = str(SAMPLE_TIR_61), params=None,
-                   fy_lag_s: float | None = None, class_extra_rel_std: float | None = None,
-                   force_estimators: dict[str, str] | None = None) -> dict[str, np.ndarray]:
-    """Every estimator on the measurements (no truth): traces per step.
+SA_CONSISTENCY = 3.0
+"""The observers' slip angle is used only where ``|sa| <= SA_CONSISTENCY*|Fy|/C + 0.02 rad``
+(``C`` the nominal tire's cornering stiffness at the nominal static load): the sideslip
+estimate of :class:`~tirenet.estimation.vehicle_state.VehicleStateEstimator` was seen to
+diverge after a bend near the limit (tuning seed 3: 0.6 rad and growing on a straight with
+the true slip angle 0.002 rad and Fy about 0), and such pairs (large slip angle, no force)
+would be read as a saturated tire. 3x covers the population's cornering-stiffness spread
+(LKY 0.8-1.2) and the bend of the curve up to the peak (|Fy|/C is about half the slip angle
+there); 0.02 rad covers the force noise (ours). Elsewhere the fy estimators hold and the
+classifier's slip gate is given ``|Fy|/C`` (with the slip angle's sign)."""
 
-    Returns ``fx``, ``fy`` (brush), ``mf_fx``, ``mf_fy`` (Magic Formula scale on the nominal
-    tire; the fy ones mapped to the longitudinal peak), ``classifier`` (its mapped friction
-    and ``classifier_sigma``), ``fused`` and ``fused_sigma`` [-].
-    """
-    from tirenet.estimation import FrictionFusion, MFEstimator, RealtimeEstimator
-    from tirenet.estimation.fusion import class_friction_map
+
+def _slip_angle_checked(meas: dict, tir_path: str) -> tuple[np.ndarray, np.ndarray]:
     from tirenet.vehicle.two_track import PlanarParams
 
-    params = CYCLE_FUSION if params is None else params
+    mf = MagicFormula.from_tir(tir_path)
+    fz = float(PlanarParams().static_wheel_loads_n[0])
+    c = abs(float(mf.pure_fy(np.array([0.002]), fz)[0] - mf.pure_fy(np.array([-0.002]), fz)[0])) / 0.004
+    sa, fy = meas["sa"], meas["fy"]
+    ok = np.abs(sa) <= SA_CONSISTENCY * np.abs(fy) / c + 0.02
+    gate = np.where(ok, sa, np.sign(sa) * np.minimum(np.abs(sa), np.abs(fy) / c))
+    return ok, gate
+
+
+def estimator_traces(meas: dict, *, tir_path: str = str(SAMPLE_TIR_61),
+                     fy_lag_s: float | None = None) -> dict[str, list]:
+    """The force estimators on the measurements: one estimate per step and estimator.
+
+    ``fx``, ``fy`` (brush :class:`~tirenet.estimation.RealtimeEstimator`), ``mf_fx``,
+    ``mf_fy`` (:class:`~tirenet.estimation.MFEstimator` on the nominal tire); the fy ones
+    are fed the lagged slip angle (``fy_lag_s``, default :data:`FY_LAG_S`) and mapped to the
+    longitudinal peak with the nominal tire's ``mu_x/mu_y`` at the nominal static load.
+    """
+    from tirenet.estimation import MFEstimator, RealtimeEstimator
+    from tirenet.vehicle.two_track import PlanarParams
+
     fy_lag_s = FY_LAG_S if fy_lag_s is None else fy_lag_s
-    rel = CLASS_EXTRA_REL_STD if class_extra_rel_std is None else class_extra_rel_std
-    chosen = dict(FORCE_ESTIMATORS if force_estimators is None else force_estimators)
     mf = MagicFormula.from_tir(tir_path)
     fz = float(PlanarParams().static_wheel_loads_n[0])     # the nominal car's static load
     ratio_xy = float(np.median([_peak(mf, fz, get_surface(s).mf_mu_scale, "x")
                                 / _peak(mf, fz, get_surface(s).mf_mu_scale, "y")
                                 for s in meas["classes"]]))
     t = meas["t"]
-    dt = float(t[1] - t[0])
     sr, fx, fy, fzm = meas["sr"], meas["fx"], meas["fy"], meas["fz"]
-    sa_lag = lag_filter(meas["sa"], fy_lag_s, dt)
-    ests = {"fx": RealtimeEstimator("fx"), "fy": RealtimeEstimator("fy"),
-            "mf_fx": MFEstimator("fx", mf), "mf_fy": MFEstimator("fy", mf)}
+    sa_lag = lag_filter(meas["sa"], fy_lag_s, float(t[1] - t[0]))
+    sa_ok, _ = _slip_angle_checked(meas, tir_path)
+    ests: dict[str, Any] = {"fx": RealtimeEstimator("fx"), "fy": RealtimeEstimator("fy"),
+                            "mf_fx": MFEstimator("fx", mf), "mf_fy": MFEstimator("fy", mf)}
+    out: dict[str, list] = {k: [] for k in ests}
+    for i in range(t.size):
+        for name in ("fx", "mf_fx"):
+            # a (nearly) locked wheel's slip ratio carries no force-slip information
+            out[name].append(ests[name].update(float(sr[i]), float(fx[i]), float(fzm[i]))
+                             if sr[i] > _SLIP_LOCKED else ests[name].estimate)
+        for name in ("fy", "mf_fy"):
+            y = (ests[name].update(float(sa_lag[i]), float(fy[i]), float(fzm[i])) if sa_ok[i]
+                 else ests[name].estimate._replace(updated=False))
+            out[name].append(y._replace(mu=y.mu * ratio_xy, mu_std=y.mu_std * ratio_xy))
+    return out
+
+
+def fuse_cycle(meas: dict, traces: dict[str, list], *, tir_path: str = str(SAMPLE_TIR_61),
+               params=None, class_extra_rel_std: float | None = None,
+               force_estimators: dict[str, str] | None = None) -> dict[str, np.ndarray]:
+    """The classifier alone and the fusion on the measurements and :func:`estimator_traces`.
+
+    Returns ``fx``, ``fy``, ``mf_fx``, ``mf_fy``, ``classifier`` (with
+    ``classifier_sigma``), ``fused`` (with ``fused_sigma``) per step [-].
+    """
+    from tirenet.estimation import FrictionFusion
+    from tirenet.estimation.fusion import class_friction_map
+    from tirenet.vehicle.two_track import PlanarParams
+
+    params = CYCLE_FUSION if params is None else params
+    rel = CLASS_EXTRA_REL_STD if class_extra_rel_std is None else class_extra_rel_std
+    chosen = dict(FORCE_ESTIMATORS if force_estimators is None else force_estimators)
+    mf = MagicFormula.from_tir(tir_path)
+    fz = float(PlanarParams().static_wheel_loads_n[0])
+    t, sr = meas["t"], meas["sr"]
+    _, sa = _slip_angle_checked(meas, tir_path)     # the classifier gate's slip angle
     cm, cv = class_friction_map(meas["classes"], tire=mf, fz_n=fz, extra_rel_std=rel)
     fusion = FrictionFusion(meas["classes"], params=params)
-    fusion.state.class_mu, fusion.state.class_var = list(cm), list(cv)
     clf_only = FrictionFusion(meas["classes"], params=params)
-    clf_only.state.class_mu, clf_only.state.class_var = list(cm), list(cv)
-    names = ("fx", "fy", "mf_fx", "mf_fy", "classifier", "classifier_sigma", "fused", "fused_sigma")
-    out = {k: np.empty(t.size) for k in names}
+    for f in (fusion, clf_only):
+        f.state.class_mu, f.state.class_var = list(cm), list(cv)
+    out = {k: np.array([e.mu for e in v]) for k, v in traces.items()}
+    for k in ("classifier", "classifier_sigma", "fused", "fused_sigma"):
+        out[k] = np.empty(t.size)
+    feed_fx = traces["fx" if chosen["fx"] == "brush" else "mf_fx"]
+    feed_fy = traces["fy" if chosen["fy"] == "brush" else "mf_fy"]
     rev_t, rev_p = meas["rev_t"], meas["rev_p"]
     r = 0
     for i in range(t.size):
-        e = {}
-        for name in ("fx", "mf_fx"):
-            e[name] = (ests[name].update(float(sr[i]), float(fx[i]), float(fzm[i]))
-                       if sr[i] > _SLIP_LOCKED else ests[name].estimate)
-        for name in ("fy", "mf_fy"):
-            y = ests[name].update(float(sa_lag[i]), float(fy[i]), float(fzm[i]))
-            e[name] = y._replace(mu=y.mu * ratio_xy, mu_std=y.mu_std * ratio_xy)
         while r < rev_t.size and rev_t[r] <= t[i]:
-            fusion.update(float(rev_t[r]), class_proba=rev_p[r], slip_ratio=float(sr[i]),
-                          slip_angle=float(meas["sa"][i]))
-            clf_only.update(float(rev_t[r]), class_proba=rev_p[r], slip_ratio=float(sr[i]),
-                            slip_angle=float(meas["sa"][i]))
+            for f in (fusion, clf_only):
+                f.update(float(rev_t[r]), class_proba=rev_p[r], slip_ratio=float(sr[i]),
+                         slip_angle=float(sa[i]))
             r += 1
-        feed = {"fx": e["fx" if chosen["fx"] == "brush" else "mf_fx"],
-                "fy": e["fy" if chosen["fy"] == "brush" else "mf_fy"]}
-        fo = fusion.update(float(t[i]), slip_ratio=float(sr[i]), slip_angle=float(meas["sa"][i]),
-                           estimates=feed)
+        fo = fusion.update(float(t[i]), slip_ratio=float(sr[i]), slip_angle=float(sa[i]),
+                           estimates={"fx": feed_fx[i], "fy": feed_fy[i]})
         co = clf_only.update(float(t[i]))
-        for name in ("fx", "fy", "mf_fx", "mf_fy"):
-            out[name][i] = e[name].mu
         out["classifier"][i], out["classifier_sigma"][i] = co.mu, co.sigma
         out["fused"][i], out["fused_sigma"][i] = fo.mu, fo.sigma
     return out
 
 
-def score_cycle(est: dict[str, np.ndarray], truth: Truth, t: np.ndarray) -> dict[str, Any]:
-    """The issue's figures for each estimator (the only reader of the truth)."""
+def estimate_cycle(meas: dict, *, tir_path: str = str(SAMPLE_TIR_61), params=None,
+                   fy_lag_s: float | None = None, class_extra_rel_std: float | None = None,
+                   force_estimators: dict[str, str] | None = None) -> dict[str, np.ndarray]:
+    """Every estimator on the measurements (no truth): :func:`estimator_traces` then
+    :func:`fuse_cycle`."""
+    traces = estimator_traces(meas, tir_path=tir_path, fy_lag_s=fy_lag_s)
+    return fuse_cycle(meas, traces, tir_path=tir_path, params=params,
+                      class_extra_rel_std=class_extra_rel_std, force_estimators=force_estimators)
+
+
+def score_cycle(est: dict[str, np.ndarray], truth: Truth, t: np.ndarray,
+                meas: dict | None = None) -> dict[str, Any]:
+    """The issue's figures for each estimator (the only reader of the truth).
+
+    With ``meas``, also the errors of the observers' inputs to the estimators during the
+    events (``input_errors``: rms of Fx and Fy over the true load, of the slip ratio and
+    of the slip angle [deg], and the median of Fy/Fz over the truth's, a scale error).
+    """
     with scoring():
         mu, util, seg, events = truth.mu_true, truth.utilization, truth.segment, truth.events
         mu_seg = truth.mu_true_segments
         starts = truth.cycle.starts_s
+        tf = ({k: getattr(truth, k + "_true") for k in ("sr", "sa", "fx", "fy", "fz")}
+              if meas is not None and "fx_true" in truth.fields() else None)
     n_seg = len(events)
     # stretches after each segment's first event above 50 % front-left utilisation
     after = np.zeros(t.size, dtype=bool)
@@ -408,7 +473,20 @@ def score_cycle(est: dict[str, np.ndarray], truth: Truth, t: np.ndarray) -> dict
                 lc.append(float(t[good[0]] - starts[k]) if good.size else None)
             s["lower_change_s"] = lc
         scores[name] = s
-    return {"scores": scores, "after_event_share": float(after.mean()),
+    input_errors = None
+    if tf is not None:
+        ev_m = np.zeros(t.size, dtype=bool)
+        for evs in events:
+            for (a, b, _kind) in evs:
+                ev_m |= (t >= a) & (t < b)
+        lat = ev_m & (np.abs(tf["fy"]) > 0.2 * tf["fz"])
+        input_errors = {
+            "fx_rms_over_fz": float(np.sqrt(np.mean(((meas["fx"] - tf["fx"]) / tf["fz"])[ev_m] ** 2))),
+            "fy_rms_over_fz": float(np.sqrt(np.mean(((meas["fy"] - tf["fy"]) / tf["fz"])[ev_m] ** 2))),
+            "sr_rms": float(np.sqrt(np.mean((meas["sr"] - tf["sr"])[ev_m] ** 2))),
+            "sa_rms_deg": float(np.degrees(np.sqrt(np.mean((meas["sa"] - tf["sa"])[ev_m] ** 2)))),
+            "fy_scale_median": float(np.median(meas["fy"][lat] / tf["fy"][lat])) if lat.any() else None}
+    return {"scores": scores, "input_errors": input_errors, "after_event_share": float(after.mean()),
             "segments_with_event_above_50": int(sum(f is not None for f in first_event_util)),
             "lower_changes": len(lower)}
 
@@ -422,7 +500,7 @@ def run_cycle_bench(checkpoint: str | Path, seed: int, *, plant: str | Plant | N
     p: Plant | None = None if plant is None or plant == "nominal" else bench_plant(plant, seed)
     meas, truth = simulate_cycle(checkpoint, cyc, p, seed)
     est = estimate_cycle(meas, **est_kwargs)
-    res = score_cycle(est, truth, meas["t"])
+    res = score_cycle(est, truth, meas["t"], meas)
     with scoring():
         res["mu_true_segments"] = truth.mu_true_segments.tolist()
     res.update({"seed": int(seed), "plant": (p or NOMINAL_PLANT).describe(), "cycle": cyc.describe()})

@@ -114,6 +114,10 @@ class FusionParams:
         the held estimate's distance from it.
     sigma_scale : float
         Factor on the output ``sigma`` (its calibration; default 1).
+    rel_std_floor : float
+        A fresh model-based estimate's std is at least this fraction of its value
+        (default 0): the error of the estimate's inputs (the observers' forces and slips
+        on a car that is not the nominal one) that its own fit sigma does not carry.
     """
 
     switch_rate_hz: float = 0.2
@@ -131,6 +135,7 @@ class FusionParams:
     prior_std: float = 0.4
     change_rel: float = math.inf
     sigma_scale: float = 1.0
+    rel_std_floor: float = 0.0
 
     def __post_init__(self) -> None:
         inf = math.inf
@@ -143,6 +148,7 @@ class FusionParams:
             ("rate_smoothing", 0.0, 1.0, False), ("drift_rate", 0.0, inf, False),
             ("reject_sigma", 0.0, inf, True), ("prior_mu", 0.0, MU_MAX, True),
             ("prior_std", 0.0, inf, True), ("sigma_scale", 0.0, inf, True),
+            ("rel_std_floor", 0.0, inf, False),
         ):
             check_real(f"FusionParams.{name}", getattr(self, name), lo=lo, hi=hi, lo_open=lo_open)
         if not (isinstance(self.change_rel, (int, float)) and self.change_rel > 0):
@@ -396,6 +402,8 @@ def fusion_step(
                     r_ema = 0.0 if prev is None else prev[2]
                 state.rates[name] = (mu, t, r_ema)
                 sd = math.hypot(sd, params.settle_time_s * r_ema)
+                if params.rel_std_floor:
+                    sd = max(sd, params.rel_std_floor * mu)
                 state.estimates[name] = (mu, max(sd, params.std_floor) ** 2, t)
                 state.anchors[name] = mu_c
     # change detection: a low-slip revolution that contradicts a *held* estimate
