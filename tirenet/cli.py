@@ -285,7 +285,7 @@ def _cmd_bench_fusion(args: argparse.Namespace) -> int:
 
         seeds = [args.seed] if args.seed is not None else args.seeds
         res = run_cycle_population(args.checkpoint, tuple(seeds) if seeds else None, plant=args.plant,
-                                   progress=lambda it: tqdm(it, desc="cycles"))
+                                   cache=args.cache, progress=lambda it: tqdm(it, desc="cycles"))
         head = ("Random cycles, " + ("population plants" if args.plant == "population" else
                                      "exact model (nominal plant)")
                 + " on " + ("the report seeds" if not seeds else f"seeds {list(seeds)}") + ":\n\n")
@@ -526,6 +526,8 @@ def build_parser() -> argparse.ArgumentParser:
     bf.add_argument("--seed", type=_SEED,
                     help="instead: one run with this seed (its plant, or the exact model with "
                     "--plant nominal); with --cycle fixed also the cycle plot")
+    bf.add_argument("--cache", help="random cycles: folder keeping the simulated cycles (measurements "
+                    "and truth), so that a change of the estimators is re-scored without driving again")
     bf.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     bf.set_defaults(func=_cmd_bench_fusion)
     bo = bsub.add_parser("observers", help="vehicle-state observers on standard manoeuvres",

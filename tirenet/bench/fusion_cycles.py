@@ -90,16 +90,29 @@ _I_DECAY = 0.995   # per 10 ms step: the bend's steering integrator fades in abo
 _KK = np.linspace(0.0, 0.5, 5001)
 _AA = np.linspace(0.0, 0.4, 4001)
 
-FY_LAG_S = 0.0
-"""Time constant of the first-order lag on the slip angle fed to the fy estimators [s]
-(set below from the tuning seeds)."""
+FY_LAG_S = 0.02
+"""Time constant of the first-order lag on the slip angle fed to the fy estimators [s].
+Chosen on tuning seeds 1 and 2 (grid 0, 0.02, 0.05, 0.08, 0.1, 0.15, 0.2, 0.3 s): the residual
+of a per-segment odd-polynomial fit of the observers' Fy/Fz on the lagged slip angle was
+lowest at 0.02 s (2.86 against 2.89 at 0 and 2.95 at 0.05; seeds 0 and 3 were flat, their
+residual dominated by the sideslip divergence, :data:`SA_CONSISTENCY`). The plant has no
+tire relaxation, so the lag is the observers' lateral filter's, and small."""
 
-CLASS_EXTRA_REL_STD = 0.0
-"""Relative spread added to each class's friction in the prior (set below)."""
+CLASS_EXTRA_REL_STD = 0.14
+"""Relative spread added to each class's catalogue spread in the prior: the car's tire is not
+the nominal one. Measured on the plants of tuning seeds 0-99: the plant tire's longitudinal
+peak over the nominal tire's (static front-left load) has mean 0.910 and standard deviation
+0.096 (range 0.69-1.05), an RMS relative deviation from the nominal of 0.14. The road's own
+spread about the catalogue value is the catalogue's ``mu_std``."""
 
-FORCE_ESTIMATORS = {"fx": "brush", "fy": "brush"}
+FORCE_ESTIMATORS = {"fx": "mf", "fy": "brush"}
 """Which estimator feeds the fusion per channel: ``"brush"`` (RealtimeEstimator) or
-``"mf"`` (MFEstimator on the nominal tire)."""
+``"mf"`` (MFEstimator on the nominal tire). Chosen on tuning seeds 0-3 with
+:data:`CYCLE_FUSION` ("whichever the evidence favours"): fused within +/-10 % after the first
+event above 50 % 0.14 / 0.35 / 0.43 / 0.42 and +/-2 sigma coverage 0.99 / 0.93 / 0.87 / 0.96
+with the MF fx estimator, 0.10 / 0.47 / 0.45 / 0.40 and 0.98 / 0.91 / 0.87 / 0.84 with the
+brush one (same median, better worst seed and coverage); MF on fy as well: 0.13 / 0.32 /
+0.44 / 0.23 (without the sigma scale)."""
 
 CYCLE_FUSION = None  # set below
 
@@ -491,14 +504,43 @@ def score_cycle(est: dict[str, np.ndarray], truth: Truth, t: np.ndarray,
             "lower_changes": len(lower)}
 
 
+def _simulate_cached(checkpoint: str | Path, cyc: DriveCycle, p: Plant | None, seed: int,
+                     cache: str | Path | None) -> tuple[dict, Truth]:
+    """:func:`simulate_cycle`, kept in ``cache`` (a folder) when given: the simulation does
+    not depend on the estimators, so a change of the fusion is re-scored without driving
+    the cycles again. An entry is used only if its seed, cycle, plant and checkpoint match."""
+    import pickle
+
+    if cache is None:
+        return simulate_cycle(checkpoint, cyc, p, seed)
+    key = {"seed": int(seed), "cycle": cyc.describe(), "plant": (p or NOMINAL_PLANT).describe(),
+           "checkpoint": str(Path(checkpoint).resolve())}
+    path = Path(cache) / f"cycle_{int(seed)}_{'nominal' if p is None else 'plant'}.pkl"
+    if path.is_file():
+        with open(path, "rb") as fh:
+            k, meas, values = pickle.load(fh)
+        if k == key:
+            return meas, Truth("fusion cycle bench", **values)
+    meas, truth = simulate_cycle(checkpoint, cyc, p, seed)
+    with scoring():
+        values = {k: getattr(truth, k) for k in truth.fields()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as fh:
+        pickle.dump((key, meas, values), fh)
+    return meas, truth
+
+
 def run_cycle_bench(checkpoint: str | Path, seed: int, *, plant: str | Plant | None = "population",
-                    cycle: DriveCycle | None = None, keep_trace: bool = False, **est_kwargs) -> dict:
-    """One random cycle (the seed's, unless given) driven by the seed's plant; scored."""
+                    cycle: DriveCycle | None = None, keep_trace: bool = False,
+                    cache: str | Path | None = None, **est_kwargs) -> dict:
+    """One random cycle (the seed's, unless given) driven by the seed's plant; scored.
+
+    ``cache``: a folder keeping the simulations (see :func:`_simulate_cached`)."""
     from tirenet.vehicle.plants import bench_plant
 
     cyc = cycle_for_seed(seed) if cycle is None else cycle
     p: Plant | None = None if plant is None or plant == "nominal" else bench_plant(plant, seed)
-    meas, truth = simulate_cycle(checkpoint, cyc, p, seed)
+    meas, truth = _simulate_cached(checkpoint, cyc, p, seed, cache)
     est = estimate_cycle(meas, **est_kwargs)
     res = score_cycle(est, truth, meas["t"], meas)
     with scoring():
@@ -510,9 +552,11 @@ def run_cycle_bench(checkpoint: str | Path, seed: int, *, plant: str | Plant | N
 
 
 def run_cycle_population(checkpoint: str | Path, seeds: Sequence[int] | None = None, *,
-                         plant: str | Plant = "population",
+                         plant: str | Plant = "population", cache: str | Path | None = None,
                          progress: Callable[[Iterable], Iterable] | None = None) -> dict:
-    """:func:`run_cycle_bench` on every seed (default the report seeds); summaries."""
+    """:func:`run_cycle_bench` on every seed (default the report seeds); summaries.
+
+    ``cache``: a folder keeping the simulations (re-scoring without re-driving)."""
     from tirenet.bench.stats import summarize
     from tirenet.seeds import REPORT_SEEDS, check_report_seeds
 
@@ -521,7 +565,7 @@ def run_cycle_population(checkpoint: str | Path, seeds: Sequence[int] | None = N
     per_seed: list[dict[str, Any]] = []
     for s in (progress(seeds) if progress else seeds):
         try:
-            per_seed.append(run_cycle_bench(checkpoint, s, plant=plant))
+            per_seed.append(run_cycle_bench(checkpoint, s, plant=plant, cache=cache))
         except ConfigError as exc:      # the cycle's driver spun the car: recorded, not scored
             per_seed.append({"seed": int(s), "error": str(exc), "cycle": cycle_for_seed(s).describe()})
     ok = [r for r in per_seed if "error" not in r]
@@ -610,8 +654,16 @@ def format_cycle_population(res: dict) -> str:
     return "\n".join(lines)
 
 def _cycle_fusion_params():
+    """The fusion's tuning for the random cycles (tuning seeds 0-3; figures in BENCHMARKS.md,
+    "Issue 15: fusion on randomised cycles"): held estimates keep their weight for the
+    segment (``drift_rate`` 0.002/s, std +0.045 after 1 s against 0.3 with the default 0.09)
+    until the class friction moves by 15 % (``change_rel``, a surface change; 0.25 gave
+    0.25 instead of 0.40 on seed 3); every fresh force estimate carries at least 30 % of its
+    value as std (``rel_std_floor``: the force estimates on the observers' inputs were
+    20-60 % off at the ends of events with fit sigmas of 1-5 %, tuning seeds 0-3); the output
+    sigma is scaled by 1.2 (coverage 0.87-0.99 on seeds 0-3; 1.0: 0.81-0.97)."""
     from tirenet.estimation.fusion import FusionParams
-    return FusionParams()
+    return FusionParams(drift_rate=0.002, change_rel=0.15, rel_std_floor=0.3, sigma_scale=1.2)
 
 
 CYCLE_FUSION = _cycle_fusion_params()
