@@ -111,8 +111,9 @@ FORCE_ESTIMATORS = {"fx": "mf", "fy": "brush"}
 :data:`CYCLE_FUSION` ("whichever the evidence favours"): fused within +/-10 % after the first
 event above 50 % 0.14 / 0.35 / 0.43 / 0.42 and +/-2 sigma coverage 0.99 / 0.93 / 0.87 / 0.96
 with the MF fx estimator, 0.10 / 0.47 / 0.45 / 0.40 and 0.98 / 0.91 / 0.87 / 0.84 with the
-brush one (same median, better worst seed and coverage); MF on fy as well: 0.13 / 0.32 /
-0.44 / 0.23 (without the sigma scale)."""
+brush one (same median, better worst seed and coverage). MF on fy was not tried on the
+final inputs (on the earlier ones, before the CNN's slip-angle side input was checked, it was
+no better than the brush fy)."""
 
 CYCLE_FUSION = None  # set below
 
@@ -661,7 +662,8 @@ def _cycle_fusion_params():
     0.25 instead of 0.40 on seed 3); every fresh force estimate carries at least 30 % of its
     value as std (``rel_std_floor``: the force estimates on the observers' inputs were
     20-60 % off at the ends of events with fit sigmas of 1-5 %, tuning seeds 0-3); the output
-    sigma is scaled by 1.2 (coverage 0.87-0.99 on seeds 0-3; 1.0: 0.81-0.97)."""
+    sigma is scaled by 1.2 (coverage 0.87-0.99 on seeds 0-3; with 1.0 and the brush fx
+0.81-0.97, with 1.2 0.84-0.98)."""
     from tirenet.estimation.fusion import FusionParams
     return FusionParams(drift_rate=0.002, change_rel=0.15, rel_std_floor=0.3, sigma_scale=1.2)
 
