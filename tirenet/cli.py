@@ -280,7 +280,8 @@ def _cmd_bench_fusion(args: argparse.Namespace) -> int:
                                      ("--segment-s", args.segment_s), ("--force-source", args.force_source),
                                      ("--force-noise-frac", args.force_noise_frac)) if v is not None]
         if fixed_only:
-            return report_error(f"{', '.join(fixed_only)} apply only with --cycle fixed")
+            return report_error(f"{', '.join(fixed_only)} {'applies' if len(fixed_only) == 1 else 'apply'} "
+                                "only with --cycle fixed")
         from tirenet.bench.fusion_cycles import format_cycle_population, run_cycle_population
 
         seeds = [args.seed] if args.seed is not None else args.seeds
