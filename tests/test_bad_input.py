@@ -894,8 +894,10 @@ def test_fusion_cycle_spin_is_a_user_error_naming_the_speed(monkeypatch, capsys)
         fusion._observer_streams(cfg, np.random.default_rng(0), t, seg, np.array([1.14, 0.8]))
 
     monkeypatch.setattr(fusion, "run_fusion_bench", spin)
-    _assert_user_error(["bench", "fusion", "--segment-s", "10", "--route", "regular_asphalt",
-                        "wet_asphalt"], capsys, "speed_kmh = 80")
+    _assert_user_error(["bench", "fusion", "--cycle", "fixed", "--segment-s", "10", "--route",
+                        "regular_asphalt", "wet_asphalt"], capsys, "speed_kmh = 80")
+    # the fixed cycle's options on the random cycles: a user error naming them
+    _assert_user_error(["bench", "fusion", "--segment-s", "10"], capsys, "--segment-s applies only with --cycle fixed")
 
 
 @pytest.mark.parametrize("argv, match", [
