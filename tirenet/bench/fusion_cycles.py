@@ -488,7 +488,7 @@ def score_cycle(est: dict[str, np.ndarray], truth: Truth, t: np.ndarray,
             s["lower_change_s"] = lc
         scores[name] = s
     input_errors = None
-    if tf is not None:
+    if tf is not None and meas is not None:
         ev_m = np.zeros(t.size, dtype=bool)
         for evs in events:
             for (a, b, _kind) in evs:
