@@ -477,7 +477,7 @@ class ESCEnv(gym.Env):
                                 pitch_rad=pitch, roll_rad=roll, roll_rate=rr, pitch_rate=pr)
         frame = SensorFrame(imu.gyro_radps, imu.accel_mps2, self._wss.read(),
                             self._steer_sensor.measure(self._steer(v.t_s)),
-                            self._press.measure(v.pressure_pa))
+                            self._press.measure(v.pressure_pa), afs_rad=self._afs_applied)
         e = cast("VehicleStateEstimator", self._vse).step(frame)  # called only with an estimator
         self.mu_info = float(e.mu_scale) * self._mu_y_file
         return ESCMeasurements(
@@ -488,6 +488,7 @@ class ESCEnv(gym.Env):
             wheel_speeds_mps=frame.wheel_speed_radps * self.nominal_rolling_radius_m,
             pressures_pa=frame.pressure_pa,
             mu=self.mu_info,
+            mu_valid=bool(e.mu_scale_valid),
         )
 
     def _obs(self) -> np.ndarray:
@@ -546,6 +547,7 @@ class ESCEnv(gym.Env):
             self._vse.reset()
         self._k = 0
         self._done = False
+        self._afs_applied = 0.0
         self._trace = {"t_s": [0.0], "yaw_rate_radps": [0.0], "steering_wheel_rad": [0.0],
                        "y_m": [0.0]}
         self._reset_manoeuvre()
@@ -568,6 +570,8 @@ class ESCEnv(gym.Env):
         p_cmd = (a[1:] + 1.0) / 2.0 * self.p_max
         sub = self.config["substeps"]
         self._substeps(afs, p_cmd, sub)
+        # the ESC's own steering actuator: the state estimator is told its angle
+        self._afs_applied = afs
         self._k += 1
         tr = self._trace
         c = self.config

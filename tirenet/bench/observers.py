@@ -167,7 +167,7 @@ def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noi
             assert gyro is not None and accm is not None and swm is not None
             assert rd is not None and pm is not None
             em = ESCMeasurements(float(gyro[2]), float(accm[1]), swm, e.speed_mps, rd * re, pm,
-                                 float(e.mu_scale) * mu_y_nominal)
+                                 float(e.mu_scale) * mu_y_nominal, bool(e.mu_scale_valid))
             afs, pe = esc(em, dt_ctrl)
             p_cmd = np.clip(pe, 0.0, p_max)
         elif manoeuvre == "grade_bank":
@@ -212,7 +212,9 @@ def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noi
                 held.setdefault(ch, float(arr[idx]))
                 arr[idx] = held[ch]
         acc_x = float(accm[0])
-        frame = SensorFrame(gyro, accm, rd, swm, pm, td.copy() if manoeuvre == "grade_bank" else None)
+        # the ESC's steering correction is its own actuator's angle: the estimator is told it
+        frame = SensorFrame(gyro, accm, rd, swm, pm, td.copy() if manoeuvre == "grade_bank" else None,
+                            afs_rad=afs)
         t0 = time.perf_counter()
         e = est.step(frame)
         cost.append(time.perf_counter() - t0)

@@ -38,7 +38,9 @@ Direct yaw control (DYC), rule based
 
 Controllers
 -----------
-:class:`FrictionAwareESC` uses the friction in the measurements (oracle or estimated);
+:class:`FrictionAwareESC` uses the friction in the measurements (oracle or estimated)
+while it is valid (``ESCMeasurements.mu_valid``) and otherwise the fallback
+``max(FALLBACK_MU, held peak |a_y|/g)`` (:meth:`RuleBasedESC.friction`);
 :class:`FrictionUnawareESC` always assumes ``mu = 0.8``; :class:`NoESC` does nothing.
 
 [Rajamani2012] R. Rajamani, *Vehicle Dynamics and Control*, 2nd ed., Springer 2012.
@@ -70,9 +72,20 @@ __all__ = [
     "nominal_reference",
     "nominal_rolling_radius",
     "CONTROLLERS",
+    "FALLBACK_MU",
+    "CARRIED_HOLD_S",
 ]
 
 CONTROLLERS = ("none", "unaware", "aware")
+
+FALLBACK_MU = 1.0
+"""Friction the friction-aware ESC assumes while the told friction is not valid [-]: the
+catalogue's dry asphalt (:mod:`tirenet.tire.surfaces`, mu_peak 1.0), the nominal high-mu
+assumption of an ESC that has not identified the road."""
+CARRIED_HOLD_S = 2.0
+"""How long the friction-aware ESC holds the peak ``|a_y|/g`` that bounds its fallback
+from below [s] (ours: as the estimator's excitation hold,
+:data:`tirenet.estimation.vehicle_state.MU_EXCITATION_HOLD_S`)."""
 
 
 @dataclass(frozen=True)
@@ -90,6 +103,11 @@ class ESCMeasurements:
         Measured wheel brake pressures [Pa].
     mu : float
         The friction information the car has (assumed, oracle or estimated) [-].
+    mu_valid : bool
+        Whether ``mu`` may be trusted (default True: an assumed or oracle friction). An
+        estimator's validity flag (``StateEstimate.mu_scale_valid``: excited, consistent,
+        small sigma, off its bounds); when False the friction-aware ESC uses its fallback
+        (:attr:`RuleBasedESC.fallback_mu`, bounded below by what the road has carried).
     """
 
     yaw_rate_radps: float
@@ -99,6 +117,7 @@ class ESCMeasurements:
     wheel_speeds_mps: np.ndarray
     pressures_pa: np.ndarray
     mu: float
+    mu_valid: bool = True
 
 
 @dataclass(frozen=True)
@@ -221,14 +240,24 @@ class RuleBasedESC:
         Brake system limit and tire rolling radius (for the pressure of a moment).
     use_afs, use_dyc : bool
         Enable the steering / braking parts.
+    fallback_mu : float, optional
+        The friction assumed while the told friction is not valid
+        (``ESCMeasurements.mu_valid`` False; only with ``fixed_mu`` None) [-]: the nominal
+        high-friction assumption, :data:`FALLBACK_MU`, bounded below by the held peak of
+        ``|a_y|/g`` over the last :data:`CARRIED_HOLD_S` (the road has carried it), as a
+        production ESC runs before it has identified the road.
     """
 
     def __init__(self, reference: ReferenceModel, *, gains: ESCGains | None = None,
                  fixed_mu: float | None = None, p_max_pa: float = 16.0e6,
                  rolling_radius_m: float = 0.39, use_afs: bool = True,
-                 use_dyc: bool = True) -> None:
+                 use_dyc: bool = True, fallback_mu: float | None = None) -> None:
         if fixed_mu is not None and not fixed_mu > 0:
             raise InputError(f"fixed_mu must be > 0 or None, got {fixed_mu}")
+        fallback_mu = FALLBACK_MU if fallback_mu is None else float(fallback_mu)
+        if not (math.isfinite(fallback_mu) and fallback_mu > 0):
+            raise InputError(f"fallback_mu must be finite and > 0, got {fallback_mu}")
+        self.fallback_mu = fallback_mu
         self.ref = reference
         self.gains = gains if gains is not None else ESCGains()
         self.fixed_mu = fixed_mu
@@ -241,17 +270,39 @@ class RuleBasedESC:
         self.reset()
 
     def reset(self) -> None:
-        """Clear the sideslip estimate."""
+        """Clear the sideslip estimate and the carried-friction memory."""
         self.beta_hat = 0.0
         self.last_r_ref = 0.0
         self.mode = "off"
+        self.last_mu = float("nan")
+        self.used_fallback = False
+        self._ay_peak_g = 0.0
+        self._t_peak = 0.0
+
+    def friction(self, m: ESCMeasurements, dt: float) -> float:
+        """The friction this step acts on [-] (fixed, told, or the fallback; see the class).
+
+        Updates the held peak of ``|a_y|/g`` (the carried friction, held for
+        :data:`CARRIED_HOLD_S`) and :attr:`used_fallback`.
+        """
+        a = abs(m.ay_mps2) / G_MPS2
+        self._t_peak += dt
+        if a >= self._ay_peak_g or self._t_peak > CARRIED_HOLD_S:
+            self._ay_peak_g, self._t_peak = a, 0.0
+        self.used_fallback = False
+        if self.fixed_mu is not None:
+            return self.fixed_mu
+        if m.mu_valid and math.isfinite(m.mu):
+            return float(m.mu)
+        self.used_fallback = True
+        return max(self.fallback_mu, self._ay_peak_g)
 
     def __call__(self, m: ESCMeasurements, dt: float) -> tuple[float, np.ndarray]:
         """One control step: ``(steering correction [rad], pressures (4,) [Pa])``."""
         g = self.gains
         p = self.ref.params
-        mu = self.fixed_mu if self.fixed_mu is not None else float(m.mu)
-        mu = max(mu, 0.05)
+        mu = max(self.friction(m, dt), 0.05)
+        self.last_mu = mu
         vx = max(m.speed_mps, 1.0)
         r = m.yaw_rate_radps
         delta_drv = m.steering_wheel_rad / p.steering_ratio

@@ -79,7 +79,10 @@ class SensorFrame:
     """One control step of sensor readings (SI; signs: :mod:`tirenet.vehicle.sensors`).
 
     gyro_radps (p, q, r); accel_mps2 (f_x, f_y, f_z); wheel_speed_radps (FL, FR, RL, RR);
-    steering_wheel_rad; pressure_pa (4,); drive_torque_nm (4,), default zeros (coasting).
+    steering_wheel_rad; pressure_pa (4,); drive_torque_nm (4,), default zeros (coasting);
+    ``afs_rad``: the road-wheel angle [rad] an active front steering adds to the driver's
+    (steering-wheel angle / ratio), 0 without one. The ESC knows it (its own actuator's
+    position); the road wheels' angle is ``steering_wheel_rad / ratio + afs_rad``.
     """
 
     gyro_radps: np.ndarray
@@ -88,6 +91,7 @@ class SensorFrame:
     steering_wheel_rad: float
     pressure_pa: np.ndarray
     drive_torque_nm: np.ndarray | None = None
+    afs_rad: float = 0.0
 
 
 @dataclass
@@ -204,6 +208,9 @@ class EstimatorTuning:
     ekf_q: tuple = (0.3, 0.05, 0.02)
     ekf_r_std: tuple = (0.2 * DEG, 0.25)
     mu_bounds: tuple = (0.08, 1.2)
+    ekf_q_cs: float = 0.01
+    cs_prior_std: float = 0.3
+    cs_bounds: tuple = (0.2, 1.5)
     bank_q: float = (1.5 * DEG) ** 2
     yaw_bias_tau_s: float = 2.0
     stuck_samples: int = 25
@@ -224,6 +231,34 @@ random walk, 0.02/sqrt(s), adds 0.03 of std in 2 s)."""
 MU_VALID_STD = 0.1
 """Largest standard deviation of a valid friction scale [-] (ours; the issue-14 target
 "no friction output valid with sigma < 0.1" without excitation is the converse)."""
+MU_MODEL_REL_STD = 0.15
+"""Relative model error of the friction scale [1/1], added to the EKF's variance in
+``StateEstimate.mu_scale_std`` (ours, from tuning seeds 0-9, ESC-v0 FMVSS 126 5A and 6.5A
+on dry asphalt: a tire of the plant population identified through the nominal tire's
+curve, with its own cornering-stiffness scale, reads 5-38 % (median of the per-run largest
+errors 19 %) below the plant's true peak friction while the EKF's own sigma is 0.01-0.03;
+the error is systematic, so more data does not shrink it)."""
+MU_IDENT_AY_MIN_MPS2 = 0.5
+"""Smallest model lateral acceleration [m/s^2] in the denominator of the diagnostic
+elasticity ``d ln ay / d ln mu`` (scalar ``SC_ELA``; ours: keeps it finite in straight
+driving)."""
+MU_CARRIED_TAU_S = 0.1
+"""Low-pass time constant of the carried acceleration magnitude [s] (ours: takes the
+IMU's 0.015 g per-sample noise at 100 Hz to about 0.003 g, and a road's friction is not
+carried for less)."""
+MU_CARRIED_MARGIN_G = 0.04
+"""Accelerometer error margin of the carried acceleration [g] (ours: 3 sigma of the IMU's
+0.01 g bias, :class:`tirenet.vehicle.sensors.IMUSpec`, plus 0.01 g for the low-passed
+noise and the estimated road gravity)."""
+MU_CARRIED_SCALE_MARGIN = 0.015
+"""Accelerometer scale-error margin of the carried acceleration [1/1] (ours: 3 sigma of
+the IMU's 0.5 % scale error)."""
+MU_NIS_TAU_S = 0.5
+"""Low-pass time constant of the lateral NIS [s] (ours: about 50 samples at 10 ms)."""
+MU_NIS_MAX = 4.0
+"""Largest low-passed lateral NIS of a valid friction scale (ours: a consistent filter
+averages 1; 4 is far outside the spread of a 50-sample mean of a chi-square(1), so the
+innovations disagree with the model: the friction is not trusted)."""
 
 YAW_STUCK_TOL_RADPS = 0.05
 """A held yaw-rate reading is stuck when it is this far from the rear wheel-speed yaw rate
@@ -251,12 +286,18 @@ SC_NR0 = SC_P0 + 4       # samples each wheel reading has repeated unchanged (no
 SC_TBRK = SC_NR0 + 4     # time since a wheel was last braked [s]
 SC_MUEX = SC_TBRK + 1    # the friction scale was excited at this step (1) or not (0)
 SC_GL0 = SC_MUEX + 1     # per wheel: 1 if its reading looked like a glitch at this step
-N_SC = SC_GL0 + 4
+SC_ALP = SC_GL0 + 4      # low-passed magnitude of the tire-force acceleration [m/s^2]
+SC_APK = SC_ALP + 1      # held peak of what the road has carried, less the sensor margin [m/s^2]
+SC_TPK = SC_APK + 1      # time the held peak has been held [s]
+SC_NIS = SC_TPK + 1      # low-passed normalised innovation squared of the lateral acceleration
+SC_ELA = SC_NIS + 1      # elasticity of the model's lateral acceleration in the friction scale
+SC_MUB = SC_ELA + 1      # 1 when the friction scale sits on a bound (floor included) at this step
+N_SC = SC_MUB + 1
 N_OUT = 33
 # tuning layout
 (T_ACC, T_GYR, T_WSIG, T_BRATE, T_PBRK, T_QFX, T_RREL, T_RABS, T_QFY, T_EQ0, T_EQ1, T_EQ2,
  T_ER0, T_ER1, T_MULO, T_MUHI, T_BQ, T_YTAU, T_STUCK, T_WAMAX, T_DT, T_MU0, T_WSLOPE,
- T_WSUB, T_WGATE, T_WSUM, T_WSUMA) = range(27)
+ T_WSUB, T_WGATE, T_WSUM, T_WSUMA, T_MUFILE, T_EQ3, T_CSLO, T_CSHI) = range(31)
 
 
 @njit(cache=True)
@@ -322,7 +363,7 @@ def monitor_step(raw, ms, reason, re, v_car, n_stuck, a_max, dt, acc_range, gyro
 
 
 @njit(cache=True)
-def _chain_step(raw, td, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpitch, Ppitch, xbank,
+def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpitch, Ppitch, xbank,
                 Pbank, sc, ms, out, reason, prm, tun, tfx, tfy, grid, mu_grid, lm, wx, wy,
                 stz, stk, stf):
     """The whole chain (module docstring), in place; ``out`` layout: see ``step``."""
@@ -345,7 +386,7 @@ def _chain_step(raw, td, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpitch, P
         wvalid[k] = reason[6 + k] == 0
         w[k] = clean[6 + k]
         p[k] = max(clean[11 + k], 0.0)
-    delta = clean[10] / prm[ob.P_RATIO]
+    delta = clean[10] / prm[ob.P_RATIO] + afs
     ok_p, ok_q, ok_r = reason[0] == 0, reason[1] == 0, reason[2] == 0
     ok_ax, ok_ay = reason[3] == 0, reason[4] == 0
     fx_m, fy_m = clean[3], clean[4]
@@ -547,8 +588,24 @@ def _chain_step(raw, td, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpitch, P
                     vxw = vxw * cd + (vy + r_est * wx[k]) * sd
                 omega_ekf[k] = max(vxw, 0.0) / re
     sc[SC_MUEX] = 0.0
+    sc[SC_MUB] = 0.0
+    # what the road has carried: the tire-force acceleration's magnitude, low-passed
+    # (MU_CARRIED_TAU_S) and less the accelerometer's error margin, held for
+    # MU_EXCITATION_HOLD_S; the road's friction is at least that over g, so the friction
+    # scale (relative to the nominal file's mu_y at the mean static load) is at least
+    # that over g*mu_file (a physical lower bound; sum_k mu(Fz_k)*Fz_k <= mu(mean Fz)*m*g
+    # for a friction that falls with load)
+    if ok_ax and ok_ay:
+        a_mag = math.sqrt(ax_tire * ax_tire + ay_tire * ay_tire)
+        sc[SC_ALP] += min(dt / MU_CARRIED_TAU_S, 1.0) * (a_mag - sc[SC_ALP])
+    a_car = max(sc[SC_ALP] * (1.0 - MU_CARRIED_SCALE_MARGIN) - MU_CARRIED_MARGIN_G * g, 0.0)
+    sc[SC_TPK] += dt
+    if a_car >= sc[SC_APK] or sc[SC_TPK] > MU_EXCITATION_HOLD_S:
+        sc[SC_APK] = a_car
+        sc[SC_TPK] = 0.0
+    mu_lo = min(max(tun[T_MULO], sc[SC_APK] / (g * tun[T_MUFILE])), tun[T_MUHI])
     if vx > 2.0:
-        Q = np.array([tun[T_EQ0] ** 2, tun[T_EQ1] ** 2, tun[T_EQ2] ** 2])
+        Q = np.array([tun[T_EQ0] ** 2, tun[T_EQ1] ** 2, tun[T_EQ2] ** 2, tun[T_EQ3] ** 2])
         R = np.array([r_var, tun[T_ER1] ** 2])
         # excitation of the friction scale: a one-sigma change of it would move the
         # model's lateral acceleration by more than the measurement's noise. Without it
@@ -556,19 +613,51 @@ def _chain_step(raw, td, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpitch, P
         # growing, its correlations are cut), so model mismatch (real car vs nominal
         # tire and steering) cannot drive it to a bound through the small sensitivities
         # of straight driving
-        _, _, Jm = ob._ekf_jac(xe, vx, delta, omega_ekf, fz, prm, tfx, tfy, grid, mu_grid, lm)
+        ay_m, _, Jm = ob._ekf_jac(xe, vx, delta, omega_ekf, fz, prm, tfx, tfy, grid, mu_grid, lm)
         exc = abs(Jm[0, 2]) * math.sqrt(max(Pe[2, 2], 0.0)) / tun[T_ER1]
+        # (diagnostic) the share of the model's lateral force that the friction scale sets,
+        # d ln ay / d ln mu: ~0 in the tire's linear range, -> 1 at the limit
+        sc[SC_ELA] = abs(Jm[0, 2]) * xe[2] / max(abs(ay_m), MU_IDENT_AY_MIN_MPS2)
         excited = exc > MU_EXCITATION_RATIO or (ok_ay and abs(ay_tire) > MU_EXCITATION_AY_MPS2)
-        mu_held = xe[2]
+        # the slip-angle (cornering-stiffness) scale, likewise: updated only while a
+        # one-sigma change of it moves the model's lateral acceleration by more than the
+        # noise (cornering), held otherwise
+        cs_exc = abs(Jm[0, 3]) * math.sqrt(max(Pe[3, 3], 0.0)) / tun[T_ER1] > MU_EXCITATION_RATIO
+        held = (xe[2], xe[3])
         ob.ekf_predict(xe, Pe, vx, delta, omega_ekf, fz, dt, Q, prm, tfx, tfy, grid, mu_grid, lm,
-                       tun[T_MULO], tun[T_MUHI], gy_road)
-        if not excited:
-            Pe[0, 2] = Pe[2, 0] = Pe[1, 2] = Pe[2, 1] = 0.0
-        ob.ekf_update(xe, Pe, r_meas, ay_tire, R, r_ok, ok_ay, vx, delta, omega_ekf, fz, prm, tfx,
-                      tfy, grid, mu_grid, lm, tun[T_MULO], tun[T_MUHI])
-        if not excited:
-            xe[2] = mu_held
-            Pe[0, 2] = Pe[2, 0] = Pe[1, 2] = Pe[2, 1] = 0.0
+                       mu_lo, tun[T_MUHI], gy_road)
+        for i, on in ((2, excited), (3, cs_exc)):
+            if not on:
+                for j in range(4):
+                    if j != i:
+                        Pe[i, j] = Pe[j, i] = 0.0
+        innov = ob.ekf_update(xe, Pe, r_meas, ay_tire, R, r_ok, ok_ay, vx, delta, omega_ekf, fz,
+                              prm, tfx, tfy, grid, mu_grid, lm, -math.inf, math.inf)[2]
+        for i, on in ((2, excited), (3, cs_exc)):
+            if not on:
+                xe[i] = held[i - 2]
+                for j in range(4):
+                    if j != i:
+                        Pe[i, j] = Pe[j, i] = 0.0
+        cs_c = min(max(xe[3], tun[T_CSLO]), tun[T_CSHI])
+        if cs_c != xe[3]:
+            Pe[3, 3] = max(Pe[3, 3], (cs_c - xe[3]) ** 2)
+            xe[3] = cs_c
+        # the bounds (the floor included): a state moved onto a bound keeps at least the
+        # move as its uncertainty (a clamp is not a measurement: the covariance must not
+        # collapse there), and a friction scale on a bound is never valid
+        mu_c = min(max(xe[2], mu_lo), tun[T_MUHI])
+        if mu_c != xe[2]:
+            d = mu_c - xe[2]
+            Pe[2, 2] = max(Pe[2, 2], d * d)
+            xe[2] = mu_c
+        if xe[2] <= mu_lo + 1e-9 or xe[2] >= tun[T_MUHI] - 1e-9:
+            sc[SC_MUB] = 1.0
+        # consistency: the lateral innovations normalised by their predicted variance,
+        # low-passed over MU_NIS_TAU_S (1 for a consistent filter)
+        if ok_ay and innov[3] > 0.0:
+            nis = innov[1] * innov[1] / innov[3]
+            sc[SC_NIS] += min(dt / MU_NIS_TAU_S, 1.0) * (nis - sc[SC_NIS])
         sc[SC_MUEX] = 1.0 if excited else 0.0
     else:
         xe[0] *= 0.9
@@ -588,7 +677,7 @@ def _chain_step(raw, td, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpitch, P
     # at the EKF's state (load shares where the axle force is small)
     if vx > 2.0:
         shares = ob.axle_lateral_shares(vy, r_est, xe[2], vx, delta, omega, fz, prm, tfx, tfy,
-                                        grid, mu_grid, lm, 0.1)
+                                        grid, mu_grid, lm, 0.1, xe[3])
     else:
         shares = np.empty(4)
         for k in range(4):
@@ -635,6 +724,10 @@ class VehicleStateEstimator:
         self.re = float(self.prm[ob.P_RE])
         self.tires = ob.tire_stack(self.params.tir_path)
         self._slip = ob.slip_table(self.params.tir_path)
+        from tirenet.tire.tables import load_tire
+        m = self.params.planar.vehicle.mass_kg
+        self._mu_file = float(load_tire(str(self.params.tir_path)).peak_friction(
+            m * float(self.prm[ob.P_G]) / 4.0, direction="y"))
         self.dt = float(dt)
         self.mu0 = float(mu0)
         pl = self.params.planar
@@ -651,12 +744,15 @@ class VehicleStateEstimator:
                               tu.mu_bounds[0], tu.mu_bounds[1], tu.bank_q, tu.yaw_bias_tau_s,
                               float(tu.stuck_samples), tu.wheel_accel_max, self.dt, self.mu0,
                               tu.wheel_slope_n, float(tu.wheel_substeps), tu.wheel_slip_gate,
-                              tu.wheel_force_rel, tu.wheel_sum_sigma_mps2])
+                              tu.wheel_force_rel, tu.wheel_sum_sigma_mps2, self._mu_file,
+                              tu.ekf_q_cs, tu.cs_bounds[0],
+                              tu.cs_bounds[1]])
         self._st = [
             np.zeros(2), np.diag([1.0, 0.05]),                       # speed
             np.zeros((4, 2)), np.tile(np.diag([1.0, 1e6]), (4, 1, 1)),  # wheels
             np.zeros(3), np.diag([1e-4, 1e6, 1e6]),                  # lateral
-            np.array([0.0, 0.0, self.mu0]), np.diag([0.05, 1e-4, 0.05]),  # EKF
+            np.array([0.0, 0.0, self.mu0, 1.0]),                     # EKF (vy, r, mu, cs)
+            np.diag([0.05, 1e-4, 0.05, tu.cs_prior_std ** 2]),
             np.zeros(2), np.diag([1e-4, 1e-5]),                      # roll
             np.zeros(2), np.diag([1e-4, 1e-5]),                      # pitch
             np.zeros(1), np.array([(2 * DEG) ** 2]),                 # bank
@@ -683,7 +779,10 @@ class VehicleStateEstimator:
         td = self._zero4 if f.drive_torque_nm is None else np.asarray(f.drive_torque_nm, float)
         out, reason = self._out, self._reason
         # (numba's Dispatcher stub types __call__ with a fixed arity)
-        _chain_step(raw, td, *self._st, self._ms, out, reason, self.prm, self._tun,  # type: ignore[call-arg]
+        afs = float(f.afs_rad)
+        if not math.isfinite(afs):
+            raise InputError(f"afs_rad must be finite, got {f.afs_rad!r}")
+        _chain_step(raw, td, afs, *self._st, self._ms, out, reason, self.prm, self._tun,  # type: ignore[call-arg]
                     self.tires.fx, self.tires.fy, self.tires.grid, self.tires.mu_grid,
                     self.tires.left_mirrored, self._xs, self._ys, self._slip.fz,
                     self._slip.kappa, self._slip.fx)
@@ -692,11 +791,17 @@ class VehicleStateEstimator:
             for i in np.nonzero(reason)[0]:
                 faults[CHANNELS[i]] = REASONS[reason[i]]
         self.n_steps += 1
-        mu_std = math.sqrt(max(float(self._st[7][2, 2]), 0.0))
+        # the EKF's variance plus the nominal tire's model error: a friction identified
+        # through the nominal tire's curve on another tire is off by about
+        # MU_MODEL_REL_STD of itself whatever the data
+        mu_std = math.sqrt(max(float(self._st[7][2, 2]), 0.0)
+                           + (MU_MODEL_REL_STD * float(out[10])) ** 2)
         t_now = self.n_steps * self.dt
         if self._st[14][SC_MUEX] > 0.0:
             self._t_excited = t_now
-        mu_valid = (t_now - self._t_excited <= MU_EXCITATION_HOLD_S and mu_std < MU_VALID_STD)
+        sc = self._st[14]
+        mu_valid = (t_now - self._t_excited <= MU_EXCITATION_HOLD_S and mu_std < MU_VALID_STD
+                    and sc[SC_MUB] == 0.0 and sc[SC_NIS] < MU_NIS_MAX)
         return StateEstimate(
             speed_mps=out[0], vy_mps=out[1], sideslip_rad=out[2], yaw_rate_radps=out[3],
             ax_mps2=out[4], ay_mps2=out[5], grade_rad=out[6], bank_rad=out[7], roll_rad=out[8],

@@ -47,8 +47,15 @@ def _wheel_slip(k, vx, vy, r, cd, sd, omega_k, prm):
 
 
 @njit(cache=True)
-def model_accels(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, left_mirrored):
-    """Tire-model ``(sum Fy_body/m, yaw acceleration, sum Fx_body/m)`` at a state."""
+def model_accels(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, left_mirrored,
+                 cs=1.0):
+    """Tire-model ``(sum Fy_body/m, yaw acceleration, sum Fx_body/m)`` at a state.
+
+    ``mu`` is the friction scale (the tire file's force peaks times ``mu``), ``cs`` the
+    slip-angle (cornering-stiffness) scale: every tire is evaluated at ``cs`` times its
+    slip angle, so its cornering stiffness is ``cs`` times the file's while its force
+    peak is unchanged (the peak moves to ``1/cs`` of the file's slip angle).
+    """
     lf, lr, tf2, tr2 = prm[P_LF], prm[P_LR], prm[P_TF] / 2.0, prm[P_TR] / 2.0
     cd, sd = math.cos(delta), math.sin(delta)
     sfx = 0.0
@@ -58,7 +65,7 @@ def model_accels(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lef
         xk = lf if k < 2 else -lr
         yk = (tf2 if k % 2 == 0 else -tf2) if k < 2 else (tr2 if k % 2 == 0 else -tr2)
         kap, alp = _wheel_slip(k, vx, vy, r, cd, sd, omega[k], prm)
-        fx, fy = _lookup_mu(tfx, tfy, g, mu_grid, kap, alp, fz[k],
+        fx, fy = _lookup_mu(tfx, tfy, g, mu_grid, kap, cs * alp, fz[k],
                             left_mirrored and (k % 2 == 0), mu)
         if k < 2:
             bx = fx * cd - fy * sd
@@ -74,7 +81,7 @@ def model_accels(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lef
 
 @njit(cache=True)
 def axle_lateral_shares(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid,
-                        left_mirrored, blend_frac):
+                        left_mirrored, blend_frac, cs=1.0):
     """Left/right shares (4,) of each axle's body-frame lateral force, from the tire model.
 
     The combined-slip MF forces of the four wheels at the estimated motion ``(vx, vy,
@@ -85,13 +92,14 @@ def axle_lateral_shares(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_gr
     saturates first and the outer one carries more than its load share. With a small
     model axle force the ratio is ill-conditioned; the shares then blend towards the
     load shares ``fz_k / (fz_left + fz_right)``, fully model-based from an axle force of
-    ``blend_frac`` times the axle load.
+    ``blend_frac`` times the axle load. ``cs``: the slip-angle scale of
+    :func:`model_accels`.
     """
     cd, sd = math.cos(delta), math.sin(delta)
     by = np.empty(4)
     for k in range(4):
         kap, alp = _wheel_slip(k, vx, vy, r, cd, sd, omega[k], prm)
-        fx, fy = _lookup_mu(tfx, tfy, g, mu_grid, kap, alp, fz[k],
+        fx, fy = _lookup_mu(tfx, tfy, g, mu_grid, kap, cs * alp, fz[k],
                             left_mirrored and (k % 2 == 0), mu)
         by[k] = fx * sd + fy * cd if k < 2 else fy
     out = np.empty(4)
@@ -109,15 +117,20 @@ def axle_lateral_shares(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_gr
 
 @njit(cache=True)
 def _ekf_jac(x, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lm):
+    """Model ``(ay, dr/dt)`` and their Jacobian (2, n) in the state ``x`` = (vy, r, mu)
+    or (vy, r, mu, cs) (``cs``: the slip-angle scale of :func:`model_accels`, 1 when
+    absent), by forward differences."""
+    n = x.shape[0]
+    cs0 = x[3] if n > 3 else 1.0
     a0, b0, _ = model_accels(x[0], x[1], x[2], vx, delta, omega, fz, prm, tfx, tfy, g,
-                             mu_grid, lm)
-    J = np.zeros((2, 3))
-    eps = (1e-3, 1e-4, 2e-3)
-    for i in range(3):
+                             mu_grid, lm, cs0)
+    J = np.zeros((2, n))
+    eps = (1e-3, 1e-4, 2e-3, 2e-3)
+    for i in range(n):
         xp = x.copy()
         xp[i] += eps[i]
         a1, b1, _ = model_accels(xp[0], xp[1], xp[2], vx, delta, omega, fz, prm, tfx, tfy,
-                                 g, mu_grid, lm)
+                                 g, mu_grid, lm, xp[3] if n > 3 else 1.0)
         J[0, i] = (a1 - a0) / eps[i]
         J[1, i] = (b1 - b0) / eps[i]
     return a0, b0, J
@@ -126,27 +139,26 @@ def _ekf_jac(x, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lm):
 @njit(cache=True)
 def ekf_predict(x, P, vx, delta, omega, fz, dt, Q, prm, tfx, tfy, g, mu_grid, lm,
                 mu_lo, mu_hi, road_gy):
-    """EKF time update of ``x`` = (vy, r, mu) (in place); returns ``(x, P)``.
+    """EKF time update of ``x`` = (vy, r, mu) or (vy, r, mu, cs) (in place); returns ``(x, P)``.
 
     ``dvy/dt = sum Fy_body/m - road_gy - r*vx``, ``dr/dt = Mz/Iz`` with the
     combined-slip MF forces of every wheel (slip from the wheel spins ``omega`` and the
     state), ``road_gy = g*cos(grade)*sin(bank)`` [m/s^2] the road's lateral gravity (0
-    on a flat road), ``mu`` a random walk bounded to ``[mu_lo, mu_hi]``. ``Q`` (3,)
-    intensities per second.
+    on a flat road), ``mu`` (and the slip-angle scale ``cs``, :func:`model_accels`) random
+    walks, ``mu`` bounded to ``[mu_lo, mu_hi]``. ``Q`` (n,) intensities per second.
     """
     ay, rdot, J = _ekf_jac(x, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lm)
-    F = np.eye(3)
-    F[0, 0] += dt * J[0, 0]
-    F[0, 1] += dt * (J[0, 1] - vx)
-    F[0, 2] += dt * J[0, 2]
-    F[1, 0] += dt * J[1, 0]
-    F[1, 1] += dt * J[1, 1]
-    F[1, 2] += dt * J[1, 2]
+    n = x.shape[0]
+    F = np.eye(n)
+    for j in range(n):
+        F[0, j] += dt * J[0, j]
+        F[1, j] += dt * J[1, j]
+    F[0, 1] -= dt * vx
     x[0] += dt * (ay - road_gy - x[1] * vx)
     x[1] += dt * rdot
     x[2] = min(max(x[2], mu_lo), mu_hi)
     Pn = F @ P @ F.T
-    for i in range(3):
+    for i in range(n):
         Pn[i, i] += Q[i] * dt
     P[:, :] = Pn
     return x, P
@@ -160,14 +172,17 @@ def ekf_update(x, P, r_meas, ay_meas, R, use_r, use_ay, vx, delta, omega, fz, pr
     ``h(x) = (r, sum Fy_body(x)/m)``; ``ay_meas`` is the measured ``sum Fy_body/m``, the
     kinematic lateral acceleration plus the road's lateral gravity (on a flat road the
     kinematic one); ``R`` (2,) variances; ``use_r``/``use_ay`` skip a
-    missing measurement. Returns ``(x, P, innovation (2,))``.
+    missing measurement. Returns ``(x, P, innov (4,))``: the innovations of the yaw rate
+    [rad/s] and of the lateral acceleration [m/s^2], then their predicted variances
+    (``s = h P h' + R``; 0 for a skipped measurement), for a consistency (NIS) test.
     """
-    innov = np.zeros(2)
+    innov = np.zeros(4)
     if use_r:
         s = P[1, 1] + R[0]
         K = P[:, 1] / s
         y = r_meas - x[1]
         innov[0] = y
+        innov[2] = s
         x += K * y
         P[:, :] = P - np.outer(K, P[1, :])
     if use_ay:
@@ -178,6 +193,7 @@ def ekf_update(x, P, r_meas, ay_meas, R, use_r, use_ay, vx, delta, omega, fz, pr
         K = ph / s
         y = ay_meas - ay
         innov[1] = y
+        innov[3] = s
         x += K * y
         P[:, :] = P - np.outer(K, ph)
     x[2] = min(max(x[2], mu_lo), mu_hi)

@@ -1,0 +1,114 @@
+"""Issue 14 item 5 in ESC-v0: the estimated friction never claims a certainty it does not have
+on a plant whose tire is not the estimator's, and the ESC falls back when it is not valid."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tirenet.control.esc import (CARRIED_HOLD_S, FALLBACK_MU, ESCMeasurements, make_controller,
+                                 nominal_reference)
+from tirenet.errors import InputError
+from tirenet.vehicle.longitudinal import G_MPS2
+
+TUNING_SEED = 5
+"""Tuning seed whose plant (Chrono mf_185_80R14, cornering stiffness 0.47 of the nominal
+tire's at 4 kN) drove the old EKF friction scale to its 0.08 bound, valid with sigma 0.008."""
+
+
+def _meas(mu, valid, ay=0.0):
+    return ESCMeasurements(yaw_rate_radps=0.0, ay_mps2=ay, steering_wheel_rad=0.0,
+                           speed_mps=22.0, wheel_speeds_mps=np.full(4, 22.0),
+                           pressures_pa=np.zeros(4), mu=mu, mu_valid=valid)
+
+
+def _aware():
+    return make_controller("aware", nominal_reference())
+
+
+def test_esc_uses_a_valid_estimate():
+    ctl = _aware()
+    ctl.reset()
+    ctl(_meas(0.3, True), 0.01)
+    assert ctl.last_mu == pytest.approx(0.3) and not ctl.used_fallback
+
+
+def test_esc_falls_back_when_the_estimate_is_not_valid():
+    ctl = _aware()
+    ctl.reset()
+    ctl(_meas(0.09, False), 0.01)
+    assert ctl.used_fallback and ctl.last_mu == pytest.approx(FALLBACK_MU)
+    # the yaw-rate reference is bounded by the fallback, not by the invalid 0.09
+    delta = math.radians(90.0) / ctl.ref.params.steering_ratio
+    assert ctl.last_r_ref == pytest.approx(ctl.ref.yaw_rate(delta * 0.0, 22.0, FALLBACK_MU))
+    big = ctl.ref.yaw_rate(delta, 22.0, ctl.last_mu)
+    assert big > ctl.ref.yaw_rate(delta, 22.0, 0.09) * 5
+
+
+def test_fallback_bounded_below_by_the_carried_acceleration_and_released_after_the_hold():
+    ctl = make_controller("aware", nominal_reference(), fallback_mu=0.5)
+    ctl.reset()
+    ctl(_meas(0.09, False, ay=0.9 * G_MPS2), 0.01)
+    assert ctl.last_mu == pytest.approx(0.9)
+    n = int(CARRIED_HOLD_S / 0.01) - 5
+    for _ in range(n):                         # still held
+        ctl(_meas(0.09, False, ay=0.0), 0.01)
+    assert ctl.last_mu == pytest.approx(0.9)
+    for _ in range(20):                        # released
+        ctl(_meas(0.09, False, ay=0.0), 0.01)
+    assert ctl.last_mu == pytest.approx(0.5)
+
+
+def test_fixed_mu_controllers_ignore_the_flag_and_bad_fallback_refused():
+    ctl = make_controller("unaware", nominal_reference())
+    ctl.reset()
+    ctl(_meas(0.09, False), 0.01)
+    assert ctl.last_mu == pytest.approx(0.8) and not ctl.used_fallback
+    with pytest.raises(InputError, match="fallback_mu"):
+        make_controller("aware", nominal_reference(), fallback_mu=0.0)
+
+
+def _episode(amplitude_factor=5.0, lobe="left"):
+    from tirenet.bench.envs import make_env
+    from tirenet.truth import scoring
+    from tirenet.vehicle.plants import plant_for_seed
+
+    env = make_env("ESC", surface="dry_asphalt", amplitude_factor=amplitude_factor,
+                   friction_info="estimated", first_lobe=lobe, plant=plant_for_seed(TUNING_SEED),
+                   sensors="production")
+    ctl = make_controller("aware", env.reference, p_max_pa=env.p_max,
+                          rolling_radius_m=env.nominal_rolling_radius_m)
+    vse = env._vse
+    step = vse.step
+    rec = []
+
+    def recording(frame):
+        e = step(frame)
+        rec.append((e.mu_scale, e.mu_scale_std, e.mu_scale_valid))
+        return e
+
+    vse.step = recording
+    info = env.run_controller(ctl, seed=TUNING_SEED)
+    with scoring():
+        mu_true = env.mu_true
+    scale = env._mu_y_file
+    mu = np.array([r[0] for r in rec]) * scale
+    sd = np.array([r[1] for r in rec]) * scale
+    ok = np.array([r[2] for r in rec])
+    return info, mu_true, mu, sd, ok
+
+
+def test_mismatched_plant_friction_never_valid_while_far_from_the_truth():
+    """Tuning seed 5 (a tire with about half the nominal cornering stiffness), FMVSS 126
+    5A on dry asphalt: every friction sample flagged valid is within 3 of its own sigmas
+    (plus 0.05) of the plant's true lateral peak friction, and the friction never falls
+    below half the truth (the old estimator: mu 0.09 valid with sigma 0.008 against a
+    true 0.90), and the car passes."""
+    info, mu_true, mu, sd, ok = _episode()
+    assert np.all(np.isfinite(mu)) and np.all(sd > 0)
+    err = np.abs(mu - mu_true)
+    assert np.all(err[ok] <= 3.0 * sd[ok] + 0.05), float(np.max(err[ok] / sd[ok]))
+    assert mu.min() > 0.5 * mu_true, (mu.min(), mu_true)
+    assert info["fmvss126"]["passed"], info["fmvss126"]
