@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from tirenet.control.esc import (CARRIED_HOLD_S, FALLBACK_MU, ESCMeasurements, make_controller,
-                                 nominal_reference)
+from tirenet.control.esc import (CARRIED_HOLD_S, FALLBACK_MU, FRICTION_HOLD_S, ESCMeasurements,
+                                 make_controller, nominal_reference)
 from tirenet.errors import InputError
 from tirenet.vehicle.longitudinal import G_MPS2
 
@@ -59,6 +59,19 @@ def test_fallback_bounded_below_by_the_carried_acceleration_and_released_after_t
     for _ in range(20):                        # released
         ctl(_meas(0.09, False, ay=0.0), 0.01)
     assert ctl.last_mu == pytest.approx(0.5)
+
+
+def test_last_valid_friction_kept_for_the_hold_then_the_fallback():
+    ctl = _aware()
+    ctl.reset()
+    ctl(_meas(0.3, True), 0.01)
+    n = int(FRICTION_HOLD_S / 0.01) - 5
+    for _ in range(n):
+        ctl(_meas(0.9, False), 0.01)
+    assert ctl.used_fallback and ctl.last_mu == pytest.approx(0.3)
+    for _ in range(20):
+        ctl(_meas(0.9, False), 0.01)
+    assert ctl.last_mu == pytest.approx(FALLBACK_MU)
 
 
 def test_fixed_mu_controllers_ignore_the_flag_and_bad_fallback_refused():

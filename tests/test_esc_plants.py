@@ -20,7 +20,11 @@ from tirenet.vehicle.sensors import (RAV4_ACCEL_LSB_MPS2, RAV4_STEERING_LSB_RAD,
 
 MAIN_EPISODES = Path(__file__).parent / "data" / "esc_v0_main_episodes.json"
 """Observation and reward hashes of ESC-v0 episodes recorded on main at 79152f2 (before
-``plant=``), by /tmp-script: the rule-based friction-aware ESC, fixed seeds."""
+``plant=``), by /tmp-script: the rule-based friction-aware ESC, fixed seeds. The three
+``friction_info="estimated"`` entries (2-4) were re-recorded on branch i14-esc-friction
+(their ``recorded`` field): the state estimator changed on purpose there (told the ESC's
+steering correction, a cornering-stiffness scale, friction validity) and the ESC falls
+back when the estimate is not valid; the others are main's."""
 
 
 def _controller(env, name="aware"):

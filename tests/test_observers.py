@@ -105,11 +105,6 @@ def swd_runs():
     return out
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 14: the sine-with-dwell ESC now acts on the estimator's friction (it was given the "
-    "true mu_peak): the car reaches 4.0 deg of sideslip instead of about 2 and the noise-free "
-    "sideslip RMS error is 0.93 deg (target 0.5); left failing for the estimation issue, "
-    "BENCHMARKS.md 'Issue 14: report seeds, mismatched plants'"))
 def test_chain_converges_noise_free(swd_runs):
     tr, s = swd_runs["ideal"]
     assert s["sideslip_rms_deg"] < 0.5        # systematic: roll-lag and transient model error

@@ -39,8 +39,9 @@ Direct yaw control (DYC), rule based
 Controllers
 -----------
 :class:`FrictionAwareESC` uses the friction in the measurements (oracle or estimated)
-while it is valid (``ESCMeasurements.mu_valid``) and otherwise the fallback
-``max(FALLBACK_MU, held peak |a_y|/g)`` (:meth:`RuleBasedESC.friction`);
+while it is valid (``ESCMeasurements.mu_valid``) and otherwise the last valid one
+(for ``FRICTION_HOLD_S``) or the fallback ``FALLBACK_MU``, bounded below by the held peak
+``|a_y|/g`` (:meth:`RuleBasedESC.friction`);
 :class:`FrictionUnawareESC` always assumes ``mu = 0.8``; :class:`NoESC` does nothing.
 
 [Rajamani2012] R. Rajamani, *Vehicle Dynamics and Control*, 2nd ed., Springer 2012.
@@ -74,6 +75,7 @@ __all__ = [
     "CONTROLLERS",
     "FALLBACK_MU",
     "CARRIED_HOLD_S",
+    "FRICTION_HOLD_S",
 ]
 
 CONTROLLERS = ("none", "unaware", "aware")
@@ -82,6 +84,12 @@ FALLBACK_MU = 1.0
 """Friction the friction-aware ESC assumes while the told friction is not valid [-]: the
 catalogue's dry asphalt (:mod:`tirenet.tire.surfaces`, mu_peak 1.0), the nominal high-mu
 assumption of an ESC that has not identified the road."""
+FRICTION_HOLD_S = 5.0
+"""How long the friction-aware ESC keeps the last valid friction once the estimate stops
+being valid [s] (ours, tuning seeds 0-9 on packed snow: the estimate loses validity for
+up to about 2.5 s in the sliding part of a sine with dwell, and an ESC falling back to dry
+there let the sideslip reach 12-15 deg; short enough that a car leaving a low-friction
+patch is back on the high-friction assumption within seconds)."""
 CARRIED_HOLD_S = 2.0
 """How long the friction-aware ESC holds the peak ``|a_y|/g`` that bounds its fallback
 from below [s] (ours: as the estimator's excitation hold,
@@ -242,10 +250,12 @@ class RuleBasedESC:
         Enable the steering / braking parts.
     fallback_mu : float, optional
         The friction assumed while the told friction is not valid
-        (``ESCMeasurements.mu_valid`` False; only with ``fixed_mu`` None) [-]: the nominal
-        high-friction assumption, :data:`FALLBACK_MU`, bounded below by the held peak of
-        ``|a_y|/g`` over the last :data:`CARRIED_HOLD_S` (the road has carried it), as a
-        production ESC runs before it has identified the road.
+        (``ESCMeasurements.mu_valid`` False; only with ``fixed_mu`` None) and has not been
+        valid for :data:`FRICTION_HOLD_S` [-]: the nominal high-friction assumption,
+        :data:`FALLBACK_MU`, as a production ESC runs before it has identified the road.
+        Within the hold the last valid friction is kept instead; both are bounded below by
+        the held peak of ``|a_y|/g`` over the last :data:`CARRIED_HOLD_S` (the road has
+        carried it); :meth:`friction`.
     """
 
     def __init__(self, reference: ReferenceModel, *, gains: ESCGains | None = None,
@@ -278,12 +288,16 @@ class RuleBasedESC:
         self.used_fallback = False
         self._ay_peak_g = 0.0
         self._t_peak = 0.0
+        self._mu_valid_last = float("nan")
+        self._t_valid = math.inf
 
     def friction(self, m: ESCMeasurements, dt: float) -> float:
         """The friction this step acts on [-] (fixed, told, or the fallback; see the class).
 
-        Updates the held peak of ``|a_y|/g`` (the carried friction, held for
-        :data:`CARRIED_HOLD_S`) and :attr:`used_fallback`.
+        While the told friction is not valid: the last valid one for
+        :data:`FRICTION_HOLD_S` after it was last valid, then :attr:`fallback_mu`; either
+        bounded below by the held peak of ``|a_y|/g`` (the carried friction, held for
+        :data:`CARRIED_HOLD_S`). Updates :attr:`used_fallback`.
         """
         a = abs(m.ay_mps2) / G_MPS2
         self._t_peak += dt
@@ -292,10 +306,13 @@ class RuleBasedESC:
         self.used_fallback = False
         if self.fixed_mu is not None:
             return self.fixed_mu
+        self._t_valid += dt
         if m.mu_valid and math.isfinite(m.mu):
+            self._mu_valid_last, self._t_valid = float(m.mu), 0.0
             return float(m.mu)
         self.used_fallback = True
-        return max(self.fallback_mu, self._ay_peak_g)
+        held = self._mu_valid_last if self._t_valid <= FRICTION_HOLD_S else self.fallback_mu
+        return max(held, self._ay_peak_g)
 
     def __call__(self, m: ESCMeasurements, dt: float) -> tuple[float, np.ndarray]:
         """One control step: ``(steering correction [rad], pressures (4,) [Pa])``."""

@@ -10,6 +10,8 @@ Order per step (blocks of :mod:`tirenet.estimation.observers`): signal checks ->
 roll / pitch -> (c) speed filter (with (b) pitch compensation) -> (b) gravity-compensated
 ``ax``, ``ay`` -> (d) loads -> (e) wheel Fx filters, reconciled with their sum from the
 accelerometer, and axle Fy filter -> (f) sideslip EKF
+(vy, r, friction scale, slip-angle scale; road-wheel angle = steering / ratio + the ESC's
+own steering correction ``SensorFrame.afs_rad``)
 -> (e) per-wheel Fy (axle force split by the tire model's shares at the EKF state) ->
 (a) bank update -> (g) slips; yaw-rate-gyro offset learned against the rear wheel-speed
 difference in unbraked driving.
@@ -99,13 +101,18 @@ class StateEstimate:
     """Output of one :meth:`VehicleStateEstimator.step` (SI units, wheel order FL, FR, RL, RR).
 
     ``mu_scale`` is the EKF's friction scale (relative to the ``.tir`` file),
-    ``mu_scale_std`` its one-sigma uncertainty (the EKF's own variance) and
-    ``mu_scale_valid`` its excitation flag: True only while the friction scale is
-    excited (a one-sigma change of it moves the tire model's lateral acceleration by
-    more than the lateral measurement noise ``EstimatorTuning.ekf_r_std[1]``, or the
-    lateral tire-force acceleration exceeds :data:`MU_EXCITATION_AY_MPS2`; held for
-    :data:`MU_EXCITATION_HOLD_S`) and its standard deviation is below
-    :data:`MU_VALID_STD`. Without excitation the EKF holds the friction scale (its
+    ``mu_scale_std`` its one-sigma uncertainty (the EKF's own variance plus the tire-model
+    error ``(MU_MODEL_REL_STD * mu_scale)^2``) and ``mu_scale_valid`` its validity flag:
+    True only while the friction scale is excited (a one-sigma change of it moves the
+    tire model's lateral acceleration by more than the lateral measurement noise
+    ``EstimatorTuning.ekf_r_std[1]``, or the lateral tire-force acceleration exceeds
+    :data:`MU_EXCITATION_AY_MPS2`; held for :data:`MU_EXCITATION_HOLD_S`), its standard
+    deviation is below :data:`MU_VALID_STD`, it is off its bounds (the lower one includes
+    the carried-acceleration floor) and the lateral innovations are consistent (low-passed
+    NIS below :data:`MU_NIS_MAX`). ``stiffness_scale`` is the EKF's slip-angle
+    (cornering-stiffness) scale of the nominal tire (1: the file's; the plant's tire may
+    have another), estimated beside the friction so that a stiffness mismatch at low
+    utilisation is not read as friction. Without excitation the EKF holds the friction scale (its
     variance grows, its correlations with ``vy``, ``r`` are cut): in straight or gentle
     driving it is not observable from the yaw rate and lateral acceleration.
     ``wheel_glitch`` (4,) flags wheels that are unbraked and undriven but not rolling with
@@ -135,6 +142,7 @@ class StateEstimate:
     mu_scale_std: float = math.inf
     mu_scale_valid: bool = False
     wheel_glitch: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=bool))
+    stiffness_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -189,6 +197,16 @@ class EstimatorTuning:
     under-reads the slip angles of a wet bend through the tire model), at a small cost in sideslip accuracy in the
     sine with dwell (target: sideslip RMS <= 0.5 deg on dry asphalt); figures in
     BENCHMARKS.md, "Design-choice measurements (moved from docstrings)".
+
+    The EKF's fourth state is the slip-angle (cornering-stiffness) scale ``cs`` of the
+    nominal tire (:func:`~tirenet.estimation.observers.model_accels`): ``ekf_q_cs`` its
+    random-walk intensity per square-root second (0.01, ours: a tire constant that only
+    drifts with temperature and wear), ``cs_prior_std`` its prior sigma (0.3) and
+    ``cs_bounds`` its bounds (0.2, 1.5). Ours, from the plant population: the tires' pure
+    cornering stiffness at 4 kN is 0.28-1.05 of the nominal MF 6.1 sample's (tuning seeds
+    0-9 and report seeds; LKY +-20 % included). Without it, a plant tire with half the
+    nominal stiffness drove the friction scale to its bound in the first steering lobe
+    (BENCHMARKS.md, issue 14, "ESC-v0 with honest estimated friction").
     """
 
     accel_noise_mps2: float = 0.15
@@ -809,7 +827,8 @@ class VehicleStateEstimator:
             fy_n=out[19:23].copy(), fy_axle_n=out[23:25].copy(), slip_ratio=out[25:29].copy(),
             slip_angle_rad=out[29:33].copy(), wheel_valid=reason[6:10] == 0, faults=faults,
             mu_scale_std=mu_std, mu_scale_valid=bool(mu_valid),
-            wheel_glitch=self._st[14][SC_GL0:SC_GL0 + 4] > 0.0)
+            wheel_glitch=self._st[14][SC_GL0:SC_GL0 + 4] > 0.0,
+            stiffness_scale=float(self._st[6][3]))
 
     def speed_measurement_update(self, speed_mps: float, sigma_mps: float) -> None:
         """Correct the speed filter with a direct speed measurement (e.g. GNSS).
