@@ -24,18 +24,16 @@ Targets (issue 14): friction-aware with estimated friction <= 1.05x the bound (m
 <= 1.10x (worst) on every uniform case; shorter than Bosch on every jump-mu case (reported
 per seed: the seed and plant are the same for both controllers).
 
-Runtime: about 1 ms per control step in one process; ``workers`` > 1 runs (case,
-controller) groups in parallel processes with identical results (each episode depends only
+Runtime: about 1 ms per control step in one process; ``workers`` > 1 runs the (case,
+controller) groups as tasks of the sweep engine (:func:`tirenet.sweep.pool.map_cases`: Ray
+workers, or a process pool without Ray) with identical results (each episode depends only
 on its seed and plant).
 """
 
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -157,13 +155,8 @@ def _case_name(surf: str, after: str | None, v0: float) -> str:
     return f"{road} @{v0:.0f}"
 
 
-# the task list of one run, read by the worker processes (fork: inherited, not pickled)
-_TASKS: list[dict[str, Any]] = []
-
-
-def _run_group(k: int) -> list[dict[str, Any]]:
-    """Every seed of one (case, controller, mode) group."""
-    g = _TASKS[k]
+def _run_group(g: dict[str, Any]) -> list[dict[str, Any]]:
+    """Every seed of one (case, controller, mode) group (a task of :func:`run_abs_eval`)."""
     env = make_env("ABS", **g["env"])
     ctrl = g["factory"](env) if g["factory"] is not None else _controller(g["controller"], env)
     out = []
@@ -204,8 +197,9 @@ def run_abs_eval(surfaces: Sequence[str] = SURFACES, jumps: Sequence[tuple[str, 
         jump, else the first case);
     extra_controllers : ``{label: (friction_info, factory(env) -> controller)}`` run on
         every case (e.g. learned policies, :mod:`tirenet.bench.policy_eval`);
-    workers : parallel processes (1: serial; identical results either way; extra
-        controllers always run serially);
+    workers : parallel workers of the sweep engine (:func:`tirenet.sweep.pool.map_cases`;
+        1: serial in this process; identical results either way; extra controllers always
+        run serially);
     progress : wraps an iterable over the (case, controller, mode) groups of seeds
         (``tqdm``), advanced as each group finishes.
 
@@ -247,24 +241,11 @@ def run_abs_eval(surfaces: Sequence[str] = SURFACES, jumps: Sequence[tuple[str, 
                               "controller": ctrl, "mode": mode, "case": name, "surface": surf,
                               "after": after, "v0": v0, "seeds": seeds, "plants": plant_list,
                               "trace": want, "label": label})
-    global _TASKS
-    _TASKS = tasks
+    from tirenet.sweep.pool import check_workers, map_cases
+
     tick = ticks(progress, len(tasks))
-    try:
-        if workers > 1 and not extra and len(tasks) > 1:
-            with ProcessPoolExecutor(max_workers=min(int(workers), os.cpu_count() or 1),
-                                     mp_context=get_context("fork")) as pool:
-                groups = []
-                for g in pool.map(_run_group, range(len(tasks))):
-                    groups.append(g)
-                    tick()
-        else:
-            groups = []
-            for k in range(len(tasks)):
-                groups.append(_run_group(k))
-                tick()
-    finally:
-        _TASKS = []
+    # extra controllers are factories of the caller (closures): they run in this process
+    groups = map_cases(_run_group, tasks, workers=1 if extra else check_workers(workers), tick=tick)
     rows, traces = [], {}
     for t, g in zip(tasks, groups):
         for r in g:

@@ -161,10 +161,25 @@ def _cut(v_none: float | None, v_mode: float | None) -> float:
     return 1.0 - vm / vn
 
 
+def _population_seed(args: tuple) -> dict[str, dict]:
+    """Every friction mode of one seed and plant (a task of :func:`run_cmbs_population`)."""
+    s, p, modes, classifier, road_grade, config = args
+    per: dict[str, dict] = {}
+    for mode in modes:
+        extra = {"classifier": str(classifier)} if classifier and mode == "estimated" else {}
+        env = make_env("CMBS", config={**PAPER_SCENARIO, **(config or {}), "friction_info": mode,
+                                       "plant": p, "host_sensors": "production",
+                                       "road_grade": road_grade, **extra})
+        info = env.run_controller(CMBSController(), seed=s)
+        info.pop("trace")
+        per[mode] = info
+    return per
+
+
 def run_cmbs_population(seeds: Sequence[int] | None = None, *, plant: str | Plant = "population",
                         modes: Sequence[str] = ("none", "oracle", "estimated"),
                         classifier: str | Path | None = None, road_grade: float | str = "random",
-                        config: dict | None = None) -> dict:
+                        config: dict | None = None, workers: int = 1) -> dict:
     """The paper scenario on report seeds with population plants (issue 14 item 4).
 
     Every seed drives its plant (:func:`tirenet.vehicle.plants.plant_for_seed`, or the
@@ -186,6 +201,9 @@ def run_cmbs_population(seeds: Sequence[int] | None = None, *, plant: str | Plan
     road_grade : float or "random"
     config : dict, optional
         More CMBS-v0 config.
+    workers : int
+        Parallel workers of the sweep engine (:func:`tirenet.sweep.pool.map_cases`, one
+        task per seed; 1: serial in this process; identical results).
 
     Returns
     -------
@@ -201,19 +219,12 @@ def run_cmbs_population(seeds: Sequence[int] | None = None, *, plant: str | Plan
 
     seeds = check_report_seeds(REPORT_SEEDS) if seeds is None else tuple(int(s) for s in seeds)
     modes = tuple(dict.fromkeys(("none",) + tuple(modes)))
+    from tirenet.sweep.pool import check_workers, map_cases
+
     t0 = time.perf_counter()
     rows = []
-    for s in seeds:
-        p = bench_plant(plant, s)
-        per: dict[str, dict] = {}
-        for mode in modes:
-            extra = {"classifier": str(classifier)} if classifier and mode == "estimated" else {}
-            env = make_env("CMBS", config={**PAPER_SCENARIO, **(config or {}), "friction_info": mode,
-                                           "plant": p, "host_sensors": "production",
-                                           "road_grade": road_grade, **extra})
-            info = env.run_controller(CMBSController(), seed=s)
-            info.pop("trace")
-            per[mode] = info
+    runs = [(s, bench_plant(plant, s), modes, classifier, road_grade, config) for s in seeds]
+    for (s, p, *_), per in zip(runs, map_cases(_population_seed, runs, workers=check_workers(workers))):
         for mode, info in per.items():
             rows.append({"seed": s, "plant": p.label, "friction_info": mode,
                          "collision": bool(info["collision"]),

@@ -16,16 +16,17 @@ largest amplitude of the first seed. The friction-aware controller is told the o
 friction (``friction_info="oracle"``), ``aware_estimated`` is the same controller told the
 friction the vehicle-state estimator adapts from the sensors (``friction_info="estimated"``);
 the unaware one and "no ESC" run with ``friction_info="none"`` (assumed 0.8).
-``jobs`` > 1 runs the (surface, controller, seed) series in worker processes with results
-identical to a serial run.
+``workers`` > 1 runs the (surface, controller, seed) series as tasks of the sweep engine
+(:func:`tirenet.sweep.pool.map_cases`: Ray workers, or a process pool without Ray) with
+results identical to a serial run (``jobs``, the earlier name, is a deprecated alias).
 """
 
 from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -178,8 +179,9 @@ def run_esc_eval(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
                  amplitude_factors: Sequence[float] = AMPLITUDE_FACTORS, *,
                  first_lobes: Sequence[str] = FIRST_LOBES,
                  seeds: Sequence[int] = REPORT_SEEDS, plants: str = "population",
-                 sensors: str = "production", jobs: int = 1, seed: int | None = None,
-                 keep_traces: bool = True, progress: Progress | None = None) -> dict[str, Any]:
+                 sensors: str = "production", workers: int = 1, seed: int | None = None,
+                 keep_traces: bool = True, progress: Progress | None = None,
+                 jobs: int | None = None) -> dict[str, Any]:
     """Run the sine-with-dwell series on every plant; returns a JSON-ready dict.
 
     Parameters
@@ -199,13 +201,16 @@ def run_esc_eval(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
         ``plant_for_seed(seed)`` (default) or the exact model (labelled comparison).
     sensors : {"production", "ideal"}
         ESC-v0's sensor models (default production: RAV4 CAN quantisation).
-    jobs : int
-        Worker processes (1: serial; the results are identical).
+    workers : int
+        Parallel workers of the sweep engine (:func:`tirenet.sweep.pool.map_cases`; 1:
+        serial in this process; the results are identical).
     seed : int, optional
         Old single-seed form: ``seeds=(seed,)``.
     progress : callable, optional
         Wraps an iterable over the series (surface x controller x plant; ``tqdm``),
         advanced as each one finishes.
+    jobs : int, optional
+        Deprecated alias of ``workers`` (a :class:`DeprecationWarning`).
 
     Returns
     -------
@@ -217,8 +222,8 @@ def run_esc_eval(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
         ``summary``: per surface and controller :func:`population_summary`; ``traces``
         (largest amplitude, first lobe of ``first_lobes[0]``, first seed, per surface and
         controller: ``t_s``, ``yaw_rate_radps``, ``steering_wheel_rad``) when
-        ``keep_traces``; ``seeds``, ``seed_set``, ``plants_mode``, ``sensors``, ``jobs``,
-        ``runtime_s``.
+        ``keep_traces``; ``seeds``, ``seed_set``, ``plants_mode``, ``sensors``, ``jobs`` (the
+        workers; the key keeps its earlier name), ``runtime_s``.
     """
     for c in controllers:
         if c not in CONTROLLERS + ("aware_estimated",):
@@ -233,23 +238,18 @@ def run_esc_eval(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
     plant_of(seeds[0], plants)
     if sensors not in ("production", "ideal"):
         raise InputError(f"sensors must be 'production' or 'ideal', got {sensors!r}")
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise InputError(f"jobs must be an integer >= 1, got {jobs!r}")
+    from tirenet.sweep.pool import check_workers, map_cases
+
+    if jobs is not None:
+        warnings.warn("run_esc_eval(jobs=...) is deprecated: use workers=", DeprecationWarning, stacklevel=2)
+        workers = check_workers(jobs, "jobs")
+    workers = check_workers(workers)
     t_all = time.perf_counter()
     tasks = [(s, c, sd, plants, tuple(first_lobes), tuple(float(a) for a in amplitude_factors),
               sensors, keep_traces and sd == seeds[0])
              for s in surfaces for c in controllers for sd in seeds]
     tick = ticks(progress, len(tasks))
-    results = []
-    if jobs == 1:
-        for t in tasks:
-            results.append(_run_series(*t))
-            tick()
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as ex:
-            for r in ex.map(_run_series_args, tasks, chunksize=1):
-                results.append(r)
-                tick()
+    results = map_cases(_run_series_args, tasks, workers=workers, tick=tick)
     cases: list[dict[str, Any]] = []
     a_info: dict[str, Any] = {s: {} for s in surfaces}
     plant_desc: dict[str, Any] = {}
@@ -264,7 +264,7 @@ def run_esc_eval(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
     summary = {s: {c: population_summary(cases, s, c) for c in controllers} for s in surfaces}
     out: dict[str, Any] = {"A": a_info, "cases": cases, "summary": summary, "plants": plant_desc,
                            "seeds": list(seeds), "seed_set": seed_set(seeds), "plants_mode": plants,
-                           "sensors": sensors, "jobs": jobs, "runtime_s": time.perf_counter() - t_all}
+                           "sensors": sensors, "jobs": workers, "runtime_s": time.perf_counter() - t_all}
     if keep_traces:
         out["traces"] = traces
     return out

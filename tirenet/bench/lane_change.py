@@ -63,13 +63,51 @@ def _speeds_for(surface: str, speeds: Mapping[str, Sequence[float]] | Sequence[f
     return tuple(sorted(float(v) for v in out))
 
 
+def _lane_case(args: tuple) -> tuple[dict[str, Any], dict[str, Any] | None, dict[str, Any]]:
+    """One lane-change run of :func:`run_lane_change`: its case row, its path (when kept) and
+    the course geometry (a task of :func:`tirenet.sweep.pool.map_cases`)."""
+    s, c, sd, v, plants, sensors, keep = args
+    mode = {"aware": "oracle", "aware_estimated": "estimated"}.get(c, "none")
+    env = make_env("ESC", surface=s, manoeuvre="iso3888_2", speed_kmh=v, friction_info=mode,
+                   plant=plant_of(sd, plants), sensors=sensors)
+    course_info = {
+        "vehicle_width_m": env.course.vehicle_width_m,
+        "vehicle_length_m": env.footprint.length_m,
+        "widths_m": list(env.course.widths_m),
+        "starts_m": [float(x) for x in env.course.starts_m],
+        "lane_limits_m": [list(x) for x in env.course.lane_limits_m],
+    }
+    # the controller is calibrated on the nominal car and tire
+    ctl = make_controller("aware" if c == "aware_estimated" else c, env.reference,
+                          p_max_pa=env.p_max,
+                          rolling_radius_m=env.nominal_rolling_radius_m)
+    t0 = time.perf_counter()
+    info = env.run_controller(ctl, seed=sd)
+    r = info["iso3888_2"]
+    case = {
+        "surface": s, "controller": c, "seed": sd, "speed_kmh": v,
+        "passed": r["passed"], "cone_hits": r["cone_hits"],
+        "cone_lines_hit": r["cone_lines_hit"],
+        "max_penetration_m": r["max_penetration_m"],
+        "max_deviation_m": r["max_deviation_m"],
+        "exit_speed_kmh": r["exit_speed_kmh"],
+        "max_abs_beta_deg": r["max_abs_beta_deg"],
+        "spun": r["spun"], "off_course": r["off_course"],
+        "timed_out": r["timed_out"], "course_progress": r["course_progress"],
+        "runtime_s": time.perf_counter() - t0,
+    }
+    trace = {k: info["trace"][k] for k in ("x_m", "y_m", "psi_rad")} if keep else None
+    return case, trace, course_info
+
+
 def run_lane_change(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
                     controllers: Sequence[str] = LANE_CHANGE_CONTROLLERS,
                     speeds_kmh: Mapping[str, Sequence[float]] | Sequence[float] | None = None, *,
                     seeds: Sequence[int] = REPORT_SEEDS, plants: str = "population",
                     sensors: str = "production", seed: int | None = None,
                     plot_speeds_kmh: Mapping[str, float] | None = None,
-                    keep_traces: bool = True, progress: Progress | None = None) -> dict[str, Any]:
+                    keep_traces: bool = True, progress: Progress | None = None,
+                    workers: int = 1) -> dict[str, Any]:
     """Run the ISO 3888-2 speed sweeps; returns a JSON-ready dict (``progress``: wraps an
     iterable over the runs, e.g. ``tqdm``, advanced as each one finishes).
 
@@ -96,6 +134,9 @@ def run_lane_change(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
         first seed, else the highest swept speed (paths of the first seed).
     keep_traces : bool
         Keep the paths at the plot speed.
+    workers : int
+        Parallel workers of the sweep engine (:func:`tirenet.sweep.pool.map_cases`; 1:
+        serial in this process; identical results).
 
     Returns
     -------
@@ -126,6 +167,9 @@ def run_lane_change(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
     plant_of(seeds[0], plants)
     if sensors not in ("production", "ideal"):
         raise InputError(f"sensors must be 'production' or 'ideal', got {sensors!r}")
+    from tirenet.sweep.pool import check_workers, map_cases
+
+    workers = check_workers(workers)
     t_all = time.perf_counter()
     cases: list[dict[str, Any]] = []
     traces: dict[str, Any] = {}
@@ -134,41 +178,14 @@ def run_lane_change(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
     tick = ticks(progress, sum(len(sweep[s]) for s in surfaces) * len(controllers) * len(seeds))
     for s in surfaces:
         raw: dict[tuple[str, float], dict[str, Any]] = {}
-        for c, sd, v in ((c, sd, v) for c in controllers for sd in seeds for v in sweep[s]):
-            mode = {"aware": "oracle", "aware_estimated": "estimated"}.get(c, "none")
-            env = make_env("ESC", surface=s, manoeuvre="iso3888_2", speed_kmh=v, friction_info=mode,
-                           plant=plant_of(sd, plants), sensors=sensors)
-            if not course_info:
-                course_info = {
-                    "vehicle_width_m": env.course.vehicle_width_m,
-                    "vehicle_length_m": env.footprint.length_m,
-                    "widths_m": list(env.course.widths_m),
-                    "starts_m": [float(x) for x in env.course.starts_m],
-                    "lane_limits_m": [list(x) for x in env.course.lane_limits_m],
-                }
-            # the controller is calibrated on the nominal car and tire
-            ctl = make_controller("aware" if c == "aware_estimated" else c, env.reference,
-                                  p_max_pa=env.p_max,
-                                  rolling_radius_m=env.nominal_rolling_radius_m)
-            t0 = time.perf_counter()
-            info = env.run_controller(ctl, seed=sd)
-            r = info["iso3888_2"]
-            case = {
-                "surface": s, "controller": c, "seed": sd, "speed_kmh": v,
-                "passed": r["passed"], "cone_hits": r["cone_hits"],
-                "cone_lines_hit": r["cone_lines_hit"],
-                "max_penetration_m": r["max_penetration_m"],
-                "max_deviation_m": r["max_deviation_m"],
-                "exit_speed_kmh": r["exit_speed_kmh"],
-                "max_abs_beta_deg": r["max_abs_beta_deg"],
-                "spun": r["spun"], "off_course": r["off_course"],
-                "timed_out": r["timed_out"], "course_progress": r["course_progress"],
-                "runtime_s": time.perf_counter() - t0,
-            }
+        runs = [(s, c, sd, v, plants, sensors, sd == seeds[0])
+                for c, sd, v in ((c, sd, v) for c in controllers for sd in seeds for v in sweep[s])]
+        for (_, c, _sd, v, *_rest), (case, trace, course) in zip(
+                runs, map_cases(_lane_case, runs, workers=workers, tick=tick)):
+            course_info = course_info or course
             cases.append(case)
-            tick()
-            if sd == seeds[0]:
-                raw[(c, v)] = {k: info["trace"][k] for k in ("x_m", "y_m", "psi_rad")}
+            if trace is not None:
+                raw[(c, v)] = trace
         if keep_traces:
             if plot_speeds_kmh is not None and s in plot_speeds_kmh:
                 vp = float(plot_speeds_kmh[s])

@@ -386,18 +386,27 @@ def _target_of(key: str, manoeuvre: str, surface: str) -> float | None:
     return None
 
 
+def _population_run(args: tuple) -> dict[str, Any]:
+    """One (manoeuvre, surface, seed, plant) run of :func:`run_observer_population`: its scores."""
+    _, m, surf, sd, p, with_esc = args
+    tr = simulate(m, surf, seed=sd, plant=p, with_esc=with_esc)
+    return {**score(tr, m), "n_faults": int(sum(tr["fault_counts"].values()))}
+
+
 def run_observer_population(seeds: Sequence[int] | None = None,
                             surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
                             manoeuvres: Sequence[str] = MANOEUVRES, *,
                             plant: str | Plant = "population",
-                            no_esc_extra: bool = True) -> dict[str, Any]:
+                            no_esc_extra: bool = True, workers: int = 1) -> dict[str, Any]:
     """The observer bench on report seeds with population plants (issue 14 items 3, 4).
 
     Every seed drives its plant (:func:`tirenet.vehicle.plants.plant_for_seed`; ``plant=
     "nominal"``: the exact model, a labelled comparison; a :class:`Plant`: that one) with
     its own sensor noise (``default_rng(seed)``) through every manoeuvre and surface.
     ``no_esc_extra``: also the sine with dwell without ESC, the labelled extra run
-    ``sine_with_dwell_no_esc/<surface>`` (scored as the sine with dwell).
+    ``sine_with_dwell_no_esc/<surface>`` (scored as the sine with dwell). ``workers`` > 1:
+    the runs as tasks of the sweep engine (:func:`tirenet.sweep.pool.map_cases`), identical
+    results.
 
     Returns
     -------
@@ -411,19 +420,22 @@ def run_observer_population(seeds: Sequence[int] | None = None,
     from tirenet.vehicle.plants import bench_plant
 
     seeds = check_report_seeds(REPORT_SEEDS) if seeds is None else tuple(int(x) for x in seeds)
+    from tirenet.sweep.pool import check_workers, map_cases
+
     t0 = time.perf_counter()
     runs: dict[str, Any] = {}
+    tasks = []
     for sd in seeds:
         p = bench_plant(plant, sd)
         for surf in surfaces:
             jobs = [(m, m, True) for m in manoeuvres]
             if no_esc_extra:
                 jobs.append(("sine_with_dwell_no_esc", "sine_with_dwell", False))
-            for name, m, with_esc in jobs:
-                tr = simulate(m, surf, seed=sd, plant=p, with_esc=with_esc)
-                e = runs.setdefault(f"{name}/{surf}", {"surface": surf, "manoeuvre": m, "per_seed": []})
-                e["per_seed"].append({"seed": sd, "plant": p.label, **score(tr, m),
-                                      "n_faults": int(sum(tr["fault_counts"].values()))})
+            tasks += [(name, m, surf, sd, p, with_esc) for name, m, with_esc in jobs]
+    for (name, m, surf, sd, p, _), row in zip(tasks, map_cases(_population_run, tasks,
+                                                               workers=check_workers(workers))):
+        e = runs.setdefault(f"{name}/{surf}", {"surface": surf, "manoeuvre": m, "per_seed": []})
+        e["per_seed"].append({"seed": sd, "plant": p.label, **row})
     checks: dict[str, float] = {}
     for key, e in runs.items():
         e["summary"] = {k: summarize([r[k] for r in e["per_seed"]]) for k, _ in _SUMMARY_METRICS}
