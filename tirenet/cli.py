@@ -42,19 +42,29 @@ _SECTION_NEEDS_SHARED = ("fusion", "abs", "policies", "esc", "cmbs", "observers"
 the folder is checked before anything runs."""
 
 
+WORKERS_HELP = ("run the cases on N workers of the sweep engine (Ray tasks, as 'tirenet sweep eval'; "
+                "a process pool without the sweep extra); identical numbers; default 1: serial")
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from tirenet.extras import require
     from tirenet.report import reproduce
 
-    for name in args.only or REPORT_SECTIONS:
+    sections = (args.only or []) if args.from_sweep else (args.only or REPORT_SECTIONS)
+    if args.from_sweep or (args.workers or 1) > 1:
+        require("pyarrow" if args.from_sweep else "ray",
+                "tirenet reproduce --from-sweep (a Parquet table)" if args.from_sweep
+                else "tirenet reproduce --workers N (Ray)")
+    for name in sections:
         if name in _SECTION_NEEDS:
             module, purpose = _SECTION_NEEDS[name]
             require(module, purpose)
-    if set(args.only or REPORT_SECTIONS) & set(_SECTION_NEEDS_SHARED):
+    if set(sections) & set(_SECTION_NEEDS_SHARED):
         from tirenet.shared_data import require_shared_data
 
         require_shared_data("tir-wild")
-    res = reproduce(args.out, quick=args.quick, only=args.only)
+    res = reproduce(args.out, quick=args.quick, only=args.only, workers=args.workers,
+                    from_sweep=args.from_sweep)
     print(f"report written to {res.path}")
     for name, why in res.failed.items():
         print(f"tirenet: report section {name}: {why} (see {res.path})", file=sys.stderr)
@@ -155,7 +165,7 @@ def _cmd_eval_cmbs(args: argparse.Namespace) -> int:
         return _emit(res, "Exact model (the nominal plant), one seed:\n\n" + format_cmbs(res), args.out,
                      "cmbs.json", lambda r, out: plot_cmbs(r, out / "cmbs_paper_scenario.png"))
     res = run_cmbs_population(seeds=tuple(args.seeds) if args.seeds else None, plant=args.plant,
-                              classifier=args.classifier)
+                              classifier=args.classifier, workers=args.workers)
     head = ("Paper scenario (mu 0.25), " + ("population plants" if args.plant == "population"
                                              else "exact model (nominal plant)")
             + ", production host sensors, road grade +/-4 %:\n\n")
@@ -225,6 +235,13 @@ def _cmd_eval_esc(args: argparse.Namespace) -> int:
         seeds = _esc_seeds(args)
     except InputError as exc:
         return report_error(str(exc))
+    if args.jobs is not None:
+        if args.workers is not None and args.workers != args.jobs:
+            return report_error(f"--jobs {args.jobs} and --workers {args.workers}: give --workers only "
+                                "(--jobs is its deprecated alias)")
+        print("tirenet: warning: --jobs is deprecated, use --workers (the same engine and numbers)",
+              file=sys.stderr)
+    workers = args.workers or args.jobs or 1
     if args.learned_aware and args.manoeuvre != "sine_with_dwell":
         return report_error("--learned-aware runs the sine with dwell only (no --manoeuvre iso3888_2)")
     if args.learned_aware:
@@ -246,14 +263,14 @@ def _cmd_eval_esc(args: argparse.Namespace) -> int:
                               speeds_kmh=(tuple(args.speeds) if args.speeds else
                                           ((50.0,) if args.quick else None)),
                               seeds=seeds, plants=args.plants, sensors=args.sensors,
-                              progress=_bar("eval esc iso3888_2"))
+                              progress=_bar("eval esc iso3888_2"), workers=workers)
         return _emit(res, format_lane_change(res), args.out, "esc_iso3888_2.json", plot_lane_change)
     if args.speeds:
         return report_error("--speeds applies to --manoeuvre iso3888_2 only")
     res = run_esc_eval(surfaces=tuple(args.surfaces),
                        controllers=tuple(args.controllers or ["none", "unaware", "aware", "aware_estimated"]),
                        first_lobes=tuple(args.first_lobe), seeds=seeds, plants=args.plants,
-                       sensors=args.sensors, jobs=args.jobs, amplitude_factors=_esc_amplitudes(args),
+                       sensors=args.sensors, workers=workers, amplitude_factors=_esc_amplitudes(args),
                        progress=_bar("eval esc"))
     return _emit(res, format_esc(res), args.out, "esc.json", plot_esc)
 
@@ -320,7 +337,7 @@ def _cmd_bench_observers(args: argparse.Namespace) -> int:
                 + ":\n\n")
         return _emit(res, head + format_observers(res), args.out, "observers.json", plot_observers)
     res = run_observer_population(tuple(args.seeds) if args.seeds else None, tuple(args.surfaces),
-                                  plant=args.plant)
+                                  plant=args.plant, workers=args.workers)
     head = (("Population plants" if args.plant == "population" else "Exact model (nominal plant)")
             + " on " + ("the report seeds" if not args.seeds else f"seeds {args.seeds}") + ":\n\n")
     return _emit(res, head + format_observer_population(res), args.out, "observers_population.json")
@@ -425,6 +442,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="smoke run: 2-3 report seeds, fewer cases and points (never a reported figure)")
     r.add_argument("--only", nargs="+", metavar="SECTION", choices=REPORT_SECTIONS,
                    help="run only these sections, of: " + ", ".join(REPORT_SECTIONS))
+    r.add_argument("--workers", type=int_at_least(1), default=None, metavar="N",
+                   help="run the report on N workers of the sweep engine (Ray: the sections and their "
+                        "cases as tasks, the speed section first and alone; needs the sweep extra); "
+                        "1: everything serially in this process; identical numbers either way; "
+                        "default: the sections in order, the full run's ABS and ESC cases on every core")
+    r.add_argument("--from-sweep", default=None, metavar="TABLE",
+                   help="draw the report from a Parquet table of 'tirenet sweep eval' (one figure per "
+                        "metric over the axes) instead of rerunning; with --only, those sections as well")
     r.set_defaults(func=_cmd_reproduce)
 
     b = sub.add_parser("bench", help="benchmarks (Table 3, speed, classifier, fusion, observers)",
@@ -524,6 +549,7 @@ def build_parser() -> argparse.ArgumentParser:
     bo.add_argument("--seed", type=_SEED,
                     help="instead: one run with this seed (its plant, or the exact model with "
                     "--plant nominal), with traces and plots")
+    bo.add_argument("--workers", type=int_at_least(1), default=1, metavar="N", help=WORKERS_HELP)
     bo.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     bo.set_defaults(func=_cmd_bench_observers)
 
@@ -558,8 +584,8 @@ def build_parser() -> argparse.ArgumentParser:
     ea.add_argument("--accel-bias", type=finite_float(), default=0.0, metavar="MPS2",
                     help="constant accelerometer offset [m/s^2] (ABS-v0 accel_bias_mps2; default 0)")
     ea.add_argument("--locked", action="store_true", help="add the locked-wheel reference")
-    ea.add_argument("--workers", type=int_at_least(1), default=2,
-                    help="parallel processes (default 2; identical results with 1)")
+    ea.add_argument("--workers", type=int_at_least(1), default=2, metavar="N",
+                    help=WORKERS_HELP.replace("default 1", "default 2"))
     ea.add_argument("--learned-aware", nargs="+", metavar="CKPT",
                     help="friction-aware learned policies (one checkpoint per training seed): "
                     "compare them with the rule-based controllers")
@@ -603,8 +629,9 @@ def build_parser() -> argparse.ArgumentParser:
     ee.add_argument("--sensors", choices=("production", "ideal"), default="production",
                     help="ESC-v0 sensor models: production (default; the RAV4's CAN quantisation "
                     "of yaw rate, acceleration and steering angle) or ideal")
-    ee.add_argument("--jobs", type=int_at_least(1), default=1,
-                    help="sine with dwell: worker processes (identical results; default 1)")
+    ee.add_argument("--workers", type=int_at_least(1), default=None, metavar="N", help=WORKERS_HELP)
+    ee.add_argument("--jobs", type=int_at_least(1), default=None, metavar="N",
+                    help="deprecated alias of --workers (kept for existing scripts)")
     ee.add_argument("--quick", action="store_true",
                     help="smoke run: 2 report seeds, amplitudes 1.5A, 4A, 6.5A (lane change: "
                     "50 km/h only); never a reported figure")
@@ -617,6 +644,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "speeds and the cut against the assumed friction. --catalogue: the "
                          "earlier one-seed table on catalogue surfaces (exact model) with a plot.")
     ec.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
+    ec.add_argument("--workers", type=int_at_least(1), default=1, metavar="N",
+                    help=WORKERS_HELP + "; the paper-scenario run, one task per seed")
     ec.add_argument("--seeds", type=_SEED, nargs="+",
                     help="seeds of the paper-scenario run (default: the 20 report seeds, "
                     "tirenet.seeds.REPORT_SEEDS); each seed draws its plant and its noise")

@@ -13,6 +13,19 @@ problems (text outside the canvas, overlapping tick labels) are listed under the
 and count as a failure. At the end every link of the report is checked
 (:func:`check_links`). A section is a function ``(out_dir, quick) -> markdown``; later parts
 of tirenet add theirs to :data:`SECTIONS`.
+
+``workers`` (``tirenet reproduce --workers N``, issue 20 item 4): with N >= 2 the report
+runs on the sweep engine: a local Ray instance with N CPUs, every section but ``speed`` one
+Ray task (longest expected first), and inside the sections the case loops of the benches
+as nested tasks (:func:`tirenet.sweep.pool.map_cases`); the ``speed`` section, whose
+figures are timings, runs first and alone in this process. The numbers are those of the
+serial run (``--workers 1``: every section and case in this process, in order); only the
+wall times differ. Without ``workers`` the sections run in order as before (the full run's
+ABS and ESC case loops on every core, through the same engine).
+
+``from_sweep`` (``tirenet reproduce --from-sweep TABLE.parquet``, issue 20 item 5): a
+section ``sweep`` drawn from a table of ``tirenet sweep eval`` (one figure per metric over
+the axes, :mod:`tirenet.sweep.figures`), instead of running the benches again.
 """
 
 from __future__ import annotations
@@ -35,6 +48,14 @@ from tirenet.errors import InputError
 __all__ = ["SECTIONS", "ReportResult", "check_links", "reproduce"]
 
 Section = Callable[[Path, bool], str]
+
+_WORKERS: int | None = None
+"""The ``workers`` of the running report (set in the process that runs a section)."""
+
+
+def _workers(default: int) -> int:
+    """The case-loop workers of a section: the report's ``workers``, else ``default``."""
+    return default if _WORKERS is None else _WORKERS
 
 
 def _columns(items: Iterable[tuple[str, str]], what: str = "Columns") -> str:
@@ -165,7 +186,7 @@ def _cmbs_section(out: Path, quick: bool) -> str:
                                     run_cmbs_population)
     from tirenet.seeds import REPORT_SEEDS, report_seeds
 
-    pop = run_cmbs_population(seeds=report_seeds(2) if quick else None)
+    pop = run_cmbs_population(seeds=report_seeds(2) if quick else None, workers=_workers(1))
     _write(out, "cmbs_population.json", pop)
     res = run_cmbs_eval(seed=REPORT_SEEDS[0])
     plot_cmbs(res, out / "cmbs_paper_scenario.png")
@@ -310,24 +331,39 @@ def _paper5_classifier_lines(out: Path, quick: bool) -> list[str]:
     ]
 
 
+def _fusion_part(args: tuple) -> tuple[dict, float]:
+    """One run of the fusion section and its wall time [s]: the population run (report
+    seeds; 2 with ``quick``) or the one cycle of the figures (``cfg``)."""
+    from tirenet.bench.fusion import run_fusion_bench, run_fusion_population
+    from tirenet.seeds import report_seeds
+
+    which, quick, cfg = args
+    t0 = time.perf_counter()
+    if which == "population":
+        res = run_fusion_population(_checkpoint(), seeds=report_seeds(2) if quick else None)
+    else:
+        res = run_fusion_bench(_checkpoint(), cfg)
+    return res, time.perf_counter() - t0
+
+
 def _fusion_section(out: Path, quick: bool) -> str:
-    from tirenet.bench.fusion import CycleConfig, format_fusion, plot_fusion, run_fusion_bench
+    from tirenet.bench.fusion import CycleConfig, format_fusion, plot_fusion
     from tirenet.bench.results import load_note
 
-    from tirenet.bench.fusion import format_fusion_population, run_fusion_population
-    from tirenet.seeds import REPORT_SEEDS, report_seeds
+    from tirenet.bench.fusion import format_fusion_population
+    from tirenet.seeds import REPORT_SEEDS
 
     # 20 s segments even with quick: shorter ones spin the cycle's car; the one-cycle run of
     # the figures on the first report seed, the nominal car (the population table is the
     # headline)
     cfg = replace(CycleConfig(), seed=REPORT_SEEDS[0])
-    t0 = time.perf_counter()
-    pop = run_fusion_population(_checkpoint(), seeds=report_seeds(2) if quick else None)
-    pop_wall = time.perf_counter() - t0
+    from tirenet.sweep.pool import map_cases
+
+    # the population run and the one-cycle run: two tasks of the engine with --workers
+    (pop, pop_wall), (res, wall) = map_cases(_fusion_part, [("population", quick, cfg), ("cycle", quick, cfg)],
+                                             workers=_workers(1))
+    load = load_note()
     _write(out, "fusion_population.json", pop)
-    t0 = time.perf_counter()
-    res = run_fusion_bench(_checkpoint(), cfg)
-    wall, load = time.perf_counter() - t0, load_note()
     plot_fusion(res, out / "fusion_cycle.png")
     _write(out, "fusion.json", res)
     fused, tg = res["scores"]["fused"], res["targets"]
@@ -414,9 +450,9 @@ def _abs_section(out: Path, quick: bool) -> str:
 
     if quick:
         res = run_abs_eval(surfaces=("dry_asphalt", "packed_snow"), seeds=quick_seeds(),
-                           speeds_kmh=(100.0,))
+                           speeds_kmh=(100.0,), workers=_workers(1))
     else:
-        res = run_abs_eval(workers=os.cpu_count() or 1)
+        res = run_abs_eval(workers=_workers(os.cpu_count() or 1))
     figs = plot_abs(res, out)
     _write(out, "abs.json", res)
     labels = [r["controller"] if r["friction_info"] is None else f"{r['controller']}/{r['friction_info']}"
@@ -450,8 +486,9 @@ def _esc_section(out: Path, quick: bool) -> str:
 
     from tirenet.bench.esc_eval import QUICK_SEEDS
 
-    kw: dict[str, Any] = ({"amplitude_factors": (1.5, 4.0, 6.5), "seeds": QUICK_SEEDS} if quick
-                          else {"jobs": os.cpu_count() or 1})
+    kw: dict[str, Any] = ({"amplitude_factors": (1.5, 4.0, 6.5), "seeds": QUICK_SEEDS,
+                           "workers": _workers(1)} if quick
+                          else {"workers": _workers(os.cpu_count() or 1)})
     res = run_esc_eval(**kw)
     figs = plot_esc(res, out)
     _write(out, "esc.json", res)
@@ -491,7 +528,7 @@ def _lane_change_part(out: Path, quick: bool) -> list[str]:
         seeds = REPORT_SEEDS
         grid = ("The entry speeds of `tirenet eval esc --manoeuvre iso3888_2` (the sweep behind "
                 "BENCHMARKS.md's figures).")
-    res = run_lane_change(controllers=ctrls, speeds_kmh=speeds, seeds=seeds)
+    res = run_lane_change(controllers=ctrls, speeds_kmh=speeds, seeds=seeds, workers=_workers(1))
     figs = plot_lane_change(res, out)
     _write(out, "esc_iso3888_2.json", res)
     return ["### ESC: ISO 3888-2 obstacle-avoidance lane change", "",
@@ -586,7 +623,8 @@ def _observer_section(out: Path, quick: bool) -> str:
     from tirenet.seeds import REPORT_SEEDS, report_seeds
 
     surfaces = ("dry_asphalt",) if quick else ("dry_asphalt", "packed_snow")
-    pop = run_observer_population(seeds=report_seeds(1) if quick else None, surfaces=surfaces)
+    pop = run_observer_population(seeds=report_seeds(1) if quick else None, surfaces=surfaces,
+                                  workers=_workers(1))
     _write(out, "observers_population.json", pop)
     res = run_observer_bench(surfaces=surfaces, seed=REPORT_SEEDS[0])
     figs = plot_observers(res, out)
@@ -690,10 +728,12 @@ class ReportResult:
         return not self.failed
 
 
-def _run_section(name: str, fn: Section, out: Path, quick: bool) -> _Status:
+def _run_section(name: str, fn: Section, out: Path, quick: bool, workers: int | None = None) -> _Status:
+    global _WORKERS
     from tirenet.bench.figures import collect_figure_problems
     from tirenet.bench.results import load_note
 
+    _WORKERS = workers
     sub = out / name
     sub.mkdir(parents=True, exist_ok=True)
     (sub / "error.txt").unlink(missing_ok=True)     # this section's own, from an earlier run
@@ -711,6 +751,7 @@ def _run_section(name: str, fn: Section, out: Path, quick: bool) -> _Status:
                   "Traceback: [error.txt](error.txt). The other sections are unaffected.\n")
             st.state = "failed"
             st.error = f"{type(e).__name__}: {first}"
+    _WORKERS = None
     st.seconds = time.perf_counter() - t0
     st.load = load_note()
     st.problems = list(dict.fromkeys(problems))     # one line per distinct problem
@@ -726,7 +767,8 @@ def _run_section(name: str, fn: Section, out: Path, quick: bool) -> _Status:
 
 
 def _write_index(out: Path, names: list[str], status: dict[str, _Status], quick: bool,
-                 t_start: float, extra: Iterable[str] = ()) -> Path:
+                 t_start: float, extra: Iterable[str] = (), workers: int | None = None,
+                 from_sweep: str | None = None) -> Path:
     from tirenet.bench.results import load_note
 
     rows = ["| section | status | wall time [s] | machine load at its end |", "|---|---|---|---|"]
@@ -740,8 +782,12 @@ def _write_index(out: Path, names: list[str], status: dict[str, _Status], quick:
         f"tirenet {__version__}, Python {platform.python_version()} on {platform.machine()}, "
         f"{'quick run' if quick else 'full run'}, {time.perf_counter() - t_start:.0f} s so far; "
         f"{load_note()} when this file was written. Generated by `tirenet reproduce"
-        f"{' --quick' if quick else ''}`. Timings are wall-clock times on this machine: "
-        "a load average above the CPU count means they shared the cores with other work.",
+        f"{' --quick' if quick else ''}{f' --workers {workers}' if workers else ''}"
+        f"{f' --from-sweep {from_sweep}' if from_sweep else ''}`. Timings are wall-clock times on this machine: "
+        "a load average above the CPU count means they shared the cores with other work."
+        + (f" The sections ran at the same time on {workers} Ray workers (the `speed` section first "
+           "and alone), so their wall times overlap and each includes waiting for a CPU."
+           if workers and workers > 1 else ""),
         "",
         "Each section's figures, JSON results and appendices are in its own folder "
         "(`<section>/`). This file is rewritten after every section.",
@@ -761,8 +807,60 @@ def _write_index(out: Path, names: list[str], status: dict[str, _Status], quick:
     return path
 
 
+_EXPECTED_ORDER = ("policies", "fusion", "esc", "cmbs", "observers", "table3", "abs", "classifier")
+"""Sections longest first (ours: the quick report's serial section wall times at fbfb540 on 2 CPUs,
+policies 110 s, fusion 93, esc 79, cmbs 47, observers 35, table3 32, abs 22, classifier 10),
+the order a parallel report submits them in; sections not listed go last."""
+
+
+def _section_task(name: str, fn: Section, out: Path, quick: bool, workers: int) -> _Status:
+    """One section in a Ray worker (its case loops as nested tasks)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    return _run_section(name, fn, out, quick, workers)
+
+
+def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: bool, workers: int,
+                  status: dict[str, _Status], write: Callable[[], Path]) -> None:
+    """The sections as Ray tasks of a local instance with ``workers`` CPUs (``speed`` first,
+    alone, in this process); ``status`` updated and ``write`` called as each one ends."""
+    from tirenet.sweep.engine import ray_session
+
+    if "speed" in names:      # timings: before Ray starts and alone
+        status["speed"] = _run_section("speed", fns["speed"], out, quick, 1)
+        write()
+    rest = [n for n in names if n != "speed"]
+    rank = {n: k for k, n in enumerate(_EXPECTED_ORDER)}
+    rest.sort(key=lambda n: rank.get(n, len(rank)))
+    if not rest:
+        return
+    with ray_session(None, workers) as ray:
+        task = ray.remote(num_cpus=1, max_retries=0)(_section_task)
+        refs = {}
+        for n in rest:
+            refs[task.remote(n, fns[n], out, quick, workers)] = n
+            status[n].state = "running"
+        write()
+        pending = list(refs)
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            for ref in ready:
+                n = refs[ref]
+                try:
+                    status[n] = ray.get(ref)
+                except ray.exceptions.RayError as exc:     # the worker died (the section's own
+                    # exceptions are caught inside it, as serially)
+                    first = (str(exc).strip().splitlines() or [""])[0]
+                    status[n] = _Status(state="failed", error=f"{type(exc).__name__}: {first}",
+                                        markdown=f"## Section `{n}`: FAILED\n\nIts Ray worker was lost: "
+                                                 f"`{first}`.\n")
+                write()
+
+
 def reproduce(out: str | Path = "report", *, quick: bool = False,
-              only: list[str] | None = None) -> ReportResult:
+              only: list[str] | None = None, workers: int | None = None,
+              from_sweep: str | Path | None = None) -> ReportResult:
     """Run the sections and write ``<out>/README.md`` after each; see the module docstring.
 
     Parameters
@@ -773,26 +871,52 @@ def reproduce(out: str | Path = "report", *, quick: bool = False,
         Fewer seeds and points (a smoke run, minutes -> seconds).
     only : list of str, optional
         Run only these sections (names in :data:`SECTIONS`).
+    workers : int, optional
+        None: the sections in order, as before. 1: every section and case in this process.
+        N >= 2: on the sweep engine with N Ray workers (module docstring); same numbers.
+    from_sweep : path, optional
+        A Parquet table of ``tirenet sweep eval``: the report is its section ``sweep`` (one
+        figure per metric over the axes), plus the sections of ``only`` if given.
 
     Returns
     -------
     ReportResult
         The README path and the failed sections (a failing section does not stop the others).
     """
-    out = Path(out)
+    from functools import partial
+
+    out = Path(out).resolve()      # absolute: Ray workers write into it too
     out.mkdir(parents=True, exist_ok=True)
-    names = list(SECTIONS) if not only else list(dict.fromkeys(only))
-    unknown = [n for n in names if n not in SECTIONS]
+    fns: dict[str, Section] = dict(SECTIONS)
+    if from_sweep is not None:
+        from tirenet.sweep.figures import check_sweep_table
+
+        check_sweep_table(from_sweep)
+        fns["sweep"] = partial(_sweep_section, table=str(from_sweep))
+        names = ["sweep"] + list(dict.fromkeys(only or []))
+    else:
+        names = list(SECTIONS) if not only else list(dict.fromkeys(only))
+    unknown = [n for n in names if n not in fns]
     if unknown:
         raise InputError(f"unknown report section(s) {unknown}; known: {list(SECTIONS)}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
     t_start = time.perf_counter()
     status = {n: _Status() for n in names}
-    path = _write_index(out, names, status, quick, t_start)
-    for name in tqdm(names, desc="tirenet reproduce"):
-        status[name].state = "running"
-        _write_index(out, names, status, quick, t_start)
-        status[name] = _run_section(name, SECTIONS[name], out, quick)
-        path = _write_index(out, names, status, quick, t_start)
+    sweep_name = None if from_sweep is None else str(from_sweep)
+
+    def write(extra: Iterable[str] = ()) -> Path:
+        return _write_index(out, names, status, quick, t_start, extra, workers, sweep_name)
+
+    path = write()
+    if workers is not None and workers > 1 and len(names) > 1:
+        _run_parallel(names, fns, out, quick, workers, status, write)
+    else:
+        for name in tqdm(names, desc="tirenet reproduce"):
+            status[name].state = "running"
+            write()
+            status[name] = _run_section(name, fns[name], out, quick, workers)
+            path = write()
     failed = {n: (f"{st.state} ({st.error})" if st.error else st.state)
               for n, st in status.items() if st.state != "done"}
     broken = check_links(out)
@@ -800,7 +924,14 @@ def reproduce(out: str | Path = "report", *, quick: bool = False,
         failed["links"] = f"{len(broken)} broken link(s)"
     note = (["Link check: every link of this report resolves.", ""] if not broken else
             ["**Link check failed**: " + "; ".join(broken), ""])
-    path = _write_index(out, names, status, quick, t_start, note)
+    path = write(note)
     if check_links(out) and not broken:     # the index itself must not add a broken link
         failed["links"] = "the index has a broken link"
     return ReportResult(path, failed)
+
+
+def _sweep_section(out: Path, quick: bool, *, table: str) -> str:
+    """The section of a sweep table: its figures and tables (:func:`tirenet.sweep.figures.sweep_report`)."""
+    from tirenet.sweep.figures import sweep_report
+
+    return sweep_report(table, out)
