@@ -85,11 +85,13 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=1, help="pairs of runs (the order alternates)")
     ap.add_argument("--only-parallel", action="store_true", help="time --workers N alone (the full run)")
+    ap.add_argument("--parallel-first", action="store_true", help="start with the --workers N run")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     root = Path(args.out)
     runs = []
-    order = [args.workers] if args.only_parallel else [1, args.workers]
+    order = [args.workers] if args.only_parallel else ([args.workers, 1] if args.parallel_first
+                                                        else [1, args.workers])
     for k in range(args.repeat):
         for w in (order if k % 2 == 0 else order[::-1]):
             out = root / f"w{w}_{k}"
