@@ -250,3 +250,31 @@ def test_report_on_two_workers_runs_sections_as_ray_tasks(tmp_path):
     assert "| [speed](#speed) | done |" in text and "| [sweep](#sweep) | done |" in text
     sec = lambda t: t.split('<a id="sweep"></a>')[1].split("_section `sweep`")[0]  # noqa: E731
     assert sec(text) == sec(ser.path.read_text())
+
+
+def test_learned_policies_serial_and_two_workers_identical(cluster):
+    """The learned ABS groups (picklable factories) and the learned ESC runs on the workers."""
+    from tirenet.bench.esc_policy import run_esc_policy_eval
+    from tirenet.bench.policy_eval import run_policy_eval
+    from tirenet.checkpoint import DEFAULT_SURFACE_CNN
+
+    root = DEFAULT_SURFACE_CNN.parent
+    kw = dict(aware=[str(root / "abs_ppo_aware_s0")], seeds=(1000, 1001), surfaces=("packed_snow",),
+              jumps=())
+    a, b = run_policy_eval(workers=1, **kw), run_policy_eval(workers=2, **kw)
+    assert any(r["controller"].startswith("learned_aware@") for r in a["cases"])
+    assert _canon(a["cases"]) == _canon(b["cases"]) and _canon(a["summary"]) == _canon(b["summary"])
+    kw2 = dict(controllers=(), amplitude_factors=(6.5,), first_lobes=("left",), seeds=(1000, 1001),
+               surfaces=("packed_snow",))
+    e1 = run_esc_policy_eval([str(root / "esc_ppo_aware_s0")], workers=1, **kw2)
+    e2 = run_esc_policy_eval([str(root / "esc_ppo_aware_s0")], workers=2, **kw2)
+    assert len(e1["cases"]) == 2
+    for k in ("cases", "A", "plants", "traces", "summary"):
+        assert _canon(e1[k]) == _canon(e2[k]), k
+
+
+def test_a_closure_factory_still_runs_serially(cluster):
+    from tirenet.bench.abs_eval import _picklable
+    from tirenet.bench.policy_eval import LearnedABSFactory
+
+    assert _picklable(LearnedABSFactory("x")) and not _picklable(lambda env: env)

@@ -558,7 +558,7 @@ def _policy_section(out: Path, quick: bool) -> str:
     from tirenet.seeds import REPORT_SEEDS
 
     seeds = quick_seeds() if quick else REPORT_SEEDS
-    res = run_policy_eval(aware=aware, unaware=unaware, seeds=seeds)
+    res = run_policy_eval(aware=aware, unaware=unaware, seeds=seeds, workers=_workers(1))
     figs = plot_policy_eval(res, out)
     _write(out, "abs_policies.json", res)
     return "\n".join(["## Learned ABS (stable-baselines3) against rule-based", "",
@@ -594,7 +594,7 @@ def _learned_esc_lines(out: Path, quick: bool) -> list[str]:
     from tirenet.bench.esc_eval import QUICK_SEEDS
 
     kw: dict[str, Any] = {"amplitude_factors": (1.5, 4.0, 6.5), "seeds": QUICK_SEEDS} if quick else {}
-    res = run_esc_policy_eval(esc, controllers=(), keep_traces=False, **kw)
+    res = run_esc_policy_eval(esc, controllers=(), keep_traces=False, workers=_workers(1), **kw)
     _write(out, "esc_policies.json", res)
     link = _appendix(out, "esc_policy_cases", "Learned ESC: every FMVSS 126 case",
                      "One row per surface, checkpoint, first-lobe direction and amplitude factor "

@@ -170,6 +170,16 @@ def _run_group(g: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
+def _picklable(obj: Any) -> bool:
+    import pickle
+
+    try:
+        pickle.dumps(obj)
+    except Exception:  # closures, lambdas, objects holding sessions
+        return False
+    return True
+
+
 def run_abs_eval(surfaces: Sequence[str] = SURFACES, jumps: Sequence[tuple[str, str]] = JUMPS,
                  controllers: Sequence[str] = ("bosch", "friction_aware"),
                  friction_info: Sequence[str] = ("estimated", "oracle"),
@@ -198,8 +208,8 @@ def run_abs_eval(surfaces: Sequence[str] = SURFACES, jumps: Sequence[tuple[str, 
     extra_controllers : ``{label: (friction_info, factory(env) -> controller)}`` run on
         every case (e.g. learned policies, :mod:`tirenet.bench.policy_eval`);
     workers : parallel workers of the sweep engine (:func:`tirenet.sweep.pool.map_cases`;
-        1: serial in this process; identical results either way; extra controllers always
-        run serially);
+        1: serial in this process; identical results either way; extra controllers run
+        there only when their factories pickle, else serially);
     progress : wraps an iterable over the (case, controller, mode) groups of seeds
         (``tqdm``), advanced as each group finishes.
 
@@ -244,8 +254,10 @@ def run_abs_eval(surfaces: Sequence[str] = SURFACES, jumps: Sequence[tuple[str, 
     from tirenet.sweep.pool import check_workers, map_cases
 
     tick = ticks(progress, len(tasks))
-    # extra controllers are factories of the caller (closures): they run in this process
-    groups = map_cases(_run_group, tasks, workers=1 if extra else check_workers(workers), tick=tick)
+    # extra controllers are factories of the caller: on the workers only when they pickle
+    # (tirenet.bench.policy_eval.LearnedABSFactory does; a closure runs in this process)
+    parallel = all(_picklable(f) for _, f in extra.values())
+    groups = map_cases(_run_group, tasks, workers=check_workers(workers) if parallel else 1, tick=tick)
     rows, traces = [], {}
     for t, g in zip(tasks, groups):
         for r in g:

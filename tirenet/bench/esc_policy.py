@@ -32,6 +32,30 @@ from tirenet.errors import InputError
 __all__ = ["run_esc_policy_eval", "format_esc_policy", "plot_esc_policy"]
 
 
+_POLICIES: dict[str, OnnxPolicy] = {}
+"""ONNX policies loaded in this process, by folder (a worker loads each once)."""
+
+
+def _learned_run(args: tuple) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any], dict[str, Any] | None]:
+    """One sine-with-dwell run of a learned ESC policy: (case row, A, plant, trace or None)."""
+    folder, name, s, sd, lobe, af, plants, sensors, keep = args
+    if folder not in _POLICIES:
+        _POLICIES[folder] = OnnxPolicy(folder)
+    plant = plant_of(sd, plants)
+    env = make_env("ESC", surface=s, amplitude_factor=float(af), friction_info="oracle",
+                   first_lobe=lobe, plant=plant, sensors=sensors)
+    ctl = LearnedESC.for_env(_POLICIES[folder], env)
+    t0 = time.perf_counter()
+    info = env.run_controller(ctl, seed=sd)
+    row = esc_case_row(s, name, af, env, info, time.perf_counter() - t0)
+    row["seed"] = sd
+    trace = None
+    if keep:
+        tr = info["trace"]
+        trace = {k: tr[k] for k in ("t_s", "yaw_rate_radps", "steering_wheel_rad")}
+    return row, {"A_deg": env.a_deg, "target_g": env.a_target_g}, plant.describe(), trace
+
+
 def run_esc_policy_eval(aware: Sequence[str | Path], *,
                         surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
                         controllers: Sequence[str] = ("aware",),
@@ -39,7 +63,8 @@ def run_esc_policy_eval(aware: Sequence[str | Path], *,
                         first_lobes: Sequence[str] = FIRST_LOBES,
                         seeds: Sequence[int] = REPORT_SEEDS, plants: str = "population",
                         sensors: str = "production", seed: int | None = None,
-                        keep_traces: bool = True, progress: Progress | None = None) -> dict[str, Any]:
+                        keep_traces: bool = True, progress: Progress | None = None,
+                        workers: int = 1) -> dict[str, Any]:
     """FMVSS 126 series of learned friction-aware ESC checkpoints next to rule-based controllers.
 
     Parameters
@@ -55,6 +80,9 @@ def run_esc_policy_eval(aware: Sequence[str | Path], *,
         Keep the yaw-rate traces at the largest amplitude (for :func:`plot_esc_policy`).
     progress : callable, optional
         Wraps an iterable over the learned runs (``tqdm``), advanced as each one finishes.
+    workers : int
+        Parallel workers of the sweep engine (:func:`tirenet.sweep.pool.map_cases`, one task
+        per run; 1: serial in this process; identical results).
 
     Returns
     -------
@@ -75,11 +103,15 @@ def run_esc_policy_eval(aware: Sequence[str | Path], *,
         seeds = (seed,)
     seeds = check_bench_seeds(seeds)
     plant_of(seeds[0], plants)
+    from tirenet.sweep.pool import check_workers, map_cases
+
+    workers = check_workers(workers)
     t_all = time.perf_counter()
     if controllers:
         res = run_esc_eval(surfaces=tuple(surfaces), controllers=tuple(controllers),
                            amplitude_factors=tuple(amplitude_factors), first_lobes=tuple(first_lobes),
-                           seeds=seeds, plants=plants, sensors=sensors, keep_traces=keep_traces)
+                           seeds=seeds, plants=plants, sensors=sensors, keep_traces=keep_traces,
+                           workers=workers)
     else:
         res = {"A": {s: {} for s in surfaces}, "cases": [], "summary": {s: {} for s in surfaces},
                "traces": {s: {} for s in surfaces}, "plants": {}, "seeds": list(seeds),
@@ -98,24 +130,18 @@ def run_esc_policy_eval(aware: Sequence[str | Path], *,
         m = pol.card["metrics"]
         ckpts[name] = {"folder": str(folder), "env_steps": m.get("env_steps"),
                        "env_steps_per_s": m.get("env_steps_per_s"), "train_wall_s": m.get("train_wall_s")}
-        for s, sd, lobe, af in ((s, sd, lobe, af) for s in surfaces for sd in seeds
-                                for lobe in first_lobes for af in amplitude_factors):
-            plant = plant_of(sd, plants)
-            env = make_env("ESC", surface=s, amplitude_factor=float(af), friction_info="oracle",
-                           first_lobe=lobe, plant=plant, sensors=sensors)
-            res["A"].setdefault(s, {})[str(sd)] = {"A_deg": env.a_deg, "target_g": env.a_target_g}
-            res["plants"][str(sd)] = plant.describe()
-            ctl = LearnedESC.for_env(pol, env)
-            t0 = time.perf_counter()
-            info = env.run_controller(ctl, seed=sd)
-            row = esc_case_row(s, name, af, env, info, time.perf_counter() - t0)
-            row["seed"] = sd
+        _POLICIES.setdefault(str(folder), pol)
+        runs = [(str(folder), name, s, sd, lobe, af, plants, sensors,
+                 keep_traces and af == af_max and lobe == first_lobes[0] and sd == seeds[0])
+                for s, sd, lobe, af in ((s, sd, lobe, af) for s in surfaces for sd in seeds
+                                        for lobe in first_lobes for af in amplitude_factors)]
+        for (_, _, s, sd, *_), (row, a_info, plant_desc, trace) in zip(
+                runs, map_cases(_learned_run, runs, workers=workers, tick=tick)):
+            res["A"].setdefault(s, {})[str(sd)] = a_info
+            res["plants"][str(sd)] = plant_desc
             res["cases"].append(row)
-            tick()
-            if keep_traces and af == af_max and lobe == first_lobes[0] and sd == seeds[0]:
-                tr = info["trace"]
-                res["traces"].setdefault(s, {})[name] = {
-                    k: tr[k] for k in ("t_s", "yaw_rate_radps", "steering_wheel_rad")}
+            if trace is not None:
+                res["traces"].setdefault(s, {})[name] = trace
     names = list(dict.fromkeys(list(controllers) + list(ckpts)))
     res["summary"] = {s: {c: population_summary(res["cases"], s, c) for c in names} for s in surfaces}
     res["checkpoints"] = ckpts

@@ -61,6 +61,23 @@ def _mean_std(vals: Sequence[float]) -> tuple[float, float, int]:
     return float(np.mean(v)), float(np.std(v, ddof=1)) if v.size > 1 else 0.0, int(v.size)
 
 
+_POLICIES: dict[str, Any] = {}
+"""ONNX policies loaded in this process, by folder (a worker loads each once)."""
+
+
+class LearnedABSFactory:
+    """``factory(env) -> LearnedABS`` of one checkpoint folder, picklable (the folder only), so
+    that :func:`run_abs_eval` can run the learned groups on the sweep engine's workers."""
+
+    def __init__(self, folder: str | Path) -> None:
+        self.folder = str(folder)
+
+    def __call__(self, env: Any) -> LearnedABS:
+        if self.folder not in _POLICIES:
+            _POLICIES[self.folder] = OnnxPolicy(self.folder)
+        return LearnedABS(_POLICIES[self.folder], env)
+
+
 def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Path] = (),
                     seeds: Sequence[int] | None = None, **abs_eval_kw: Any) -> dict[str, Any]:
     """Evaluate learned ABS checkpoints next to the rule-based controllers.
@@ -71,7 +88,7 @@ def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Pa
         (oracle) and friction-unaware (none) policies.
     seeds : seeds of every case (sensor noise and plant; default the 20 report seeds).
     abs_eval_kw : passed to :func:`run_abs_eval` (``surfaces``, ``jumps``, ``env_options``,
-        ``plants``); the speed is 100 km/h unless ``speeds_kmh`` is given.
+        ``plants``, ``workers``); the speed is 100 km/h unless ``speeds_kmh`` is given.
 
     Returns
     -------
@@ -91,7 +108,8 @@ def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Pa
             label = f"{group}@{Path(folder).name}"
             if label in extra:
                 raise InputError(f"checkpoint {Path(folder).name!r} given twice")
-            extra[label] = (mode, lambda env, p=pol: LearnedABS(p, env))
+            _POLICIES.setdefault(str(folder), pol)
+            extra[label] = (mode, LearnedABSFactory(folder))
             names[group].append(Path(folder).name)
     abs_eval_kw.setdefault("speeds_kmh", (V0_KMH,))
     res = run_abs_eval(controllers=("bosch", "friction_aware"), friction_info=("oracle",),
