@@ -4,8 +4,8 @@ Runs ``tirenet reproduce [--quick] --workers 1`` and ``--workers 2`` one after t
 (the order alternates with ``--repeat``), records the wall time of each and the machine's
 load averages before and after, and compares every JSON file the two reports wrote: the
 numbers must be identical except the timings (``runtime_s``, wall times, loads, the speed
-section and the classifier's timings, the worker count ``jobs``), which are listed
-separately. Prints one Markdown table and writes ``--json``.
+section and the classifier's timings and simulator speed ``sim_x_realtime``, the worker
+count ``jobs``), which are counted separately. Prints one Markdown table and writes ``--json``.
 
     python benchmarks/bench_reproduce_workers.py --quick --out /tmp/rw
 """
@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-TIMING_KEY = re.compile(r"(runtime|wall|load|_ms|_us|per_s|per_rev|timing|seconds|jobs|elapsed)", re.I)
+TIMING_KEY = re.compile(r"(runtime|wall|load|_ms|_us|per_s|per_rev|timing|seconds|jobs|elapsed|realtime)", re.I)
 """Keys whose values are timings of the run, not results (ours: the keys of the report's JSON)."""
 
 
