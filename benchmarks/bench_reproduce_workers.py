@@ -113,7 +113,8 @@ def main() -> int:
         res["speedup"] = [s["wall_s"] / p["wall_s"] for s, p in zip(ser, par)]
     print("\n| run | workers | wall [s] | load before | load after | exit |\n|---|---|---|---|---|---|")
     for r in runs:
-        print(f"| {r['repeat']} | {r['workers']} | {r['wall_s']:.1f} | {r['load_before']} | {r['load_after']} | {r['rc']} |")
+        print(f"| {r['repeat']} | {r['workers']} | {r['wall_s']:.1f} | {r['load_before']} | "
+              f"{r['load_after']} | {r['rc']} |")
     if "compare" in res:
         c = res["compare"]
         print(f"\nspeed-up serial / {args.workers} workers: " + ", ".join(f"{x:.2f}" for x in res["speedup"]))
