@@ -303,46 +303,76 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _alive_nodes(addr: str, n: int, timeout_s: float = 120.0) -> bool:
-    """Wait until the cluster at ``addr`` has ``n`` live nodes."""
+def _alive_nodes(addr: str, n: int, env: dict[str, str], timeout_s: float = 120.0) -> bool:
+    """Wait until the cluster at ``addr`` has ``n`` live nodes whose CPUs are registered
+    (one each), as a driver started with ``env`` sees them."""
     code = ("import ray; ray.init(address=%r, log_to_driver=False, configure_logging=False); "
-            "print(sum(x['Alive'] for x in ray.nodes()))" % addr)
+            "print(sum(x['Alive'] for x in ray.nodes()), int(ray.cluster_resources().get('CPU', 0)))" % addr)
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout_s:
-        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-        if p.returncode == 0 and p.stdout.strip().splitlines()[-1:] == [str(n)]:
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
+        if p.returncode == 0 and p.stdout.strip().splitlines()[-1:] == [f"{n} {n}"]:
             return True
         time.sleep(2)
     return False
 
 
+def _node_ports() -> list[str]:
+    """Ports of one ``ray start`` node that default to fixed numbers (the dashboard agent's
+    52365) or to a shared range (workers 10002-19999): free ones of its own, so that the
+    head, the worker node and other Ray instances on this machine never collide."""
+    return [f"--dashboard-agent-listen-port={_free_port()}", f"--dashboard-agent-grpc-port={_free_port()}",
+            f"--metrics-export-port={_free_port()}", f"--runtime-env-agent-port={_free_port()}",
+            f"--node-manager-port={_free_port()}", f"--object-manager-port={_free_port()}",
+            "--min-worker-port=0", "--max-worker-port=0"]
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="flaky (issue 20, open): passed in two runs on a clean "
-                   "clone; failed in runs beside other engineers' Ray instances on the same machine "
-                   "(every cell on one node, then the driver could not reach the head)")
 def test_two_nodes_on_one_machine_share_the_cells(tmp_path):
-    """A head and a worker node (``ray start --address``); the cells run on both."""
+    """A head and a worker node (``ray start --address``); the cells run on both.
+
+    It was flaky beside other Ray instances on the same machine (every cell on one node,
+    then the driver could not reach the head): the cluster shared with every other Ray
+    instance of the machine the token file of Ray's token authentication
+    (``~/.ray/auth_token``: a ``ray start`` elsewhere replaces it, and the drivers here are
+    then refused), ``/tmp/ray`` (its ``session_latest``) and fixed default ports (the
+    dashboard agent's 52365, the worker range 10002-19999). Now it has a token of its own
+    (``RAY_AUTH_TOKEN``), its own temporary folder (``--temp-dir`` and ``RAY_TMPDIR``) for
+    every process of it, the drivers included, and free ports of its own, and the test
+    waits until both nodes' CPUs are registered before it runs the sweep. Left outside the test's control: a ``ray stop``
+    run by someone else on the machine stops every Ray process, this test's included.
+    """
+    import secrets
+    import shutil
+    import tempfile
+
     ray_bin = str(Path(sys.executable).with_name("ray"))
     port = _free_port()
     from ray.util import get_node_ip_address
 
     addr = f"{get_node_ip_address()}:{port}"       # where ray start binds the head
-    common = ["--num-cpus=1", "--block", "--disable-usage-stats"]
+    # short (Unix socket paths have a length limit) and unique to this test run
+    temp = tempfile.mkdtemp(prefix="rt2n", dir="/tmp")
+    # Ray 2.60's token authentication: a token of this cluster's own for every process of it
+    # (the default token file ~/.ray/auth_token is shared by every Ray user of the machine)
+    env = {**os.environ, "RAY_TMPDIR": temp, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": secrets.token_hex(32)}
+    common = ["--num-cpus=1", "--block", "--disable-usage-stats", f"--temp-dir={temp}"]
     logs = [open(tmp_path / "head.log", "w"), open(tmp_path / "worker.log", "w")]
     procs = [subprocess.Popen([ray_bin, "start", "--head", f"--port={port}", "--include-dashboard=false",
-                               f"--ray-client-server-port={_free_port()}", *common],
-                              start_new_session=True, stdout=logs[0], stderr=subprocess.STDOUT)]
+                               f"--ray-client-server-port={_free_port()}", *common, *_node_ports()],
+                              start_new_session=True, stdout=logs[0], stderr=subprocess.STDOUT, env=env)]
     try:
-        assert _alive_nodes(addr, 1), "the head node did not start: " + (tmp_path / "head.log").read_text()[-1500:]
-        procs.append(subprocess.Popen([ray_bin, "start", f"--address={addr}", *common], start_new_session=True,
-                                      stdout=logs[1], stderr=subprocess.STDOUT))
-        assert _alive_nodes(addr, 2), ("the worker node did not join the head: "
-                                       + (tmp_path / "worker.log").read_text()[-1500:])
+        assert _alive_nodes(addr, 1, env), ("the head node did not start: "
+                                            + (tmp_path / "head.log").read_text()[-1500:])
+        procs.append(subprocess.Popen([ray_bin, "start", f"--address={addr}", *common, *_node_ports()],
+                                      start_new_session=True, stdout=logs[1], stderr=subprocess.STDOUT, env=env))
+        assert _alive_nodes(addr, 2, env), ("the worker node did not join the head: "
+                                            + (tmp_path / "worker.log").read_text()[-1500:])
         cfg = _write(tmp_path, {**TINY_ABS, "axes": {**TINY_ABS["axes"], "seed": [1000, 1001, 1002]}})
         out = tmp_path / "t.parquet"
         p = subprocess.run([sys.executable, "-m", "tirenet.cli", "sweep", "eval", str(cfg), "--out", str(out),
                             "--address", addr, "--no-progress"], cwd=ROOT, capture_output=True, text=True,
-                           timeout=600)
+                           timeout=600, env=env)
         assert p.returncode == 0, p.stderr[-2000:]
         rows = read_table_rows(out)
         assert len(rows) == 18 and all(r["status"] == "ok" for r in rows)
@@ -362,3 +392,4 @@ def test_two_nodes_on_one_machine_share_the_cells(tmp_path):
                 os.killpg(pr.pid, signal.SIGKILL)
         for f in logs:
             f.close()
+        shutil.rmtree(temp, ignore_errors=True)
