@@ -1,6 +1,6 @@
 """Benches and the report on the sweep engine (issue 20 items 4 and 5).
 
-``--workers N`` runs the case loops of the benches as Ray tasks (:mod:`tirenet.sweep.pool`)
+``--workers N`` runs the case loops of the benches as Ray tasks (:mod:`tirenet.parallel`)
 with bit-identical numbers to the serial run; ``tirenet reproduce --from-sweep`` draws the
 report of a sweep table. One local Ray instance with 2 CPUs is shared by the tests that
 need one (as ``tests/test_sweep.py``).
@@ -18,7 +18,7 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from tirenet.sweep import pool  # noqa: E402
+from tirenet import parallel as pool  # noqa: E402
 
 # the case functions below live in this test module, which Ray's workers cannot import
 ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])

@@ -17,7 +17,7 @@ of tirenet add theirs to :data:`SECTIONS`.
 ``workers`` (``tirenet reproduce --workers N``, issue 20 item 4): with N >= 2 the report
 runs on the sweep engine: a local Ray instance with N CPUs, every section but ``speed`` one
 Ray task (longest expected first), and inside the sections the case loops of the benches
-as nested tasks (:func:`tirenet.sweep.pool.map_cases`); the ``speed`` section, whose
+as nested tasks (:func:`tirenet.parallel.map_cases`); the ``speed`` section, whose
 figures are timings, runs first and alone in this process. The numbers are those of the
 serial run (``--workers 1``: every section and case in this process, in order); only the
 wall times differ. Without ``workers`` the sections run in order as before (the full run's
@@ -357,7 +357,7 @@ def _fusion_section(out: Path, quick: bool) -> str:
     # the figures on the first report seed, the nominal car (the population table is the
     # headline)
     cfg = replace(CycleConfig(), seed=REPORT_SEEDS[0])
-    from tirenet.sweep.pool import map_cases
+    from tirenet.parallel import map_cases
 
     # the population run and the one-cycle run: two tasks of the engine with --workers
     (pop, pop_wall), (res, wall) = map_cases(_fusion_part, [("population", quick, cfg), ("cycle", quick, cfg)],
@@ -825,7 +825,7 @@ def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: b
                   status: dict[str, _Status], write: Callable[[], Path]) -> None:
     """The sections as Ray tasks of a local instance with ``workers`` CPUs (``speed`` first,
     alone, in this process); ``status`` updated and ``write`` called as each one ends."""
-    from tirenet.sweep.engine import ray_session
+    from tirenet.parallel import ray_session
 
     if "speed" in names:      # timings: before Ray starts and alone
         status["speed"] = _run_section("speed", fns["speed"], out, quick, 1)

@@ -25,7 +25,7 @@ Targets (issue 14): friction-aware with estimated friction <= 1.05x the bound (m
 per seed: the seed and plant are the same for both controllers).
 
 Runtime: about 1 ms per control step in one process; ``workers`` > 1 runs the (case,
-controller) groups as tasks of the sweep engine (:func:`tirenet.sweep.pool.map_cases`: Ray
+controller) groups as tasks of the sweep engine (:func:`tirenet.parallel.map_cases`: Ray
 workers, or a process pool without Ray) with identical results (each episode depends only
 on its seed and plant).
 """
@@ -207,7 +207,7 @@ def run_abs_eval(surfaces: Sequence[str] = SURFACES, jumps: Sequence[tuple[str, 
         jump, else the first case);
     extra_controllers : ``{label: (friction_info, factory(env) -> controller)}`` run on
         every case (e.g. learned policies, :mod:`tirenet.bench.policy_eval`);
-    workers : parallel workers of the sweep engine (:func:`tirenet.sweep.pool.map_cases`;
+    workers : parallel workers of the sweep engine (:func:`tirenet.parallel.map_cases`;
         1: serial in this process; identical results either way; extra controllers run
         there only when their factories pickle, else serially);
     progress : wraps an iterable over the (case, controller, mode) groups of seeds
@@ -251,7 +251,7 @@ def run_abs_eval(surfaces: Sequence[str] = SURFACES, jumps: Sequence[tuple[str, 
                               "controller": ctrl, "mode": mode, "case": name, "surface": surf,
                               "after": after, "v0": v0, "seeds": seeds, "plants": plant_list,
                               "trace": want, "label": label})
-    from tirenet.sweep.pool import check_workers, map_cases
+    from tirenet.parallel import check_workers, map_cases
 
     tick = ticks(progress, len(tasks))
     # extra controllers are factories of the caller: on the workers only when they pickle

@@ -202,7 +202,7 @@ def run_cmbs_population(seeds: Sequence[int] | None = None, *, plant: str | Plan
     config : dict, optional
         More CMBS-v0 config.
     workers : int
-        Parallel workers of the sweep engine (:func:`tirenet.sweep.pool.map_cases`, one
+        Parallel workers of the sweep engine (:func:`tirenet.parallel.map_cases`, one
         task per seed; 1: serial in this process; identical results).
 
     Returns
@@ -219,7 +219,7 @@ def run_cmbs_population(seeds: Sequence[int] | None = None, *, plant: str | Plan
 
     seeds = check_report_seeds(REPORT_SEEDS) if seeds is None else tuple(int(s) for s in seeds)
     modes = tuple(dict.fromkeys(("none",) + tuple(modes)))
-    from tirenet.sweep.pool import check_workers, map_cases
+    from tirenet.parallel import check_workers, map_cases
 
     t0 = time.perf_counter()
     rows = []

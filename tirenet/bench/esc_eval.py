@@ -17,7 +17,7 @@ friction (``friction_info="oracle"``), ``aware_estimated`` is the same controlle
 friction the vehicle-state estimator adapts from the sensors (``friction_info="estimated"``);
 the unaware one and "no ESC" run with ``friction_info="none"`` (assumed 0.8).
 ``workers`` > 1 runs the (surface, controller, seed) series as tasks of the sweep engine
-(:func:`tirenet.sweep.pool.map_cases`: Ray workers, or a process pool without Ray) with
+(:func:`tirenet.parallel.map_cases`: Ray workers, or a process pool without Ray) with
 results identical to a serial run (``jobs``, the earlier name, is a deprecated alias).
 """
 
@@ -202,7 +202,7 @@ def run_esc_eval(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
     sensors : {"production", "ideal"}
         ESC-v0's sensor models (default production: RAV4 CAN quantisation).
     workers : int
-        Parallel workers of the sweep engine (:func:`tirenet.sweep.pool.map_cases`; 1:
+        Parallel workers of the sweep engine (:func:`tirenet.parallel.map_cases`; 1:
         serial in this process; the results are identical).
     seed : int, optional
         Old single-seed form: ``seeds=(seed,)``.
@@ -238,7 +238,7 @@ def run_esc_eval(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
     plant_of(seeds[0], plants)
     if sensors not in ("production", "ideal"):
         raise InputError(f"sensors must be 'production' or 'ideal', got {sensors!r}")
-    from tirenet.sweep.pool import check_workers, map_cases
+    from tirenet.parallel import check_workers, map_cases
 
     if jobs is not None:
         warnings.warn("run_esc_eval(jobs=...) is deprecated: use workers=", DeprecationWarning, stacklevel=2)

@@ -81,7 +81,7 @@ def run_esc_policy_eval(aware: Sequence[str | Path], *,
     progress : callable, optional
         Wraps an iterable over the learned runs (``tqdm``), advanced as each one finishes.
     workers : int
-        Parallel workers of the sweep engine (:func:`tirenet.sweep.pool.map_cases`, one task
+        Parallel workers of the sweep engine (:func:`tirenet.parallel.map_cases`, one task
         per run; 1: serial in this process; identical results).
 
     Returns
@@ -103,7 +103,7 @@ def run_esc_policy_eval(aware: Sequence[str | Path], *,
         seeds = (seed,)
     seeds = check_bench_seeds(seeds)
     plant_of(seeds[0], plants)
-    from tirenet.sweep.pool import check_workers, map_cases
+    from tirenet.parallel import check_workers, map_cases
 
     workers = check_workers(workers)
     t_all = time.perf_counter()

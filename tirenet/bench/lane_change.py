@@ -65,7 +65,7 @@ def _speeds_for(surface: str, speeds: Mapping[str, Sequence[float]] | Sequence[f
 
 def _lane_case(args: tuple) -> tuple[dict[str, Any], dict[str, Any] | None, dict[str, Any]]:
     """One lane-change run of :func:`run_lane_change`: its case row, its path (when kept) and
-    the course geometry (a task of :func:`tirenet.sweep.pool.map_cases`)."""
+    the course geometry (a task of :func:`tirenet.parallel.map_cases`)."""
     s, c, sd, v, plants, sensors, keep = args
     mode = {"aware": "oracle", "aware_estimated": "estimated"}.get(c, "none")
     env = make_env("ESC", surface=s, manoeuvre="iso3888_2", speed_kmh=v, friction_info=mode,
@@ -135,7 +135,7 @@ def run_lane_change(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
     keep_traces : bool
         Keep the paths at the plot speed.
     workers : int
-        Parallel workers of the sweep engine (:func:`tirenet.sweep.pool.map_cases`; 1:
+        Parallel workers of the sweep engine (:func:`tirenet.parallel.map_cases`; 1:
         serial in this process; identical results).
 
     Returns
@@ -167,7 +167,7 @@ def run_lane_change(surfaces: Sequence[str] = ("dry_asphalt", "packed_snow"),
     plant_of(seeds[0], plants)
     if sensors not in ("production", "ideal"):
         raise InputError(f"sensors must be 'production' or 'ideal', got {sensors!r}")
-    from tirenet.sweep.pool import check_workers, map_cases
+    from tirenet.parallel import check_workers, map_cases
 
     workers = check_workers(workers)
     t_all = time.perf_counter()

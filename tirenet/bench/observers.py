@@ -405,7 +405,7 @@ def run_observer_population(seeds: Sequence[int] | None = None,
     its own sensor noise (``default_rng(seed)``) through every manoeuvre and surface.
     ``no_esc_extra``: also the sine with dwell without ESC, the labelled extra run
     ``sine_with_dwell_no_esc/<surface>`` (scored as the sine with dwell). ``workers`` > 1:
-    the runs as tasks of the sweep engine (:func:`tirenet.sweep.pool.map_cases`), identical
+    the runs as tasks of the sweep engine (:func:`tirenet.parallel.map_cases`), identical
     results.
 
     Returns
@@ -420,7 +420,7 @@ def run_observer_population(seeds: Sequence[int] | None = None,
     from tirenet.vehicle.plants import bench_plant
 
     seeds = check_report_seeds(REPORT_SEEDS) if seeds is None else tuple(int(x) for x in seeds)
-    from tirenet.sweep.pool import check_workers, map_cases
+    from tirenet.parallel import check_workers, map_cases
 
     t0 = time.perf_counter()
     runs: dict[str, Any] = {}

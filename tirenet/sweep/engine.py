@@ -15,71 +15,23 @@ Rows are flushed to the table's journal every ``flush_s`` seconds (and every
 
 from __future__ import annotations
 
-import contextlib
 import datetime as _dt
 import subprocess
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from tirenet.errors import ConfigError, InputError
+from tirenet.parallel import ray_session
 from tirenet.sweep.cells import cell_checkpoint, run_cell
 from tirenet.sweep.config import EvalSweep, cell_id
 from tirenet.sweep.table import SweepTable
 
 __all__ = ["ray_session", "run_eval_sweep", "SweepSummary", "code_version", "cell_row", "attempt_cell"]
-
-_OBJECT_STORE_BYTES = 256 * 1024 ** 2
-"""Object store of a local Ray instance: the cells return small dicts."""
-
-
-def _ray():
-    try:
-        import ray
-    except ImportError as exc:
-        raise ConfigError("sweeps on Ray need the 'sweep' extra: pip install 'tirenet[sweep]'") from exc
-    return ray
-
-
-@contextlib.contextmanager
-def ray_session(address: str | None = None, workers: int | None = None) -> Iterator[Any]:
-    """Ray, initialised for the duration of the block (shut down after, if started here).
-
-    Parameters
-    ----------
-    address : str, optional
-        A running cluster (``"HOST:6379"``, ``"auto"``). None: a local instance on this
-        machine with ``workers`` CPUs (all its cores when None).
-    workers : int, optional
-        CPUs of the local instance; ignored (the cluster's CPUs count) with ``address``.
-
-    An instance already initialised in this process (a test's shared cluster, a user's
-    own ``ray.init``) is used as it is and left running.
-    """
-    ray = _ray()
-    if ray.is_initialized():
-        yield ray
-        return
-    if address is None:
-        # address="local": always a new instance, never a cluster that 'ray start' left on
-        # this machine (ray.init() alone would join that one)
-        ray.init(address="local", num_cpus=workers, include_dashboard=False, object_store_memory=_OBJECT_STORE_BYTES,
-                 log_to_driver=False, configure_logging=False)
-    else:
-        try:
-            ray.init(address=address, log_to_driver=False, configure_logging=False)
-        except (ConnectionError, RuntimeError) as exc:
-            raise ConfigError(f"--address {address!r}: no Ray cluster reachable there "
-                              f"({' '.join(str(exc).split())[:200]})") from exc
-    try:
-        yield ray
-    finally:
-        ray.shutdown()
-
 
 def code_version() -> str:
     """``git describe --always --dirty --tags`` of the source tree, else ``tirenet <version>``."""

@@ -2,8 +2,10 @@
 
 :func:`map_cases` is the one way a bench (``tirenet eval abs | esc | cmbs``, the observer
 bench) or ``tirenet reproduce --workers N`` runs its independent cases in parallel: one Ray
-task per case (one CPU each) on the Ray instance of :func:`tirenet.sweep.engine.ray_session`
-(the engine of ``tirenet sweep eval``), the results returned in the order of the cases.
+task per case (one CPU each) on the Ray instance of :func:`ray_session` (the session of
+``tirenet sweep eval``'s engine, :mod:`tirenet.sweep.engine`), the results returned in the
+order of the cases. The module sits outside :mod:`tirenet.sweep` (whose cells import the
+benches) so that the benches can use it without an import circle.
 Each case depends only on its own arguments (seed, plant, options), so the results are
 identical to the serial loop (``tests/test_sweep_pool.py`` checks it bit for bit).
 
@@ -19,16 +21,65 @@ identical to the serial loop (``tests/test_sweep_pool.py`` checks it bit for bit
 
 from __future__ import annotations
 
+import contextlib
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any, TypeVar
 
-from tirenet.errors import InputError
+from tirenet.errors import ConfigError, InputError
 
-__all__ = ["map_cases", "check_workers", "ray_available", "in_ray"]
+__all__ = ["map_cases", "check_workers", "ray_available", "in_ray", "ray_session"]
 
 T = TypeVar("T")
 R = TypeVar("R")
+
+_OBJECT_STORE_BYTES = 256 * 1024 ** 2
+"""Object store of a local Ray instance: the cells return small dicts."""
+
+
+def _ray():
+    try:
+        import ray
+    except ImportError as exc:
+        raise ConfigError("sweeps on Ray need the 'sweep' extra: pip install 'tirenet[sweep]'") from exc
+    return ray
+
+
+@contextlib.contextmanager
+def ray_session(address: str | None = None, workers: int | None = None) -> Iterator[Any]:
+    """Ray, initialised for the duration of the block (shut down after, if started here).
+
+    Parameters
+    ----------
+    address : str, optional
+        A running cluster (``"HOST:6379"``, ``"auto"``). None: a local instance on this
+        machine with ``workers`` CPUs (all its cores when None).
+    workers : int, optional
+        CPUs of the local instance; ignored (the cluster's CPUs count) with ``address``.
+
+    An instance already initialised in this process (a test's shared cluster, a user's
+    own ``ray.init``) is used as it is and left running.
+    """
+    ray = _ray()
+    if ray.is_initialized():
+        yield ray
+        return
+    if address is None:
+        # address="local": always a new instance, never a cluster that 'ray start' left on
+        # this machine (ray.init() alone would join that one)
+        ray.init(address="local", num_cpus=workers, include_dashboard=False, object_store_memory=_OBJECT_STORE_BYTES,
+                 log_to_driver=False, configure_logging=False)
+    else:
+        try:
+            ray.init(address=address, log_to_driver=False, configure_logging=False)
+        except (ConnectionError, RuntimeError) as exc:
+            raise ConfigError(f"--address {address!r}: no Ray cluster reachable there "
+                              f"({' '.join(str(exc).split())[:200]})") from exc
+    try:
+        yield ray
+    finally:
+        ray.shutdown()
+
 
 _REMOTE: dict[Any, Any] = {}
 """Ray remote wrappers of the case functions, made once per function and process."""
@@ -126,8 +177,6 @@ def map_cases(fn: Callable[[T], R], items: Sequence[T], *, workers: int = 1,
 
         return _ray_map(ray, fn, items, tick)
     if ray_available():
-        from tirenet.sweep.engine import ray_session
-
         with ray_session(None, workers) as ray:
             return _ray_map(ray, fn, items, tick)
     from concurrent.futures import ProcessPoolExecutor
