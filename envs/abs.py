@@ -611,7 +611,7 @@ class ABSEnv(gym.Env):
                              load_transfer_kg=np.array([-k_tr, k_tr]))
             self._speed_obs = SpeedObserver(
                 self.re_m, self.dt,
-                accel_noise_mps2=max(self.config["accel_noise_mps2"], 0.05), **bound)
+                accel_noise_mps2=max(self.config["accel_noise_mps2"], _OBSERVER_ACCEL_NOISE_FLOOR_MPS2), **bound)
         # the sensor noise of a whole episode at once (same stream as one draw per signal)
         self._noise = self.np_random.standard_normal((self._noise_rows, 2))
         self._k = 0
@@ -665,6 +665,11 @@ class ABSEnv(gym.Env):
 O_REWARD, O_TERM, O_TRUNC, O_T, O_X, O_V, O_SLIP, O_SEG, O_MU = 0, 1, 2, 3, 4, 5, 6, 8, 9
 O_STOPX, O_STOPT, O_VMEAS, O_AMEAS, O_W, O_P, O_LOCKED = 10, 11, 12, 13, 14, 16, 18
 N_OUT = 19
+
+_OBSERVER_ACCEL_NOISE_FLOOR_MPS2 = 0.05
+"""The speed observer's accelerometer-noise setting never below this [m/s^2] (ours: the
+env's default accelerometer noise; an observer tuned for a quieter sensor than that
+over-trusts the integrated acceleration). ABS-v0 and ABSVecEnv share it."""
 
 
 _ACCEL_BIAS_MAX_G = 0.5   # largest accepted accelerometer offset (a 50 % grade is ~0.45 g)

@@ -50,6 +50,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from envs.abs import (
     _ACCEL_RANGE_G,
+    _OBSERVER_ACCEL_NOISE_FLOOR_MPS2,
     _MU_RANGE,
     _SPEED_RANGE,
     FRICTION_MODES,
@@ -346,7 +347,8 @@ class ABSVecEnv(VecEnv):
             ws.reset(0.0, np.full(2, v0 / re))
             m.start_car(i, ws, ps)
         if self._use_obs:
-            m.start_observer(i, SpeedObserver(re, self.dt, accel_noise_mps2=max(self.accel_noise_mps2, 0.05)))
+            noise = max(self.accel_noise_mps2, _OBSERVER_ACCEL_NOISE_FLOOR_MPS2)
+            m.start_observer(i, SpeedObserver(re, self.dt, accel_noise_mps2=noise))
         if self._est_template is not None:
             m.start_estimator(i, self._est_template, self.assumed_mu)
             m.feed_p[i] = _feed_params(self._nominal_car(c))

@@ -192,11 +192,13 @@ def test_estimated_mode_reproduces_single_env(case):
     assert n_valid > 0              # the estimator produced valid estimates along the way
 
 
-def test_estimated_kernel_reads_no_truth(monkeypatch):
+@pytest.mark.parametrize("kernel", ["measure_kernel_car", "measure_kernel"])
+def test_estimated_kernel_reads_no_truth(monkeypatch, kernel):
     """Firewall of the batched measurement stage (issue 16): at every step the compiled car
-    sensors, observer and estimator feed give the same result with every truth entry of the
-    step's output (true distance, speed, slip, road segment, stop, lock) replaced by NaN,
-    and the feed uses the nominal car, not the plant (population plant, other mass)."""
+    sensors (``measure_kernel_car``; ideal sensors: ``measure_kernel``), observer and
+    estimator feed give the same result with every truth entry of the step's output (true
+    distance, speed, slip, road segment, stop, lock) replaced by NaN, and the feed uses the
+    nominal car, not the plant (population plant, other mass)."""
     import envs._abs_meas as AM
     from envs.abs import O_LOCKED, O_REWARD, O_SEG, O_SLIP, O_STOPT, O_STOPX, O_TERM, O_TRUNC, O_V, O_X
     from envs.abs import _feed_params
@@ -204,12 +206,14 @@ def test_estimated_kernel_reads_no_truth(monkeypatch):
 
     truth_rows = [O_REWARD, O_TERM, O_TRUNC, O_X, O_V, O_SLIP, O_SLIP + 1, O_SEG, O_STOPX, O_STOPT,
                   O_LOCKED]
-    real = AM.measure_kernel_car
+    real = getattr(AM, kernel)
+    car_sensors = kernel == "measure_kernel_car"
+    i_ef = 14 if car_sensors else 13                      # est_ef among the per-car arguments
     fed = []
 
     def checked(*a):
         head, (out, obs), rest = a[:10], a[10:12], a[12:]
-        gens = rest[3]
+        gens = rest[3] if car_sensors else []
         states = [g.bit_generator.state for g in gens]
         out_p, obs_p = out.copy(), obs.copy()
         out_p.reshape(-1, 19)[:, truth_rows] = np.nan
@@ -217,9 +221,9 @@ def test_estimated_kernel_reads_no_truth(monkeypatch):
         real(*head, out_p, obs_p, *rest_p)
         for g, st in zip(gens, states):
             g.bit_generator.state = st                    # the same draws for the real call
-        before = rest[14][:, 8].copy()                    # points in each estimator's window
+        before = rest[i_ef][:, 8].copy()                  # points in each estimator's window
         real(*a)
-        fed.append(int(np.sum(rest[14][:, 8] != before)))
+        fed.append(int(np.sum(rest[i_ef][:, 8] != before)))
         keep = [j for j in range(19) if j not in truth_rows]
         np.testing.assert_array_equal(out.reshape(-1, 19)[:, keep], out_p.reshape(-1, 19)[:, keep])
         np.testing.assert_array_equal(obs, obs_p)
@@ -227,10 +231,11 @@ def test_estimated_kernel_reads_no_truth(monkeypatch):
             if isinstance(x, np.ndarray):
                 np.testing.assert_array_equal(x, y)
 
-    monkeypatch.setattr(AM, "measure_kernel_car", checked)
+    monkeypatch.setattr(AM, kernel, checked)
     plant = plant_for_seed(1002)
     assert plant.mass_factor != 1.0
-    venv = ABSVecEnv(3, seed=3, plant=plant, v0_kmh=100.0, surfaces=("packed_snow",), **_EST)
+    opts = dict(_EST) if car_sensors else {**_EST, "sensors": "ideal"}
+    venv = ABSVecEnv(3, seed=3, plant=plant, v0_kmh=100.0, surfaces=("packed_snow",), **opts)
     venv.reset()
     rng = np.random.default_rng(0)
     for _ in range(60):
@@ -239,3 +244,13 @@ def test_estimated_kernel_reads_no_truth(monkeypatch):
     for i in range(3):
         np.testing.assert_array_equal(venv._m.feed_p[i],
                                       _feed_params(venv._nominal_car(venv.conditions[i])))
+
+
+def test_measurement_stage_output_layout_is_the_envs():
+    """envs._abs_meas repeats the output-row indices of envs.abs (to stay free of
+    gymnasium); they must be the same rows."""
+    import envs._abs_meas as AM
+    from envs import abs as A
+
+    assert (AM._O_T, AM._O_MU, AM._O_VMEAS, AM._O_AMEAS, AM._O_W, AM._O_P, AM._N_OUT) == (
+        A.O_T, A.O_MU, A.O_VMEAS, A.O_AMEAS, A.O_W, A.O_P, A.N_OUT)
