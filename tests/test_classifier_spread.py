@@ -138,4 +138,7 @@ def test_a_card_trained_on_a_held_out_condition_is_caught():
 
 def test_rig_seeds_come_from_the_report_seed():
     a = {rig_seed(s, j, k) for s in (1000, 1001) for j in range(6) for k in (0, 1)}
-    assert len(a) == 24 and rig_seed(1000, 0, 0) == rig_seed(1000, 0, 0)
+    assert len(a) == 24                                  # one seed per (report seed, set, slip)
+    from tirenet.seeds import TUNING_SEEDS
+
+    assert not a & set(TUNING_SEEDS)                     # never a training data seed (0-99)
