@@ -118,7 +118,11 @@ class ABSVecEnv(VecEnv):
         Initial speed [km/h] (uniform in the range).
     mass_kg : float, (lo, hi) or None
         Vehicle mass [kg] (uniform); None keeps ``vehicle``'s. The axle loads, the load
-        transfer, rolling resistance and the rolling radius follow the mass.
+        transfer, rolling resistance and the rolling radius follow the mass. Pitfall: with
+        ``friction_info="estimated"`` the drawn mass is a *known* loading (the estimator's
+        nominal car is told it, as a car told its payload would be); for a mass the car
+        does not know, draw it with ``plant=`` (a :class:`~tirenet.vehicle.plants.Plant`
+        mass factor), which the estimator never sees.
     sampler : callable, optional
         ``sampler(rng, i) -> dict`` replacing the draws above; keys ``surface``,
         ``surface_after`` (None for a uniform road), ``jump_at_m``, ``v0_kmh``,
