@@ -142,3 +142,23 @@ def test_rig_seeds_come_from_the_report_seed():
     from tirenet.seeds import TUNING_SEEDS
 
     assert not a & set(TUNING_SEEDS)                     # never a training data seed (0-99)
+
+
+def test_default_rig_stream_is_pinned():
+    """The spread work left the rig's default stream as it was: the signals of a small
+    default-spec dataset hash to the value recorded on main before it (fbfb540)."""
+    import hashlib
+
+    from tirenet.classify.dataset import DatasetSpec, simulate_runs
+
+    spec = DatasetSpec(classes=("smooth_asphalt", "packed_snow", "ice"), runs_per_class=2, n_rev=3, seed=7)
+    runs, _ = simulate_runs(spec)
+    h = hashlib.sha256()
+    for r in runs:
+        for k, v in sorted(vars(r).items()):
+            if isinstance(v, np.ndarray):
+                h.update(k.encode())
+                h.update(np.ascontiguousarray(v).tobytes())
+            elif isinstance(v, (int, float, str)):
+                h.update(f"{k}={v!r}".encode())
+    assert h.hexdigest() == "8adec4b75afce1978829e7425b5ba629a5f5ce2190066f8a2c4eee79d337070f"
