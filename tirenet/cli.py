@@ -548,7 +548,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="instead: one run with this seed (its plant, or the exact model with "
                     "--plant nominal); with --cycle fixed also the cycle plot")
     bf.add_argument("--cache", help="random cycles: folder keeping the simulated cycles (measurements "
-                    "and truth), so that a change of the estimators is re-scored without driving again")
+                    "and truth; .npz arrays read without pickle plus a JSON key, validated on read), so "
+                    "that a change of the estimators is re-scored without driving again; an entry is "
+                    "used only while seed, cycle, plant, checkpoint card and the tirenet code are "
+                    "unchanged (content hash); old .pkl files are ignored")
     bf.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     bf.set_defaults(func=_cmd_bench_fusion)
     bo = bsub.add_parser("observers", help="vehicle-state observers on standard manoeuvres",

@@ -59,7 +59,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from tirenet.bench.cycles import DriveCycle, cycle_for_seed
-from tirenet.errors import ConfigError, InputError
+from tirenet.errors import ConfigError, InputError, TirenetError
 from tirenet.tire.magic_formula import MagicFormula
 from tirenet.tire.surfaces import get_surface
 from tirenet.tire.tir import SAMPLE_TIR_61
@@ -509,25 +509,35 @@ def _simulate_cached(checkpoint: str | Path, cyc: DriveCycle, p: Plant | None, s
                      cache: str | Path | None) -> tuple[dict, Truth]:
     """:func:`simulate_cycle`, kept in ``cache`` (a folder) when given: the simulation does
     not depend on the estimators, so a change of the fusion is re-scored without driving
-    the cycles again. An entry is used only if its seed, cycle, plant and checkpoint match."""
-    import pickle
+    the cycles again.
+
+    The entry (:mod:`tirenet.bench.cycle_cache`: arrays in ``.npz`` read without pickle,
+    key and events in JSON) is used only if its key matches: seed, cycle, plant, the
+    checkpoint's card hash and a content hash of the ``tirenet`` package and the plant tire's
+    file, so a code change re-simulates. Files of the earlier pickle cache (``*.pkl``) are
+    ignored, never opened. A malformed entry raises
+    :class:`~tirenet.bench.cycle_cache.CycleCacheError`.
+    """
+    from tirenet.bench import cycle_cache as cc
+    from tirenet.vehicle.plants import resolve_tire_path
 
     if cache is None:
         return simulate_cycle(checkpoint, cyc, p, seed)
-    key = {"seed": int(seed), "cycle": cyc.describe(), "plant": (p or NOMINAL_PLANT).describe(),
-           "checkpoint": str(Path(checkpoint).resolve())}
-    path = Path(cache) / f"cycle_{int(seed)}_{'nominal' if p is None else 'plant'}.pkl"
-    if path.is_file():
-        with open(path, "rb") as fh:
-            k, meas, values = pickle.load(fh)
-        if k == key:
-            return meas, Truth("fusion cycle bench", **values)
+    plant = p or NOMINAL_PLANT
+    try:
+        tire_file: Path | None = resolve_tire_path(plant.tire.tir_path)
+    except (OSError, TirenetError):     # the simulation itself reports a missing tire
+        tire_file = None
+    key = cc.cache_key(seed=seed, cycle=cyc.describe(), plant=plant.describe(),
+                       checkpoint=checkpoint, tire_file=tire_file)
+    got = cc.read_entry(cache, key, p is None, len(cyc.segments))
+    if got is not None:
+        meas, values = got
+        return meas, Truth("fusion cycle bench", **values, cycle=cyc, plant=plant)
     meas, truth = simulate_cycle(checkpoint, cyc, p, seed)
     with scoring():
         values = {k: getattr(truth, k) for k in truth.fields()}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "wb") as fh:
-        pickle.dump((key, meas, values), fh)
+    cc.write_entry(cache, key, p is None, meas, values)
     return meas, truth
 
 
