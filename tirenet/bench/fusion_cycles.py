@@ -332,7 +332,14 @@ the true slip angle 0.002 rad and Fy about 0), and such pairs (large slip angle,
 would be read as a saturated tire. 3x covers the population's cornering-stiffness spread
 (LKY 0.8-1.2) and the bend of the curve up to the peak (|Fy|/C is about half the slip angle
 there); 0.02 rad covers the force noise (ours). Elsewhere the fy estimators hold and the
-classifier's slip gate is given ``|Fy|/C`` (with the slip angle's sign)."""
+classifier's slip gate is given ``|Fy|/C`` (with the slip angle's sign).
+
+Since the straight-driving bound of the sideslip EKF
+(:data:`tirenet.estimation.vehicle_state.VY_STRAIGHT_GATE`) the runaway on the straight is
+gone (tuning seed 3: front-left slip angle within 0.003 rad of the truth on the straight
+after the bend, was 0.6 rad), but the estimate is still far off inside a bend near the limit
+and at its exit (the same bend: 0.17 rad estimated against 0.02 rad true at the exit with
+|Fy| 2 kN; the plant's tire is not the nominal one), so the check stays."""
 
 
 def _slip_angle_checked(meas: dict, tir_path: str) -> tuple[np.ndarray, np.ndarray]:

@@ -278,6 +278,28 @@ MU_NIS_MAX = 4.0
 averages 1; 4 is far outside the spread of a 50-sample mean of a chi-square(1), so the
 innovations disagree with the model: the friction is not trusted)."""
 
+VY_STRAIGHT_STD_MPS = 0.15
+"""Standard deviation of the straight-driving pseudo-measurement ``vy = 0`` [m/s] (ours: on
+a straight (see :data:`VY_STRAIGHT_AY_MPS2`) the axles carry under 0.5 m/s^2 of lateral
+acceleration, a slip angle of about ``m*0.5/sum(C)`` = 0.002-0.003 rad for the nominal car,
+0.09 m/s of ``vy`` at 35 m/s; 0.15 covers it with the cornering-stiffness spread)."""
+VY_STRAIGHT_GATE = 3.0
+"""The pseudo-measurement is applied only while ``|vy|`` exceeds this many
+:data:`VY_STRAIGHT_STD_MPS` (ours: a bound, not a measurement at every step, so a healthy
+estimate is untouched; it catches the runaway after a bend near the limit, where the
+nominal tire's falling curve past its peak and a friction scale driven down let ``vy`` grow
+on the straight without a force to stop it: fusion cycle tuning seed 3, 0.17 -> 0.6 rad of
+front-left slip angle with the true angle 0.002 rad and Fy about 0)."""
+VY_STRAIGHT_AY_MPS2 = 0.5
+"""Largest lateral tire-force acceleration [m/s^2] of straight driving (ours: above the IMU
+noise and bias, 0.015 g and 0.01 g, and below the 1 m/s^2 a sliding tire carries on ice,
+the catalogue's lowest friction, 0.1; a car sliding sideways carries its friction)."""
+VY_STRAIGHT_R_RADPS = 0.03
+"""Largest measured yaw rate [rad/s] of straight driving (ours: 1.7 deg/s; a bend of the
+random cycles at 0.1 g and 30 m/s has 0.033 rad/s)."""
+VY_STRAIGHT_DELTA_RAD = 0.01
+"""Largest road-wheel angle [rad] of straight driving (ours: 0.57 deg)."""
+
 YAW_STUCK_TOL_RADPS = 0.05
 """A held yaw-rate reading is stuck when it is this far from the rear wheel-speed yaw rate
 [rad/s] (ours: 2.9 deg/s, 12 steps of the RAV4's CAN yaw rate; above the wheel-speed yaw
@@ -657,6 +679,19 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
                 for j in range(4):
                     if j != i:
                         Pe[i, j] = Pe[j, i] = 0.0
+        # straight driving bounds the body slip: no lateral force, no yaw rate, no steer
+        # means (for any friction above zero) slip angles near zero, so vy near zero. An
+        # estimate outside the bound (VY_STRAIGHT_GATE) takes the pseudo-measurement vy = 0
+        # (VY_STRAIGHT_STD_MPS); it is otherwise unobservable there (the tire model's force
+        # is flat past its peak and vanishes with a friction scale driven down)
+        if (ok_ay and r_ok and abs(ay_tire) < VY_STRAIGHT_AY_MPS2
+                and abs(r_meas) < VY_STRAIGHT_R_RADPS and abs(delta) < VY_STRAIGHT_DELTA_RAD
+                and abs(xe[0]) > VY_STRAIGHT_GATE * VY_STRAIGHT_STD_MPS):
+            s_vy = Pe[0, 0] + VY_STRAIGHT_STD_MPS * VY_STRAIGHT_STD_MPS
+            k_vy = Pe[:, 0] / s_vy
+            xe += k_vy * (0.0 - xe[0])
+            Pe[:, :] = Pe - np.outer(k_vy, Pe[0, :])
+            Pe[:, :] = 0.5 * (Pe + Pe.T)
         cs_c = min(max(xe[3], tun[T_CSLO]), tun[T_CSHI])
         if cs_c != xe[3]:
             Pe[3, 3] = max(Pe[3, 3], (cs_c - xe[3]) ** 2)
