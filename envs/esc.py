@@ -361,7 +361,6 @@ class ESCEnv(gym.Env):
         self._set_plant(plant if isinstance(plant, Plant) else None)
         self._setup_manoeuvre(cf, cr)
         self.p_max = self._sim.p_max_pa
-        fz_mean = self.params.vehicle.mass_kg * G_MPS2 / 4.0
         self._vse: VehicleStateEstimator | None = None
         if cfg["friction_info"] == "estimated":
             from tirenet.estimation.observers import ObserverParams
@@ -371,10 +370,8 @@ class ESCEnv(gym.Env):
                 ObserverParams(self.params, self.nominal_tir_path, self.nominal_rolling_radius_m),
                 dt=self.dt_control)
             # the estimator's friction is a scale on the nominal tire file's own:
-            # mu = scale * mu_y(nominal file) at the nominal mean load
-            from tirenet.tire.tables import load_tire
-            self._mu_y_file = float(load_tire(self.nominal_tir_path).peak_friction(fz_mean,
-                                                                                   direction="y"))
+            # mu = scale * mu_y(nominal file) at the nominal mean load (the estimator's)
+            self._mu_y_file = self._vse.mu_file
         self.mu_info = float(cfg["assumed_mu"])
         if cfg["friction_info"] == "oracle":
             self.mu_info = self._mu_oracle
@@ -489,6 +486,7 @@ class ESCEnv(gym.Env):
             pressures_pa=frame.pressure_pa,
             mu=self.mu_info,
             mu_valid=bool(e.mu_scale_valid),
+            carried_g=float(e.carried_g),
         )
 
     def _obs(self) -> np.ndarray:
@@ -617,7 +615,10 @@ class ESCEnv(gym.Env):
         """Run one episode with a :mod:`tirenet.control.esc` controller; returns the last info.
 
         The last info gets ``max_abs_beta_rad`` (true sideslip), ``rms_yaw_error_radps``
-        (true yaw rate against the reference at the true friction) and ``return``.
+        (true yaw rate against the reference at the true friction) and ``return``; for a
+        controller with a fallback (``used_fallback``, ``used_fallback_mu``) also
+        ``not_valid_share`` (share of control steps whose told friction was not valid)
+        and ``fallback_share`` (share on the fallback's level, the hold run out).
 
         The controller maps :class:`ESCMeasurements` to (steering correction [rad],
         pressures (4,) [Pa]), converted to the env's normalised action.
@@ -627,8 +628,13 @@ class ESCEnv(gym.Env):
         done = False
         info: dict[str, Any] = {}
         beta_max, err2, n, ret = 0.0, 0.0, 0, 0.0
+        n_nv, n_fb = 0, 0
+        has_fb = hasattr(controller, "used_fallback_mu")
         while not done:
             d, p = controller(self._meas, self.dt_control)
+            if has_fb:
+                n_nv += bool(controller.used_fallback)
+                n_fb += bool(controller.used_fallback_mu)
             a = np.empty(5)
             a[0] = np.clip(d / self.afs_max_rad, -1.0, 1.0)
             a[1:] = np.clip(2.0 * np.asarray(p) / self.p_max - 1.0, -1.0, 1.0)
@@ -642,6 +648,9 @@ class ESCEnv(gym.Env):
         info["max_abs_beta_rad"] = beta_max
         info["rms_yaw_error_radps"] = math.sqrt(err2 / max(n, 1))
         info["return"] = ret
+        if has_fb:
+            info["not_valid_share"] = n_nv / max(n, 1)
+            info["fallback_share"] = n_fb / max(n, 1)
         return info
 
 

@@ -11,6 +11,7 @@ import pytest
 from tirenet.control.esc import (CARRIED_HOLD_S, FALLBACK_MU, FRICTION_HOLD_S, ESCMeasurements,
                                  make_controller, nominal_reference)
 from tirenet.errors import InputError
+from tirenet.estimation.vehicle_state import MU_CARRIED_MARGIN_G, MU_CARRIED_SCALE_MARGIN
 from tirenet.vehicle.longitudinal import G_MPS2
 
 TUNING_SEED = 5
@@ -50,15 +51,32 @@ def test_esc_falls_back_when_the_estimate_is_not_valid():
 def test_fallback_bounded_below_by_the_carried_acceleration_and_released_after_the_hold():
     ctl = make_controller("aware", nominal_reference(), fallback_mu=0.5)
     ctl.reset()
+    # a single 0.9 g sample is noise to the low-pass: it does not lift the floor
     ctl(_meas(0.09, False, ay=0.9 * G_MPS2), 0.01)
-    assert ctl.last_mu == pytest.approx(0.9)
+    assert ctl.last_mu == pytest.approx(0.5)
+    for _ in range(300):                       # 3 s at 0.9 g: low-passed, less the margins
+        ctl(_meas(0.09, False, ay=0.9 * G_MPS2), 0.01)
+    floor = 0.9 * (1.0 - MU_CARRIED_SCALE_MARGIN) - MU_CARRIED_MARGIN_G
+    assert ctl.last_mu == pytest.approx(floor, abs=1e-6)
+    assert ctl.last_mu < 0.9
     n = int(CARRIED_HOLD_S / 0.01) - 5
     for _ in range(n):                         # still held
         ctl(_meas(0.09, False, ay=0.0), 0.01)
-    assert ctl.last_mu == pytest.approx(0.9)
+    assert ctl.last_mu == pytest.approx(floor, abs=1e-6)
     for _ in range(20):                        # released
         ctl(_meas(0.09, False, ay=0.0), 0.01)
     assert ctl.last_mu == pytest.approx(0.5)
+
+
+def test_estimator_carried_friction_replaces_the_raw_acceleration():
+    ctl = make_controller("aware", nominal_reference(), fallback_mu=0.5)
+    ctl.reset()
+    m = ESCMeasurements(yaw_rate_radps=0.0, ay_mps2=0.9 * G_MPS2, steering_wheel_rad=0.0,
+                        speed_mps=22.0, wheel_speeds_mps=np.full(4, 22.0),
+                        pressures_pa=np.zeros(4), mu=0.09, mu_valid=False, carried_g=0.3)
+    for _ in range(100):
+        ctl(m, 0.01)
+    assert ctl.last_mu == pytest.approx(0.5)   # the estimator's 0.3 g, not the raw 0.9 g
 
 
 def test_last_valid_friction_kept_for_the_hold_then_the_fallback():
@@ -122,6 +140,8 @@ def test_mismatched_plant_friction_never_valid_while_far_from_the_truth():
     info, mu_true, mu, sd, ok = _episode()
     assert np.all(np.isfinite(mu)) and np.all(sd > 0)
     err = np.abs(mu - mu_true)
+    # not vacuous: the identified dry road is valid for part of the run
+    assert ok.mean() > 0.05, float(ok.mean())
     assert np.all(err[ok] <= 3.0 * sd[ok] + 0.05), float(np.max(err[ok] / sd[ok]))
     assert mu.min() > 0.5 * mu_true, (mu.min(), mu_true)
     assert info["fmvss126"]["passed"], info["fmvss126"]

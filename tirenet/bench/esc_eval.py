@@ -75,6 +75,7 @@ def esc_case_row(surface: str, controller: str, amplitude_factor: float, env: An
         "max_abs_beta_deg": math.degrees(info["max_abs_beta_rad"]),
         "rms_yaw_error_radps": info["rms_yaw_error_radps"],
         "runtime_s": runtime_s,
+        **{k: info[k] for k in ("not_valid_share", "fallback_share") if k in info},
     }
 
 
@@ -375,6 +376,19 @@ def format_esc(res: dict[str, Any], *, per_case: bool = True) -> str:
                                  f"{pv['n_passed']}/{pv['n']} runs pass; "
                                  + "; ".join(pv["failures"][:4])
                                  + (f"; ... ({len(pv['failures'])} failing runs)" if len(pv["failures"]) > 4 else ""))
+    shares = []
+    for s, per in res["summary"].items():
+        for c in per:
+            cs = [x for x in res.get("cases", []) if x["surface"] == s and x["controller"] == c
+                  and "fallback_share" in x]
+            if cs and any(x["not_valid_share"] > 0 for x in cs):
+                nv = summarize([x["not_valid_share"] for x in cs], worse="high")
+                fb = summarize([x["fallback_share"] for x in cs], worse="high")
+                shares.append(f"- {s}, {c}: share of control steps with the friction not valid "
+                              f"{format_summary(nv, '.3f')}, on the fallback's level (hold run out) "
+                              f"{format_summary(fb, '.3f')} (over the {len(cs)} runs)")
+    if shares:
+        lines += ["", "Friction validity (median [bootstrap 90 %] (worst) over the runs):", ""] + shares
     if fails:
         lines += ["", "Failing plants:", ""] + fails
     if not per_case:

@@ -55,6 +55,8 @@ from typing import Any
 
 import numpy as np
 
+from tirenet.estimation.vehicle_state import (MU_CARRIED_MARGIN_G, MU_CARRIED_SCALE_MARGIN,
+                                              MU_CARRIED_TAU_S, MU_EXCITATION_HOLD_S)
 from tirenet.tire.tables import load_tire
 from tirenet.vehicle.longitudinal import G_MPS2
 from tirenet.vehicle.plants import NOMINAL_TIRE
@@ -90,10 +92,10 @@ being valid [s] (ours, tuning seeds 0-9 on packed snow: the estimate loses valid
 up to about 2.5 s in the sliding part of a sine with dwell, and an ESC falling back to dry
 there let the sideslip reach 12-15 deg; short enough that a car leaving a low-friction
 patch is back on the high-friction assumption within seconds)."""
-CARRIED_HOLD_S = 2.0
-"""How long the friction-aware ESC holds the peak ``|a_y|/g`` that bounds its fallback
-from below [s] (ours: as the estimator's excitation hold,
-:data:`tirenet.estimation.vehicle_state.MU_EXCITATION_HOLD_S`)."""
+CARRIED_HOLD_S = MU_EXCITATION_HOLD_S
+"""How long the friction-aware ESC holds the carried acceleration that bounds its fallback
+from below [s]: the estimator's excitation hold,
+:data:`tirenet.estimation.vehicle_state.MU_EXCITATION_HOLD_S` (imported, not repeated)."""
 
 
 @dataclass(frozen=True)
@@ -116,6 +118,11 @@ class ESCMeasurements:
         estimator's validity flag (``StateEstimate.mu_scale_valid``: excited, consistent,
         small sigma, off its bounds); when False the friction-aware ESC uses its fallback
         (:attr:`RuleBasedESC.fallback_mu`, bounded below by what the road has carried).
+    carried_g : float
+        What the road has carried [g], a lower bound of its friction: the estimator's
+        margin-corrected held peak (``StateEstimate.carried_g``). NaN (default): the ESC
+        forms it from ``ay_mps2`` with the estimator's low-pass and margins
+        (:meth:`RuleBasedESC.friction`).
     """
 
     yaw_rate_radps: float
@@ -126,6 +133,7 @@ class ESCMeasurements:
     pressures_pa: np.ndarray
     mu: float
     mu_valid: bool = True
+    carried_g: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -254,8 +262,8 @@ class RuleBasedESC:
         valid for :data:`FRICTION_HOLD_S` [-]: the nominal high-friction assumption,
         :data:`FALLBACK_MU`, as a production ESC runs before it has identified the road.
         Within the hold the last valid friction is kept instead; both are bounded below by
-        the held peak of ``|a_y|/g`` over the last :data:`CARRIED_HOLD_S` (the road has
-        carried it); :meth:`friction`.
+        what the road has carried (``ESCMeasurements.carried_g``, or the ESC's own
+        margin-corrected held peak of ``|a_y|/g``); :meth:`friction`.
     """
 
     def __init__(self, reference: ReferenceModel, *, gains: ESCGains | None = None,
@@ -286,7 +294,9 @@ class RuleBasedESC:
         self.mode = "off"
         self.last_mu = float("nan")
         self.used_fallback = False
+        self.used_fallback_mu = False
         self._ay_peak_g = 0.0
+        self._ay_lp = 0.0
         self._t_peak = 0.0
         self._mu_valid_last = float("nan")
         self._t_valid = math.inf
@@ -296,14 +306,21 @@ class RuleBasedESC:
 
         While the told friction is not valid: the last valid one for
         :data:`FRICTION_HOLD_S` after it was last valid, then :attr:`fallback_mu`; either
-        bounded below by the held peak of ``|a_y|/g`` (the carried friction, held for
-        :data:`CARRIED_HOLD_S`). Updates :attr:`used_fallback`.
+        bounded below by what the road has carried: ``ESCMeasurements.carried_g`` where
+        given (the estimator's), else the ESC's own, formed as the estimator forms it
+        (``|a_y|`` low-passed over ``MU_CARRIED_TAU_S``, less the accelerometer margins
+        ``MU_CARRIED_SCALE_MARGIN`` and ``MU_CARRIED_MARGIN_G``, peak held for
+        :data:`CARRIED_HOLD_S`), over g. Updates :attr:`used_fallback` (the told friction
+        is not valid) and :attr:`used_fallback_mu` (and the hold has run out: the
+        fallback's level, :attr:`fallback_mu`, bounded below by the carried friction).
         """
-        a = abs(m.ay_mps2) / G_MPS2
+        self._ay_lp += min(dt / MU_CARRIED_TAU_S, 1.0) * (abs(m.ay_mps2) - self._ay_lp)
+        a = max(self._ay_lp * (1.0 - MU_CARRIED_SCALE_MARGIN) / G_MPS2 - MU_CARRIED_MARGIN_G, 0.0)
         self._t_peak += dt
         if a >= self._ay_peak_g or self._t_peak > CARRIED_HOLD_S:
             self._ay_peak_g, self._t_peak = a, 0.0
-        self.used_fallback = False
+        carried = m.carried_g if math.isfinite(m.carried_g) else self._ay_peak_g
+        self.used_fallback = self.used_fallback_mu = False
         if self.fixed_mu is not None:
             return self.fixed_mu
         self._t_valid += dt
@@ -311,8 +328,9 @@ class RuleBasedESC:
             self._mu_valid_last, self._t_valid = float(m.mu), 0.0
             return float(m.mu)
         self.used_fallback = True
-        held = self._mu_valid_last if self._t_valid <= FRICTION_HOLD_S else self.fallback_mu
-        return max(held, self._ay_peak_g)
+        self.used_fallback_mu = not self._t_valid <= FRICTION_HOLD_S
+        held = self.fallback_mu if self.used_fallback_mu else self._mu_valid_last
+        return max(held, carried)
 
     def __call__(self, m: ESCMeasurements, dt: float) -> tuple[float, np.ndarray]:
         """One control step: ``(steering correction [rad], pressures (4,) [Pa])``."""

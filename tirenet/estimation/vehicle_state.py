@@ -107,7 +107,7 @@ class StateEstimate:
     tire model's lateral acceleration by more than the lateral measurement noise
     ``EstimatorTuning.ekf_r_std[1]``, or the lateral tire-force acceleration exceeds
     :data:`MU_EXCITATION_AY_MPS2`; held for :data:`MU_EXCITATION_HOLD_S`), its standard
-    deviation is below :data:`MU_VALID_STD`, it is off its bounds (the lower one includes
+    deviation is below :data:`MU_VALID_REL_STD` of itself, it is off its bounds (the lower one includes
     the carried-acceleration floor) and the lateral innovations are consistent (low-passed
     NIS below :data:`MU_NIS_MAX`). ``stiffness_scale`` is the EKF's slip-angle
     (cornering-stiffness) scale of the nominal tire (1: the file's; the plant's tire may
@@ -117,7 +117,11 @@ class StateEstimate:
     driving it is not observable from the yaw rate and lateral acceleration.
     ``wheel_glitch`` (4,) flags wheels that are unbraked and undriven but not rolling with
     the car at this step (a wheel-speed excursion: the EKF takes them at zero slip);
-    slips and forces are unreliable around such a step.
+    slips and forces are unreliable around such a step. ``carried_g`` is what the road has
+    carried [g]: the held peak (:data:`MU_EXCITATION_HOLD_S`) of the low-passed
+    (:data:`MU_CARRIED_TAU_S`) tire-force acceleration magnitude, less the accelerometer's
+    margins (:data:`MU_CARRIED_MARGIN_G`, :data:`MU_CARRIED_SCALE_MARGIN`), over g: a lower
+    bound of the road's friction (the friction scale's floor is it over the file's mu_y).
     """
 
     speed_mps: float
@@ -143,6 +147,7 @@ class StateEstimate:
     mu_scale_valid: bool = False
     wheel_glitch: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=bool))
     stiffness_scale: float = 1.0
+    carried_g: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -203,10 +208,10 @@ class EstimatorTuning:
     random-walk intensity per square-root second (0.01, ours: a tire constant that only
     drifts with temperature and wear), ``cs_prior_std`` its prior sigma (0.3) and
     ``cs_bounds`` its bounds (0.2, 1.5). Ours, from the plant population: the tires' pure
-    cornering stiffness at 4 kN is 0.28-1.05 of the nominal MF 6.1 sample's (tuning seeds
-    0-9 and report seeds; LKY +-20 % included). Without it, a plant tire with half the
-    nominal stiffness drove the friction scale to its bound in the first steering lobe
-    (BENCHMARKS.md, issue 14, "ESC-v0 with honest estimated friction").
+    cornering stiffness at 4 kN is 0.28-1.07 of the nominal MF 6.1 sample's (tuning seeds
+    0-99, ``plant_for_seed(s).tire_model().cornering_stiffness(4000)``; LKY +-20 % included).
+    Without it, a plant tire with half the nominal stiffness drove the friction scale to its
+    bound in the first steering lobe (tuning seed 5; BENCHMARKS.md, issue 14, "ESC-v0 with honest estimated friction").
     """
 
     accel_noise_mps2: float = 0.15
@@ -246,9 +251,26 @@ point, so the measured demand decides)."""
 MU_EXCITATION_HOLD_S = 2.0
 """How long an excitation keeps the friction scale valid [s] (ours: the EKF's friction
 random walk, 0.02/sqrt(s), adds 0.03 of std in 2 s)."""
-MU_VALID_STD = 0.1
-"""Largest standard deviation of a valid friction scale [-] (ours; the issue-14 target
-"no friction output valid with sigma < 0.1" without excitation is the converse)."""
+MU_VALID_REL_STD = 0.2
+"""Largest relative standard deviation ``mu_scale_std / mu_scale`` of a valid friction
+scale [1/1] (ours, tuning seeds only). ``mu_scale_std`` includes the model error
+:data:`MU_MODEL_REL_STD` (0.15) of the scale itself, so the relative sigma is at least
+0.15 whatever the data and the EKF's own relative sigma must be below
+``sqrt(0.2^2 - 0.15^2) = 0.13``: on tuning seeds 0-3, FMVSS 126 6.5A on dry asphalt, the
+EKF's own sigma is 0.01-0.03 of a scale near 0.9 once the road is excited, so an
+identified dry road is valid (the former absolute bound, sigma < 0.1, needed a scale
+below 0.667 because the model error alone is 0.15 x scale: a dry road was never valid and
+the ESC ran on its fallback there, BENCHMARKS.md issue 14, "ESC-v0 with a relative
+friction validity"). Below 0.27, the relative sigma of the prior (scale 1, EKF sigma
+sqrt(0.05) = 0.22, with the model error 0.27): the prior is never valid. Tuning seeds
+0-49, FMVSS 126 6.5A, first lobe left, dry asphalt and packed snow: at 0.3 and 0.4 the
+snow runs were valid up to 4.4-4.6 x the true friction (12.3 of their own sigmas; the
+still-dry prior on an excited snow road) and the ESC let the sideslip reach 12.3 / 15.3
+deg; at 0.2 the largest valid error was 2.6 x (3.3 sigmas) and the sideslip 3.9 deg; dry
+passed on every seed at all three (figures in BENCHMARKS.md).
+On snow (scale about 0.25) it is stricter than the former absolute 0.1. The
+issue-14 guarantee "no friction output valid with sigma < 0.1 without excitation" is the
+excitation gate's, not this bound's."""
 MU_MODEL_REL_STD = 0.15
 """Relative model error of the friction scale [1/1], added to the EKF's variance in
 ``StateEstimate.mu_scale_std`` (ours, from tuning seeds 0-9, ESC-v0 FMVSS 126 5A and 6.5A
@@ -748,6 +770,9 @@ class VehicleStateEstimator:
             m * float(self.prm[ob.P_G]) / 4.0, direction="y"))
         self.dt = float(dt)
         self.mu0 = float(mu0)
+        #: the nominal file's lateral peak friction at the mean static load [-]: a friction
+        #: scale times this is a friction coefficient
+        self.mu_file = self._mu_file
         pl = self.params.planar
         self._xs, self._ys = pl.wheel_x_m, pl.wheel_y_m
         self.reset()
@@ -818,7 +843,8 @@ class VehicleStateEstimator:
         if self._st[14][SC_MUEX] > 0.0:
             self._t_excited = t_now
         sc = self._st[14]
-        mu_valid = (t_now - self._t_excited <= MU_EXCITATION_HOLD_S and mu_std < MU_VALID_STD
+        mu_valid = (t_now - self._t_excited <= MU_EXCITATION_HOLD_S
+                    and mu_std < MU_VALID_REL_STD * float(out[10])
                     and sc[SC_MUB] == 0.0 and sc[SC_NIS] < MU_NIS_MAX)
         return StateEstimate(
             speed_mps=out[0], vy_mps=out[1], sideslip_rad=out[2], yaw_rate_radps=out[3],
@@ -828,7 +854,8 @@ class VehicleStateEstimator:
             slip_angle_rad=out[29:33].copy(), wheel_valid=reason[6:10] == 0, faults=faults,
             mu_scale_std=mu_std, mu_scale_valid=bool(mu_valid),
             wheel_glitch=self._st[14][SC_GL0:SC_GL0 + 4] > 0.0,
-            stiffness_scale=float(self._st[6][3]))
+            stiffness_scale=float(self._st[6][3]),
+            carried_g=float(sc[SC_APK]) / float(self.prm[ob.P_G]))
 
     def speed_measurement_update(self, speed_mps: float, sigma_mps: float) -> None:
         """Correct the speed filter with a direct speed measurement (e.g. GNSS).
