@@ -24,7 +24,9 @@ MAIN_EPISODES = Path(__file__).parent / "data" / "esc_v0_main_episodes.json"
 ``friction_info="estimated"`` entries (2-4) were re-recorded on branch i14-esc-friction
 (their ``recorded`` field): the state estimator changed on purpose there (told the ESC's
 steering correction, a cornering-stiffness scale, friction validity) and the ESC falls
-back when the estimate is not valid; the others are main's."""
+back when the estimate is not valid; entries 2-3 again on branch i14-esc-valid (relative
+friction validity, the ESC's carried floor from the estimator; entry 4 did not change);
+the others are main's."""
 
 
 def _controller(env, name="aware"):

@@ -88,10 +88,16 @@ catalogue's dry asphalt (:mod:`tirenet.tire.surfaces`, mu_peak 1.0), the nominal
 assumption of an ESC that has not identified the road."""
 FRICTION_HOLD_S = 5.0
 """How long the friction-aware ESC keeps the last valid friction once the estimate stops
-being valid [s] (ours, tuning seeds 0-9 on packed snow: the estimate loses validity for
-up to about 2.5 s in the sliding part of a sine with dwell, and an ESC falling back to dry
-there let the sideslip reach 12-15 deg; short enough that a car leaving a low-friction
-patch is back on the high-friction assumption within seconds)."""
+being valid [s] (ours). Provenance: first added after a report-seed run (packed snow,
+the ESC falling back to dry while the estimate was briefly invalid: sideslip 13.7 deg
+median); then swept on tuning seeds only (branch ``i14-esc-valid``, relative validity
+0.2): seeds 0-19, FMVSS 126 6A, first lobe left, packed snow and dry asphalt, holds 2.5,
+5 and 10 s gave the same pass/fail, YRR, lateral displacement and sideslip on every run
+(dry 20/20, snow 0/20 on responsiveness, sideslip at most 3.2 deg); 2.5 s left the snow
+runs on the dry fallback for 24 % of the control steps (median; 5 and 10 s: 16 %). 5 s is
+kept as the shortest of the holds that do not add fallback time on snow: short enough that
+a car leaving a low-friction patch is back on the high-friction assumption within seconds.
+BENCHMARKS.md, issue 14, "ESC-v0 with a relative friction validity"."""
 CARRIED_HOLD_S = MU_EXCITATION_HOLD_S
 """How long the friction-aware ESC holds the carried acceleration that bounds its fallback
 from below [s]: the estimator's excitation hold,
