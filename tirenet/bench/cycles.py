@@ -58,6 +58,7 @@ from tirenet.classify.dataset import DEFAULT_CLASSES
 from tirenet.errors import InputError
 from tirenet.sensing.rig import TIRES
 from tirenet.tire.surfaces import get_surface
+from tirenet.vehicle.longitudinal import G_MPS2 as _G
 
 __all__ = ["CycleEvent", "CycleSegment", "DriveCycle", "random_cycle", "cycle_for_seed",
            "CYCLE_STREAM", "RANGES", "CORNER_RAMP_S", "BRAKE_RAMP_S"]
@@ -86,7 +87,6 @@ _FIRST_START_S = (1.5, 3.0)
 _GAP_S = (1.5, 6.0)
 _END_MARGIN_S = 1.0
 _BRAKE_MAX_SPEED_LOSS = 0.35
-_G = 9.81
 
 
 @dataclass(frozen=True)

@@ -179,6 +179,53 @@ def _set_surface(veh, surface: str) -> None:
     veh.set_surface(surface)
 
 
+
+class CarSensorSuite:
+    """The car's sensors on a simulated :class:`~tirenet.vehicle.two_track.TwoTrackVehicle`
+    for the drive-cycle benches: IMU (with the body's roll and pitch), wheel-speed encoders,
+    steering-angle and brake-pressure sensors, all drawn from ``rng`` (construction and
+    every :meth:`frame` in a fixed order, so a seed gives one noise stream).
+
+    Parameters
+    ----------
+    veh : TwoTrackVehicle
+        The simulated car (its wheel spin starts the encoders; its steering ratio turns the
+        road-wheel angle into the steering-wheel reading).
+    rng : numpy.random.Generator
+        The run's sensor-noise stream.
+    """
+
+    def __init__(self, veh, rng: np.random.Generator) -> None:
+        from tirenet.vehicle.sensors import (IMU, BodyAttitudeModel, PressureSensors, SteeringSensor,
+                                             WheelSpeedSensors)
+
+        self.imu = IMU(rng=rng)
+        self.wss = WheelSpeedSensors(4, rng=rng)
+        self.wss.reset(veh.omega_radps.copy())
+        self.sws = SteeringSensor(rng=rng)
+        self.prs = PressureSensors(rng=rng)
+        self.body = BodyAttitudeModel()
+        self.ratio = veh.params.steering_ratio
+
+    def advance(self, veh) -> None:
+        """The encoders over one physics step of ``veh`` (call after each ``veh.step``)."""
+        self.wss.advance(veh.omega_radps, veh.dt)
+
+    def frame(self, veh, delta_rad: float, drive_torque_nm: np.ndarray, dt: float):
+        """The readings at the end of a control step of ``dt`` [s]: a
+        :class:`~tirenet.estimation.vehicle_state.SensorFrame` (road-wheel angle
+        ``delta_rad`` [rad], drive torques (4,) [N m], copied)."""
+        from tirenet.estimation.vehicle_state import SensorFrame
+
+        roll, pitch, rr, pr = self.body.step(veh.ax_mps2, veh.ay_mps2, dt)
+        im = self.imu.measure(ax_kin=veh.ax_mps2, ay_kin=veh.ay_mps2, yaw_rate=veh.yaw_rate_radps,
+                              pitch_rad=pitch, roll_rad=roll, roll_rate=rr, pitch_rate=pr)
+        rd = self.wss.read()
+        pm = self.prs.measure(veh.pressure_pa)
+        return SensorFrame(im.gyro_radps, im.accel_mps2, rd, self.sws.measure(delta_rad * self.ratio),
+                           pm, drive_torque_nm.copy())
+
+
 def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray, seg: np.ndarray,
                       mu_peak_seg: np.ndarray, plant: Plant | None = None) -> dict[str, np.ndarray]:
     """Drive the cycle with the two-track car; the front-left wheel's observer outputs.
@@ -209,13 +256,11 @@ def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray,
     """
     from tirenet.control.abs import BoschABS, Measurements
     from tirenet.estimation.observers import ObserverParams
-    from tirenet.estimation.vehicle_state import SensorFrame, VehicleStateEstimator
-    from tirenet.vehicle.sensors import (IMU, BodyAttitudeModel, PressureSensors, SteeringSensor,
-                                         WheelSpeedSensors)
+    from tirenet.estimation.vehicle_state import VehicleStateEstimator
+    from tirenet.vehicle.longitudinal import G_MPS2 as g
     from tirenet.vehicle.two_track import TwoTrackVehicle
 
     dt = 1.0 / cfg.rate_hz
-    g = 9.81
     v_set = cfg.speed_kmh / 3.6
     if plant is None:
         veh = TwoTrackVehicle(surface=cfg.route[0], tir_path=cfg.tir_path)
@@ -229,17 +274,11 @@ def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray,
     re_w = veh.rolling_radius_m
     m = veh.params.vehicle.mass_kg
     gains = veh.params.brake_gains_nm_per_pa
-    imu = IMU(rng=rng)
-    wss = WheelSpeedSensors(4, rng=rng)
-    wss.reset(veh.omega_radps.copy())
-    sws = SteeringSensor(rng=rng)
-    prs = PressureSensors(rng=rng)
-    body = BodyAttitudeModel()
+    sensors = CarSensorSuite(veh, rng)
     est = VehicleStateEstimator(nominal, dt)
     abs_ctl = BoschABS(nominal.planar.vehicle, re_m=re)
     p_max = nominal.planar.vehicle.brakes.p_max_pa
     n_sub = int(round(dt / veh.dt))
-    ratio = veh.params.steering_ratio
     keys = ("sr_m", "sa_m", "fx_m", "fy_m", "fz_m", "v_m", "sr", "sa", "fx", "fy", "fz", "v")
     out = {k: np.empty(t.size) for k in keys}
     v_int = 0.0
@@ -295,15 +334,10 @@ def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray,
             delta = min(max(damp, -0.05), 0.05)
         for _ in range(n_sub):
             veh.step(delta, p_cmd, 1, td)
-            wss.advance(veh.omega_radps, veh.dt)
-        roll, pitch, rr, pr = body.step(veh.ax_mps2, veh.ay_mps2, dt)
-        im = imu.measure(ax_kin=veh.ax_mps2, ay_kin=veh.ay_mps2, yaw_rate=veh.yaw_rate_radps,
-                         pitch_rad=pitch, roll_rad=roll, roll_rate=rr, pitch_rate=pr)
-        rd = wss.read()
-        pm = prs.measure(veh.pressure_pa)
-        acc_x = float(im.accel_mps2[0])
-        e = est.step(SensorFrame(im.gyro_radps, im.accel_mps2, rd, sws.measure(delta * ratio), pm,
-                                 td.copy()))
+            sensors.advance(veh)
+        f = sensors.frame(veh, delta, td, dt)
+        rd, pm, acc_x = f.wheel_speed_radps, f.pressure_pa, float(f.accel_mps2[0])
+        e = est.step(f)
         if abs(veh.slip_angle_rad[0]) > _SPUN_SIDESLIP_RAD:
             raise ConfigError(f"the drive cycle's driver spun the car at t = {t[i]:.2f} s "
                               f"(front-left slip angle {math.degrees(veh.slip_angle_rad[0]):.0f} deg) "

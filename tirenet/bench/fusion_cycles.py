@@ -133,14 +133,13 @@ def _segment_surface(surface: str, factor: float):
 def _drive(cycle: DriveCycle, plant: Plant | None, rng: np.random.Generator, t: np.ndarray,
            seg: np.ndarray, mu_drive: np.ndarray, tir_path: str) -> dict[str, np.ndarray]:
     """The car on the route; the front-left wheel's observer outputs and truth per step."""
+    from tirenet.bench.fusion import CarSensorSuite
     from tirenet.estimation.observers import ObserverParams
-    from tirenet.estimation.vehicle_state import SensorFrame, VehicleStateEstimator
-    from tirenet.vehicle.sensors import (IMU, BodyAttitudeModel, PressureSensors, SteeringSensor,
-                                         WheelSpeedSensors)
+    from tirenet.estimation.vehicle_state import VehicleStateEstimator
+    from tirenet.vehicle.longitudinal import G_MPS2 as g
     from tirenet.vehicle.two_track import TwoTrackVehicle
 
     dt = 1.0 / RATE_HZ
-    g = 9.81
     segs = cycle.segments
     starts = cycle.starts_s
     s0 = _segment_surface(segs[0].surface, segs[0].mu_factor)
@@ -151,15 +150,9 @@ def _drive(cycle: DriveCycle, plant: Plant | None, rng: np.random.Generator, t: 
     re_w = veh.rolling_radius_m                     # the driver's (simulated world) car
     m = veh.params.vehicle.mass_kg
     gains = veh.params.brake_gains_nm_per_pa
-    imu = IMU(rng=rng)
-    wss = WheelSpeedSensors(4, rng=rng)
-    wss.reset(veh.omega_radps.copy())
-    sws = SteeringSensor(rng=rng)
-    prs = PressureSensors(rng=rng)
-    body = BodyAttitudeModel()
+    sensors = CarSensorSuite(veh, rng)
     est = VehicleStateEstimator(nominal, dt)
     n_sub = int(round(dt / veh.dt))
-    ratio = veh.params.steering_ratio
     keys = ("sr_m", "sa_m", "fx_m", "fy_m", "fz_m", "v_m", "sr", "sa", "fx", "fy", "fz", "v")
     out = {k: np.empty(t.size) for k in keys}
     v_int = 0.0
@@ -204,14 +197,8 @@ def _drive(cycle: DriveCycle, plant: Plant | None, rng: np.random.Generator, t: 
             delta = min(max(delta_i + damp, -0.05), 0.05)
         for _ in range(n_sub):
             veh.step(delta, p_cmd, 1, td)
-            wss.advance(veh.omega_radps, veh.dt)
-        roll, pitch, rr, pr = body.step(veh.ax_mps2, veh.ay_mps2, dt)
-        im = imu.measure(ax_kin=veh.ax_mps2, ay_kin=veh.ay_mps2, yaw_rate=veh.yaw_rate_radps,
-                         pitch_rad=pitch, roll_rad=roll, roll_rate=rr, pitch_rate=pr)
-        rd = wss.read()
-        pm = prs.measure(veh.pressure_pa)
-        e = est.step(SensorFrame(im.gyro_radps, im.accel_mps2, rd, sws.measure(delta * ratio), pm,
-                                 td.copy()))
+            sensors.advance(veh)
+        e = est.step(sensors.frame(veh, delta, td, dt))
         if abs(veh.slip_angle_rad[0]) > _SPUN_SLIP_ANGLE_RAD:
             raise ConfigError(f"the cycle's driver spun the car at t = {t[i]:.2f} s (front-left "
                               f"slip angle {math.degrees(veh.slip_angle_rad[0]):.0f} deg)")
