@@ -449,6 +449,16 @@ def _cmd_surfaces(args: argparse.Namespace) -> int:
     return 0
 
 
+
+def _add_population_options(p: argparse.ArgumentParser) -> None:
+    """``--seeds`` and ``--plant`` of the benches that run on the plant population."""
+    p.add_argument("--seeds", type=_SEED, nargs="+",
+                   help="seeds of the population run (default: the 20 report seeds); each draws "
+                   "its plant and its noise")
+    p.add_argument("--plant", choices=("population", "nominal"), default="population",
+                   help="plants driven: drawn per seed (default) or the exact model (a labelled "
+                   "comparison)")
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``tirenet`` command."""
     p = ArgumentParser(
@@ -563,12 +573,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "(Magic Formula forces plus noise, the earlier stand-in)")
     bf.add_argument("--force-noise-frac", type=_NONNEG,
                     help="force noise / Fz with --force-source direct (default 0.03)")
-    bf.add_argument("--seeds", type=_SEED, nargs="+",
-                    help="seeds of the population run (default: the 20 report seeds); each draws "
-                    "its plant and its noise")
-    bf.add_argument("--plant", choices=("population", "nominal"), default="population",
-                    help="plants driven: drawn per seed (default) or the exact model (a labelled "
-                    "comparison)")
+    _add_population_options(bf)
     bf.add_argument("--seed", type=_SEED,
                     help="instead: one run with this seed (its plant, or the exact model with "
                     "--plant nominal); with --cycle fixed also the cycle plot")
@@ -585,12 +590,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "an ABS stop, sine with dwell, a lane change and a grade/bank drive.")
     bo.add_argument("--surfaces", nargs="+", type=surface_name, default=["dry_asphalt", "packed_snow"],
                     help="catalogue surfaces of the manoeuvres (default: dry_asphalt packed_snow)")
-    bo.add_argument("--seeds", type=_SEED, nargs="+",
-                    help="seeds of the population run (default: the 20 report seeds); each draws "
-                    "its plant and its noise")
-    bo.add_argument("--plant", choices=("population", "nominal"), default="population",
-                    help="plants driven: drawn per seed (default) or the exact model (a labelled "
-                    "comparison)")
+    _add_population_options(bo)
     bo.add_argument("--seed", type=_SEED,
                     help="instead: one run with this seed (its plant, or the exact model with "
                     "--plant nominal), with traces and plots")
