@@ -58,12 +58,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from tirenet.estimation import observers as ob
 from tirenet.estimation.observers import ObserverParams
+from tirenet.estimation.observers.speed import _median
 from tirenet.errors import InputError
 
 __all__ = ["SensorFrame", "StateEstimate", "VehicleStateEstimator", "EstimatorTuning",
@@ -356,12 +358,118 @@ SC_ELA = SC_NIS + 1      # elasticity of the model's lateral acceleration in the
 SC_MUB = SC_ELA + 1      # 1 when the friction scale sits on a bound (floor included) at this step
 N_SC = SC_MUB + 1
 N_OUT = 33
-# tuning layout
-(T_ACC, T_GYR, T_WSIG, T_BRATE, T_PBRK, T_QFX, T_RREL, T_RABS, T_QFY, T_EQ0, T_EQ1, T_EQ2,
- T_ER0, T_ER1, T_MULO, T_MUHI, T_BQ, T_YTAU, T_STUCK, T_WAMAX, T_DT, T_MU0, T_WSLOPE,
- T_WSUB, T_WGATE, T_WSUM, T_WSUMA, T_MUFILE, T_EQ3, T_CSLO, T_CSHI) = range(31)
 
 
+class ChainState(NamedTuple):
+    """The chain's filter states and covariances (arrays, updated in place by the kernel).
+
+    ``xs`` (2,) speed [m/s] and accelerometer offset [m/s^2], ``Ps`` (2, 2); ``xw`` (4, 2)
+    per wheel spin [rad/s] and force [N], ``Pw`` (4, 2, 2); ``xl`` (3,) yaw rate [rad/s]
+    and axle lateral forces [N], ``Pl`` (3, 3); ``xe`` (4,) the EKF's ``vy`` [m/s], ``r``
+    [rad/s], friction and slip-angle scales, ``Pe`` (4, 4); ``xroll``, ``xpitch`` (2,)
+    angle [rad] and gyro offset [rad/s], ``Proll``, ``Ppitch`` (2, 2); ``xbank`` (1,) [rad],
+    ``Pbank`` (1,); ``sc`` (``N_SC``,) the scalar state (``SC_*`` layout); ``ms``
+    (``M_SIZE``,) the signal checks' memory (``M_*`` layout, :func:`monitor_step`).
+    """
+
+    xs: np.ndarray
+    Ps: np.ndarray
+    xw: np.ndarray
+    Pw: np.ndarray
+    xl: np.ndarray
+    Pl: np.ndarray
+    xe: np.ndarray
+    Pe: np.ndarray
+    xroll: np.ndarray
+    Proll: np.ndarray
+    xpitch: np.ndarray
+    Ppitch: np.ndarray
+    xbank: np.ndarray
+    Pbank: np.ndarray
+    sc: np.ndarray
+    ms: np.ndarray
+
+
+class ChainModel(NamedTuple):
+    """The nominal car and tire the chain knows (read only).
+
+    ``prm`` (``N_PRM``,) the car's design data (``ObserverParams.array``, ``P_*`` layout of
+    :mod:`tirenet.estimation.observers.params`); ``tire_fx``, ``tire_fy``, ``tire_grid``,
+    ``tire_mu_grid``, ``left_mirrored``: the EKF's tire tables
+    (:class:`~tirenet.tire.tables.TireModelStack`); ``wheel_x_m``, ``wheel_y_m`` (4,) the
+    wheel positions from the CG [m]; ``slip_fz_n``, ``slip_kappa``, ``slip_fx_n``: the
+    braking slip table (:class:`~tirenet.tire.tables.SlipTable`).
+    """
+
+    prm: np.ndarray
+    tire_fx: np.ndarray
+    tire_fy: np.ndarray
+    tire_grid: np.ndarray
+    tire_mu_grid: np.ndarray
+    left_mirrored: bool
+    wheel_x_m: np.ndarray
+    wheel_y_m: np.ndarray
+    slip_fz_n: np.ndarray
+    slip_kappa: np.ndarray
+    slip_fx_n: np.ndarray
+
+
+class ChainTuning(NamedTuple):
+    """The kernel's view of :class:`EstimatorTuning` (floats; the same names and units, the
+    tuples split: ``ekf_q`` into ``ekf_q_vy``, ``ekf_q_r``, ``ekf_q_mu``, ``ekf_r_std[1]``
+    is ``ekf_r_ay``, ``mu_bounds`` ``mu_lo``, ``mu_hi``, ``cs_bounds`` ``cs_lo``,
+    ``cs_hi``), plus the update period ``dt`` [s] and the nominal file's lateral peak
+    friction at the mean static load ``mu_file`` [-]. Built by :meth:`of`."""
+
+    accel_noise_mps2: float
+    gyro_noise_radps: float
+    wheel_sigma_mps: float
+    speed_bias_rate: float
+    brake_threshold_pa: float
+    wheel_q_fx: float
+    wheel_r_rel: float
+    wheel_r_abs: float
+    lat_q_fy: float
+    ekf_q_vy: float
+    ekf_q_r: float
+    ekf_q_mu: float
+    ekf_q_cs: float
+    ekf_r_ay: float
+    mu_lo: float
+    mu_hi: float
+    cs_lo: float
+    cs_hi: float
+    bank_q: float
+    yaw_bias_tau_s: float
+    stuck_samples: float
+    wheel_accel_max: float
+    wheel_slope_n: float
+    wheel_substeps: float
+    wheel_slip_gate: float
+    wheel_force_rel: float
+    wheel_sum_sigma_mps2: float
+    dt: float
+    mu_file: float
+
+    @classmethod
+    def of(cls, tu: "EstimatorTuning", dt: float, mu_file: float) -> "ChainTuning":
+        """The kernel tuning of ``tu`` at the update period ``dt`` [s]."""
+        return cls(
+            accel_noise_mps2=float(tu.accel_noise_mps2), gyro_noise_radps=float(tu.gyro_noise_radps),
+            wheel_sigma_mps=float(tu.wheel_sigma_mps), speed_bias_rate=float(tu.speed_bias_rate),
+            brake_threshold_pa=float(tu.brake_threshold_pa), wheel_q_fx=float(tu.wheel_q_fx),
+            wheel_r_rel=float(tu.wheel_r_rel), wheel_r_abs=float(tu.wheel_r_abs),
+            lat_q_fy=float(tu.lat_q_fy), ekf_q_vy=float(tu.ekf_q[0]), ekf_q_r=float(tu.ekf_q[1]),
+            ekf_q_mu=float(tu.ekf_q[2]), ekf_q_cs=float(tu.ekf_q_cs),
+            ekf_r_ay=float(tu.ekf_r_std[1]), mu_lo=float(tu.mu_bounds[0]),
+            mu_hi=float(tu.mu_bounds[1]), cs_lo=float(tu.cs_bounds[0]),
+            cs_hi=float(tu.cs_bounds[1]), bank_q=float(tu.bank_q),
+            yaw_bias_tau_s=float(tu.yaw_bias_tau_s), stuck_samples=float(tu.stuck_samples),
+            wheel_accel_max=float(tu.wheel_accel_max), wheel_slope_n=float(tu.wheel_slope_n),
+            wheel_substeps=float(tu.wheel_substeps), wheel_slip_gate=float(tu.wheel_slip_gate),
+            wheel_force_rel=float(tu.wheel_force_rel),
+            wheel_sum_sigma_mps2=float(tu.wheel_sum_sigma_mps2), dt=float(dt),
+            mu_file=float(mu_file))
 @njit(cache=True)
 def monitor_step(raw, ms, reason, re, v_car, n_stuck, a_max, dt, acc_range, gyro_range,
                  track_rear=1.5):
@@ -425,13 +533,18 @@ def monitor_step(raw, ms, reason, re, v_car, n_stuck, a_max, dt, acc_range, gyro
 
 
 @njit(cache=True)
-def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpitch, Ppitch, xbank,
-                Pbank, sc, ms, out, reason, prm, tun, tfx, tfy, grid, mu_grid, lm, wx, wy,
-                stz, stk, stf):
-    """The whole chain (module docstring), in place; ``out`` layout: see ``step``."""
-    dt, g = tun[T_DT], prm[ob.P_G]
+def _chain_step(raw, td, afs, st, out, reason, car, tun):
+    """The whole chain (module docstring), in place: ``st`` a :class:`ChainState`, ``car``
+    a :class:`ChainModel`, ``tun`` a :class:`ChainTuning`; ``out`` layout: see ``step``."""
+    xs, Ps, xw, Pw, xl, Pl = st.xs, st.Ps, st.xw, st.Pw, st.xl, st.Pl
+    xe, Pe, xroll, Proll, xpitch, Ppitch = st.xe, st.Pe, st.xroll, st.Proll, st.xpitch, st.Ppitch
+    xbank, Pbank, sc, ms = st.xbank, st.Pbank, st.sc, st.ms
+    prm, tfx, tfy, grid, mu_grid = car.prm, car.tire_fx, car.tire_fy, car.tire_grid, car.tire_mu_grid
+    lm, wx, wy = car.left_mirrored, car.wheel_x_m, car.wheel_y_m
+    stz, stk, stf = car.slip_fz_n, car.slip_kappa, car.slip_fx_n
+    dt, g = tun.dt, prm[ob.P_G]
     re = prm[ob.P_RE]
-    monitor_step(raw, ms, reason, re, xs[0], tun[T_STUCK], tun[T_WAMAX], dt, 5.0 * g, 300.0 * DEG,
+    monitor_step(raw, ms, reason, re, xs[0], tun.stuck_samples, tun.wheel_accel_max, dt, 5.0 * g, 300.0 * DEG,
                  prm[ob.P_TR])
     clean = np.empty(15)
     first = sc[SC_INIT] == 0.0
@@ -452,7 +565,7 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
     ok_p, ok_q, ok_r = reason[0] == 0, reason[1] == 0, reason[2] == 0
     ok_ax, ok_ay = reason[3] == 0, reason[4] == 0
     fx_m, fy_m = clean[3], clean[4]
-    pbrk = tun[T_PBRK]
+    pbrk = tun.brake_threshold_pa
     if first:
         n = 0
         vals = np.zeros(4)
@@ -460,7 +573,7 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
             if wvalid[k]:
                 vals[n] = w[k] * re
                 n += 1
-        xs[0] = np.median(vals[:n]) if n > 0 else 0.0
+        xs[0] = _median(vals[:n]) if n > 0 else 0.0
         for k in range(4):
             xw[k, 0] = w[k]
         sc[SC_INIT] = 1.0
@@ -473,9 +586,9 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
         r_wheel = (w[3] - w[2]) * re / prm[ob.P_TR]
     if ok_r:
         if math.isfinite(r_wheel) and abs(delta) < 0.2:
-            sc[SC_YAWB] += dt / tun[T_YTAU] * (clean[2] - r_wheel - sc[SC_YAWB])
+            sc[SC_YAWB] += dt / tun.yaw_bias_tau_s * (clean[2] - r_wheel - sc[SC_YAWB])
         r_meas = clean[2] - sc[SC_YAWB]
-        r_var = tun[T_GYR] ** 2 * 4.0
+        r_var = tun.gyro_noise_radps ** 2 * 4.0
     else:
         r_meas = r_wheel
         r_var = 0.03 ** 2
@@ -483,7 +596,7 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
     # (a) roll and pitch
     kr, kp = prm[ob.P_KROLL], prm[ob.P_KPITCH]
     bank = xbank[0]
-    sa = tun[T_ACC]
+    sa = tun.accel_noise_mps2
     z_roll = kr * (fy_m - g * math.sin(bank)) / (1.0 + kr * g) if ok_ay else math.nan
     ob.tilt_kf_step(xroll, Proll, clean[0] if ok_p else xroll[1], z_roll, dt, (0.5 * DEG) ** 2,
                     (0.01 * DEG) ** 2, (1.0 * DEG) ** 2 + (kr * sa) ** 2)
@@ -509,7 +622,7 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
     else:
         fxc = xs[1] + sc[SC_AXK]
         qv = 25.0 * dt
-    ob.speed_predict(xs, Ps, fxc, r_est, vy, dt, qv, tun[T_BRATE] ** 2)
+    ob.speed_predict(xs, Ps, fxc, r_est, vy, dt, qv, tun.speed_bias_rate ** 2)
     # wheel speeds brought to the present: a reading is a mean over tooth edges, about
     # wheel_reading_lag old (tens of ms at walking speed); advance it with the car's
     # acceleration of the last step. A reading exactly equal to the last one is the
@@ -564,7 +677,7 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
     # plausibility checks stay on
     sc[SC_TBRK] = 0.0 if (braking or first) else sc[SC_TBRK] + dt
     brk_rules = braking or sc[SC_TBRK] < 0.1
-    ob.speed_update_wheels_chain(xs, Ps, vcg, wvalid, ref, brk_rules, tun[T_WSIG], 2.0, 0.15,
+    ob.speed_update_wheels_chain(xs, Ps, vcg, wvalid, ref, brk_rules, tun.wheel_sigma_mps, 2.0, 0.15,
                                  vbd, varb)
     xs[0] = max(xs[0], 0.0)
     vx = xs[0]
@@ -593,11 +706,11 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
     for k in range(4):
         p_prev[k] = p[k] if first else sc[SC_P0 + k]
         sc[SC_P0 + k] = p[k]
-        slope[k] = tun[T_WSLOPE] if abs(out[25 + k]) < tun[T_WGATE] * k_pk else 0.0
-    ob.wheel_kf_step(xw, Pw, w, wvalid, p, p_prev, td, ax_kin, vx, fz, dt, prm, tun[T_QFX],
-                     tun[T_RREL], tun[T_RABS], slope, tun[T_WSUB])
+        slope[k] = tun.wheel_slope_n if abs(out[25 + k]) < tun.wheel_slip_gate * k_pk else 0.0
+    ob.wheel_kf_step(xw, Pw, w, wvalid, p, p_prev, td, ax_kin, vx, fz, dt, prm, tun.wheel_q_fx,
+                     tun.wheel_r_rel, tun.wheel_r_abs, slope, tun.wheel_substeps)
     cd, sd = math.cos(delta), math.sin(delta)
-    if ok_ax and not first and tun[T_WSUM] > 0.0:
+    if ok_ax and not first and tun.wheel_force_rel > 0.0:
         # second stage: the wheel forces reconciled with their sum from the
         # accelerometer, sum_k bx_k = m*(ax + g*sin(grade)) + drag + rolling resistance
         # (front bx = Fx*cos - Fy*sin(delta), last step's front Fy). Error model of the
@@ -612,14 +725,14 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
         csum = np.array([cd, cd, 1.0, 1.0])
         sig = np.empty(4)
         for k in range(4):
-            if (slope[k] == 0.0 and tun[T_WSLOPE] > 0.0) or not wvalid[k]:
+            if (slope[k] == 0.0 and tun.wheel_slope_n > 0.0) or not wvalid[k]:
                 rel = 0.3
             elif p[k] > pbrk:
-                rel = tun[T_WSUM]
+                rel = tun.wheel_force_rel
             else:
                 rel = 0.01
             sig[k] = rel * max(fz[k], 0.0)
-        rsum = (mass * tun[T_WSUMA]) ** 2
+        rsum = (mass * tun.wheel_sum_sigma_mps2) ** 2
         fxr = xw[:, 1].copy()
         ob.reconcile_wheel_forces(fxr, sig, z, rsum, csum)
         xw[:, 1] = fxr
@@ -627,7 +740,7 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
     for k in range(4):
         bxk = xw[k, 1] * cd if k < 2 else xw[k, 1]
         mz_x -= wy[k] * bxk
-    ob.lateral_kf_step(xl, Pl, r_meas, ay_tire, mz_x, dt, prm, tun[T_QFY], r_var, sa * sa,
+    ob.lateral_kf_step(xl, Pl, r_meas, ay_tire, mz_x, dt, prm, tun.lat_q_fy, r_var, sa * sa,
                        r_ok, ok_ay)
     fyf_b, fyr_b = xl[1], xl[2]
     # (f) sideslip EKF
@@ -665,10 +778,10 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
     if a_car >= sc[SC_APK] or sc[SC_TPK] > MU_EXCITATION_HOLD_S:
         sc[SC_APK] = a_car
         sc[SC_TPK] = 0.0
-    mu_lo = min(max(tun[T_MULO], sc[SC_APK] / (g * tun[T_MUFILE])), tun[T_MUHI])
+    mu_lo = min(max(tun.mu_lo, sc[SC_APK] / (g * tun.mu_file)), tun.mu_hi)
     if vx > 2.0:
-        Q = np.array([tun[T_EQ0] ** 2, tun[T_EQ1] ** 2, tun[T_EQ2] ** 2, tun[T_EQ3] ** 2])
-        R = np.array([r_var, tun[T_ER1] ** 2])
+        Q = np.array([tun.ekf_q_vy ** 2, tun.ekf_q_r ** 2, tun.ekf_q_mu ** 2, tun.ekf_q_cs ** 2])
+        R = np.array([r_var, tun.ekf_r_ay ** 2])
         # excitation of the friction scale: a one-sigma change of it would move the
         # model's lateral acceleration by more than the measurement's noise. Without it
         # the friction is not observable and is held ("considered": its variance keeps
@@ -676,7 +789,7 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
         # tire and steering) cannot drive it to a bound through the small sensitivities
         # of straight driving
         ay_m, _, Jm = ob._ekf_jac(xe, vx, delta, omega_ekf, fz, prm, tfx, tfy, grid, mu_grid, lm)
-        exc = abs(Jm[0, 2]) * math.sqrt(max(Pe[2, 2], 0.0)) / tun[T_ER1]
+        exc = abs(Jm[0, 2]) * math.sqrt(max(Pe[2, 2], 0.0)) / tun.ekf_r_ay
         # (diagnostic) the share of the model's lateral force that the friction scale sets,
         # d ln ay / d ln mu: ~0 in the tire's linear range, -> 1 at the limit
         sc[SC_ELA] = abs(Jm[0, 2]) * xe[2] / max(abs(ay_m), MU_IDENT_AY_MIN_MPS2)
@@ -684,10 +797,10 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
         # the slip-angle (cornering-stiffness) scale, likewise: updated only while a
         # one-sigma change of it moves the model's lateral acceleration by more than the
         # noise (cornering), held otherwise
-        cs_exc = abs(Jm[0, 3]) * math.sqrt(max(Pe[3, 3], 0.0)) / tun[T_ER1] > MU_EXCITATION_RATIO
+        cs_exc = abs(Jm[0, 3]) * math.sqrt(max(Pe[3, 3], 0.0)) / tun.ekf_r_ay > MU_EXCITATION_RATIO
         held = (xe[2], xe[3])
         ob.ekf_predict(xe, Pe, vx, delta, omega_ekf, fz, dt, Q, prm, tfx, tfy, grid, mu_grid, lm,
-                       mu_lo, tun[T_MUHI], gy_road)
+                       mu_lo, tun.mu_hi, gy_road)
         for i, on in ((2, excited), (3, cs_exc)):
             if not on:
                 for j in range(4):
@@ -714,19 +827,19 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
             xe += k_vy * (0.0 - xe[0])
             Pe[:, :] = Pe - np.outer(k_vy, Pe[0, :])
             Pe[:, :] = 0.5 * (Pe + Pe.T)
-        cs_c = min(max(xe[3], tun[T_CSLO]), tun[T_CSHI])
+        cs_c = min(max(xe[3], tun.cs_lo), tun.cs_hi)
         if cs_c != xe[3]:
             Pe[3, 3] = max(Pe[3, 3], (cs_c - xe[3]) ** 2)
             xe[3] = cs_c
         # the bounds (the floor included): a state moved onto a bound keeps at least the
         # move as its uncertainty (a clamp is not a measurement: the covariance must not
         # collapse there), and a friction scale on a bound is never valid
-        mu_c = min(max(xe[2], mu_lo), tun[T_MUHI])
+        mu_c = min(max(xe[2], mu_lo), tun.mu_hi)
         if mu_c != xe[2]:
             d = mu_c - xe[2]
             Pe[2, 2] = max(Pe[2, 2], d * d)
             xe[2] = mu_c
-        if xe[2] <= mu_lo + 1e-9 or xe[2] >= tun[T_MUHI] - 1e-9:
+        if xe[2] <= mu_lo + 1e-9 or xe[2] >= tun.mu_hi - 1e-9:
             sc[SC_MUB] = 1.0
         # consistency: the lateral innovations normalised by their predicted variance,
         # low-passed over MU_NIS_TAU_S (1 for a consistent filter)
@@ -747,7 +860,7 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
         ay_k = sc[SC_VYD] + r_est * vx
         z = math.asin(min(max((fy_m - ay_k) / (g * math.cos(grade + pitch)), -0.5), 0.5)) - roll
         rb = (0.02 + 0.5 * abs(sc[SC_VYD]) + 2.0 * abs(sc[SC_RD]) + 2.0 * abs(r_est)) ** 2
-        ob.bank_kf_step(xbank, Pbank, z, tun[T_BQ] * dt, rb)
+        ob.bank_kf_step(xbank, Pbank, z, tun.bank_q * dt, rb)
     # (e) per-wheel lateral forces: each axle's force split by the tire model's shares
     # at the EKF's state (load shares where the axle force is small)
     if vx > 2.0:
@@ -809,35 +922,27 @@ class VehicleStateEstimator:
         #: scale times this is a friction coefficient
         self.mu_file = self._mu_file
         pl = self.params.planar
-        self._xs, self._ys = pl.wheel_x_m, pl.wheel_y_m
+        t, sl = self.tires, self._slip
+        self._car = ChainModel(self.prm, t.fx, t.fy, t.grid, t.mu_grid, t.left_mirrored,
+                               pl.wheel_x_m, pl.wheel_y_m, sl.fz, sl.kappa, sl.fx)
         self.reset()
 
     def reset(self) -> None:
         """Forget everything (the next frame initialises the speed from the wheels)."""
         tu = self.tuning
-        self._tun = np.array([tu.accel_noise_mps2, tu.gyro_noise_radps, tu.wheel_sigma_mps,
-                              tu.speed_bias_rate, tu.brake_threshold_pa, tu.wheel_q_fx,
-                              tu.wheel_r_rel, tu.wheel_r_abs, tu.lat_q_fy, tu.ekf_q[0],
-                              tu.ekf_q[1], tu.ekf_q[2], tu.ekf_r_std[0], tu.ekf_r_std[1],
-                              tu.mu_bounds[0], tu.mu_bounds[1], tu.bank_q, tu.yaw_bias_tau_s,
-                              float(tu.stuck_samples), tu.wheel_accel_max, self.dt, self.mu0,
-                              tu.wheel_slope_n, float(tu.wheel_substeps), tu.wheel_slip_gate,
-                              tu.wheel_force_rel, tu.wheel_sum_sigma_mps2, self._mu_file,
-                              tu.ekf_q_cs, tu.cs_bounds[0],
-                              tu.cs_bounds[1]])
-        self._st = [
-            np.zeros(2), np.diag([1.0, 0.05]),                       # speed
-            np.zeros((4, 2)), np.tile(np.diag([1.0, 1e6]), (4, 1, 1)),  # wheels
-            np.zeros(3), np.diag([1e-4, 1e6, 1e6]),                  # lateral
-            np.array([0.0, 0.0, self.mu0, 1.0]),                     # EKF (vy, r, mu, cs)
-            np.diag([0.05, 1e-4, 0.05, tu.cs_prior_std ** 2]),
-            np.zeros(2), np.diag([1e-4, 1e-5]),                      # roll
-            np.zeros(2), np.diag([1e-4, 1e-5]),                      # pitch
-            np.zeros(1), np.array([(2 * DEG) ** 2]),                 # bank
-            np.zeros(N_SC),                                          # scalars
-        ]
-        self._ms = np.zeros(M_SIZE)
-        self._ms[M_PREV:M_PREV + 15] = np.nan
+        self._tun = ChainTuning.of(tu, self.dt, self._mu_file)
+        ms = np.zeros(M_SIZE)
+        ms[M_PREV:M_PREV + 15] = np.nan
+        self._st = ChainState(
+            xs=np.zeros(2), Ps=np.diag([1.0, 0.05]),
+            xw=np.zeros((4, 2)), Pw=np.tile(np.diag([1.0, 1e6]), (4, 1, 1)),
+            xl=np.zeros(3), Pl=np.diag([1e-4, 1e6, 1e6]),
+            xe=np.array([0.0, 0.0, self.mu0, 1.0]),                  # (vy, r, mu, cs)
+            Pe=np.diag([0.05, 1e-4, 0.05, tu.cs_prior_std ** 2]),
+            xroll=np.zeros(2), Proll=np.diag([1e-4, 1e-5]),
+            xpitch=np.zeros(2), Ppitch=np.diag([1e-4, 1e-5]),
+            xbank=np.zeros(1), Pbank=np.array([(2 * DEG) ** 2]),
+            sc=np.zeros(N_SC), ms=ms)
         self._raw = np.zeros(15)
         self._zero4 = np.zeros(4)
         self._out = np.zeros(N_OUT)
@@ -856,14 +961,10 @@ class VehicleStateEstimator:
         raw[11:15] = f.pressure_pa
         td = self._zero4 if f.drive_torque_nm is None else np.asarray(f.drive_torque_nm, float)
         out, reason = self._out, self._reason
-        # (numba's Dispatcher stub types __call__ with a fixed arity)
         afs = float(f.afs_rad)
         if not math.isfinite(afs):
             raise InputError(f"afs_rad must be finite, got {f.afs_rad!r}")
-        _chain_step(raw, td, afs, *self._st, self._ms, out, reason, self.prm, self._tun,  # type: ignore[call-arg]
-                    self.tires.fx, self.tires.fy, self.tires.grid, self.tires.mu_grid,
-                    self.tires.left_mirrored, self._xs, self._ys, self._slip.fz,
-                    self._slip.kappa, self._slip.fx)
+        _chain_step(raw, td, afs, self._st, out, reason, self._car, self._tun)
         faults = {}
         if reason.any():
             for i in np.nonzero(reason)[0]:
@@ -872,12 +973,12 @@ class VehicleStateEstimator:
         # the EKF's variance plus the nominal tire's model error: a friction identified
         # through the nominal tire's curve on another tire is off by about
         # MU_MODEL_REL_STD of itself whatever the data
-        mu_std = math.sqrt(max(float(self._st[7][2, 2]), 0.0)
+        mu_std = math.sqrt(max(float(self._st.Pe[2, 2]), 0.0)
                            + (MU_MODEL_REL_STD * float(out[10])) ** 2)
         t_now = self.n_steps * self.dt
-        if self._st[14][SC_MUEX] > 0.0:
+        if self._st.sc[SC_MUEX] > 0.0:
             self._t_excited = t_now
-        sc = self._st[14]
+        sc = self._st.sc
         mu_valid = (t_now - self._t_excited <= MU_EXCITATION_HOLD_S
                     and mu_std < MU_VALID_REL_STD * float(out[10])
                     and sc[SC_MUB] == 0.0 and sc[SC_NIS] < MU_NIS_MAX)
@@ -888,8 +989,8 @@ class VehicleStateEstimator:
             fy_n=out[19:23].copy(), fy_axle_n=out[23:25].copy(), slip_ratio=out[25:29].copy(),
             slip_angle_rad=out[29:33].copy(), wheel_valid=reason[6:10] == 0, faults=faults,
             mu_scale_std=mu_std, mu_scale_valid=bool(mu_valid),
-            wheel_glitch=self._st[14][SC_GL0:SC_GL0 + 4] > 0.0,
-            stiffness_scale=float(self._st[6][3]),
+            wheel_glitch=sc[SC_GL0:SC_GL0 + 4] > 0.0,
+            stiffness_scale=float(self._st.xe[3]),
             carried_g=float(sc[SC_APK]) / float(self.prm[ob.P_G]))
 
     def speed_measurement_update(self, speed_mps: float, sigma_mps: float) -> None:
@@ -907,12 +1008,12 @@ class VehicleStateEstimator:
             raise InputError(f"speed_mps must be finite and >= 0, got {speed_mps!r}")
         if not (math.isfinite(sigma_mps) and sigma_mps > 0.0):
             raise InputError(f"sigma_mps must be finite and > 0, got {sigma_mps!r}")
-        ob.speed_update(self._st[0], self._st[1], float(speed_mps), float(sigma_mps) ** 2)
+        ob.speed_update(self._st.xs, self._st.Ps, float(speed_mps), float(sigma_mps) ** 2)
 
     @property
     def fault_counts(self) -> dict:
         """Samples flagged per ``channel:reason`` since :meth:`reset`."""
-        c = self._ms[M_COUNT:M_COUNT + 15 * 6].reshape(15, 6)
+        c = self._st.ms[M_COUNT:M_COUNT + 15 * 6].reshape(15, 6)
         return {f"{CHANNELS[i]}:{REASONS[j]}": int(c[i, j]) for i in range(15) for j in range(1, 6)
                 if c[i, j] > 0}
 
@@ -920,6 +1021,7 @@ class VehicleStateEstimator:
     def state(self) -> dict:
         """The filters' states and covariances (views)."""
         st = self._st
-        return {"speed": (st[0], st[1]), "wheels": (st[2], st[3]), "lateral": (st[4], st[5]),
-                "ekf": (st[6], st[7]), "roll": (st[8], st[9]), "pitch": (st[10], st[11]),
-                "bank": (st[12], st[13]), "scalars": st[14]}
+        return {"speed": (st.xs, st.Ps), "wheels": (st.xw, st.Pw), "lateral": (st.xl, st.Pl),
+                "ekf": (st.xe, st.Pe), "roll": (st.xroll, st.Proll),
+                "pitch": (st.xpitch, st.Ppitch), "bank": (st.xbank, st.Pbank),
+                "scalars": st.sc}

@@ -202,7 +202,7 @@ def speed_update_wheels_chain(x, P, v_wheel, valid, ref, braking, sigma_w, k_sli
             vals[m] = v_wheel[k]
             m += 1
     if m > 0:
-        med = np.median(vals[:m])
+        med = _median(vals[:m])
         tol_c = max(0.5, gate * abs(med))
         used = 0
         for k in range(n):
@@ -249,7 +249,7 @@ def speed_update_wheels_chain(x, P, v_wheel, valid, ref, braking, sigma_w, k_sli
                 speed_update(x, P, v_wheel[k], sigma_w * sigma_w + (2.0 * k_slip * d) ** 2)
                 used += 1
     if used == 0 and m > 0:
-        med = np.median(vals[:m])
+        med = _median(vals[:m])
         speed_update(x, P, med, sigma_w * sigma_w + (0.5 * (med - x[0])) ** 2)
         used = -1
     return used
