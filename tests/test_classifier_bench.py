@@ -65,7 +65,7 @@ def test_add_sensor_noise_adds_white_noise_of_the_stated_density():
     import numpy as np
 
     from tirenet.classify.dataset import add_sensor_noise
-    from tirenet.sensing.rig import G
+    from tirenet.constants import G_UNIT_MPS2
     from tirenet.sensing.rigdata import RigMeta, RigRun
 
     fs, n = 20000.0, 200_000
@@ -73,7 +73,7 @@ def test_add_sensor_noise_adds_white_noise_of_the_stated_density():
     zero = np.zeros(n, dtype=np.float32)
     runs = [RigRun("a", zero, zero, fs, meta), RigRun("b", zero, zero, fs, meta)]
     out = add_sensor_noise(runs, [10.0, 0.0], np.random.default_rng(0), suffix="+n")
-    rms = 10e-3 * G * np.sqrt(fs / 2)  # white to Nyquist
+    rms = 10e-3 * G_UNIT_MPS2 * np.sqrt(fs / 2)  # white to Nyquist
     assert np.std(out[0].circumferential) == pytest.approx(rms, rel=0.01)
     assert np.std(out[0].radial) == pytest.approx(rms, rel=0.01)
     assert not np.any(out[1].radial) and [r.run_id for r in out] == ["a+n", "b+n"]

@@ -40,6 +40,7 @@ from typing import Any, NamedTuple, cast
 
 import numpy as np
 
+from tirenet.constants import G_UNIT_MPS2
 from tirenet.estimation.fusion import FrictionFusion
 from tirenet.estimation.realtime import RealtimeEstimator
 from tirenet.estimation.vehicle_state import SensorFrame, VehicleStateEstimator
@@ -63,8 +64,6 @@ __all__ = [
 DEG = math.pi / 180.0
 PROGRESS_STEPS = 100
 """Steps of :func:`replay` per progress tick (1 s of data at the default ``dt``)."""
-G_STD_MPS2 = 9.80665
-"""Standard gravity [m/s^2] (CGPM 1901), the scale of the mount-alignment check."""
 GNSS_SPEED_SIGMA_MPS = 0.1
 """One-sigma error assumed for a GNSS speed [m/s] (ours: twice the 0.05 m/s velocity
 accuracy of u-blox M8 receivers' datasheets, for multipath and the fix-time mapping)."""
@@ -353,7 +352,7 @@ def _mount_rotation(f_dev_iso: np.ndarray) -> tuple[np.ndarray, float, float]:
     """
     m = f_dev_iso.mean(axis=0)
     g = np.linalg.norm(m)
-    if not 0.5 * G_STD_MPS2 < g < 1.5 * G_STD_MPS2:
+    if not 0.5 * G_UNIT_MPS2 < g < 1.5 * G_UNIT_MPS2:   # the unit g: a sanity scale
         raise InputError(f"mean specific force {g:.2f} m/s^2 is not gravity: not an IMU log")
     pitch = math.atan2(m[0], math.hypot(m[1], m[2]))   # +: device x tilted up (reads +g)
     roll = math.atan2(-m[1], m[2])

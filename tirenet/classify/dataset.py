@@ -33,7 +33,8 @@ import numpy as np
 from tirenet.classify.fuzzy import DEFAULT_INPUTS as FUZZY_DEFAULT_INPUTS
 from tirenet.sensing.dsp import (LEVEL_FLOOR_BANDS, SPEC_FRAME_M, SPEC_MAX_CPM, SPECTROGRAM_DOMAINS,
                                   TEXTURE_SPEED_EXP, process_run)
-from tirenet.sensing.rig import G, TIRES, RunConditions, simulate_run
+from tirenet.constants import G_UNIT_MPS2
+from tirenet.sensing.rig import TIRES, RunConditions, simulate_run
 from tirenet.sensing.rigdata import RigRun, read_rig, write_rig
 from tirenet.sensing.tire_family import TRAIN_SIZES, family_tire
 from tirenet.tire.surfaces import PAPER_SURFACES, get_surface
@@ -510,7 +511,7 @@ def add_sensor_noise(runs: Sequence[RigRun], density_mg, rng: np.random.Generato
     ----------
     runs : sequence of RigRun
     density_mg : float or array_like, shape (len(runs),)
-        Noise density [mg/sqrt(Hz)] (1 mg = 9.80665e-3 m/s^2), one for all runs or one per run;
+        Noise density [mg/sqrt(Hz)] (1 mg = 1e-3 ``tirenet.constants.G_UNIT_MPS2``), one for all runs or one per run;
         white up to the Nyquist frequency, so its rms is ``density * sqrt(fs / 2)``. Added
         on top of what the recording holds (the simulator's own sensor noise is
         :data:`tirenet.sensing.rig.NOISE_DENSITY`).
@@ -530,7 +531,7 @@ def add_sensor_noise(runs: Sequence[RigRun], density_mg, rng: np.random.Generato
     for r, d in zip(runs, dens):
         new: dict[str, Any] = {"run_id": r.run_id + suffix} if suffix else {}
         if d > 0:
-            rms = d * 1e-3 * G * np.sqrt(r.fs_hz / 2)
+            rms = d * 1e-3 * G_UNIT_MPS2 * np.sqrt(r.fs_hz / 2)
             new["radial"] = (r.radial + rms * rng.standard_normal(r.radial.size)).astype(np.float32)
             new["circumferential"] = (r.circumferential + rms * rng.standard_normal(r.radial.size)
                                       ).astype(np.float32)

@@ -5,27 +5,29 @@
 
 from __future__ import annotations
 
+from tirenet.constants import G_UNIT_MPS2
+
 __all__ = ["TIME_UNITS", "MAPPING_EXAMPLE", "MAPPING_HELP"]
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 """Units of a time column (mapping key ``time_unit``) and their value in seconds."""
 
-MAPPING_EXAMPLE = """{
+MAPPING_EXAMPLE = f"""{{
   "radial": "AccZ",
   "circumferential": "AccX",
-  "scale": 9.80665,
+  "scale": {G_UNIT_MPS2!r},
   "time": "t",
   "time_unit": "s"
-}"""
+}}"""
 """A valid channel-mapping JSON file (README and ``tirenet rig import --help``; a test imports
 a CSV with it): accelerations logged in g in the columns ``AccZ`` and ``AccX``, time in
-seconds in ``t``."""
+seconds in ``t`` (the scale: the unit g, :data:`tirenet.constants.G_UNIT_MPS2`)."""
 
-MAPPING_HELP = """\
+MAPPING_HELP = f"""\
   radial, circumferential  column (CSV) or channel (MDF) names of the two accelerations
                            (required)
-  scale                    optional factor to m/s^2, a number (9.80665 for g) or one per
-                           channel: {"radial": 9.80665, "circumferential": -9.80665}
+  scale                    optional factor to m/s^2, a number ({G_UNIT_MPS2!r} for g) or one per
+                           channel: {{"radial": {G_UNIT_MPS2!r}, "circumferential": {-G_UNIT_MPS2!r}}}
   time                     optional time column (CSV); null: none. An MDF file's channel
                            time stamps are used instead
   time_unit                unit of the time column: s (default), ms, us or ns

@@ -97,6 +97,7 @@ from typing import cast
 
 import numpy as np
 
+from tirenet.constants import G_UNIT_MPS2
 from tirenet.tire.surfaces import Surface, get_surface
 from tirenet.errors import InputError
 
@@ -126,7 +127,7 @@ MODAL_GAIN = 0.03            # modal response scale / centripetal (ours)
 PITCH_GAIN = 0.015           # tread-pitch tone / centripetal (ours)
 WATER_GAIN = 0.06            # water noise rms / centripetal at 1 mm film (ours)
 K_SS = 0.18                  # stick-slip rms / centripetal at full sliding, dry-asphalt mu (ours)
-NOISE_DENSITY = 5e-3 * G     # sensor noise [m/s^2/sqrt(Hz)] (ours)
+NOISE_DENSITY = 5e-3 * G_UNIT_MPS2  # sensor noise [m/s^2/sqrt(Hz)]: 5 mg/sqrt(Hz) (ours)
 AA_CORNER = 0.39             # anti-alias corner as a fraction of fs (ours)
 AA_ORDER = 8
 # final density of snow compacted under a tire [Mg/m^3] by maximum contact pressure [Pa]
@@ -531,7 +532,7 @@ def simulate_run(cond: RunConditions, rng: np.random.Generator, *, n_rev: int = 
     cm, sm = np.cos(mis), np.sin(mis)
     r_m = gain_r * (cm * radial + sm * circ)
     c_m = gain_c * (cm * circ - sm * radial)
-    density = NOISE_DENSITY if cond.noise_density_mg is None else cond.noise_density_mg * 1e-3 * G
+    density = NOISE_DENSITY if cond.noise_density_mg is None else cond.noise_density_mg * 1e-3 * G_UNIT_MPS2
     noise_rms = density * np.sqrt(fs / 2)
     r_m = r_m + noise_rms * rng.standard_normal(n)
     c_m = c_m + noise_rms * rng.standard_normal(n)

@@ -61,6 +61,7 @@ from tirenet.tire.magic_formula import MagicFormula
 from tirenet.tire.surfaces import Surface, get_surface
 from tirenet.tire.tables import TireTable, load_tire
 from tirenet.vehicle.brakes import BrakeHydraulics, BrakeParams
+from tirenet.constants import G_MPS2  # re-exported: the physics gravity
 from tirenet.errors import InputError
 
 __all__ = [
@@ -75,8 +76,6 @@ __all__ = [
     "load_tire",
 ]
 
-G_MPS2 = 9.81
-"""Gravitational acceleration [m/s^2]."""
 
 
 @dataclass(frozen=True)
