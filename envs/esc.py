@@ -23,7 +23,7 @@ from tirenet.vehicle.protocols import (A_TARGET_G, A_UTILISATION, LAT_DISP_FROM_
                                        SteeringAmplitude, find_steering_amplitude,
                                        fmvss126_criteria, sine_with_dwell_angle)
 from tirenet.vehicle.plants import NOMINAL_TIRE, Plant, draw_plant
-from tirenet.vehicle.sensors import RAV4_STEERING_LSB_RAD, IMUSpec, quantise
+from tirenet.vehicle.sensors import RAV4_STEERING_LSB_RAD, CarSensorSuite, IMUSpec, quantise
 from tirenet.vehicle.two_track import PlanarParams, TwoTrackVehicle
 
 from envs._config import check_number, check_plant
@@ -466,15 +466,9 @@ class ESCEnv(gym.Env):
         )
 
     def _estimated_measurements(self) -> ESCMeasurements:
-        from tirenet.estimation.vehicle_state import SensorFrame
-
         v = self._sim
-        roll, pitch, rr, pr = self._body.step(v.ax_mps2, v.ay_mps2, self.dt_control)
-        imu = self._imu.measure(ax_kin=v.ax_mps2, ay_kin=v.ay_mps2, yaw_rate=v.yaw_rate_radps,
-                                pitch_rad=pitch, roll_rad=roll, roll_rate=rr, pitch_rate=pr)
-        frame = SensorFrame(imu.gyro_radps, imu.accel_mps2, self._wss.read(),
-                            self._steer_sensor.measure(self._steer(v.t_s)),
-                            self._press.measure(v.pressure_pa), afs_rad=self._afs_applied)
+        frame = self._sensors.frame(v, self._steer(v.t_s), self.dt_control,
+                                    afs_rad=self._afs_applied)
         e = cast("VehicleStateEstimator", self._vse).step(frame)  # called only with an estimator
         self.mu_info = float(e.mu_scale) * self._mu_y_file
         return ESCMeasurements(
@@ -532,16 +526,11 @@ class ESCEnv(gym.Env):
                 self.mu_info = self._mu_oracle
         self._sim.reset(self.v0)
         if self._vse is not None:
-            from tirenet.vehicle.sensors import (IMU, BodyAttitudeModel, PressureSensors,
-                                                 SteeringSensor, WheelSpeedSensors)
-
-            rng = self.np_random
-            self._imu = IMU(IMUSpec.production_can() if self._production else None, rng=rng)
-            self._wss = WheelSpeedSensors(4, rng=rng)
-            self._wss.reset(self._sim.omega_radps)
-            self._press = PressureSensors(rng=rng)
-            self._steer_sensor = SteeringSensor(rng=rng)
-            self._body = BodyAttitudeModel()
+            # ESC-v0's draw order (pressure before steering sensor at construction, steering
+            # before pressure per frame): its recorded episodes stay bit for bit
+            self._sensors = CarSensorSuite(
+                self._sim, self.np_random,
+                imu=IMUSpec.production_can() if self._production else None, draw_order="esc")
             self._vse.reset()
         self._k = 0
         self._done = False
@@ -708,7 +697,7 @@ class SineWithDwellEnv(ESCEnv):
                 v.step(delta, p_cmd, 1)   # raises
             v._step_checked(delta, p_cmd, 1)
             if self._vse is not None:
-                self._wss.advance(v.omega_radps, v.dt)
+                self._sensors.advance(v)
 
     def _manoeuvre_result(self, info: dict[str, Any], spun: bool, truncated: bool) -> None:
         tr, c = self._trace, self.config
@@ -810,7 +799,7 @@ class LaneChangeEnv(ESCEnv):
             else:
                 for _ in range(n):
                     v.step(sw / self.params.steering_ratio + afs, p_cmd, 1, drive)
-                    self._wss.advance(v.omega_radps, v.dt)
+                    self._sensors.advance(v)
             done += n
 
     def _manoeuvre_step(self, reward: float, spun: bool) -> tuple[float, bool]:

@@ -61,6 +61,7 @@ from tirenet.tire.surfaces import get_surface  # noqa: E402
 from tirenet.tire.tir import SAMPLE_TIR_61  # noqa: E402
 from tirenet.truth import Truth, scoring  # noqa: E402
 from tirenet.vehicle.plants import NOMINAL_PLANT, Plant  # noqa: E402
+from tirenet.vehicle.sensors import CarSensorSuite  # noqa: E402  (importable here, its home before issue 19)
 
 __all__ = ["CycleConfig", "run_fusion_bench", "format_fusion", "plot_fusion", "TARGETS", "FORCE_SOURCES",
            "run_fusion_population", "format_fusion_population"]
@@ -179,53 +180,6 @@ def _set_surface(veh, surface: str) -> None:
     veh.set_surface(surface)
 
 
-
-class CarSensorSuite:
-    """The car's sensors on a simulated :class:`~tirenet.vehicle.two_track.TwoTrackVehicle`
-    for the drive-cycle benches: IMU (with the body's roll and pitch), wheel-speed encoders,
-    steering-angle and brake-pressure sensors, all drawn from ``rng`` (construction and
-    every :meth:`frame` in a fixed order, so a seed gives one noise stream).
-
-    Parameters
-    ----------
-    veh : TwoTrackVehicle
-        The simulated car (its wheel spin starts the encoders; its steering ratio turns the
-        road-wheel angle into the steering-wheel reading).
-    rng : numpy.random.Generator
-        The run's sensor-noise stream.
-    """
-
-    def __init__(self, veh, rng: np.random.Generator) -> None:
-        from tirenet.vehicle.sensors import (IMU, BodyAttitudeModel, PressureSensors, SteeringSensor,
-                                             WheelSpeedSensors)
-
-        self.imu = IMU(rng=rng)
-        self.wss = WheelSpeedSensors(4, rng=rng)
-        self.wss.reset(veh.omega_radps.copy())
-        self.sws = SteeringSensor(rng=rng)
-        self.prs = PressureSensors(rng=rng)
-        self.body = BodyAttitudeModel()
-        self.ratio = veh.params.steering_ratio
-
-    def advance(self, veh) -> None:
-        """The encoders over one physics step of ``veh`` (call after each ``veh.step``)."""
-        self.wss.advance(veh.omega_radps, veh.dt)
-
-    def frame(self, veh, delta_rad: float, drive_torque_nm: np.ndarray, dt: float):
-        """The readings at the end of a control step of ``dt`` [s]: a
-        :class:`~tirenet.estimation.vehicle_state.SensorFrame` (road-wheel angle
-        ``delta_rad`` [rad], drive torques (4,) [N m], copied)."""
-        from tirenet.estimation.vehicle_state import SensorFrame
-
-        roll, pitch, rr, pr = self.body.step(veh.ax_mps2, veh.ay_mps2, dt)
-        im = self.imu.measure(ax_kin=veh.ax_mps2, ay_kin=veh.ay_mps2, yaw_rate=veh.yaw_rate_radps,
-                              pitch_rad=pitch, roll_rad=roll, roll_rate=rr, pitch_rate=pr)
-        rd = self.wss.read()
-        pm = self.prs.measure(veh.pressure_pa)
-        return SensorFrame(im.gyro_radps, im.accel_mps2, rd, self.sws.measure(delta_rad * self.ratio),
-                           pm, drive_torque_nm.copy())
-
-
 def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray, seg: np.ndarray,
                       mu_peak_seg: np.ndarray, plant: Plant | None = None) -> dict[str, np.ndarray]:
     """Drive the cycle with the two-track car; the front-left wheel's observer outputs.
@@ -335,7 +289,7 @@ def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray,
         for _ in range(n_sub):
             veh.step(delta, p_cmd, 1, td)
             sensors.advance(veh)
-        f = sensors.frame(veh, delta, td, dt)
+        f = sensors.frame(veh, delta * veh.params.steering_ratio, dt, drive_torque_nm=td)
         rd, pm, acc_x = f.wheel_speed_radps, f.pressure_pa, float(f.accel_mps2[0])
         e = est.step(f)
         if abs(veh.slip_angle_rad[0]) > _SPUN_SIDESLIP_RAD:

@@ -133,10 +133,10 @@ def _segment_surface(surface: str, factor: float):
 def _drive(cycle: DriveCycle, plant: Plant | None, rng: np.random.Generator, t: np.ndarray,
            seg: np.ndarray, mu_drive: np.ndarray, tir_path: str) -> dict[str, np.ndarray]:
     """The car on the route; the front-left wheel's observer outputs and truth per step."""
-    from tirenet.bench.fusion import CarSensorSuite
     from tirenet.estimation.observers import ObserverParams
     from tirenet.estimation.vehicle_state import VehicleStateEstimator
     from tirenet.vehicle.longitudinal import G_MPS2 as g
+    from tirenet.vehicle.sensors import CarSensorSuite
     from tirenet.vehicle.two_track import TwoTrackVehicle
 
     dt = 1.0 / RATE_HZ
@@ -198,7 +198,7 @@ def _drive(cycle: DriveCycle, plant: Plant | None, rng: np.random.Generator, t: 
         for _ in range(n_sub):
             veh.step(delta, p_cmd, 1, td)
             sensors.advance(veh)
-        e = est.step(sensors.frame(veh, delta, td, dt))
+        e = est.step(sensors.frame(veh, delta * veh.params.steering_ratio, dt, drive_torque_nm=td))
         if abs(veh.slip_angle_rad[0]) > _SPUN_SLIP_ANGLE_RAD:
             raise ConfigError(f"the cycle's driver spun the car at t = {t[i]:.2f} s (front-left "
                               f"slip angle {math.degrees(veh.slip_angle_rad[0]):.0f} deg)")

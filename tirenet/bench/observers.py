@@ -47,12 +47,11 @@ import numpy as np
 from tirenet.bench.results import Progress, ticks
 from tirenet.control.abs import BoschABS, Measurements
 from tirenet.estimation.observers import ObserverParams
-from tirenet.estimation.vehicle_state import SensorFrame, VehicleStateEstimator
+from tirenet.estimation.vehicle_state import VehicleStateEstimator
 from tirenet.vehicle.longitudinal import G_MPS2
 from tirenet.vehicle.protocols import find_steering_amplitude, sine_with_dwell_angle
 from tirenet.vehicle.plants import NOMINAL_TIRE, Plant
-from tirenet.vehicle.sensors import (IMU, BodyAttitudeModel, IMUSpec, PressureSensors,
-                                     SteeringSensor, WheelSpeedSensors, WheelSpeedSpec)
+from tirenet.vehicle.sensors import CarSensorSuite
 from tirenet.vehicle.two_track import PlanarParams, TwoTrackVehicle
 from tirenet.errors import InputError
 from tirenet.truth import Truth, scoring
@@ -111,12 +110,7 @@ def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noi
     re = nominal.radius()
     v0 = {"abs_stop": 25.0, "grade_bank": 20.0}.get(manoeuvre, 80.0 / 3.6)
     veh.reset(v0)
-    imu = IMU(IMUSpec() if noise else IMUSpec.ideal(), rng=rng)
-    wss = WheelSpeedSensors(4, WheelSpeedSpec() if noise else WheelSpeedSpec.ideal(), rng=rng)
-    wss.reset(veh.omega_radps.copy())
-    sws = SteeringSensor(rng=rng) if noise else SteeringSensor(0.0, 0.0, rng=rng)
-    prs = PressureSensors(rng=rng) if noise else PressureSensors(noise_pa=0.0, scale_sigma=0.0, rng=rng)
-    body = BodyAttitudeModel()
+    sensors = CarSensorSuite(veh, rng, noise=noise)
     est = VehicleStateEstimator(nominal, dt_ctrl, mu0=mu0)
     amp = 0.0
     if manoeuvre in ("sine_with_dwell", "lane_change", "grade_bank"):
@@ -185,20 +179,17 @@ def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noi
             if manoeuvre == "grade_bank":
                 veh.set_road(*_road(manoeuvre, veh.t_s))
             veh.step(sw / veh.params.steering_ratio + afs, p_cmd, 1, td if manoeuvre == "grade_bank" else None)
-            wss.advance(veh.omega_radps, veh.dt)
+            sensors.advance(veh)
         t = veh.t_s
         grade, bank = _road(manoeuvre, t)
-        roll, pitch, rr, pr = body.step(veh.ax_mps2, veh.ay_mps2, dt_ctrl)
-        rr += (bank - prev_bank) / dt_ctrl
-        pr += (grade - prev_grade) / dt_ctrl
+        # the ESC's steering correction is its own actuator's angle: the estimator is told it
+        frame = sensors.frame(veh, sw, dt_ctrl, drive_torque_nm=td if manoeuvre == "grade_bank" else None,
+                              afs_rad=afs, grade_rad=grade, bank_rad=bank,
+                              road_rates_radps=((grade - prev_grade) / dt_ctrl, (bank - prev_bank) / dt_ctrl))
         prev_grade, prev_bank = grade, bank
-        im = imu.measure(ax_kin=veh.ax_mps2, ay_kin=veh.ay_mps2, yaw_rate=veh.yaw_rate_radps,
-                         grade_rad=grade, bank_rad=bank, pitch_rad=pitch, roll_rad=roll,
-                         roll_rate=rr, pitch_rate=pr)
-        rd = wss.read()
-        pm = prs.measure(veh.pressure_pa)
-        swm = sws.measure(sw)
-        gyro, accm = im.gyro_radps.copy(), im.accel_mps2.copy()
+        roll, pitch = sensors.body.roll, sensors.body.pitch
+        rd, pm, swm = frame.wheel_speed_radps, frame.pressure_pa, frame.steering_wheel_rad
+        gyro, accm = frame.gyro_radps, frame.accel_mps2
         if faults and faults["t0"] <= t < faults["t1"]:
             ch, kind = faults["channel"], faults["kind"]
             arr, idx = {"gyro_r": (gyro, 2), "acc_x": (accm, 0), "acc_y": (accm, 1),
@@ -212,9 +203,6 @@ def simulate(manoeuvre: str, surface: str = "dry_asphalt", *, seed: int = 0, noi
                 held.setdefault(ch, float(arr[idx]))
                 arr[idx] = held[ch]
         acc_x = float(accm[0])
-        # the ESC's steering correction is its own actuator's angle: the estimator is told it
-        frame = SensorFrame(gyro, accm, rd, swm, pm, td.copy() if manoeuvre == "grade_bank" else None,
-                            afs_rad=afs)
         t0 = time.perf_counter()
         e = est.step(frame)
         cost.append(time.perf_counter() - t0)

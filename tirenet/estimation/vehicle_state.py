@@ -67,6 +67,7 @@ from tirenet.estimation import observers as ob
 from tirenet.estimation.observers import ObserverParams
 from tirenet.estimation.observers.speed import _median
 from tirenet.errors import InputError
+from tirenet.vehicle.sensors import SensorFrame  # re-exported (the readings, with the sensors)
 
 __all__ = ["SensorFrame", "StateEstimate", "VehicleStateEstimator", "EstimatorTuning",
            "monitor_step", "CHANNELS", "REASONS", "YAW_STUCK_TOL_RADPS",
@@ -76,26 +77,6 @@ DEG = math.pi / 180.0
 CHANNELS = ("gyro_p", "gyro_q", "gyro_r", "acc_x", "acc_y", "acc_z",
             "wheel_FL", "wheel_FR", "wheel_RL", "wheel_RR", "steering",
             "p_FL", "p_FR", "p_RL", "p_RR")
-
-
-@dataclass
-class SensorFrame:
-    """One control step of sensor readings (SI; signs: :mod:`tirenet.vehicle.sensors`).
-
-    gyro_radps (p, q, r); accel_mps2 (f_x, f_y, f_z); wheel_speed_radps (FL, FR, RL, RR);
-    steering_wheel_rad; pressure_pa (4,); drive_torque_nm (4,), default zeros (coasting);
-    ``afs_rad``: the road-wheel angle [rad] an active front steering adds to the driver's
-    (steering-wheel angle / ratio), 0 without one. The ESC knows it (its own actuator's
-    position); the road wheels' angle is ``steering_wheel_rad / ratio + afs_rad``.
-    """
-
-    gyro_radps: np.ndarray
-    accel_mps2: np.ndarray
-    wheel_speed_radps: np.ndarray
-    steering_wheel_rad: float
-    pressure_pa: np.ndarray
-    drive_torque_nm: np.ndarray | None = None
-    afs_rad: float = 0.0
 
 
 @dataclass

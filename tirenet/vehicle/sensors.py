@@ -107,6 +107,9 @@ __all__ = [
     "RAV4_YAW_RATE_LSB_RADPS",
     "RAV4_ACCEL_LSB_MPS2",
     "RAV4_STEERING_LSB_RAD",
+    "SensorFrame",
+    "CarSensorSuite",
+    "DRAW_ORDERS",
 ]
 
 DEG = math.pi / 180.0
@@ -565,3 +568,127 @@ def inject_fault(value: np.ndarray | float, kind: str, *, held: np.ndarray | flo
         h = np.asarray(held, float)
         tgt[...] = h if index is None or h.ndim == 0 else h[index]
     return float(arr) if np.ndim(value) == 0 else arr
+
+
+@dataclass
+class SensorFrame:
+    """One control step of sensor readings (SI; signs: the module docstring).
+
+    gyro_radps (p, q, r); accel_mps2 (f_x, f_y, f_z); wheel_speed_radps (FL, FR, RL, RR);
+    steering_wheel_rad; pressure_pa (4,); drive_torque_nm (4,), default zeros (coasting);
+    ``afs_rad``: the road-wheel angle [rad] an active front steering adds to the driver's
+    (steering-wheel angle / ratio), 0 without one. The ESC knows it (its own actuator's
+    position); the road wheels' angle is ``steering_wheel_rad / ratio + afs_rad``.
+    Read by :class:`tirenet.estimation.vehicle_state.VehicleStateEstimator`.
+    """
+
+    gyro_radps: np.ndarray
+    accel_mps2: np.ndarray
+    wheel_speed_radps: np.ndarray
+    steering_wheel_rad: float
+    pressure_pa: np.ndarray
+    drive_torque_nm: np.ndarray | None = None
+    afs_rad: float = 0.0
+
+
+DRAW_ORDERS = ("benches", "esc")
+"""Orders in which :class:`CarSensorSuite` draws from its generator (same statistics)."""
+
+
+class CarSensorSuite:
+    """The car's sensors on a simulated :class:`~tirenet.vehicle.two_track.TwoTrackVehicle`:
+    IMU (with the body's roll and pitch of :class:`BodyAttitudeModel` and the road's grade
+    and bank), four wheel-speed encoders, steering-angle and brake-pressure sensors, all
+    drawn from one generator. Used by ESC-v0 with estimated friction and by the observer,
+    fusion and random-cycle benches.
+
+    Parameters
+    ----------
+    veh : TwoTrackVehicle
+        The simulated car (its wheel spin starts the encoders).
+    rng : numpy.random.Generator
+        The run's sensor-noise stream.
+    imu : IMUSpec, optional
+        Default :class:`IMUSpec` (``noise=False``: :meth:`IMUSpec.ideal`).
+    noise : bool
+        False: ideal sensors (IMU and encoders ideal, steering and pressure without
+        quantisation, noise or scale error; the generator is drawn from all the same).
+    draw_order : {"benches", "esc"}
+        The order of the draws. ``"benches"``: steering before pressure sensor at
+        construction, pressure before steering per frame; ``"esc"``: the reverse (ESC-v0's
+        order since it has had sensors; keeps its recorded episodes). Same statistics, other
+        streams.
+    """
+
+    def __init__(self, veh, rng: np.random.Generator, *, imu: IMUSpec | None = None,
+                 noise: bool = True, draw_order: str = "benches") -> None:
+        if draw_order not in DRAW_ORDERS:
+            raise InputError(f"draw_order must be one of {DRAW_ORDERS}, got {draw_order!r}")
+        self.draw_order = draw_order
+        if noise:
+            self.imu = IMU(imu, rng=rng)
+            self.wss = WheelSpeedSensors(4, WheelSpeedSpec(), rng=rng)
+        else:
+            self.imu = IMU(IMUSpec.ideal() if imu is None else imu, rng=rng)
+            self.wss = WheelSpeedSensors(4, WheelSpeedSpec.ideal(), rng=rng)
+        self.wss.reset(veh.omega_radps)
+
+        def steering() -> SteeringSensor:
+            return SteeringSensor(rng=rng) if noise else SteeringSensor(0.0, 0.0, rng=rng)
+
+        def pressure() -> PressureSensors:
+            return (PressureSensors(rng=rng) if noise
+                    else PressureSensors(noise_pa=0.0, scale_sigma=0.0, rng=rng))
+
+        if draw_order == "benches":
+            self.sws = steering()
+            self.prs = pressure()
+        else:
+            self.prs = pressure()
+            self.sws = steering()
+        self.body = BodyAttitudeModel()
+
+    def advance(self, veh) -> None:
+        """The encoders over one physics step of ``veh`` (call after each ``veh.step``)."""
+        self.wss.advance(veh.omega_radps, veh.dt)
+
+    def frame(self, veh, steering_wheel_rad: float, dt: float, *,
+              drive_torque_nm: np.ndarray | None = None, afs_rad: float = 0.0,
+              grade_rad: float = 0.0, bank_rad: float = 0.0,
+              road_rates_radps: tuple[float, float] | None = None) -> SensorFrame:
+        """The readings at the end of a control step of ``dt`` [s].
+
+        Parameters
+        ----------
+        veh : TwoTrackVehicle
+            The car now.
+        steering_wheel_rad : float
+            The true steering-wheel angle [rad].
+        dt : float
+            Control period [s] (the body attitude's step).
+        drive_torque_nm : ndarray (4,), optional
+            Drive torques known from the powertrain [N m] (copied; None: none given).
+        afs_rad : float
+            The ESC's own steering correction (:class:`SensorFrame`).
+        grade_rad, bank_rad : float
+            Road angles the IMU feels (module docstring).
+        road_rates_radps : (float, float), optional
+            Rates of change of ``grade_rad`` and ``bank_rad`` [rad/s], added to the
+            body's pitch and roll rates.
+        """
+        roll, pitch, rr, pr = self.body.step(veh.ax_mps2, veh.ay_mps2, dt)
+        if road_rates_radps is not None:
+            rr += road_rates_radps[1]
+            pr += road_rates_radps[0]
+        im = self.imu.measure(ax_kin=veh.ax_mps2, ay_kin=veh.ay_mps2, yaw_rate=veh.yaw_rate_radps,
+                              grade_rad=grade_rad, bank_rad=bank_rad, pitch_rad=pitch,
+                              roll_rad=roll, roll_rate=rr, pitch_rate=pr)
+        rd = self.wss.read()
+        if self.draw_order == "benches":
+            pm = self.prs.measure(veh.pressure_pa)
+            sw = self.sws.measure(steering_wheel_rad)
+        else:
+            sw = self.sws.measure(steering_wheel_rad)
+            pm = self.prs.measure(veh.pressure_pa)
+        td = None if drive_torque_nm is None else np.array(drive_torque_nm, dtype=float)
+        return SensorFrame(im.gyro_radps, im.accel_mps2, rd, sw, pm, td, afs_rad=afs_rad)
