@@ -106,3 +106,52 @@ def test_wheel_speed_advance_checks_shape():
     s = WheelSpeedSensors(4, rng=np.random.default_rng(0))
     with pytest.raises(ValueError, match="shape"):
         s.advance(np.zeros(3), 1e-3)
+
+
+@pytest.mark.parametrize("order", ["benches", "esc"])
+def test_car_sensor_suite_draws_as_the_sensors_wired_by_hand(order):
+    """The suite's readings equal the four sensors wired by hand in its documented draw
+    order (``benches``: steering before pressure sensor at construction, pressure before
+    steering per frame; ``esc`` the reverse), bit for bit; the two orders differ."""
+    from tirenet.errors import InputError
+    from tirenet.vehicle.sensors import BodyAttitudeModel, CarSensorSuite
+    from tirenet.vehicle.two_track import TwoTrackVehicle
+
+    veh = TwoTrackVehicle()
+    veh.reset(20.0)
+    suite = CarSensorSuite(veh, np.random.default_rng(5), draw_order=order)
+    rng = np.random.default_rng(5)
+    imu, wss = IMU(rng=rng), WheelSpeedSensors(4, rng=rng)
+    wss.reset(veh.omega_radps)
+    if order == "benches":
+        sws, prs = SteeringSensor(rng=rng), PressureSensors(rng=rng)
+    else:
+        prs, sws = PressureSensors(rng=rng), SteeringSensor(rng=rng)
+    body = BodyAttitudeModel()
+    other = CarSensorSuite(veh, np.random.default_rng(5),
+                           draw_order="esc" if order == "benches" else "benches")
+    differs = False
+    for k in range(5):
+        for _ in range(10):
+            veh.step(0.02, np.full(4, 1.0e6 * (k % 2)), 1)     # braked on every other step
+            suite.advance(veh)
+            other.advance(veh)
+            wss.advance(veh.omega_radps, veh.dt)
+        f = suite.frame(veh, 0.3, 0.01, afs_rad=0.01)
+        g = other.frame(veh, 0.3, 0.01, afs_rad=0.01)
+        roll, pitch, rr, pr = body.step(veh.ax_mps2, veh.ay_mps2, 0.01)
+        im = imu.measure(ax_kin=veh.ax_mps2, ay_kin=veh.ay_mps2, yaw_rate=veh.yaw_rate_radps,
+                         pitch_rad=pitch, roll_rad=roll, roll_rate=rr, pitch_rate=pr)
+        rd = wss.read()
+        if order == "benches":
+            pm, sw = prs.measure(veh.pressure_pa), sws.measure(0.3)
+        else:
+            sw, pm = sws.measure(0.3), prs.measure(veh.pressure_pa)
+        assert np.array_equal(f.gyro_radps, im.gyro_radps) and np.array_equal(f.accel_mps2, im.accel_mps2)
+        assert np.array_equal(f.wheel_speed_radps, rd) and np.array_equal(f.pressure_pa, pm)
+        assert f.steering_wheel_rad == sw and f.afs_rad == 0.01 and f.drive_torque_nm is None
+        differs = differs or not (np.array_equal(f.pressure_pa, g.pressure_pa)
+                                  and f.steering_wheel_rad == g.steering_wheel_rad)
+    assert differs
+    with pytest.raises(InputError, match="draw_order"):
+        CarSensorSuite(veh, np.random.default_rng(0), draw_order="random")
