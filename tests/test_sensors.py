@@ -133,7 +133,7 @@ def test_car_sensor_suite_draws_as_the_sensors_wired_by_hand(order):
     differs = False
     for k in range(5):
         for _ in range(10):
-            veh.step(0.02, np.full(4, 1.0e6 * (k % 2)), 1)     # braked on every other step
+            veh.step(0.02, np.full(4, 1.0e6 * (k % 2)), 1)     # braked in every other frame
             suite.advance(veh)
             other.advance(veh)
             wss.advance(veh.omega_radps, veh.dt)
