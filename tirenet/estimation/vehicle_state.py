@@ -236,31 +236,25 @@ MU_EXCITATION_HOLD_S = 2.0
 random walk, 0.02/sqrt(s), adds 0.03 of std in 2 s)."""
 MU_VALID_REL_STD = 0.2
 """Largest relative standard deviation ``mu_scale_std / mu_scale`` of a valid friction
-scale [1/1] (ours, tuning seeds only). ``mu_scale_std`` includes the model error
-:data:`MU_MODEL_REL_STD` (0.15) of the scale itself, so the relative sigma is at least
-0.15 whatever the data and the EKF's own relative sigma must be below
-``sqrt(0.2^2 - 0.15^2) = 0.13``: on tuning seeds 0-3, FMVSS 126 6.5A on dry asphalt, the
-EKF's own sigma is 0.01-0.03 of a scale near 0.9 once the road is excited, so an
-identified dry road is valid (the former absolute bound, sigma < 0.1, needed a scale
-below 0.667 because the model error alone is 0.15 x scale: a dry road was never valid and
-the ESC ran on its fallback there, BENCHMARKS.md issue 14, "ESC-v0 with a relative
-friction validity"). Below 0.27, the relative sigma of the prior (scale 1, EKF sigma
-sqrt(0.05) = 0.22, with the model error 0.27): the prior is never valid. Tuning seeds
-0-49, FMVSS 126 6.5A, first lobe left, dry asphalt and packed snow: at 0.3 and 0.4 the
-snow runs were valid up to 4.4-4.6 x the true friction (12.3 of their own sigmas; the
-still-dry prior on an excited snow road) and the ESC let the sideslip reach 12.3 / 15.3
-deg; at 0.2 the largest valid error was 2.6 x (3.3 sigmas) and the sideslip 3.9 deg; dry
-passed on every seed at all three (figures in BENCHMARKS.md).
-On snow (scale about 0.25) it is stricter than the former absolute 0.1. The
-issue-14 guarantee "no friction output valid with sigma < 0.1 without excitation" is the
-excitation gate's, not this bound's."""
+scale [1/1] (ours, chosen on tuning seeds 0-49 among 0.2, 0.3 and 0.4). ``mu_scale_std``
+includes the model error :data:`MU_MODEL_REL_STD` (0.15) of the scale itself, so the
+relative sigma is at least 0.15 whatever the data and the EKF's own relative sigma must be
+below ``sqrt(0.2^2 - 0.15^2) = 0.13``; it is below 0.27, the relative sigma of the prior
+(scale 1, EKF sigma ``sqrt(0.05)`` = 0.22, with the model error 0.27), so the prior is
+never valid. An absolute bound (sigma < 0.1) would need a scale below 0.667 for any
+validity, because the model error alone is 0.15 x scale. The sweep (dry asphalt and
+packed snow, FMVSS 126 6.5A; a looser bound lets the still-dry prior become valid on an
+excited snow road): BENCHMARKS.md, "ESC-v0 with a relative friction validity (issue 14,
+audit of ...)", paragraph "Choosing the bound". The guarantee "no friction output valid with sigma < 0.1
+without excitation" is the excitation gate's, not this bound's."""
 MU_MODEL_REL_STD = 0.15
 """Relative model error of the friction scale [1/1], added to the EKF's variance in
 ``StateEstimate.mu_scale_std`` (ours, from tuning seeds 0-9, ESC-v0 FMVSS 126 5A and 6.5A
 on dry asphalt: a tire of the plant population identified through the nominal tire's
-curve, with its own cornering-stiffness scale, reads 5-38 % (median of the per-run largest
-errors 19 %) below the plant's true peak friction while the EKF's own sigma is 0.01-0.03;
-the error is systematic, so more data does not shrink it)."""
+curve, with its own cornering-stiffness scale, reads below the plant's true peak friction
+by far more than the EKF's own sigma; the error is systematic, so more data does not
+shrink it; figures: BENCHMARKS.md, "ESC-v0 with honest estimated friction (issue 14 item
+5)")."""
 MU_IDENT_AY_MIN_MPS2 = 0.5
 """Smallest model lateral acceleration [m/s^2] in the denominator of the diagnostic
 elasticity ``d ln ay / d ln mu`` (scalar ``SC_ELA``; ours: keeps it finite in straight
