@@ -228,12 +228,10 @@ def test_axle_lateral_shares():
     t = est.tires
     fz = np.array([4500.0, 3500.0, 3200.0, 2800.0])
     om = np.full(4, 20.0 / est.re)
-    straight = ob.axle_lateral_shares(0.0, 0.0, 1.0, 20.0, 0.0, om, fz, est.prm, t.fx, t.fy,
-                                      t.grid, t.mu_grid, t.left_mirrored, 0.1)
+    straight = ob.axle_lateral_shares(0.0, 0.0, 1.0, 20.0, 0.0, om, fz, est.prm, t, 0.1)
     np.testing.assert_allclose(straight, [4500 / 8000, 3500 / 8000, 3200 / 6000, 2800 / 6000],
                                atol=0.02)
-    turn = ob.axle_lateral_shares(-0.3, 0.3, 1.0, 20.0, 0.04, om, fz, est.prm, t.fx, t.fy,
-                                  t.grid, t.mu_grid, t.left_mirrored, 0.1)
+    turn = ob.axle_lateral_shares(-0.3, 0.3, 1.0, 20.0, 0.04, om, fz, est.prm, t, 0.1)
     np.testing.assert_allclose(turn[0::2] + turn[1::2], 1.0)
     assert np.all((turn >= 0) & (turn <= 1))
     with pytest.raises(ValueError, match="wheel_teeth"):

@@ -66,6 +66,7 @@ from numba import njit
 from tirenet.estimation import observers as ob
 from tirenet.estimation.observers import ObserverParams
 from tirenet.estimation.observers.speed import _median
+from tirenet.tire.tables import SlipTable, TireModelStack
 from tirenet.errors import InputError
 from tirenet.vehicle.sensors import SensorFrame  # re-exported (the readings, with the sensors)
 
@@ -369,24 +370,17 @@ class ChainModel(NamedTuple):
     """The nominal car and tire the chain knows (read only).
 
     ``prm`` (``N_PRM``,) the car's design data (``ObserverParams.array``, ``P_*`` layout of
-    :mod:`tirenet.estimation.observers.params`); ``tire_fx``, ``tire_fy``, ``tire_grid``,
-    ``tire_mu_grid``, ``left_mirrored``: the EKF's tire tables
+    :mod:`tirenet.estimation.observers.params`); ``tires`` the EKF's tire tables
     (:class:`~tirenet.tire.tables.TireModelStack`); ``wheel_x_m``, ``wheel_y_m`` (4,) the
-    wheel positions from the CG [m]; ``slip_fz_n``, ``slip_kappa``, ``slip_fx_n``: the
-    braking slip table (:class:`~tirenet.tire.tables.SlipTable`).
+    wheel positions from the CG [m]; ``slip`` the braking slip table
+    (:class:`~tirenet.tire.tables.SlipTable`).
     """
 
     prm: np.ndarray
-    tire_fx: np.ndarray
-    tire_fy: np.ndarray
-    tire_grid: np.ndarray
-    tire_mu_grid: np.ndarray
-    left_mirrored: bool
+    tires: TireModelStack
     wheel_x_m: np.ndarray
     wheel_y_m: np.ndarray
-    slip_fz_n: np.ndarray
-    slip_kappa: np.ndarray
-    slip_fx_n: np.ndarray
+    slip: SlipTable
 
 
 class ChainTuning(NamedTuple):
@@ -514,9 +508,8 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
     xs, Ps, xw, Pw, xl, Pl = st.xs, st.Ps, st.xw, st.Pw, st.xl, st.Pl
     xe, Pe, xroll, Proll, xpitch, Ppitch = st.xe, st.Pe, st.xroll, st.Proll, st.xpitch, st.Ppitch
     xbank, Pbank, sc, ms = st.xbank, st.Pbank, st.sc, st.ms
-    prm, tfx, tfy, grid, mu_grid = car.prm, car.tire_fx, car.tire_fy, car.tire_grid, car.tire_mu_grid
-    lm, wx, wy = car.left_mirrored, car.wheel_x_m, car.wheel_y_m
-    stz, stk, stf = car.slip_fz_n, car.slip_kappa, car.slip_fx_n
+    prm, tires, wx, wy = car.prm, car.tires, car.wheel_x_m, car.wheel_y_m
+    stz, stk, stf = car.slip.fz, car.slip.kappa, car.slip.fx
     dt, g = tun.dt, prm[ob.P_G]
     re = prm[ob.P_RE]
     monitor_step(raw, ms, reason, re, xs[0], tun.stuck_samples, tun.wheel_accel_max, dt, 5.0 * g, 300.0 * DEG,
@@ -763,7 +756,7 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
         # growing, its correlations are cut), so model mismatch (real car vs nominal
         # tire and steering) cannot drive it to a bound through the small sensitivities
         # of straight driving
-        ay_m, _, Jm = ob._ekf_jac(xe, vx, delta, omega_ekf, fz, prm, tfx, tfy, grid, mu_grid, lm)
+        ay_m, _, Jm = ob._ekf_jac(xe, vx, delta, omega_ekf, fz, prm, tires)
         exc = abs(Jm[0, 2]) * math.sqrt(max(Pe[2, 2], 0.0)) / tun.ekf_r_ay
         # (diagnostic) the share of the model's lateral force that the friction scale sets,
         # d ln ay / d ln mu: ~0 in the tire's linear range, -> 1 at the limit
@@ -774,15 +767,15 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
         # noise (cornering), held otherwise
         cs_exc = abs(Jm[0, 3]) * math.sqrt(max(Pe[3, 3], 0.0)) / tun.ekf_r_ay > MU_EXCITATION_RATIO
         held = (xe[2], xe[3])
-        ob.ekf_predict(xe, Pe, vx, delta, omega_ekf, fz, dt, Q, prm, tfx, tfy, grid, mu_grid, lm,
-                       mu_lo, tun.mu_hi, gy_road)
+        ob.ekf_predict(xe, Pe, vx, delta, omega_ekf, fz, dt, Q, prm, tires, mu_lo, tun.mu_hi,
+                       gy_road)
         for i, on in ((2, excited), (3, cs_exc)):
             if not on:
                 for j in range(4):
                     if j != i:
                         Pe[i, j] = Pe[j, i] = 0.0
         innov = ob.ekf_update(xe, Pe, r_meas, ay_tire, R, r_ok, ok_ay, vx, delta, omega_ekf, fz,
-                              prm, tfx, tfy, grid, mu_grid, lm, -math.inf, math.inf)[2]
+                              prm, tires, -math.inf, math.inf)[2]
         for i, on in ((2, excited), (3, cs_exc)):
             if not on:
                 xe[i] = held[i - 2]
@@ -839,8 +832,8 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
     # (e) per-wheel lateral forces: each axle's force split by the tire model's shares
     # at the EKF's state (load shares where the axle force is small)
     if vx > 2.0:
-        shares = ob.axle_lateral_shares(vy, r_est, xe[2], vx, delta, omega, fz, prm, tfx, tfy,
-                                        grid, mu_grid, lm, 0.1, xe[3])
+        shares = ob.axle_lateral_shares(vy, r_est, xe[2], vx, delta, omega, fz, prm, tires, 0.1,
+                                        xe[3])
     else:
         shares = np.empty(4)
         for k in range(4):
@@ -897,9 +890,7 @@ class VehicleStateEstimator:
         #: scale times this is a friction coefficient
         self.mu_file = self._mu_file
         pl = self.params.planar
-        t, sl = self.tires, self._slip
-        self._car = ChainModel(self.prm, t.fx, t.fy, t.grid, t.mu_grid, t.left_mirrored,
-                               pl.wheel_x_m, pl.wheel_y_m, sl.fz, sl.kappa, sl.fx)
+        self._car = ChainModel(self.prm, self.tires, pl.wheel_x_m, pl.wheel_y_m, self._slip)
         self.reset()
 
     def reset(self) -> None:

@@ -35,9 +35,9 @@ from __future__ import annotations
 import math
 import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -339,16 +339,18 @@ tire_lookup = _tire_lookup
 -> (Fx, Fy, dFx/dkappa)`` [N, N, N] (numba, callable from other kernels)."""
 
 
-@dataclass(frozen=True)
-class TireModelStack:
-    """Combined-slip MF tables of one tire at the friction scales ``mu_grid`` (stacked)."""
+class TireModelStack(NamedTuple):
+    """Combined-slip MF tables of one tire at the friction scales ``mu_grid`` (stacked).
+
+    A named tuple, so that the numba kernels take it whole (the sideslip EKF's
+    :func:`~tirenet.estimation.observers.model_accels` and its users).
+    """
 
     fx: np.ndarray        # (n_mu, nk, na, nf)
     fy: np.ndarray
     grid: np.ndarray      # CombinedTireTable.grid_params
     mu_grid: np.ndarray
     left_mirrored: bool
-
 
 
 @lru_cache(maxsize=4)
@@ -375,13 +377,12 @@ def tire_stack(tir_path: str, mu_grid: tuple) -> TireModelStack:
 # Braking peaks (observers, friction-aware ABS)
 # ---------------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
-class SlipTable:
+class SlipTable(NamedTuple):
     """Pure braking ``Fx(kappa, Fz)`` of the car's tire at the file's friction (mu scale 1).
 
     ``fz`` (nz,) loads [N], ``kappa`` (nk,) slip ratios from 0 down to the dry peak,
     ``fx`` (nz, nk) forces [N] (package convention: negative when braking). Used by
-    :func:`braking_slip_bound`.
+    :func:`braking_slip_bound` (a named tuple: the kernels take it whole).
     """
 
     fz: np.ndarray

@@ -19,8 +19,11 @@ from tirenet.estimation.observers.speed import _bracket
 # (f) sideslip EKF with the tire model
 # ---------------------------------------------------------------------------------------
 @njit(cache=True)
-def _lookup_mu(tfx, tfy, g, mu_grid, kappa, alpha, fz, mirrored, mu):
-    j, w = _bracket(mu_grid, mu)
+def _lookup_mu(tires, kappa, alpha, fz, mirrored, mu):
+    """Forces of :class:`~tirenet.tire.tables.TireModelStack` ``tires`` at the friction
+    scale ``mu``, interpolated between its tables."""
+    tfx, tfy, g = tires.fx, tires.fy, tires.grid
+    j, w = _bracket(tires.mu_grid, mu)
     fx0, fy0, _ = _tire_lookup(tfx[j], tfy[j], g, kappa, alpha, fz, mirrored)
     fx1, fy1, _ = _tire_lookup(tfx[j + 1], tfy[j + 1], g, kappa, alpha, fz, mirrored)
     return (1 - w) * fx0 + w * fx1, (1 - w) * fy0 + w * fy1
@@ -47,9 +50,10 @@ def _wheel_slip(k, vx, vy, r, cd, sd, omega_k, prm):
 
 
 @njit(cache=True)
-def model_accels(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, left_mirrored,
-                 cs=1.0):
+def model_accels(vy, r, mu, vx, delta, omega, fz, prm, tires, cs=1.0):
     """Tire-model ``(sum Fy_body/m, yaw acceleration, sum Fx_body/m)`` at a state.
+
+    ``tires``: the car's :class:`~tirenet.tire.tables.TireModelStack`.
 
     ``mu`` is the friction scale (the tire file's force peaks times ``mu``), ``cs`` the
     slip-angle (cornering-stiffness) scale: every tire is evaluated at ``cs`` times its
@@ -65,8 +69,7 @@ def model_accels(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lef
         xk = lf if k < 2 else -lr
         yk = (tf2 if k % 2 == 0 else -tf2) if k < 2 else (tr2 if k % 2 == 0 else -tr2)
         kap, alp = _wheel_slip(k, vx, vy, r, cd, sd, omega[k], prm)
-        fx, fy = _lookup_mu(tfx, tfy, g, mu_grid, kap, cs * alp, fz[k],
-                            left_mirrored and (k % 2 == 0), mu)
+        fx, fy = _lookup_mu(tires, kap, cs * alp, fz[k], tires.left_mirrored and (k % 2 == 0), mu)
         if k < 2:
             bx = fx * cd - fy * sd
             by = fx * sd + fy * cd
@@ -80,8 +83,7 @@ def model_accels(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lef
 
 
 @njit(cache=True)
-def axle_lateral_shares(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid,
-                        left_mirrored, blend_frac, cs=1.0):
+def axle_lateral_shares(vy, r, mu, vx, delta, omega, fz, prm, tires, blend_frac, cs=1.0):
     """Left/right shares (4,) of each axle's body-frame lateral force, from the tire model.
 
     The combined-slip MF forces of the four wheels at the estimated motion ``(vx, vy,
@@ -92,15 +94,13 @@ def axle_lateral_shares(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_gr
     saturates first and the outer one carries more than its load share. With a small
     model axle force the ratio is ill-conditioned; the shares then blend towards the
     load shares ``fz_k / (fz_left + fz_right)``, fully model-based from an axle force of
-    ``blend_frac`` times the axle load. ``cs``: the slip-angle scale of
-    :func:`model_accels`.
+    ``blend_frac`` times the axle load. ``tires``, ``cs``: as in :func:`model_accels`.
     """
     cd, sd = math.cos(delta), math.sin(delta)
     by = np.empty(4)
     for k in range(4):
         kap, alp = _wheel_slip(k, vx, vy, r, cd, sd, omega[k], prm)
-        fx, fy = _lookup_mu(tfx, tfy, g, mu_grid, kap, cs * alp, fz[k],
-                            left_mirrored and (k % 2 == 0), mu)
+        fx, fy = _lookup_mu(tires, kap, cs * alp, fz[k], tires.left_mirrored and (k % 2 == 0), mu)
         by[k] = fx * sd + fy * cd if k < 2 else fy
     out = np.empty(4)
     for a in range(2):
@@ -116,38 +116,37 @@ def axle_lateral_shares(vy, r, mu, vx, delta, omega, fz, prm, tfx, tfy, g, mu_gr
 
 
 @njit(cache=True)
-def _ekf_jac(x, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lm):
+def _ekf_jac(x, vx, delta, omega, fz, prm, tires):
     """Model ``(ay, dr/dt)`` and their Jacobian (2, n) in the state ``x`` = (vy, r, mu)
     or (vy, r, mu, cs) (``cs``: the slip-angle scale of :func:`model_accels`, 1 when
     absent), by forward differences."""
     n = x.shape[0]
     cs0 = x[3] if n > 3 else 1.0
-    a0, b0, _ = model_accels(x[0], x[1], x[2], vx, delta, omega, fz, prm, tfx, tfy, g,
-                             mu_grid, lm, cs0)
+    a0, b0, _ = model_accels(x[0], x[1], x[2], vx, delta, omega, fz, prm, tires, cs0)
     J = np.zeros((2, n))
     eps = (1e-3, 1e-4, 2e-3, 2e-3)
     for i in range(n):
         xp = x.copy()
         xp[i] += eps[i]
-        a1, b1, _ = model_accels(xp[0], xp[1], xp[2], vx, delta, omega, fz, prm, tfx, tfy,
-                                 g, mu_grid, lm, xp[3] if n > 3 else 1.0)
+        a1, b1, _ = model_accels(xp[0], xp[1], xp[2], vx, delta, omega, fz, prm, tires,
+                                 xp[3] if n > 3 else 1.0)
         J[0, i] = (a1 - a0) / eps[i]
         J[1, i] = (b1 - b0) / eps[i]
     return a0, b0, J
 
 
 @njit(cache=True)
-def ekf_predict(x, P, vx, delta, omega, fz, dt, Q, prm, tfx, tfy, g, mu_grid, lm,
-                mu_lo, mu_hi, road_gy):
+def ekf_predict(x, P, vx, delta, omega, fz, dt, Q, prm, tires, mu_lo, mu_hi, road_gy):
     """EKF time update of ``x`` = (vy, r, mu) or (vy, r, mu, cs) (in place); returns ``(x, P)``.
 
     ``dvy/dt = sum Fy_body/m - road_gy - r*vx``, ``dr/dt = Mz/Iz`` with the
     combined-slip MF forces of every wheel (slip from the wheel spins ``omega`` and the
     state), ``road_gy = g*cos(grade)*sin(bank)`` [m/s^2] the road's lateral gravity (0
     on a flat road), ``mu`` (and the slip-angle scale ``cs``, :func:`model_accels`) random
-    walks, ``mu`` bounded to ``[mu_lo, mu_hi]``. ``Q`` (n,) intensities per second.
+    walks, ``mu`` bounded to ``[mu_lo, mu_hi]``. ``Q`` (n,) intensities per second;
+    ``tires`` the car's :class:`~tirenet.tire.tables.TireModelStack`.
     """
-    ay, rdot, J = _ekf_jac(x, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lm)
+    ay, rdot, J = _ekf_jac(x, vx, delta, omega, fz, prm, tires)
     n = x.shape[0]
     F = np.eye(n)
     for j in range(n):
@@ -165,8 +164,8 @@ def ekf_predict(x, P, vx, delta, omega, fz, dt, Q, prm, tfx, tfy, g, mu_grid, lm
 
 
 @njit(cache=True)
-def ekf_update(x, P, r_meas, ay_meas, R, use_r, use_ay, vx, delta, omega, fz, prm, tfx, tfy,
-               g, mu_grid, lm, mu_lo, mu_hi):
+def ekf_update(x, P, r_meas, ay_meas, R, use_r, use_ay, vx, delta, omega, fz, prm, tires,
+               mu_lo, mu_hi):
     """EKF measurement update with the yaw rate and the lateral tire-force acceleration.
 
     ``h(x) = (r, sum Fy_body(x)/m)``; ``ay_meas`` is the measured ``sum Fy_body/m``, the
@@ -186,7 +185,7 @@ def ekf_update(x, P, r_meas, ay_meas, R, use_r, use_ay, vx, delta, omega, fz, pr
         x += K * y
         P[:, :] = P - np.outer(K, P[1, :])
     if use_ay:
-        ay, _, J = _ekf_jac(x, vx, delta, omega, fz, prm, tfx, tfy, g, mu_grid, lm)
+        ay, _, J = _ekf_jac(x, vx, delta, omega, fz, prm, tires)
         h = J[0, :].copy()
         ph = P @ h
         s = h @ ph + R[1]
@@ -248,9 +247,8 @@ class SideslipEKF:
         fzz = np.asarray(fz, float)
         gy = float(road_gy_mps2)
         ekf_predict(self.x, self.P, float(vx), float(delta), om, fzz, self.dt, self.Q, self.prm,
-                    t.fx, t.fy, t.grid, t.mu_grid, t.left_mirrored, *self.mu_bounds, gy)
+                    t, *self.mu_bounds, gy)
         ekf_update(self.x, self.P, float(r_meas), float(ay_kin) + gy, self.R,
                    math.isfinite(r_meas), math.isfinite(ay_kin), float(vx), float(delta), om,
-                   fzz, self.prm, t.fx, t.fy, t.grid, t.mu_grid, t.left_mirrored,
-                   *self.mu_bounds)
+                   fzz, self.prm, t, *self.mu_bounds)
         return float(self.x[0]), float(self.x[1]), float(self.x[2])
