@@ -8,10 +8,10 @@ bank and a body roll/pitch stand-in; 48-tooth wheel-speed sensors; steering and 
 sensors) to :class:`~tirenet.estimation.vehicle_state.VehicleStateEstimator` at 100 Hz,
 and scores the estimates against the simulator's truth, kept in a
 :class:`tirenet.truth.Truth` (``run["truth"]``) and read only inside
-:func:`tirenet.truth.scoring` (issue 14 item 2). The estimator, the ABS and the ESC are
+:func:`tirenet.truth.scoring`. The estimator, the ABS and the ESC are
 built from the *nominal* car (:class:`~tirenet.estimation.observers.ObserverParams`
 defaults: :class:`~tirenet.vehicle.two_track.PlanarParams`, the nominal tire, its rolling
-radius), never from the simulator; the simulator drives ``plant`` (issue 14 item 3; the
+radius), never from the simulator; the simulator drives ``plant`` (:mod:`tirenet.vehicle.plants`; the
 bench's default is the population on the report seeds, :func:`run_observer_population`):
 
 - ``abs_stop``: straight stop from 25 m/s with the Bosch-style ABS of
@@ -388,7 +388,7 @@ def run_observer_population(seeds: Sequence[int] | None = None,
                             manoeuvres: Sequence[str] = MANOEUVRES, *,
                             plant: str | Plant = "population",
                             no_esc_extra: bool = True, workers: int = 1) -> dict[str, Any]:
-    """The observer bench on report seeds with population plants (issue 14 items 3, 4).
+    """The observer bench on report seeds with population plants.
 
     Every seed drives its plant (:func:`tirenet.vehicle.plants.plant_for_seed`; ``plant=
     "nominal"``: the exact model, a labelled comparison; a :class:`Plant`: that one) with

@@ -256,8 +256,8 @@ def speed_update_wheels_chain(x, P, v_wheel, valid, ref, braking, sigma_w, k_sli
 
 
 # ---------------------------------------------------------------------------------------
-# SpeedObserver (straight road, no upper bound) as one compiled update (issue 16: the ABS
-# envs call it from their compiled step; SpeedObserver.update calls it too)
+# SpeedObserver (straight road, no upper bound) as one compiled update (the ABS envs
+# call it from their compiled step; SpeedObserver.update calls it too)
 # ---------------------------------------------------------------------------------------
 OC_RE, OC_DT, OC_SIGMA_W, OC_K_SLIP, OC_GATE, OC_Q_V, OC_Q_B, OC_P_BRAKE = range(8)
 OC_REF_TOL, OC_RELEASE_HOLD, OC_REF_STEPS, OC_RA_MIN, OC_RA_VAR, OC_RA_BMAX = range(8, 14)
