@@ -97,14 +97,14 @@ from typing import cast
 
 import numpy as np
 
+from tirenet.constants import G_MPS2, G_UNIT_MPS2
 from tirenet.tire.surfaces import Surface, get_surface
 from tirenet.errors import InputError
 
 __all__ = ["TireSpec", "RunConditions", "RigTruth", "simulate_run", "TIRES",
-           "DEFAULT_FS_HZ", "G", "snow_final_density", "snow_sinkage_m",
+           "DEFAULT_FS_HZ", "snow_final_density", "snow_sinkage_m",
            "snow_entry_half_length", "texture_rms_level"]
 
-G = 9.80665  # standard gravity [m/s^2]
 DEFAULT_FS_HZ = 25600.0  # a common DAQ rate (>= 20 kHz asked for)
 SPEED_OF_SOUND = 343.0  # air at 20 C [m/s]
 
@@ -126,7 +126,7 @@ MODAL_GAIN = 0.03            # modal response scale / centripetal (ours)
 PITCH_GAIN = 0.015           # tread-pitch tone / centripetal (ours)
 WATER_GAIN = 0.06            # water noise rms / centripetal at 1 mm film (ours)
 K_SS = 0.18                  # stick-slip rms / centripetal at full sliding, dry-asphalt mu (ours)
-NOISE_DENSITY = 5e-3 * G     # sensor noise [m/s^2/sqrt(Hz)] (ours)
+NOISE_DENSITY = 5e-3 * G_UNIT_MPS2  # sensor noise [m/s^2/sqrt(Hz)]: 5 mg/sqrt(Hz) (ours)
 AA_CORNER = 0.39             # anti-alias corner as a fraction of fs (ours)
 AA_ORDER = 8
 # final density of snow compacted under a tire [Mg/m^3] by maximum contact pressure [Pa]
@@ -432,9 +432,9 @@ def simulate_run(cond: RunConditions, rng: np.random.Generator, *, n_rev: int = 
                         - np.exp(-0.5 * ((ul - 1) / CIRC_PEAK_WIDTH) ** 2))
     radial = a_cent * (1.0 + local(shape_r))
     circ = a_cent * local(shape_c)
-    # gravity (+-1 g at the rotation frequency)
-    radial += G * np.cos(phi)
-    circ += G * np.sin(phi)
+    # gravity (+-G_MPS2 at the rotation frequency; the physics gravity of every simulator)
+    radial += G_MPS2 * np.cos(phi)
+    circ += G_MPS2 * np.sin(phi)
 
     # envelopes (ours): near-patch window, leading / pre-trailing regions, rear sliding zone
     near = local(_box(ul, u_f - 0.15, 1.15, 0.08))
@@ -531,7 +531,7 @@ def simulate_run(cond: RunConditions, rng: np.random.Generator, *, n_rev: int = 
     cm, sm = np.cos(mis), np.sin(mis)
     r_m = gain_r * (cm * radial + sm * circ)
     c_m = gain_c * (cm * circ - sm * radial)
-    density = NOISE_DENSITY if cond.noise_density_mg is None else cond.noise_density_mg * 1e-3 * G
+    density = NOISE_DENSITY if cond.noise_density_mg is None else cond.noise_density_mg * 1e-3 * G_UNIT_MPS2
     noise_rms = density * np.sqrt(fs / 2)
     r_m = r_m + noise_rms * rng.standard_normal(n)
     c_m = c_m + noise_rms * rng.standard_normal(n)

@@ -202,7 +202,7 @@ def speed_update_wheels_chain(x, P, v_wheel, valid, ref, braking, sigma_w, k_sli
             vals[m] = v_wheel[k]
             m += 1
     if m > 0:
-        med = np.median(vals[:m])
+        med = _median(vals[:m])
         tol_c = max(0.5, gate * abs(med))
         used = 0
         for k in range(n):
@@ -249,15 +249,15 @@ def speed_update_wheels_chain(x, P, v_wheel, valid, ref, braking, sigma_w, k_sli
                 speed_update(x, P, v_wheel[k], sigma_w * sigma_w + (2.0 * k_slip * d) ** 2)
                 used += 1
     if used == 0 and m > 0:
-        med = np.median(vals[:m])
+        med = _median(vals[:m])
         speed_update(x, P, med, sigma_w * sigma_w + (0.5 * (med - x[0])) ** 2)
         used = -1
     return used
 
 
 # ---------------------------------------------------------------------------------------
-# SpeedObserver (straight road, no upper bound) as one compiled update (issue 16: the ABS
-# envs call it from their compiled step; SpeedObserver.update calls it too)
+# SpeedObserver (straight road, no upper bound) as one compiled update (the ABS envs
+# call it from their compiled step; SpeedObserver.update calls it too)
 # ---------------------------------------------------------------------------------------
 OC_RE, OC_DT, OC_SIGMA_W, OC_K_SLIP, OC_GATE, OC_Q_V, OC_Q_B, OC_P_BRAKE = range(8)
 OC_REF_TOL, OC_RELEASE_HOLD, OC_REF_STEPS, OC_RA_MIN, OC_RA_VAR, OC_RA_BMAX = range(8, 14)
