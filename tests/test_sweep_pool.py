@@ -278,3 +278,20 @@ def test_a_closure_factory_still_runs_serially(cluster):
     from tirenet.bench.policy_eval import LearnedABSFactory
 
     assert _picklable(LearnedABSFactory("x")) and not _picklable(lambda env: env)
+
+
+def test_a_parallel_reports_section_runs_its_cases_in_its_own_worker(tmp_path):
+    """A section task of ``reproduce --workers N`` runs its case loops in order inside its
+    worker (``_workers`` is 1 there), not as nested Ray tasks; serially the default stands."""
+    from tirenet import report
+
+    seen: list[int] = []
+
+    def section(out, quick):
+        seen.append(report._workers(7))
+        return "## s\n"
+
+    st = report._section_task("s", section, tmp_path, True, 2)
+    assert st.state == "done" and seen == [1]
+    report._run_section("s", section, tmp_path, True, None)
+    assert seen == [1, 7]

@@ -16,8 +16,10 @@ of tirenet add theirs to :data:`SECTIONS`.
 
 ``workers`` (``tirenet reproduce --workers N``, issue 20 item 4): with N >= 2 the report
 runs on the sweep engine: a local Ray instance with N CPUs, every section but ``speed`` one
-Ray task (longest expected first), and inside the sections the case loops of the benches
-as nested tasks (:func:`tirenet.parallel.map_cases`); the ``speed`` section, whose
+Ray task (longest expected first) whose case loops run in its own worker, in order (nested
+tasks made Ray start a new worker process, which imports and loads every kernel and policy
+again, each time a section waited for its cases; BENCHMARKS.md, "reproduce --workers 2");
+the ``speed`` section, whose
 figures are timings, runs first and alone in this process. The numbers are those of the
 serial run (``--workers 1``: every section and case in this process, in order); only the
 wall times differ. Without ``workers`` the sections run in order as before (the full run's
@@ -860,11 +862,12 @@ the order a parallel report submits them in; sections not listed go last."""
 
 
 def _section_task(name: str, fn: Section, out: Path, quick: bool, workers: int) -> _Status:
-    """One section in a Ray worker (its case loops as nested tasks)."""
+    """One section in a Ray worker, its case loops in this worker (``workers`` unused: no
+    nested tasks, see the module docstring)."""
     import matplotlib
 
     matplotlib.use("Agg")
-    return _run_section(name, fn, out, quick, workers)
+    return _run_section(name, fn, out, quick, 1)
 
 
 def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: bool, workers: int,
