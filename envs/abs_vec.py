@@ -69,6 +69,7 @@ from envs.abs import (
 )
 from envs._config import check_count, check_number, check_real
 from tirenet.errors import ConfigError, InputError
+from tirenet.estimation import _kernels as EK
 from tirenet.estimation.observers import SpeedObserver
 from tirenet.estimation.realtime import RealtimeEstimator
 from tirenet.tire.surfaces import SURFACES
@@ -444,6 +445,21 @@ class ABSVecEnv(VecEnv):
             obs = self._measure(0, self._zero_actions, done_idx)
         self._obs = obs
         return obs.copy(), rewards, dones, infos
+
+    def estimate_flags(self) -> tuple[np.ndarray, np.ndarray]:
+        """The friction estimate's validity (bool, (n,)) and sigma [-] ((n,), inf before a fit)
+        of every car now (``friction_info="estimated"``; as ABS-v0's ``info["mu_valid"]`` and
+        ``info["mu_std"]``). After an automatic reset: the new episode's (not valid, inf).
+
+        Raises
+        ------
+        ConfigError
+            Not in estimated mode.
+        """
+        if not self._use_est:
+            raise ConfigError("ABSVecEnv.estimate_flags needs friction_info='estimated'")
+        ef = self._m.est_ef
+        return ef[:, EK.EF_VALID] > 0.0, ef[:, EK.EF_STD].copy()
 
     def bound(self, i: int) -> float:
         """Stopping-distance bound [m] of vehicle ``i``'s current episode (as ABS-v0's ``bound_m``)."""

@@ -65,7 +65,8 @@ import numpy as np
 from tirenet.checkpoint import CARD_FORMAT, CARD_HASH_KEY, new_checkpoint_folder, seal_card, sha256_file
 from tirenet.clikit import ArgumentParser, finite_float, int_at_least, int_in_range
 from tirenet.control.learned import (ABS_ACTIONS, ABS_FEATURES, POLICY_CARD_VERSION, OnnxPolicy,
-                                     abs_env_action, abs_features, normalize, read_policy_card)
+                                     abs_env_action, abs_estimate_columns, abs_features, abs_obs_width,
+                                     normalize, read_policy_card)
 from tirenet.errors import InputError
 
 PARITY_TOL = 1e-5
@@ -85,8 +86,11 @@ def load_config(path: str | Path) -> dict[str, Any]:
         if key not in cfg:
             raise InputError(f"{path}: missing section {key!r}")
     env = cfg["env"]
-    if env.get("friction_info") not in ("none", "oracle"):
-        raise InputError(f"{path}: env.friction_info must be 'none' or 'oracle'")
+    if env.get("friction_info") not in ("none", "oracle", "estimated"):
+        raise InputError(f"{path}: env.friction_info must be 'none', 'oracle' or 'estimated'")
+    if env.get("plants") is not None and env.get("friction_info") != "estimated":
+        raise InputError(f"{path}: env.plants (a plant population) needs friction_info 'estimated' "
+                         "(the oracle is a property of the plant driven)")
     for key in ("train", "heldout"):
         if key not in env:
             raise InputError(f"{path}: missing env.{key}")
@@ -171,7 +175,133 @@ def _surfaces_of(cfg_env: dict[str, Any]) -> list[str]:
 
 
 def features_name(friction_info: str) -> str:
-    return "abs_slip_v1" if friction_info == "oracle" else "abs_slip_nomu_v1"
+    return {"oracle": "abs_slip_v1", "estimated": "abs_slip_est_v1"}.get(friction_info, "abs_slip_nomu_v1")
+
+
+def with_estimate(venv, obs: np.ndarray, features: str) -> np.ndarray:
+    """The observation a feature set reads: ABS-v0's (n, 10), plus the estimate's flags
+    (:func:`~tirenet.control.learned.abs_estimate_columns`) of ``venv`` (an ABSVecEnv)
+    for ``abs_slip_est_v1``."""
+    if abs_obs_width(features) == 10:
+        return obs
+    return np.concatenate([obs, abs_estimate_columns(*venv.estimate_flags())], axis=1)
+
+
+# -- plant population (issue 16): K sub-batches, one tuning-seed plant each -------------------
+class PlantSpec:
+    """The training plants of ``env.plants``: ``plant_for_seed(s, tires=...)`` of tuning seeds.
+
+    Keys: ``seeds`` (``tuning``: :data:`tirenet.seeds.TUNING_SEEDS`, or a list of them; report
+    seeds are refused), ``tires`` (``train``: the population without
+    :data:`~tirenet.vehicle.plants.HELD_OUT_TIRES`, default; or ``all``), ``sub_batches`` K
+    (each an ABSVecEnv of n_envs/K cars driving one plant) and ``redraw_every_steps`` (vector
+    steps between re-drawing one sub-batch's plant, round robin).
+    """
+
+    def __init__(self, spec: dict[str, Any]) -> None:
+        from tirenet.seeds import REPORT_SEEDS, TUNING_SEEDS
+
+        seeds = spec.get("seeds", "tuning")
+        self.seeds = tuple(TUNING_SEEDS) if seeds == "tuning" else tuple(int(x) for x in seeds)
+        if not self.seeds or any(x not in TUNING_SEEDS for x in self.seeds) or set(self.seeds) & set(REPORT_SEEDS):
+            raise InputError(f"env.plants.seeds must be 'tuning' or tuning seeds (0-99), got {seeds!r}")
+        self.tires = str(spec.get("tires", "train"))
+        if self.tires not in ("train", "all"):
+            raise InputError(f"env.plants.tires must be 'train' or 'all', got {self.tires!r}")
+        self.sub_batches = int(spec.get("sub_batches", 8))
+        self.redraw_every = int(spec.get("redraw_every_steps", 256))
+        if self.sub_batches < 1 or self.redraw_every < 1:
+            raise InputError("env.plants.sub_batches and redraw_every_steps must be >= 1")
+
+    def plant(self, seed: int):
+        from tirenet.vehicle.plants import plant_for_seed
+
+        return plant_for_seed(int(seed), tires=self.tires)  # type: ignore[arg-type]
+
+    def card(self, drawn: list[int]) -> dict[str, Any]:
+        """The plant distribution as recorded on the checkpoint card."""
+        from tirenet.vehicle.plants import HELD_OUT_TIRES, POPULATION_TIRES, RANGES
+
+        tires = [t if t.startswith("shared:") else f"package:{Path(t).name}"
+                 for t in POPULATION_TIRES if self.tires == "all" or t not in HELD_OUT_TIRES]
+        return {"distribution": f"tirenet.vehicle.plants.plant_for_seed(seed, tires={self.tires!r})",
+                "seeds": list(self.seeds), "tires": tires, "ranges": {k: list(v) for k, v in RANGES.items()},
+                "sub_batches": self.sub_batches, "redraw_every_steps": self.redraw_every,
+                "drawn_seeds": drawn, "n_drawn": len(drawn)}
+
+
+def _plant_mix_env():
+    from stable_baselines3.common.vec_env import VecEnv
+
+    class PlantMixVecEnv(VecEnv):
+        """K vector envs (one plant each) as one VecEnv; every ``redraw_every`` steps one of
+        them is rebuilt on a new plant (round robin), its running episodes ended as truncated
+        (``terminal_observation`` = the last observation, so PPO bootstraps them)."""
+
+        def __init__(self, make_sub, n_envs: int, spec: PlantSpec, seed: int) -> None:
+            k = min(spec.sub_batches, n_envs)
+            self.sizes = [n_envs // k + (1 if j < n_envs % k else 0) for j in range(k)]
+            self.edges = np.cumsum([0] + self.sizes)
+            self.spec, self.make_sub = spec, make_sub
+            self.rng = np.random.default_rng([int(seed), 16])
+            self.drawn: list[int] = []
+            self.subs = [self._new(j) for j in range(k)]
+            self._t, self._next = 0, 0
+            self._actions: np.ndarray | None = None
+            super().__init__(n_envs, self.subs[0].observation_space, self.subs[0].action_space)
+
+        def _new(self, j: int):
+            s = int(self.spec.seeds[int(self.rng.integers(len(self.spec.seeds)))])
+            self.drawn.append(s)
+            return self.make_sub(self.sizes[j], int(self.rng.integers(2 ** 31)), self.spec.plant(s))
+
+        def reset(self):
+            return np.concatenate([e.reset() for e in self.subs])
+
+        def step_async(self, actions: np.ndarray) -> None:
+            self._actions = np.asarray(actions)
+
+        def step_wait(self):
+            a = cast(np.ndarray, self._actions)
+            parts = []
+            for j, e in enumerate(self.subs):
+                e.step_async(a[self.edges[j]:self.edges[j + 1]])
+                parts.append(e.step_wait())
+            obs = np.concatenate([p[0] for p in parts])
+            rew = np.concatenate([p[1] for p in parts])
+            dones = np.concatenate([p[2] for p in parts])
+            infos = [dict(i) for p in parts for i in p[3]]
+            self._t += 1
+            if self._t % self.spec.redraw_every == 0:
+                j = self._next % len(self.subs)
+                self._next += 1
+                self.subs[j].close()
+                self.subs[j] = self._new(j)
+                lo, hi = self.edges[j], self.edges[j + 1]
+                for i in range(lo, hi):
+                    if not dones[i]:          # cut: a truncation, bootstrapped from the last obs
+                        infos[i] = {"terminal_observation": obs[i].copy(), "TimeLimit.truncated": True}
+                        dones[i] = True
+                obs[lo:hi] = self.subs[j].reset()
+            return obs, rew, dones, infos
+
+        def close(self) -> None:
+            for e in self.subs:
+                e.close()
+
+        def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+            return [getattr(self, attr_name) for _ in self._get_indices(indices)]
+
+        def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+            setattr(self, attr_name, value)
+
+        def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+            return [getattr(self, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+        def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+            return [False for _ in self._get_indices(indices)]
+
+    return PlantMixVecEnv
 
 
 # -- environments --------------------------------------------------------------------------
@@ -199,6 +329,37 @@ def _feature_wrapper():
             return abs_features(obs, self.features), rew, done, infos
 
     return AbsFeatures
+
+
+def _estimate_wrapper():
+    from gymnasium import spaces
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class AbsEstimate(VecEnvWrapper):
+        """ABSVecEnv observations (n, 10) -> (n, 12) with the estimate's flags (:func:`with_estimate`).
+
+        A terminal observation gets the flags after the automatic reset (not valid, capped
+        sigma): the kernel has restarted the car's estimator by then (only truncated episodes
+        use it, for PPO's bootstrap).
+        """
+
+        def __init__(self, venv) -> None:
+            space = spaces.Box(-np.inf, np.inf, (12,), np.float32)
+            super().__init__(venv, observation_space=space)
+            self.raw = venv.unwrapped
+
+        def reset(self):
+            return with_estimate(self.raw, self.venv.reset(), "abs_slip_est_v1")
+
+        def step_wait(self):
+            obs, rew, done, infos = self.venv.step_wait()
+            obs = with_estimate(self.raw, obs, "abs_slip_est_v1")
+            for i, info in enumerate(infos):
+                if "terminal_observation" in info:
+                    info["terminal_observation"] = np.concatenate([info["terminal_observation"], obs[i, 10:]])
+            return obs, rew, done, infos
+
+    return AbsEstimate
 
 
 def _action_map_wrapper():
@@ -298,12 +459,20 @@ def _decel_reward_wrapper():
     return DecelReward
 
 
-def make_vec_env(cfg_env: dict[str, Any], n_envs: int, seed: int, sampler, max_mass: float | None):
+def make_vec_env(cfg_env: dict[str, Any], n_envs: int, seed: int, sampler, max_mass: float | None,
+                 plant=None):
+    """The ABSVecEnv of a config: ``friction_info``, ``speed_signal``, ``sensors``,
+    ``estimator_change_points`` of ``env`` (defaults: ABS-v0's), on ``plant`` (None: nominal)."""
     from envs.abs_vec import ABSVecEnv
 
+    if plant is not None and max_mass is not None:
+        max_mass = max_mass * float(plant.mass_factor)      # a mass draw scales the plant's mass
     return ABSVecEnv(n_envs, sampler=sampler, surfaces=_surfaces_of(cfg_env), friction_info=cfg_env["friction_info"],
                      seed=seed, max_time_s=float(cfg_env.get("max_time_s", 40.0)),
-                     lock_penalty=float(cfg_env.get("lock_penalty", 0.5)), max_mass_kg=max_mass)
+                     lock_penalty=float(cfg_env.get("lock_penalty", 0.5)), max_mass_kg=max_mass,
+                     speed_signal=str(cfg_env.get("speed_signal", "noisy_truth")),
+                     sensors=str(cfg_env.get("sensors", "ideal")),
+                     estimator_change_points=cfg_env.get("estimator_change_points"), plant=plant)
 
 
 def _bound(venv, c: dict[str, Any]) -> float:
@@ -331,12 +500,13 @@ def evaluate_heldout(act, cfg_env: dict[str, Any], conditions: list[dict[str, An
     n = len(conditions)
     max_mass = max([c["mass_kg"] or 1500.0 for c in conditions])
     venv = make_vec_env(cfg_env, n, seed, lambda rng, i: conditions[i], max(max_mass, 1500.0))
-    obs = venv.reset()
+    obs = with_estimate(venv, venv.reset(), features)
     result: list[float | None] = [None] * n
     locked = np.zeros(n)
     while any(r is None for r in result):
         a = abs_env_action(act(abs_features(obs, features)), obs[:, 6], action)
         obs, _, dones, infos = venv.step(a)
+        obs = with_estimate(venv, obs, features)
         locked += (venv._out.reshape(n, -1)[:, O_LOCKED] > 0) * venv.dt * np.array([r is None for r in result])
         for i in np.flatnonzero(dones):
             if result[i] is None:
@@ -373,22 +543,40 @@ class _ABSTask:
             conditions = [c for c in conditions if c["surface_after"] is None][:1]
             conditions = [dict(conditions[0], v0_kmh=40.0, mass_kg=None)]
         self.conditions = self.final_conditions = conditions
+        plants = self.cfg_env.get("plants")
+        self.plants = None if plants is None else PlantSpec(plants)
+        self.mix = None
 
     def build(self, n_envs: int, seed: int):
-        from stable_baselines3.common.vec_env import VecMonitor
-
         sampler = TrainSampler(self.cfg_env["train"])
         max_mass = max([sampler.max_mass() or 1500.0] + [c["mass_kg"] or 1500.0 for c in self.conditions])
-        raw = make_vec_env(self.cfg_env, n_envs, seed, sampler, max_mass)
-        if self.action_name != "abs_pressure_v1":
-            raw = _action_map_wrapper()(raw, self.action_name)
-        rcfg = self.cfg.get("reward", {"kind": "env"})
-        inner = VecMonitor(raw)       # episode statistics of the env's own reward (-distance)
-        if rcfg.get("kind", "env") == "decel":
-            inner = _decel_reward_wrapper()(inner, float(rcfg.get("lock_coef", 0.1)))
-        elif rcfg.get("kind", "env") != "env":
-            raise InputError(f"reward.kind must be 'env' or 'decel', got {rcfg.get('kind')!r}")
-        return _feature_wrapper()(inner, self.features)
+
+        def sub(n: int, sub_seed: int, plant=None):
+            from stable_baselines3.common.vec_env import VecMonitor
+
+            raw = make_vec_env(self.cfg_env, n, sub_seed, sampler, max_mass, plant)
+            if abs_obs_width(self.features) > 10:
+                raw = _estimate_wrapper()(raw)
+            if self.action_name != "abs_pressure_v1":
+                raw = _action_map_wrapper()(raw, self.action_name)
+            rcfg = self.cfg.get("reward", {"kind": "env"})
+            inner = VecMonitor(raw)       # episode statistics of the env's own reward (-distance)
+            if rcfg.get("kind", "env") == "decel":
+                inner = _decel_reward_wrapper()(inner, float(rcfg.get("lock_coef", 0.1)))
+            elif rcfg.get("kind", "env") != "env":
+                raise InputError(f"reward.kind must be 'env' or 'decel', got {rcfg.get('kind')!r}")
+            return inner
+
+        if self.plants is None:
+            return _feature_wrapper()(sub(n_envs, seed), self.features)
+        self.mix = _plant_mix_env()(sub, n_envs, self.plants, seed)
+        return _feature_wrapper()(self.mix, self.features)
+
+    def card_extra(self) -> dict[str, Any]:
+        """What the card records beyond the shared keys: the plant distribution trained on."""
+        if self.plants is None:
+            return {"plants": None}
+        return {"plants": self.plants.card(list(self.mix.drawn) if self.mix is not None else [])}
 
     def evaluate(self, act, conditions) -> dict[str, Any]:
         return evaluate_heldout(act, self.cfg_env, conditions, self.features, action=self.action_name)
@@ -696,6 +884,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
                     "heldout_history": history},
         "versions": _versions(),
     }
+    if hasattr(task, "card_extra"):
+        card.update(task.card_extra())
     _write_card(folder, card)
     # parity: deterministic SB3 action vs ONNX on features seen in held-out runs + random ones
     onnx_policy = OnnxPolicy(folder)

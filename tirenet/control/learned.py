@@ -40,6 +40,7 @@ steering correction and signed front / rear differential braking, see ``ESC_ACTI
 
 from __future__ import annotations
 
+import math
 import reprlib
 from pathlib import Path
 from typing import Any, cast
@@ -54,6 +55,7 @@ from tirenet.friction_info import FRICTION_MODES
 from tirenet.vehicle.longitudinal import G_MPS2
 
 __all__ = ["POLICY_CARD_VERSION", "ABS_FEATURES", "ABS_ACTIONS", "abs_features", "abs_env_action",
+           "ABS_ESTIMATE_COLUMNS", "abs_estimate_columns", "abs_obs_width",
            "abs_action_name", "read_policy_card", "OnnxPolicy",
            "LearnedABS", "load_sb3", "CheckpointError", "ESC_FEATURES", "ESC_ACTION", "ESCFeatures",
            "esc_action", "esc_env_action", "LearnedESC"]
@@ -65,11 +67,17 @@ _ROLES = ("onnx", "normalization", "sb3")
 
 # ABS-v0 observation columns (envs.abs.ABSEnv docstring) and the derived features
 _ABS_RAW = ("wheel_speed_f", "wheel_speed_r", "vehicle_speed", "accel_g", "pressure_f", "pressure_r", "mu")
+ABS_ESTIMATE_COLUMNS = ("mu_valid", "mu_std")
+"""The estimate's flags appended to the ABS-v0 observation for ``abs_slip_est_v1``
+(:func:`abs_estimate_columns`): validity (0/1) and sigma [-] capped at the mu range."""
 ABS_FEATURES = {
     "abs_slip_v1": _ABS_RAW + ("slip_f", "slip_r"),
     "abs_slip_nomu_v1": _ABS_RAW[:6] + ("slip_f", "slip_r"),
+    "abs_slip_est_v1": _ABS_RAW + ("slip_f", "slip_r") + ABS_ESTIMATE_COLUMNS,
 }
-"""Feature sets of ABS policies: name -> column names."""
+"""Feature sets of ABS policies: name -> column names. ``abs_slip_est_v1`` (estimated
+friction, issue 16) reads the ABS-v0 observation extended by :func:`abs_estimate_columns`
+(12 columns); the others read the 10 columns of the ABS-v0 observation."""
 _SLIP_V_MIN = 0.05   # slip denominator floor, in units of v0
 _SPEED_RANGE, _ACCEL_RANGE_G, _MU_RANGE = 1.5, 2.0, 2.5   # as envs.abs
 _MODES = FRICTION_MODES
@@ -124,19 +132,47 @@ def abs_env_action(a: np.ndarray, mu: np.ndarray | float, action: str = "abs_pre
     return ((a + 1.0) * s - 1.0).astype(np.float32)
 
 
+def abs_estimate_columns(mu_valid: Any, mu_std: Any) -> np.ndarray:
+    """The estimate's flags as observation columns (n, 2) float32 (:data:`ABS_ESTIMATE_COLUMNS`).
+
+    Parameters
+    ----------
+    mu_valid : bool or array (n,)
+        The estimate's validity flag (``Measurements.mu_valid``, ABS-v0 ``info["mu_valid"]``;
+        None counts as not valid).
+    mu_std : float or array (n,)
+        Its sigma [-] (inf before the first fit; None counts as inf), capped at the friction
+        range 2.5 (no information).
+    """
+    valid = np.atleast_1d(np.asarray(False if mu_valid is None else mu_valid, dtype=np.float64))
+    std = np.atleast_1d(np.asarray(math.inf if mu_std is None else mu_std, dtype=np.float64))
+    std = np.where(np.isnan(std), _MU_RANGE, np.minimum(std, _MU_RANGE))
+    return np.stack(np.broadcast_arrays((valid > 0).astype(np.float64), std), axis=1).astype(np.float32)
+
+
+def abs_obs_width(features: str) -> int:
+    """Columns of the observation a feature set reads: 10 (ABS-v0), 12 with the estimate's flags."""
+    return 12 if features == "abs_slip_est_v1" else 10
+
+
 def abs_features(obs: np.ndarray, features: str = "abs_slip_v1") -> np.ndarray:
-    """ABS-v0 observations (n, 10) or (10,) -> policy features (n, k) float32."""
+    """ABS-v0 observations (n, 10) or (10,) -> policy features (n, k) float32.
+
+    ``abs_slip_est_v1`` reads (n, 12): the ABS-v0 observation, then
+    :func:`abs_estimate_columns` (passed through as the last two features).
+    """
     if features not in ABS_FEATURES:
         raise InputError(f"unknown ABS feature set {features!r}; known: {sorted(ABS_FEATURES)}")
     o = np.asarray(obs, dtype=np.float32)
     if o.ndim == 1:
         o = o[None]
-    if o.ndim != 2 or o.shape[1] != 10:
-        raise InputError(f"ABS-v0 observations have shape (n, 10), got {np.shape(obs)}")
+    width = abs_obs_width(features)
+    if o.ndim != 2 or o.shape[1] != width:
+        raise InputError(f"ABS-v0 observations for {features!r} have shape (n, {width}), got {np.shape(obs)}")
     v = np.maximum(o[:, 2:3], np.float32(_SLIP_V_MIN))
     slip = np.clip((o[:, 0:2] - o[:, 2:3]) / v, -1.5, 0.5)
-    cols = 7 if features == "abs_slip_v1" else 6
-    return np.concatenate([o[:, :cols], slip], axis=1).astype(np.float32)
+    cols = 6 if features == "abs_slip_nomu_v1" else 7
+    return np.concatenate([o[:, :cols], slip, o[:, 10:width]], axis=1).astype(np.float32)
 
 
 def read_policy_card(folder: str | Path, *, verify: bool = True) -> dict:
@@ -298,7 +334,7 @@ class OnnxPolicy:
         single = np.ndim(obs) == 1
         a = self.act_normalized(self.features_of(obs))
         # features_of raised unless these are ABS features, which have an action map
-        a = abs_env_action(a, np.reshape(np.asarray(obs, dtype=np.float32), (-1, 10))[:, 6],
+        a = abs_env_action(a, np.reshape(np.asarray(obs, dtype=np.float32), (a.shape[0], -1))[:, 6],
                            cast(str, self.action))
         return a[0] if single else a
 
@@ -330,7 +366,8 @@ class LearnedABS:
         pass
 
     def observation(self, m: Measurements) -> np.ndarray:
-        """The ABS-v0 observation (10,) float32 of one measurement."""
+        """The ABS-v0 observation (10,) float32 of one measurement; (12,) with the estimate's
+        flags (:func:`abs_estimate_columns`) for a policy whose features read them."""
         obs = np.empty(10, dtype=np.float32)
         w = np.asarray(m.wheel_speed_radps, dtype=np.float64) * self.re_m / self.v0
         obs[0:2] = np.clip(w, 0.0, _SPEED_RANGE)
@@ -339,6 +376,8 @@ class LearnedABS:
         obs[4:6] = np.asarray(m.pressure_pa, dtype=np.float64) / self.p_max
         obs[6] = min(float(m.mu), _MU_RANGE)
         obs[7:10] = self.onehot
+        if abs_obs_width(getattr(self.policy, "features", "")) > 10:    # the estimate's flags too
+            return np.concatenate([obs, abs_estimate_columns(m.mu_valid, m.mu_std)[0]])
         return obs
 
     def act(self, m: Measurements) -> np.ndarray:
