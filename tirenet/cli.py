@@ -192,12 +192,16 @@ def _cmd_eval_abs(args: argparse.Namespace) -> int:
     seeds = tuple(args.seeds) if args.seeds else (quick_seeds() if args.quick else None)
     speeds = tuple(args.speeds) if args.speeds else ((100.0,) if args.quick else None)
     plants = "exact" if args.exact_model else "population"
-    if args.learned_aware or args.learned_unaware:
+    if args.learned_aware or args.learned_unaware or args.learned_aware_estimated:
         from tirenet.bench.policy_eval import format_policy_eval, plot_policy_eval, run_policy_eval
 
+        # issue 16: the estimated-friction policies at every speed, without the oracle reference
+        est = tuple(args.learned_aware_estimated or ())
+        kw = {"speeds_kmh": SPEEDS_KMH if speeds is None else speeds, "workers": args.workers} if est else {}
         res = run_policy_eval(aware=args.learned_aware or (), unaware=args.learned_unaware or (),
+                              aware_estimated=est, oracle=not est or "oracle" in args.friction_info,
                               seeds=seeds, surfaces=tuple(args.surfaces),
-                              env_options=env_options, plants=plants, progress=_bar("eval abs"))
+                              env_options=env_options, plants=plants, progress=_bar("eval abs"), **kw)
         return _emit(res, format_policy_eval(res), args.out, "abs_policies.json", plot_policy_eval)
 
     res = run_abs_eval(surfaces=args.surfaces, controllers=tuple(args.controllers),
@@ -636,6 +640,11 @@ def build_parser() -> argparse.ArgumentParser:
                     "compare them with the rule-based controllers")
     ea.add_argument("--learned-unaware", nargs="+", metavar="CKPT",
                     help="friction-unaware learned policies (one checkpoint per training seed)")
+    ea.add_argument("--learned-aware-estimated", nargs="+", metavar="CKPT",
+                    help="friction-aware learned policies on the estimated friction (issue 16; one checkpoint "
+                    "per training seed): against Bosch and the rule-based friction-aware ABS on the estimated "
+                    "friction, at every speed (--speeds), on --workers; the oracle reference unless "
+                    "--friction-info estimated")
     ea.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     ea.set_defaults(func=_cmd_eval_abs)
     ee = esub.add_parser("esc", help="ESC: FMVSS 126 sine-with-dwell or ISO 3888-2 lane change, "

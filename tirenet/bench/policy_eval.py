@@ -19,6 +19,14 @@ own population plant).
 
 Targets checked: learned aware within 2 % of the friction-aware rule-based ABS
 on every case, and shorter than Bosch-style on every jump-mu case.
+
+Issue 16 (``aware_estimated``): learned friction-aware policies trained on the estimated
+friction (``friction_info`` estimated, features ``abs_slip_est_v1``) against the rule-based
+friction-aware ABS on the same estimated friction (``friction_aware/estimated``, the
+bench's issue-14 controller) and Bosch; targets: median ratio over the plants (all rows of
+the group: seeds x checkpoints) <= 1.05 on every uniform case, mean within 2 % of the
+rule-based ABS on estimated friction, shorter than Bosch on every jump. ``oracle=False``
+leaves out the oracle reference (``friction_aware/oracle``) when no oracle policy is given.
 """
 
 from __future__ import annotations
@@ -41,7 +49,9 @@ from tirenet.errors import InputError  # noqa: E402
 
 __all__ = ["run_policy_eval", "format_policy_eval", "plot_policy_eval", "GROUPS"]
 
-GROUPS = ("bosch", "friction_aware/oracle", "learned_unaware", "learned_aware")
+GROUPS = ("bosch", "friction_aware/oracle", "learned_unaware", "learned_aware", "friction_aware/estimated",
+          "learned_aware_estimated")
+_TARGET_MEDIAN = 1.05
 _TOL = 0.02
 
 
@@ -79,13 +89,18 @@ class LearnedABSFactory:
 
 
 def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Path] = (),
-                    seeds: Sequence[int] | None = None, **abs_eval_kw: Any) -> dict[str, Any]:
+                    seeds: Sequence[int] | None = None, *, aware_estimated: Sequence[str | Path] = (),
+                    oracle: bool = True, **abs_eval_kw: Any) -> dict[str, Any]:
     """Evaluate learned ABS checkpoints next to the rule-based controllers.
 
     Parameters
     ----------
     aware, unaware : checkpoint folders (one per training seed) of friction-aware
         (oracle) and friction-unaware (none) policies.
+    aware_estimated : checkpoint folders of friction-aware policies on the estimated
+        friction (issue 16); adds the rule-based ``friction_aware/estimated``.
+    oracle : run the rule-based ABS on the oracle friction too (a labelled reference;
+        always when ``aware`` is given).
     seeds : seeds of every case (sensor noise and plant; default the 20 report seeds).
     abs_eval_kw : passed to :func:`run_abs_eval` (``surfaces``, ``jumps``, ``env_options``,
         ``plants``, ``workers``); the speed is 100 km/h unless ``speeds_kmh`` is given.
@@ -99,8 +114,9 @@ def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Pa
         ``targets`` (per case and overall).
     """
     extra: dict[str, tuple[str, Any]] = {}
-    names: dict[str, list[str]] = {"learned_unaware": [], "learned_aware": []}
-    for group, mode, folders in (("learned_unaware", "none", unaware), ("learned_aware", "oracle", aware)):
+    names: dict[str, list[str]] = {"learned_unaware": [], "learned_aware": [], "learned_aware_estimated": []}
+    for group, mode, folders in (("learned_unaware", "none", unaware), ("learned_aware", "oracle", aware),
+                                 ("learned_aware_estimated", "estimated", aware_estimated)):
         for folder in folders:
             pol = OnnxPolicy(folder)
             if pol.friction_info != mode:
@@ -112,7 +128,10 @@ def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Pa
             extra[label] = (mode, LearnedABSFactory(folder))
             names[group].append(Path(folder).name)
     abs_eval_kw.setdefault("speeds_kmh", (V0_KMH,))
-    res = run_abs_eval(controllers=("bosch", "friction_aware"), friction_info=("oracle",),
+    modes = (("estimated",) if aware_estimated else ()) + (("oracle",) if oracle or aware else ())
+    if not modes and not unaware:
+        raise InputError("run_policy_eval: no policies given and the oracle reference left out")
+    res = run_abs_eval(controllers=("bosch", "friction_aware") if modes else ("bosch",), friction_info=modes,
                        seeds=None if seeds is None else tuple(seeds),
                        include_locked=False, extra_controllers=extra, **abs_eval_kw)
     rows = res["cases"]
@@ -137,6 +156,8 @@ def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Pa
             rm, rs, n = _mean_std(ratio)
             dm, ds, _ = _mean_std(dist)
             summary[case][g] = {"ratio_mean": rm, "ratio_std": rs, "distance_mean": dm, "distance_std": ds,
+                                "ratio_median": float(np.median([r["ratio"] for r in gr])),
+                                "ratio_worst": float(np.max([r["ratio"] for r in gr])),
                                 "n": n, "stopped": float(np.mean([r["stopped"] for r in gr])),
                                 "locked_time_s": float(np.mean([r["locked_time_s"] for r in gr]))}
     targets = {}
@@ -149,6 +170,15 @@ def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Pa
         if la and bo and "->" in case:
             t["shorter_than_bosch"] = bool(la["distance_mean"] < bo["distance_mean"])
             t["vs_bosch_pct"] = 100.0 * (bo["distance_mean"] - la["distance_mean"]) / bo["distance_mean"]
+        le, fe = s.get("learned_aware_estimated"), s.get("friction_aware/estimated")
+        if le and "->" not in case:
+            t["est_median_le_1_05"] = bool(le["ratio_median"] <= _TARGET_MEDIAN)
+        if le and fe:
+            t["est_within_2pct_of_friction_aware_estimated"] = bool(le["ratio_mean"] <= fe["ratio_mean"] * (1 + _TOL))
+            t["est_gap_to_friction_aware_estimated_pct"] = 100.0 * (le["ratio_mean"] / fe["ratio_mean"] - 1.0)
+        if le and bo and "->" in case:
+            t["est_shorter_than_bosch"] = bool(le["distance_mean"] < bo["distance_mean"])
+            t["est_vs_bosch_pct"] = 100.0 * (bo["distance_mean"] - le["distance_mean"]) / bo["distance_mean"]
         targets[case] = t
     flags = [(k, v) for t in targets.values() for k, v in t.items() if isinstance(v, bool)]
     overall = {k: all(v for kk, v in flags if kk == k) for k in dict.fromkeys(k for k, _ in flags)}
@@ -174,7 +204,9 @@ def format_policy_eval(res: dict) -> str:
     for g in groups:
         n = len(ck.get(g, [])) if g.startswith("learned_") else len(res.get("seeds", []))
         head.append(f"{g} (n={n})")
-    out = [f"Stopping distance / physical bound, {res['v0_kmh']:.0f} km/h, jump at {res['jump_at_m']:.0f} m; "
+    speeds = "/".join(f"{v:.0f}" for v in res.get("speeds_kmh", [res["v0_kmh"]]))
+    out = [f"Stopping distance / physical bound, uniform roads at {speeds} km/h, jumps at {res['v0_kmh']:.0f} km/h "
+           f"(jump at {res['jump_at_m']:.0f} m); "
            "learned: mean ± std over training seeds (checkpoints); rule-based: over the seeds (report "
            "seeds, each driving its own population plant)", ""]
     out.append("| case | bound [m] | " + " | ".join(head) + " |")
@@ -182,7 +214,24 @@ def format_policy_eval(res: dict) -> str:
     for case, s in summ.items():
         out.append(f"| {case} | {res['bound_m'][case]:.1f} | " + " | ".join(_cell(s.get(g)) for g in groups) + " |")
     tg = res["targets"]["cases"]
-    if any(tg.values()):
+    if any("est_gap_to_friction_aware_estimated_pct" in t or "est_median_le_1_05" in t for t in tg.values()):
+        out += ["", "Targets (learned aware on estimated friction, issue 16): median ratio over plants x checkpoints "
+                "<= 1.05 on every uniform case; mean at most 2 % longer than the rule-based friction-aware ABS "
+                "on the same estimated friction; jump-mu shorter than Bosch", ""]
+        out.append("| case | learned est. median (worst) | median <= 1.05 | gap to friction-aware/estimated [%] "
+                   "| within 2 % | vs Bosch [% shorter] | shorter than Bosch |")
+        out.append("|---|---|---|---|---|---|---|")
+
+        def yn(t: dict, k: str) -> str:
+            return "" if k not in t else ("yes" if t[k] else "NO")
+        for case, t in tg.items():
+            le = summ[case].get("learned_aware_estimated")
+            med = "" if le is None else f"{le['ratio_median']:.3f} ({le['ratio_worst']:.3f})"
+            gap, vb = t.get("est_gap_to_friction_aware_estimated_pct"), t.get("est_vs_bosch_pct")
+            out.append(f"| {case} | {med} | {yn(t, 'est_median_le_1_05')} | {'' if gap is None else f'{gap:+.1f}'} | "
+                       f"{yn(t, 'est_within_2pct_of_friction_aware_estimated')} | "
+                       f"{'' if vb is None else f'{vb:+.1f}'} | {yn(t, 'est_shorter_than_bosch')} |")
+    if any(k in t for t in tg.values() for k in ("gap_to_friction_aware_pct", "vs_bosch_pct")):
         out += ["", "Targets (learned aware): at most 2 % longer than the friction-aware rule-based ABS ('within 2 %'; "
                 "shorter counts as within); jump-mu shorter than Bosch", ""]
         out.append("| case | gap to friction-aware [%] | within 2 % | vs Bosch [% shorter] | shorter than Bosch |")
@@ -196,9 +245,14 @@ def format_policy_eval(res: dict) -> str:
                        f"{within} | "
                        f"{'' if vb is None else f'{vb:+.1f}'} | "
                        f"{'' if 'shorter_than_bosch' not in t else ('yes' if t['shorter_than_bosch'] else 'NO')} |")
+    if res["targets"]["all"]:
         words = {"within_2pct_of_friction_aware": "learned aware at most 2 % longer than the rule-based "
                  "friction-aware ABS on every case",
-                 "shorter_than_bosch": "learned aware shorter than Bosch on every jump case"}
+                 "shorter_than_bosch": "learned aware shorter than Bosch on every jump case",
+                 "est_median_le_1_05": "learned aware (estimated) median <= 1.05 on every uniform case",
+                 "est_within_2pct_of_friction_aware_estimated": "learned aware (estimated) at most 2 % longer "
+                 "than the rule-based friction-aware ABS (estimated) on every case",
+                 "est_shorter_than_bosch": "learned aware (estimated) shorter than Bosch on every jump case"}
         out += ["", "All met: " + "; ".join(f"{words.get(k, k.replace('_', ' '))}: {'yes' if v else 'NO'}"
                                             for k, v in res["targets"]["all"].items())]
     return "\n".join(out) + "\n"
@@ -232,7 +286,8 @@ def plot_policy_eval(res: dict, out_dir: Path | str) -> list[Path]:
     span = max(hi) - min(lo)
     ax.set_ylim(min(0.95, min(lo) - 0.05 * span), max(hi) + 0.05 * span)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    ax.set_title(f"ABS-v0, {res['v0_kmh']:.0f} km/h: learned vs rule-based (error bars: std)")
+    ax.set_title(f"ABS-v0, uniform at {'/'.join(f'{v:.0f}' for v in res.get('speeds_kmh', [res['v0_kmh']]))} km/h, "
+                 f"jumps at {res['v0_kmh']:.0f} km/h: learned vs rule-based (error bars: std)")
     fig.tight_layout()
     paths = [save_figure(fig, out_dir / "abs_policy_ratio.png", dpi=120)]
     paths += plot_abs(res, out_dir, traces_name="abs_policy_traces.png", bars_name=None)
