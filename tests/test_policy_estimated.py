@@ -121,3 +121,20 @@ def test_dry_run_of_the_estimated_config_records_the_plants(tmp_path):
     assert card["friction_info"] == "estimated" and card["observation"]["features"] == "abs_slip_est_v1"
     assert card["observation"]["columns"][-2:] == ["mu_valid", "mu_std"]
     assert card["metrics"]["onnx_max_abs_diff"] <= 1e-5
+
+
+SHIPPED = [ROOT / f"checkpoints/abs_ppo_estimated_s{s}" for s in range(3)]
+
+
+@pytest.mark.parametrize("folder", SHIPPED, ids=lambda p: p.name)
+def test_shipped_cards_record_the_plant_distribution(folder):
+    card = read_policy_card(folder)
+    assert card["friction_info"] == "estimated" and card["observation"]["features"] == "abs_slip_est_v1"
+    assert card["config"]["env"]["speed_signal"] == "observer" and card["config"]["env"]["sensors"] == "car"
+    assert "--time-limit-min 30" in card["command"] and not card["dry_run"]
+    p = card["plants"]
+    assert p["distribution"] == "tirenet.vehicle.plants.plant_for_seed(seed, tires='train')"
+    assert set(p["seeds"]) == set(TUNING_SEEDS) and set(p["drawn_seeds"]) <= set(TUNING_SEEDS)
+    assert p["n_drawn"] == len(p["drawn_seeds"]) > 50           # many plants over a training run
+    assert not {t.removeprefix("shared:") for t in p["tires"]} & {t.removeprefix("shared:") for t in HELD_OUT_TIRES}
+    assert sum(f.stat().st_size for f in folder.iterdir()) < 2 * 1024 * 1024

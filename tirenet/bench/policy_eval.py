@@ -267,7 +267,7 @@ def plot_policy_eval(res: dict, out_dir: Path | str) -> list[Path]:
     summ = res["summary"]
     cases = list(summ)
     groups = [g for g in GROUPS if any(g in s for s in summ.values())]
-    fig, ax = plt.subplots(figsize=(12, 4.8))
+    fig, ax = plt.subplots(figsize=(max(12.0, 1.1 * len(cases)), 4.8))   # every case label readable
     w = 0.8 / max(len(groups), 1)
     x = np.arange(len(cases))
     lo, hi = [1.0], [1.1]
