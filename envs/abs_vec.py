@@ -32,8 +32,10 @@ Differences from a ``DummyVecEnv`` of ABS-v0:
   ``mass_kg / nominal mass``). ``"population"`` (a plant per sub-env) is refused: the
   batched kernel shares one tire table, one set of brake gains and one wheel inertia
   across its vehicles (:class:`~tirenet.vehicle.LongitudinalVehicle`), so sub-envs cannot
-  drive different tires; use several ``ABSVecEnv`` (one per plant) or
-  :class:`~envs.abs.ABSEnv` with ``plant="population"``;
+  drive different tires; use several ``ABSVecEnv`` (one per plant: training does, in
+  ``train.policy``'s plant-population sub-batches) or :class:`~envs.abs.ABSEnv` with
+  ``plant="population"``;
+- :meth:`ABSVecEnv.estimate_flags`: the estimate's validity and sigma per car (estimated mode);
 """
 
 from __future__ import annotations

@@ -32,6 +32,15 @@ differential braking); the env's reward minus ``reward.spin_penalty`` at a spin-
 held-out evaluation is FMVSS 126 (``env.heldout``: surfaces x speed x amplitude factors;
 the final one over ``final_surfaces`` x ``final_amplitude_factors``).
 
+Estimated friction (issue 16, ``train/configs/abs_ppo_estimated.yaml``): ``env.friction_info:
+estimated`` with ``speed_signal``, ``sensors`` and ``estimator_change_points`` passed to the
+ABSVecEnv; features ``abs_slip_est_v1`` (the estimate's validity and sigma appended,
+:func:`with_estimate`). ``env.plants`` (:class:`PlantSpec`, estimated mode only): the cars are
+K sub-batches, each an ABSVecEnv driving one plant ``plant_for_seed(s, tires="train")`` of a
+tuning seed, one sub-batch re-drawn every ``redraw_every_steps`` vector steps (its running
+episodes end as truncations); the card's ``plants`` records the distribution and every seed
+drawn.
+
 The ABS and ESC specifics live in ``_ABSTask`` / ``_ESCTask``; the rest (VecNormalize,
 PPO/SAC, callbacks, export, parity, card) is shared.
 

@@ -274,7 +274,8 @@ class OnnxPolicy:
     threads : int
         ONNX Runtime intra-op threads (1 by default).
 
-    ``act(obs)``: raw ABS-v0 observations (10,) or (n, 10) -> ABS-v0 actions (2,) or
+    ``act(obs)``: raw ABS-v0 observations (10,) or (n, 10) (12 columns for ``abs_slip_est_v1``:
+    :func:`abs_features`) -> ABS-v0 actions (2,) or
     (n, 2) float32 in [-1, 1], through the card's action map (:func:`abs_env_action`;
     :meth:`act_normalized` gives the actor's own output). ESC policies have stateful features: use :class:`LearnedESC`
     (or :class:`ESCFeatures` and :meth:`act_normalized`).
@@ -311,7 +312,8 @@ class OnnxPolicy:
         return self.session.run(None, {self._input: np.ascontiguousarray(z, dtype=np.float32)})[0]
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """Actions of raw ABS-v0 observations (10,) or (n, 10); non-finite ones are refused.
+        """Actions of raw ABS-v0 observations (10,) or (n, 10) (12 columns for ``abs_slip_est_v1``);
+        non-finite ones are refused.
 
         Raises
         ------
