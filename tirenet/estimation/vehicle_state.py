@@ -14,7 +14,7 @@ accelerometer, and axle Fy filter -> (f) sideslip EKF
 own steering correction ``SensorFrame.afs_rad``)
 -> (e) per-wheel Fy (axle force split by the tire model's shares at the EKF state) ->
 (a) bank update -> (g) slips; yaw-rate-gyro offset learned against the rear wheel-speed
-difference in unbraked driving.
+difference while both rear wheels roll freely (bounded, :data:`YAW_BIAS_MAX_RADPS`).
 
 Speed plausibility (block (c), :func:`~tirenet.estimation.observers.speed_update_wheels_chain`):
 a wheel is a free-rolling reference when it is valid, its own pressure is below
@@ -333,6 +333,19 @@ the comma2k19 minute the raw wheel-speed yaw rate scatters 0.03 rad/s rms about 
 yaw rate, with 20-50 ms wheel glitches up to 0.49 rad/s; low-passed at 0.1 s it is within
 0.05 rad/s except for runs of at most 3 samples, far from the 25 a verdict needs)."""
 
+WHEEL_FREE_ACCEL_MPS2 = 3.0
+"""Largest gap between a wheel's filtered circumferential acceleration and the car's
+[m/s^2] for the wheel to count as rolling freely (speed-filter reference, quasi-steady
+braked wheel, yaw-rate offset learning; ours: the sample-to-sample difference of a
+48-tooth wheel speed has about 2 m/s^2 of noise, a wheel recovering from a lock 20-50)."""
+WHEEL_ACCEL_GAIN = 0.3
+"""Gain per sample of the first-order filter of each wheel's circumferential acceleration
+[1/1] (ours: about 3 samples, against the ~2 m/s^2 of sample-to-sample noise)."""
+YAW_BIAS_MAX_RADPS = 1.5 * DEG
+"""Bound of the learned yaw-rate gyro offset [rad/s] (ours: 5 sigma of the IMU's 0.3 deg/s
+offset, :class:`tirenet.vehicle.sensors.IMUSpec`; a larger gap between the gyro and the
+rear wheel-speed yaw rate is the wheels', not the gyro's)."""
+
 REASONS = ("", "nan", "range", "stuck", "jump", "dropout")
 # monitor array layout
 M_PREV, M_SAME, M_MOVING, M_WBAD, M_LAST, M_COUNT = 0, 15, 30, 45, 49, 64
@@ -472,8 +485,21 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
             and abs(td[2]) + abs(td[3]) == 0.0):
         r_wheel = (w[3] - w[2]) * re / prm[ob.P_TR]
     if ok_r:
-        if math.isfinite(r_wheel) and abs(delta) < 0.2:
+        # the offset is learned only while both rear wheels roll freely by the speed
+        # filter's test (filtered spin accelerations, with this step's reading, within
+        # WHEEL_FREE_ACCEL_MPS2 of the car's; no brake within the braking rules' 0.1 s):
+        # a rear wheel released by the ESC recovers its spin for a few tenths of a second
+        # below the pressure threshold, and its speed difference is not a yaw rate (tuning
+        # seed 32, packed snow: 3 rad/s of error, an offset of -0.24 rad/s learned in
+        # 0.15 s); bounded to YAW_BIAS_MAX_RADPS
+        rear_free = sc[SC_TBRK] >= 0.1 and not first
+        for k in (2, 3):
+            a_w = sc[SC_AW0 + k] + WHEEL_ACCEL_GAIN * ((w[k] - sc[SC_W0 + k]) * re / dt
+                                                        - sc[SC_AW0 + k])
+            rear_free = rear_free and abs(a_w - sc[SC_AXK]) < WHEEL_FREE_ACCEL_MPS2
+        if math.isfinite(r_wheel) and abs(delta) < 0.2 and rear_free:
             sc[SC_YAWB] += dt / tun[T_YTAU] * (clean[2] - r_wheel - sc[SC_YAWB])
+            sc[SC_YAWB] = min(max(sc[SC_YAWB], -YAW_BIAS_MAX_RADPS), YAW_BIAS_MAX_RADPS)
         r_meas = clean[2] - sc[SC_YAWB]
         r_var = tun[T_GYR] ** 2 * 4.0
     else:
@@ -536,9 +562,9 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
             sc[SC_AW0 + k] = 0.0
         else:
             a_w = (w[k] - sc[SC_W0 + k]) * re / dt
-            sc[SC_AW0 + k] += 0.3 * (a_w - sc[SC_AW0 + k])
+            sc[SC_AW0 + k] += WHEEL_ACCEL_GAIN * (a_w - sc[SC_AW0 + k])
         ref[k] = (wvalid[k] and p[k] <= pbrk and not driven[k] and not first
-                  and abs(sc[SC_AW0 + k] - sc[SC_AXK]) < 3.0)
+                  and abs(sc[SC_AW0 + k] - sc[SC_AXK]) < WHEEL_FREE_ACCEL_MPS2)
         sc[SC_W0 + k] = w[k]
     # braked wheels in a quasi-steady state (spin acceleration within 3 m/s^2 of the
     # car's): their force from the spin balance with the *measured* pressure, no filter
@@ -551,7 +577,7 @@ def _chain_step(raw, td, afs, xs, Ps, xw, Pw, xl, Pl, xe, Pe, xroll, Proll, xpit
     for k in range(4):
         vbd[k] = vcg[k]
         if (p[k] > pbrk and out[11 + k] > 0.0 and not first
-                and abs(sc[SC_AW0 + k] - sc[SC_AXK]) < 3.0):
+                and abs(sc[SC_AW0 + k] - sc[SC_AXK]) < WHEEL_FREE_ACCEL_MPS2):
             gain = prm[ob.P_GF] if k < 2 else prm[ob.P_GR]
             fx_qs = (td[k] - gain * p[k] - prm[ob.P_IW] * sc[SC_AW0 + k] / re) / re
             kb = max(ob.braking_slip_bound(fx_qs, out[11 + k], stz, stk, stf), -0.03)
