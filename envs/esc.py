@@ -487,6 +487,7 @@ class ESCEnv(gym.Env):
             mu=self.mu_info,
             mu_valid=bool(e.mu_scale_valid),
             carried_g=float(e.carried_g),
+            mu_std=float(e.mu_scale_std) * self._mu_y_file,
         )
 
     def _obs(self) -> np.ndarray:

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from tirenet.control.esc import (CARRIED_HOLD_S, FALLBACK_MU, FRICTION_HOLD_S, ESCMeasurements,
-                                 make_controller, nominal_reference)
+from tirenet.control.esc import (CARRIED_HOLD_S, FALLBACK_MU, FRICTION_HOLD_S, MU_SIGMA_K,
+                                 ESCMeasurements, make_controller, nominal_reference)
 from tirenet.errors import InputError
 from tirenet.estimation.vehicle_state import MU_CARRIED_MARGIN_G, MU_CARRIED_SCALE_MARGIN
 from tirenet.vehicle.longitudinal import G_MPS2
@@ -145,3 +145,30 @@ def test_mismatched_plant_friction_never_valid_while_far_from_the_truth():
     assert np.all(err[ok] <= 3.0 * sd[ok] + 0.05), float(np.max(err[ok] / sd[ok]))
     assert mu.min() > 0.5 * mu_true, (mu.min(), mu_true)
     assert info["fmvss126"]["passed"], info["fmvss126"]
+
+
+def _meas_std(mu, std, valid=True):
+    return ESCMeasurements(yaw_rate_radps=0.0, ay_mps2=0.0, steering_wheel_rad=0.0,
+                           speed_mps=22.0, wheel_speeds_mps=np.full(4, 22.0),
+                           pressures_pa=np.zeros(4), mu=mu, mu_valid=valid, mu_std=std)
+
+
+def test_valid_estimate_raised_by_its_sigma_bounded_by_the_fallback():
+    ctl = _aware()
+    assert ctl.mu_sigma_k == MU_SIGMA_K
+    ctl.reset()
+    ctl(_meas_std(0.3, 0.05), 0.01)
+    assert ctl.last_mu == pytest.approx(0.3 + MU_SIGMA_K * 0.05)
+    ctl(_meas_std(0.95, 0.15), 0.01)              # never above the fallback's dry assumption
+    assert ctl.last_mu == pytest.approx(max(0.95, min(0.95 + MU_SIGMA_K * 0.15, FALLBACK_MU)))
+    ctl(_meas_std(1.1, 0.15), 0.01)               # nor lowered to it
+    assert ctl.last_mu == pytest.approx(1.1)
+    # the hold keeps the raised value; an invalid estimate's sigma is not used
+    ctl(_meas_std(0.2, 0.5, valid=False), 0.01)
+    assert ctl.used_fallback and ctl.last_mu == pytest.approx(1.1)
+    plain = make_controller("aware", nominal_reference(), mu_sigma_k=0.0)
+    plain.reset()
+    plain(_meas_std(0.3, 0.05), 0.01)
+    assert plain.last_mu == pytest.approx(0.3)
+    with pytest.raises(InputError):
+        make_controller("aware", nominal_reference(), mu_sigma_k=-1.0)

@@ -39,7 +39,8 @@ Direct yaw control (DYC), rule based
 Controllers
 -----------
 :class:`FrictionAwareESC` uses the friction in the measurements (oracle or estimated)
-while it is valid (``ESCMeasurements.mu_valid``) and otherwise the last valid one
+while it is valid (``ESCMeasurements.mu_valid``; raised by ``MU_SIGMA_K`` of its sigma
+``ESCMeasurements.mu_std``, to at most ``FALLBACK_MU``) and otherwise the last valid one
 (for ``FRICTION_HOLD_S``) or the fallback ``FALLBACK_MU``, bounded below by the held peak
 ``|a_y|/g`` (:meth:`RuleBasedESC.friction`);
 :class:`FrictionUnawareESC` always assumes ``mu = 0.8``; :class:`NoESC` does nothing.
@@ -78,6 +79,7 @@ __all__ = [
     "FALLBACK_MU",
     "CARRIED_HOLD_S",
     "FRICTION_HOLD_S",
+    "MU_SIGMA_K",
 ]
 
 CONTROLLERS = ("none", "unaware", "aware")
@@ -98,6 +100,18 @@ runs on the dry fallback for 24 % of the control steps (median; 5 and 10 s: 16 %
 kept as the shortest of the holds that do not add fallback time on snow: short enough that
 a car leaving a low-friction patch is back on the high-friction assumption within seconds.
 BENCHMARKS.md, issue 14, "ESC-v0 with a relative friction validity"."""
+MU_SIGMA_K = 1.0
+"""How many of its sigmas (``ESCMeasurements.mu_std``) the friction-aware ESC adds to a
+valid told friction, bounded by the fallback (:data:`FALLBACK_MU`) [1/1] (ours). The
+estimator's friction on a tire that is not its nominal one reads low on dry asphalt (5-31 %
+below the truth, within its model error ``MU_MODEL_REL_STD``), which bounds the yaw
+reference low and lets the ESC take the lateral displacement of FMVSS 126 away. Chosen on
+tuning seeds 0-49 (dry asphalt, 5A and 6A, both first lobes) and 0-24 (packed snow, 2A to
+5A, both lobes), ESC-v0, population plants, production sensors: k = 0 / 0.5 / 1 passed
+47 / 47 / 50 of 50 dry plants (smallest lateral displacement 1.69 / 1.75 / 1.84 m), every
+snow run met both yaw-rate criteria at each k; the cost is sideslip (largest per run, median
+2.3 / 2.8 / 3.4 deg on dry, 1.6 / 1.7 / 2.0 deg on snow). BENCHMARKS.md, issue 14, "ESC-v0
+after the free-rolling yaw-rate offset (session 9)"."""
 CARRIED_HOLD_S = MU_EXCITATION_HOLD_S
 """How long the friction-aware ESC holds the carried acceleration that bounds its fallback
 from below [s]: the estimator's excitation hold,
@@ -129,6 +143,10 @@ class ESCMeasurements:
         margin-corrected held peak (``StateEstimate.carried_g``). NaN (default): the ESC
         forms it from ``ay_mps2`` with the estimator's low-pass and margins
         (:meth:`RuleBasedESC.friction`).
+    mu_std : float
+        One-sigma uncertainty of ``mu`` [-] (an estimator's, ``StateEstimate.mu_scale_std``
+        on the same scale as ``mu``; its model error included). 0 (default): an assumed
+        or oracle friction, taken as it is.
     """
 
     yaw_rate_radps: float
@@ -140,6 +158,7 @@ class ESCMeasurements:
     mu: float
     mu_valid: bool = True
     carried_g: float = float("nan")
+    mu_std: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -270,12 +289,20 @@ class RuleBasedESC:
         Within the hold the last valid friction is kept instead; both are bounded below by
         what the road has carried (``ESCMeasurements.carried_g``, or the ESC's own
         margin-corrected held peak of ``|a_y|/g``); :meth:`friction`.
+    mu_sigma_k : float
+        A valid told friction is raised by this many of its sigmas
+        (``ESCMeasurements.mu_std``), to at most ``fallback_mu`` (default
+        :data:`MU_SIGMA_K`; 0: the told friction as it is).
     """
 
     def __init__(self, reference: ReferenceModel, *, gains: ESCGains | None = None,
                  fixed_mu: float | None = None, p_max_pa: float = 16.0e6,
                  rolling_radius_m: float = 0.39, use_afs: bool = True,
-                 use_dyc: bool = True, fallback_mu: float | None = None) -> None:
+                 use_dyc: bool = True, fallback_mu: float | None = None,
+                 mu_sigma_k: float = MU_SIGMA_K) -> None:
+        if not (math.isfinite(mu_sigma_k) and mu_sigma_k >= 0):
+            raise InputError(f"mu_sigma_k must be finite and >= 0, got {mu_sigma_k}")
+        self.mu_sigma_k = float(mu_sigma_k)
         if fixed_mu is not None and not fixed_mu > 0:
             raise InputError(f"fixed_mu must be > 0 or None, got {fixed_mu}")
         fallback_mu = FALLBACK_MU if fallback_mu is None else float(fallback_mu)
@@ -310,7 +337,9 @@ class RuleBasedESC:
     def friction(self, m: ESCMeasurements, dt: float) -> float:
         """The friction this step acts on [-] (fixed, told, or the fallback; see the class).
 
-        While the told friction is not valid: the last valid one for
+        A valid told friction is raised by :attr:`mu_sigma_k` of its sigmas, to at most
+        :attr:`fallback_mu` (never lowered). While the told friction is not valid: the last
+        valid one (so raised) for
         :data:`FRICTION_HOLD_S` after it was last valid, then :attr:`fallback_mu`; either
         bounded below by what the road has carried: ``ESCMeasurements.carried_g`` where
         given (the estimator's), else the ESC's own, formed as the estimator forms it
@@ -331,8 +360,11 @@ class RuleBasedESC:
             return self.fixed_mu
         self._t_valid += dt
         if m.mu_valid and math.isfinite(m.mu):
-            self._mu_valid_last, self._t_valid = float(m.mu), 0.0
-            return float(m.mu)
+            mu = float(m.mu)
+            if self.mu_sigma_k > 0.0 and math.isfinite(m.mu_std) and m.mu_std > 0.0:
+                mu = max(mu, min(mu + self.mu_sigma_k * float(m.mu_std), self.fallback_mu))
+            self._mu_valid_last, self._t_valid = mu, 0.0
+            return mu
         self.used_fallback = True
         self.used_fallback_mu = not self._t_valid <= FRICTION_HOLD_S
         held = self.fallback_mu if self.used_fallback_mu else self._mu_valid_last
