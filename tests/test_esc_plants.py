@@ -26,7 +26,8 @@ MAIN_EPISODES = Path(__file__).parent / "data" / "esc_v0_main_episodes.json"
 steering correction, a cornering-stiffness scale, friction validity) and the ESC falls
 back when the estimate is not valid; entries 2-3 again on branch i14-esc-valid (relative
 friction validity, the ESC's carried floor from the estimator; entry 4 did not change);
-the others are main's."""
+entries 2-4 again on branch s9-esc (the yaw-rate gyro offset learned only while the rear
+wheels roll freely; the ESC's valid friction raised by one sigma); the others are main's."""
 
 
 def _controller(env, name="aware"):
