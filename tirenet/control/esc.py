@@ -104,8 +104,8 @@ MU_SIGMA_K = 1.0
 """How many of its sigmas (``ESCMeasurements.mu_std``) the friction-aware ESC adds to a
 valid told friction, bounded by the fallback (:data:`FALLBACK_MU`) [1/1] (ours). The
 estimator's friction on a tire that is not its nominal one reads low on dry asphalt (5-31 %
-below the truth, within its model error ``MU_MODEL_REL_STD``), which bounds the yaw
-reference low and lets the ESC take the lateral displacement of FMVSS 126 away. Chosen on
+below the truth; its sigma carries the model error ``MU_MODEL_REL_STD``, 15 % of itself),
+which bounds the yaw reference low and lets the ESC take the lateral displacement of FMVSS 126 away. Chosen on
 tuning seeds 0-49 (dry asphalt, 5A and 6A, both first lobes) and 0-24 (packed snow, 2A to
 5A, both lobes), ESC-v0, population plants, production sensors: k = 0 / 0.5 / 1 passed
 47 / 47 / 50 of 50 dry plants (smallest lateral displacement 1.69 / 1.75 / 1.84 m), every
