@@ -181,6 +181,12 @@ def test_estimated_mode_reproduces_single_env(case):
                 np.testing.assert_allclose(out[[9, 12, 14, 15, 16, 17]],
                                            np.array(env._o)[[9, 12, 14, 15, 16, 17]], rtol=1e-9,
                                            atol=1e-9)
+                # what the learned ABS trains on (estimate_flags) is what it sees deployed
+                # (ABS-v0's info, from the scalar estimator)
+                fv, fs = venv.estimate_flags()
+                assert bool(fv[i]) == bool(info["mu_valid"])
+                assert (fs[i] == info["mu_std"] or
+                        abs(fs[i] - info["mu_std"]) <= 1e-9 * max(1.0, abs(info["mu_std"])))
             n_valid += bool(env.measurements().mu_valid)
             assert dv[i] == (te or tr)
             if te or tr:

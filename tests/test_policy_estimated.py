@@ -138,3 +138,19 @@ def test_shipped_cards_record_the_plant_distribution(folder):
     assert p["n_drawn"] == len(p["drawn_seeds"]) > 50           # many plants over a training run
     assert not {t.removeprefix("shared:") for t in p["tires"]} & {t.removeprefix("shared:") for t in HELD_OUT_TIRES}
     assert sum(f.stat().st_size for f in folder.iterdir()) < 2 * 1024 * 1024
+
+
+def test_jump_target_counts_every_checkpoint_and_plant():
+    """The learned-vs-Bosch jump target is per run (checkpoint x seed), not a pooled mean: one
+    checkpoint longer than Bosch on one seed fails it even when the mean is shorter."""
+    from tirenet.bench.policy_eval import _shorter_runs
+
+    def row(ctrl, seed, d):
+        return {"case": "a->b", "controller": ctrl, "friction_info": None, "seed": seed,
+                "stopping_distance_m": d}
+    rows = [row("bosch", 0, 50.0), row("bosch", 1, 50.0),
+            row("learned_aware_estimated@s0", 0, 30.0), row("learned_aware_estimated@s0", 1, 30.0),
+            row("learned_aware_estimated@s1", 0, 55.0), row("learned_aware_estimated@s1", 1, 30.0),
+            row("bosch", 0, 1.0) | {"case": "other"}]
+    assert _shorter_runs(rows, "a->b", "learned_aware_estimated") == (3, 4)   # mean 36 < 50
+    assert _shorter_runs(rows, "a->b", "learned_aware") == (0, 0)

@@ -177,7 +177,11 @@ def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Pa
             t["est_within_2pct_of_friction_aware_estimated"] = bool(le["ratio_mean"] <= fe["ratio_mean"] * (1 + _TOL))
             t["est_gap_to_friction_aware_estimated_pct"] = 100.0 * (le["ratio_mean"] / fe["ratio_mean"] - 1.0)
         if le and bo and "->" in case:
-            t["est_shorter_than_bosch"] = bool(le["distance_mean"] < bo["distance_mean"])
+            # per checkpoint and per plant (seed): every learned stop shorter than Bosch's on
+            # the same seed, not a mean pooled over the checkpoints
+            n_short, n_runs = _shorter_runs(rows, case, "learned_aware_estimated")
+            t["est_shorter_than_bosch"] = n_runs > 0 and n_short == n_runs
+            t["est_shorter_than_bosch_runs"] = f"{n_short}/{n_runs}"
             t["est_vs_bosch_pct"] = 100.0 * (bo["distance_mean"] - le["distance_mean"]) / bo["distance_mean"]
         targets[case] = t
     flags = [(k, v) for t in targets.values() for k, v in t.items() if isinstance(v, bool)]
@@ -185,6 +189,16 @@ def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Pa
     res.update(summary=summary, checkpoints=names, bound_m=bounds, seeds=res["seeds"],
                targets={"cases": targets, "all": overall})
     return res
+
+
+def _shorter_runs(rows: list[dict], case: str, group: str) -> tuple[int, int]:
+    """(runs of ``group`` shorter than Bosch on the same seed, runs compared) in ``case``:
+    every checkpoint's every seed is one run."""
+    cr = [r for r in rows if r["case"] == case]
+    bos = {r["seed"]: r["stopping_distance_m"] for r in cr if _group(r)[0] == "bosch"}
+    pairs = [(r["stopping_distance_m"], bos[r["seed"]]) for r in cr
+             if _group(r)[0] == group and r["seed"] in bos]
+    return sum(1 for d, b in pairs if d < b), len(pairs)
 
 
 def _cell(s: dict | None, digits: int = 3) -> str:
@@ -217,20 +231,24 @@ def format_policy_eval(res: dict) -> str:
     if any("est_gap_to_friction_aware_estimated_pct" in t or "est_median_le_1_05" in t for t in tg.values()):
         out += ["", "Targets (learned aware on estimated friction, issue 16): median ratio over plants x checkpoints "
                 "<= 1.05 on every uniform case; mean at most 2 % longer than the rule-based friction-aware ABS "
-                "on the same estimated friction; jump-mu shorter than Bosch", ""]
+                "on the same estimated friction; jump-mu shorter than Bosch on every run (checkpoint x plant)", ""]
         out.append("| case | learned est. median (worst) | median <= 1.05 | gap to friction-aware/estimated [%] "
                    "| within 2 % | vs Bosch [% shorter] | shorter than Bosch |")
         out.append("|---|---|---|---|---|---|---|")
 
         def yn(t: dict, k: str) -> str:
             return "" if k not in t else ("yes" if t[k] else "NO")
+
+        def runs(t: dict) -> str:
+            return f" ({t['est_shorter_than_bosch_runs']} runs)" if "est_shorter_than_bosch_runs" in t else ""
         for case, t in tg.items():
             le = summ[case].get("learned_aware_estimated")
             med = "" if le is None else f"{le['ratio_median']:.3f} ({le['ratio_worst']:.3f})"
             gap, vb = t.get("est_gap_to_friction_aware_estimated_pct"), t.get("est_vs_bosch_pct")
             out.append(f"| {case} | {med} | {yn(t, 'est_median_le_1_05')} | {'' if gap is None else f'{gap:+.1f}'} | "
                        f"{yn(t, 'est_within_2pct_of_friction_aware_estimated')} | "
-                       f"{'' if vb is None else f'{vb:+.1f}'} | {yn(t, 'est_shorter_than_bosch')} |")
+                       f"{'' if vb is None else f'{vb:+.1f}'} | {yn(t, 'est_shorter_than_bosch')}"
+                       f"{runs(t)} |")
     if any(k in t for t in tg.values() for k in ("gap_to_friction_aware_pct", "vs_bosch_pct")):
         out += ["", "Targets (learned aware): at most 2 % longer than the friction-aware rule-based ABS ('within 2 %'; "
                 "shorter counts as within); jump-mu shorter than Bosch", ""]
@@ -252,7 +270,8 @@ def format_policy_eval(res: dict) -> str:
                  "est_median_le_1_05": "learned aware (estimated) median <= 1.05 on every uniform case",
                  "est_within_2pct_of_friction_aware_estimated": "learned aware (estimated) at most 2 % longer "
                  "than the rule-based friction-aware ABS (estimated) on every case",
-                 "est_shorter_than_bosch": "learned aware (estimated) shorter than Bosch on every jump case"}
+                 "est_shorter_than_bosch": "learned aware (estimated) shorter than Bosch on every jump case, "
+                 "every checkpoint and plant"}
         out += ["", "All met: " + "; ".join(f"{words.get(k, k.replace('_', ' '))}: {'yes' if v else 'NO'}"
                                             for k, v in res["targets"]["all"].items())]
     return "\n".join(out) + "\n"
