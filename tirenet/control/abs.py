@@ -355,19 +355,6 @@ class FrictionAwareABS:
         seeds 0-7 at 100 km/h (BENCHMARKS.md, issue 14, ABS).
     seek_half_period_s, seek_amplitude, seek_elasticity, seek_gain, seek_bounds, seek_mu_ref
         See ``peak_seeking``.
-    seek_track_factor : float or None
-        Peak seeking learns only from half periods whose mean slip is below
-        ``seek_track_factor`` times the target (None, default: no upper limit, as
-        before): beyond it the slip is set by a wheel running into or out of a lock,
-        not by the dither, and the secant is no slope of the tire curve (a first rise
-        at an assumed friction above the road's drove the factor to its lower bound).
-    hold_below_mps : float
-        End phase (0, default: off, as before): once the speed signal falls below it
-        [m/s], the slip loop stops (integrator frozen, no proportional term) and the
-        command is the feed-forward times the pressure factor the loop had found. Reason:
-        the speed reference's absolute error ``dv`` (an unknown rolling radius, an
-        accelerometer offset integrated since the last free-rolling wheel) is a slip
-        error ``dv/v``, larger than a low-friction slip target at walking speeds.
     untrusted_rel_std : float or None
         Fallback for an estimate that is not valid or has ``mu_std > untrusted_rel_std*mu``
         (None, default: the friction given is always used). Such a value is used only
@@ -390,10 +377,7 @@ class FrictionAwareABS:
                  peak_seeking: bool = False, seek_half_period_s: float = 0.08,
                  seek_amplitude: float = 0.1, seek_elasticity: float = 0.08,
                  seek_gain: float = 0.6, seek_bounds: tuple[float, float] = (0.6, 3.0),
-                 seek_mu_ref: float = 0.0, seek_track_factor: float | None = None,
-                 hold_below_mps: float = 0.0, untrusted_target_used: bool = False,
-                 seek_initial: float = 1.0,
-                 untrusted_rel_std: float | None = None,
+                 seek_mu_ref: float = 0.0, untrusted_rel_std: float | None = None,
                  untrusted_margin: float = 1.25, untrusted_floor: float = 0.3,
                  untrusted_slip_factor: float = 1.5,
                  untrusted_min_speed_mps: float = 5.0) -> None:
@@ -431,16 +415,6 @@ class FrictionAwareABS:
         self.seek_gain = float(seek_gain)
         self.seek_bounds = (float(seek_bounds[0]), float(seek_bounds[1]))
         self.seek_mu_ref = float(seek_mu_ref)
-        if seek_track_factor is not None and not seek_track_factor > 1.0:
-            raise InputError(f"seek_track_factor must be > 1 or None, got {seek_track_factor}")
-        if not (math.isfinite(hold_below_mps) and hold_below_mps >= 0):
-            raise InputError(f"hold_below_mps must be finite and >= 0, got {hold_below_mps}")
-        self.hold_below_mps = float(hold_below_mps)
-        self.untrusted_target_used = bool(untrusted_target_used)
-        if not (seek_bounds[0] <= seek_initial <= seek_bounds[1]):
-            raise InputError(f"seek_initial must lie within seek_bounds {seek_bounds}, got {seek_initial}")
-        self.seek_initial = float(seek_initial)
-        self.seek_track_factor = None if seek_track_factor is None else float(seek_track_factor)
         self.untrusted_rel_std = None if untrusted_rel_std is None else float(untrusted_rel_std)
         self.untrusted_margin = float(untrusted_margin)
         self.untrusted_floor = float(untrusted_floor)
@@ -453,9 +427,8 @@ class FrictionAwareABS:
     def reset(self) -> None:
         """Clear the integrators (call at the start of each stop)."""
         self._integral = np.zeros(2)
-        self._hold = False                      # end phase (hold_below_mps) entered
         self._contradicted = False              # an untrusted friction value was contradicted
-        self.slip_gain = self.seek_initial      # peak seeking: learned peak-slip factor [-]
+        self.slip_gain = 1.0                    # peak seeking: learned peak-slip factor [-]
         self.slip_gain_trace: list[tuple[float, float]] = []
         self._diff.reset()
         self._seek_t0: float | None = None      # start of the dither clock [s]
@@ -530,11 +503,6 @@ class FrictionAwareABS:
                     ds = (hi[:, 1] - lo[:, 1]) / np.maximum(s_m, 1e-6)
                     ok = (f_m > 0) & (ds > 0.25 * self.seek_amplitude) \
                         & (s_m > 0.5 * np.abs(target) * self.slip_gain)
-                    if self.seek_track_factor is not None:
-                        # the secant is the tire curve's only while the slip follows the
-                        # dithered target: not while a wheel runs into or out of a lock
-                        # (first rise on a friction below the assumed one)
-                        ok &= s_m < self.seek_track_factor * np.abs(target) * self.slip_gain
                     if np.any(ok):
                         eps = ((hi[:, 0] - lo[:, 0]) / np.maximum(f_m, 1e-9)) / np.maximum(ds, 1e-9)
                         step = self.seek_gain * float(np.clip(np.mean(eps[ok]) - self.seek_elasticity,
@@ -558,6 +526,7 @@ class FrictionAwareABS:
 
     def act(self, m: Measurements) -> np.ndarray:
         """Pressure command (front, rear) [Pa], shape (2,)."""
+        v = self.vehicle
         mu = float(m.mu)
         if not (math.isfinite(mu) and mu > 0):
             raise InputError(f"friction information must be finite and > 0, got {mu}")
@@ -575,22 +544,8 @@ class FrictionAwareABS:
                 beyond = np.abs(_slip(m, self.re_m)) > self.untrusted_slip_factor * np.abs(tgt0)
                 self._contradicted = bool(np.any(beyond) and used < 0.7 * mu)
             if self._contradicted:
-                mu_t = min(mu, used) if self.untrusted_target_used and used > 0 else None
                 mu = min(mu, max(self.untrusted_floor, self.untrusted_margin * used))
-                if mu_t is not None:
-                    # slip target of the friction the road has been seen to give (on a
-                    # road that scales the tire's friction the peak slip scales with it:
-                    # the margin's friction puts the target past the peak); the margin
-                    # friction only sets the feed-forward, the peak seeking the slip
-                    target, _ = self.targets(mu_t, self.optimal_decel(mu_t))
-                    _, p_ff = self.targets(mu, self.optimal_decel(mu))
-                    return self._control(m, target, p_ff, mu)
         target, p_ff = self.targets(mu, self.optimal_decel(mu))
-        return self._control(m, target, p_ff, mu)
-
-    def _control(self, m: Measurements, target: np.ndarray, p_ff: np.ndarray, mu: float) -> np.ndarray:
-        """Slip loop, end phase and probe for the given target and feed-forward, shape (2,)."""
-        v = self.vehicle
         slip = _slip(m, self.re_m)
         if self.peak_seeking:
             target = target * self._seek(m, slip, target, mu)
@@ -598,13 +553,6 @@ class FrictionAwareABS:
         dt = 0.0 if self._t is None else max(m.time_s - self._t, 0.0)
         self._t = float(m.time_s)
         trial = self._integral + e * dt
-        if self._hold or float(m.speed_mps) < self.hold_below_mps:
-            # end phase: a speed-reference error dv is a slip error dv/v, which grows
-            # without bound as the car slows; the pressure the slip loop found is kept
-            # (integrator frozen, no proportional term) and only the feed-forward follows
-            self._hold = True
-            trial = self._integral
-            e = np.zeros(2)
         p = p_ff * (1.0 + self.kp * e + self.ki * trial)
         p_max = v.brakes.p_max_pa
         ok = (p > 0.0) & (p < p_max) | ((p <= 0.0) & (e > 0)) | ((p >= p_max) & (e < 0))
