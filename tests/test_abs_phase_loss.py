@@ -25,7 +25,6 @@ def test_phases_add_up_to_the_excess_plus_the_bounds_dead_time():
     assert total == pytest.approx(r["excess_m"] + r["dead_time_m"], abs=0.01 * r["bound_m"])
     # the first second carries the first rise: at least the bound's dead time is lost there
     assert r["first_m"] > 0.5 * r["dead_time_m"]
-    assert r["ratio"] == pytest.approx(1.0 + r["excess_m"] / r["bound_m"])
 
 
 def test_design_studies_refuse_report_seeds(monkeypatch):

@@ -159,13 +159,14 @@ def test_valid_estimate_raised_by_its_sigma_bounded_by_the_fallback():
     ctl.reset()
     ctl(_meas_std(0.3, 0.05), 0.01)
     assert ctl.last_mu == pytest.approx(0.3 + MU_SIGMA_K * 0.05)
-    ctl(_meas_std(0.95, 0.15), 0.01)              # never above the fallback's dry assumption
-    assert ctl.last_mu == pytest.approx(max(0.95, min(0.95 + MU_SIGMA_K * 0.15, FALLBACK_MU)))
-    ctl(_meas_std(1.1, 0.15), 0.01)               # nor lowered to it
-    assert ctl.last_mu == pytest.approx(1.1)
     # the hold keeps the raised value; an invalid estimate's sigma is not used
     ctl(_meas_std(0.2, 0.5, valid=False), 0.01)
-    assert ctl.used_fallback and ctl.last_mu == pytest.approx(1.1)
+    assert ctl.used_fallback and ctl.last_mu == pytest.approx(0.35)
+    assert FALLBACK_MU == 1.0 and MU_SIGMA_K == 1.0      # the literals below assume them
+    ctl(_meas_std(0.95, 0.15), 0.01)              # never above the fallback's dry assumption
+    assert ctl.last_mu == pytest.approx(1.0)
+    ctl(_meas_std(1.1, 0.15), 0.01)               # nor lowered to it
+    assert ctl.last_mu == pytest.approx(1.1)
     plain = make_controller("aware", nominal_reference(), mu_sigma_k=0.0)
     plain.reset()
     plain(_meas_std(0.3, 0.05), 0.01)

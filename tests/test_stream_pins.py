@@ -3,6 +3,8 @@
 A refactor that claims bit-identical behaviour (issue 19) re-checks these; a deliberate change
 of the simulator or the estimator re-records them in its own commit, saying why. The hash covers
 every array the bench returns (measurements, estimates, the truth used for scoring) exactly.
+Raw float bytes: a different numpy, numba or CPU build may change them for reasons unrelated
+to tirenet; re-record then, after checking the bench figures are unchanged.
 """
 
 from __future__ import annotations

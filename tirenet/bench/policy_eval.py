@@ -168,7 +168,9 @@ def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Pa
             t["within_2pct_of_friction_aware"] = bool(la["ratio_mean"] <= fa["ratio_mean"] * (1 + _TOL))
             t["gap_to_friction_aware_pct"] = 100.0 * (la["ratio_mean"] / fa["ratio_mean"] - 1.0)
         if la and bo and "->" in case:
-            t["shorter_than_bosch"] = bool(la["distance_mean"] < bo["distance_mean"])
+            n_short, n_runs = _shorter_runs(rows, case, "learned_aware")   # per run, as below
+            t["shorter_than_bosch"] = n_runs > 0 and n_short == n_runs
+            t["shorter_than_bosch_runs"] = f"{n_short}/{n_runs}"
             t["vs_bosch_pct"] = 100.0 * (bo["distance_mean"] - la["distance_mean"]) / bo["distance_mean"]
         le, fe = s.get("learned_aware_estimated"), s.get("friction_aware/estimated")
         if le and "->" not in case:
@@ -262,11 +264,13 @@ def format_policy_eval(res: dict) -> str:
             out.append(f"| {case} | {'' if gap is None else f'{gap:+.1f}'} | "
                        f"{within} | "
                        f"{'' if vb is None else f'{vb:+.1f}'} | "
-                       f"{'' if 'shorter_than_bosch' not in t else ('yes' if t['shorter_than_bosch'] else 'NO')} |")
+                       f"{'' if 'shorter_than_bosch' not in t else ('yes' if t['shorter_than_bosch'] else 'NO')}"
+                       f"{' (' + t['shorter_than_bosch_runs'] + ' runs)' if 'shorter_than_bosch_runs' in t else ''} |")
     if res["targets"]["all"]:
         words = {"within_2pct_of_friction_aware": "learned aware at most 2 % longer than the rule-based "
                  "friction-aware ABS on every case",
-                 "shorter_than_bosch": "learned aware shorter than Bosch on every jump case",
+                 "shorter_than_bosch": "learned aware shorter than Bosch on every jump case, "
+                 "every checkpoint and plant",
                  "est_median_le_1_05": "learned aware (estimated) median <= 1.05 on every uniform case",
                  "est_within_2pct_of_friction_aware_estimated": "learned aware (estimated) at most 2 % longer "
                  "than the rule-based friction-aware ABS (estimated) on every case",

@@ -102,15 +102,16 @@ a car leaving a low-friction patch is back on the high-friction assumption withi
 BENCHMARKS.md, issue 14, "ESC-v0 with a relative friction validity"."""
 MU_SIGMA_K = 1.0
 """How many of its sigmas (``ESCMeasurements.mu_std``) the friction-aware ESC adds to a
-valid told friction, bounded by the fallback (:data:`FALLBACK_MU`) [1/1] (ours). The
-estimator's friction on a tire that is not its nominal one reads low on dry asphalt (5-31 %
-below the truth; its sigma carries the model error ``MU_MODEL_REL_STD``, 15 % of itself),
-which bounds the yaw reference low and lets the ESC take the lateral displacement of FMVSS 126 away. Chosen on
-tuning seeds 0-49 (dry asphalt, 5A and 6A, both first lobes) and 0-24 (packed snow, 2A to
-5A, both lobes), ESC-v0, population plants, production sensors: k = 0 / 0.5 / 1 passed
-47 / 47 / 50 of 50 dry plants (smallest lateral displacement 1.69 / 1.75 / 1.84 m), every
-snow run met both yaw-rate criteria at each k; the cost is sideslip (largest per run, median
-2.3 / 2.8 / 3.4 deg on dry, 1.6 / 1.7 / 2.0 deg on snow). BENCHMARKS.md, issue 14, "ESC-v0
+valid told friction, bounded by the fallback (:data:`FALLBACK_MU`) and never lowering it
+[1/1] (ours). The estimator's friction on a tire that is not its nominal one reads low on dry
+asphalt (its sigma carries the model error ``MU_MODEL_REL_STD``), which bounds the yaw
+reference low and lets the ESC take the lateral displacement of FMVSS 126 away.
+
+Pitfall: this is the unsafe direction. The ESC believes more grip than estimated, so its
+yaw-reference bound is higher and it steps in later; a valid estimate has sigma below
+``MU_VALID_REL_STD`` (0.2) of itself, so the raise is at most 1.2 x the estimate, on every
+surface (the under-read that motivates it is shown on dry only). Chosen on tuning seeds
+(dry and packed snow), with sideslip as its measured cost: BENCHMARKS.md, issue 14, "ESC-v0
 after the free-rolling yaw-rate offset (session 9)"."""
 CARRIED_HOLD_S = MU_EXCITATION_HOLD_S
 """How long the friction-aware ESC holds the carried acceleration that bounds its fallback
