@@ -110,7 +110,9 @@ reference low and lets the ESC take the lateral displacement of FMVSS 126 away.
 Pitfall: this is the unsafe direction. The ESC believes more grip than estimated, so its
 yaw-reference bound is higher and it steps in later; a valid estimate has sigma below
 ``MU_VALID_REL_STD`` (0.2) of itself, so the raise is at most 1.2 x the estimate, on every
-surface (the under-read that motivates it is shown on dry only). Chosen on tuning seeds
+surface (the under-read that motivates it is shown on dry only; on packed snow the estimate
+over-reads and the raised value exceeds the true peak: BENCHMARKS.md, "Does the ESC believe
+more grip than the road has?"). Chosen on tuning seeds
 (dry and packed snow), with sideslip as its measured cost: BENCHMARKS.md, issue 14, "ESC-v0
 after the free-rolling yaw-rate offset (session 9)"."""
 CARRIED_HOLD_S = MU_EXCITATION_HOLD_S

@@ -1,0 +1,87 @@
+"""How far above the plant's true peak friction the friction-aware ESC believes the road is.
+
+ESC-v0 FMVSS 126 with ``friction_info="estimated"`` on population plants of the TUNING seeds
+(never report seeds), production sensors: at every control step where the ESC uses a valid
+estimate (not its fallback) it records the friction it believes (the estimate raised by
+``tirenet.control.esc.MU_SIGMA_K`` of its sigma) and the estimate itself, against the plant's
+true peak (the told friction of the same run in ``friction_info="oracle"`` mode, read only here,
+for scoring). Prints, per surface: the largest ratio per run (median, worst over runs), the runs
+above 1.0 and 1.1, and the share of valid steps above the truth (median over runs).
+
+    python benchmarks/esc_raise_vs_truth.py packed_snow dry_asphalt --seeds 0-19
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from tirenet.bench.envs import make_env
+from tirenet.bench.esc_eval import plant_of
+from tirenet.control.esc import make_controller
+from tirenet.seeds import TUNING_SEEDS
+
+
+class _Recorder:
+    """The controller, recording (believed, estimate) at every step that uses a valid estimate."""
+
+    def __init__(self, ctl):
+        self.ctl, self.used = ctl, []
+
+    def __getattr__(self, k):
+        return getattr(self.ctl, k)
+
+    def reset(self, *a, **k):
+        return self.ctl.reset(*a, **k)
+
+    def __call__(self, m, dt):
+        out = self.ctl(m, dt)
+        if not self.ctl.used_fallback and m.mu_valid:
+            self.used.append((self.ctl.last_mu, m.mu))
+        return out
+
+
+def surface_stats(surface: str, seeds, amplitude_factors=(3.0, 5.0), lobes=("left", "right")) -> dict:
+    runs = []
+    for seed in seeds:
+        plant = plant_of(seed, "population")
+        for lobe in lobes:
+            for af in amplitude_factors:
+                kw = dict(surface=surface, amplitude_factor=af, first_lobe=lobe, plant=plant,
+                          sensors="production")
+                oracle = make_env("ESC", friction_info="oracle", **kw)
+                oracle.reset(seed=seed)
+                mu_true = float(oracle.measurements().mu)
+                env = make_env("ESC", friction_info="estimated", **kw)
+                rec = _Recorder(make_controller("aware", env.reference, p_max_pa=env.p_max,
+                                                rolling_radius_m=env.nominal_rolling_radius_m))
+                env.run_controller(rec, seed=seed)
+                u = np.array(rec.used, float).reshape(-1, 2) / mu_true
+                runs.append((u[:, 0].max(), u[:, 1].max(), np.mean(u[:, 0] > 1), np.mean(u[:, 1] > 1))
+                            if len(u) else (np.nan,) * 4)
+    r = np.array(runs, float)
+    return {"runs": len(runs), "with_valid": int(np.isfinite(r[:, 0]).sum()),
+            "believed_max_median": float(np.nanmedian(r[:, 0])), "believed_max_worst": float(np.nanmax(r[:, 0])),
+            "believed_runs_above_1": int(np.nansum(r[:, 0] > 1.0)),
+            "believed_runs_above_1_1": int(np.nansum(r[:, 0] > 1.1)),
+            "estimate_max_median": float(np.nanmedian(r[:, 1])), "estimate_max_worst": float(np.nanmax(r[:, 1])),
+            "believed_share_above": float(np.nanmedian(r[:, 2])),
+            "estimate_share_above": float(np.nanmedian(r[:, 3]))}
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("surfaces", nargs="+", help="catalogue surfaces, e.g. packed_snow dry_asphalt")
+    p.add_argument("--seeds", default="0-19", help="tuning seeds, a range lo-hi (default 0-19)")
+    a = p.parse_args(argv)
+    lo, hi = (int(x) for x in a.seeds.split("-"))
+    seeds = range(lo, hi + 1)
+    if not set(seeds) <= set(TUNING_SEEDS):
+        raise SystemExit("design studies run on tuning seeds only (tirenet.seeds.TUNING_SEEDS)")
+    for s in a.surfaces:
+        print(s, surface_stats(s, seeds))
+
+
+if __name__ == "__main__":
+    main()
