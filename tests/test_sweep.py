@@ -297,10 +297,20 @@ def test_tune_search_writes_the_best_config(cluster, tmp_path):
 # -- two nodes -----------------------------------------------------------------------------------------------
 
 
+_ISSUED_PORTS: set[int] = set()
+
+
 def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    """A free port not handed out before in this process: the OS may give a just-closed port
+    again, and two components of one ``ray start`` on one port make it refuse to start (seen in
+    a CI dry run: the dashboard agent's grpc and http ports both 55047)."""
+    while True:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        if port not in _ISSUED_PORTS:
+            _ISSUED_PORTS.add(port)
+            return port
 
 
 def _alive_nodes(addr: str, n: int, env: dict[str, str], timeout_s: float = 120.0) -> bool:
