@@ -180,6 +180,21 @@ def _set_surface(veh, surface: str) -> None:
     veh.set_surface(surface)
 
 
+STREAM_KEYS = ("sr_m", "sa_m", "fx_m", "fy_m", "fz_m", "v_m", "sr", "sa", "fx", "fy", "fz", "v")
+"""The per-step stream of the drive-cycle benches: the front-left wheel's estimated slip
+ratio, slip angle [rad], Fx, Fy, Fz [N] and speed [m/s] (``*_m``), then the plant's truth of
+the same (forces from the plant's own tire table), for scoring."""
+
+
+def stream_row(e, veh) -> tuple:
+    """One step of :data:`STREAM_KEYS` from the state estimate ``e`` and the plant ``veh``."""
+    fx_t, fy_t = veh.table.lookup(veh.slip_ratio[0], veh.slip_angle_rad[0], veh.fz_n[0],
+                                  veh.left_mirrored)
+    return (e.slip_ratio[0], e.slip_angle_rad[0], e.fx_n[0], e.fy_n[0], e.fz_n[0], e.speed_mps,
+            veh.slip_ratio[0], veh.slip_angle_rad[0], float(fx_t), float(fy_t), veh.fz_n[0],
+            veh.vx_mps)
+
+
 def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray, seg: np.ndarray,
                       mu_peak_seg: np.ndarray, plant: Plant | None = None) -> dict[str, np.ndarray]:
     """Drive the cycle with the two-track car; the front-left wheel's observer outputs.
@@ -233,7 +248,7 @@ def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray,
     abs_ctl = BoschABS(nominal.planar.vehicle, re_m=re)
     p_max = nominal.planar.vehicle.brakes.p_max_pa
     n_sub = int(round(dt / veh.dt))
-    keys = ("sr_m", "sa_m", "fx_m", "fy_m", "fz_m", "v_m", "sr", "sa", "fx", "fy", "fz", "v")
+    keys = STREAM_KEYS
     out = {k: np.empty(t.size) for k in keys}
     v_int = 0.0
     delta_i = 0.0
@@ -297,12 +312,7 @@ def _observer_streams(cfg: CycleConfig, rng: np.random.Generator, t: np.ndarray,
                               f"(front-left slip angle {math.degrees(veh.slip_angle_rad[0]):.0f} deg) "
                               f"at speed_kmh = {cfg.speed_kmh:g} with segment_s = {cfg.segment_s:g}: "
                               "choose a lower speed or longer segments")
-        fx_t, fy_t = veh.table.lookup(veh.slip_ratio[0], veh.slip_angle_rad[0], veh.fz_n[0],
-                                      veh.left_mirrored)
-        row = (e.slip_ratio[0], e.slip_angle_rad[0], e.fx_n[0], e.fy_n[0], e.fz_n[0], e.speed_mps,
-               veh.slip_ratio[0], veh.slip_angle_rad[0], float(fx_t), float(fy_t), veh.fz_n[0],
-               veh.vx_mps)
-        for k, val in zip(keys, row):
+        for k, val in zip(STREAM_KEYS, stream_row(e, veh)):
             out[k][i] = val
     return out
 

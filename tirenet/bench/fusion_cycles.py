@@ -136,6 +136,7 @@ def _drive(cycle: DriveCycle, plant: Plant | None, rng: np.random.Generator, t: 
     from tirenet.estimation.observers import ObserverParams
     from tirenet.estimation.vehicle_state import VehicleStateEstimator
     from tirenet.vehicle.longitudinal import G_MPS2 as g
+    from tirenet.bench.fusion import STREAM_KEYS, stream_row
     from tirenet.vehicle.sensors import CarSensorSuite
     from tirenet.vehicle.two_track import TwoTrackVehicle
 
@@ -153,7 +154,7 @@ def _drive(cycle: DriveCycle, plant: Plant | None, rng: np.random.Generator, t: 
     sensors = CarSensorSuite(veh, rng)
     est = VehicleStateEstimator(nominal, dt)
     n_sub = int(round(dt / veh.dt))
-    keys = ("sr_m", "sa_m", "fx_m", "fy_m", "fz_m", "v_m", "sr", "sa", "fx", "fy", "fz", "v")
+    keys = STREAM_KEYS
     out = {k: np.empty(t.size) for k in keys}
     v_int = 0.0
     delta_i = 0.0
@@ -202,12 +203,7 @@ def _drive(cycle: DriveCycle, plant: Plant | None, rng: np.random.Generator, t: 
         if abs(veh.slip_angle_rad[0]) > _SPUN_SLIP_ANGLE_RAD:
             raise ConfigError(f"the cycle's driver spun the car at t = {t[i]:.2f} s (front-left "
                               f"slip angle {math.degrees(veh.slip_angle_rad[0]):.0f} deg)")
-        fx_t, fy_t = veh.table.lookup(veh.slip_ratio[0], veh.slip_angle_rad[0], veh.fz_n[0],
-                                      veh.left_mirrored)
-        row = (e.slip_ratio[0], e.slip_angle_rad[0], e.fx_n[0], e.fy_n[0], e.fz_n[0], e.speed_mps,
-               veh.slip_ratio[0], veh.slip_angle_rad[0], float(fx_t), float(fy_t), veh.fz_n[0],
-               veh.vx_mps)
-        for k, val in zip(keys, row):
+        for k, val in zip(STREAM_KEYS, stream_row(e, veh)):
             out[k][i] = val
     return out
 
