@@ -103,7 +103,25 @@ def _draw(rng: np.random.Generator, r: Range | None) -> float | None:
     return float(rng.uniform(lo, hi)) if hi > lo else float(lo)
 
 
-class ABSVecEnv(VecEnv):
+class BatchedVecEnv(VecEnv):
+    """A VecEnv that is one batched env, not a list of envs: its attributes and methods are the
+    batch's, so ``get_attr``/``env_method`` answer the same for every index and nothing is
+    wrapped. Shared by :class:`ABSVecEnv` and the training's plant mix (``train/policy.py``)."""
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        return [getattr(self, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+
+class ABSVecEnv(BatchedVecEnv):
     """``num_envs`` ABS-v0 vehicles in one numba kernel, as an SB3 ``VecEnv``.
 
     Parameters
@@ -477,14 +495,3 @@ class ABSVecEnv(VecEnv):
     def close(self) -> None:
         pass
 
-    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
-        return [getattr(self, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]

@@ -240,9 +240,9 @@ class PlantSpec:
 
 
 def _plant_mix_env():
-    from stable_baselines3.common.vec_env import VecEnv
+    from envs.abs_vec import BatchedVecEnv
 
-    class PlantMixVecEnv(VecEnv):
+    class PlantMixVecEnv(BatchedVecEnv):
         """K vector envs (one plant each) as one VecEnv; every ``redraw_every`` steps one of
         them is rebuilt on a new plant (round robin), its running episodes ended as truncated
         (``terminal_observation`` = the last observation, so PPO bootstraps them)."""
@@ -297,18 +297,6 @@ def _plant_mix_env():
         def close(self) -> None:
             for e in self.subs:
                 e.close()
-
-        def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-            return [getattr(self, attr_name) for _ in self._get_indices(indices)]
-
-        def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-            setattr(self, attr_name, value)
-
-        def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
-            return [getattr(self, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
-
-        def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-            return [False for _ in self._get_indices(indices)]
 
     return PlantMixVecEnv
 
