@@ -291,7 +291,7 @@ def test_a_parallel_reports_section_runs_its_cases_in_its_own_worker(tmp_path):
         seen.append(report._workers(7))
         return "## s\n"
 
-    st = report._section_task("s", section, tmp_path, True, 2)
+    st = report._section_task("s", section, tmp_path, True)
     assert st.state == "done" and seen == [1]
     report._run_section("s", section, tmp_path, True, None)
     assert seen == [1, 7]

@@ -861,9 +861,9 @@ policies 110 s, fusion 93, esc 79, cmbs 47, observers 35, table3 32, abs 22, cla
 the order a parallel report submits them in; sections not listed go last."""
 
 
-def _section_task(name: str, fn: Section, out: Path, quick: bool, workers: int) -> _Status:
-    """One section in a Ray worker, its case loops in this worker (``workers`` unused: no
-    nested tasks, see the module docstring)."""
+def _section_task(name: str, fn: Section, out: Path, quick: bool) -> _Status:
+    """One section in a Ray worker, its case loops in this worker (no nested tasks, see the
+    module docstring)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -888,7 +888,7 @@ def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: b
         task = ray.remote(num_cpus=1, max_retries=0)(_section_task)
         refs = {}
         for n in rest:
-            refs[task.remote(n, fns[n], out, quick, workers)] = n
+            refs[task.remote(n, fns[n], out, quick)] = n
             status[n].state = "running"
         write()
         pending = list(refs)
