@@ -145,8 +145,10 @@ def test_rig_seeds_come_from_the_report_seed():
 
 
 def test_default_rig_stream_is_pinned():
-    """The spread work left the rig's default stream as it was: the signals of a small
-    default-spec dataset hash to the value recorded on main before it (fbfb540)."""
+    """The rig's default stream is pinned: the signals of a small default-spec dataset hash
+    to a recorded value. Recorded on main before the spread work (fbfb540,
+    8adec4b75afce197...); re-recorded once, by issue 19's one deliberate change (the rig's
+    gravity term 9.80665 -> the physics G_MPS2 = 9.81; nothing else in the stream changed)."""
     import hashlib
 
     from tirenet.classify.dataset import DatasetSpec, simulate_runs
@@ -161,4 +163,4 @@ def test_default_rig_stream_is_pinned():
                 h.update(np.ascontiguousarray(v).tobytes())
             elif isinstance(v, (int, float, str)):
                 h.update(f"{k}={v!r}".encode())
-    assert h.hexdigest() == "8adec4b75afce1978829e7425b5ba629a5f5ce2190066f8a2c4eee79d337070f"
+    assert h.hexdigest() == "7e5bec6087701c32d3a120c0d3d6aaa9bcdf07a6ef26de85e8a5b59a46ee417b"

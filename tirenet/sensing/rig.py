@@ -97,19 +97,14 @@ from typing import cast
 
 import numpy as np
 
-from tirenet.constants import G_UNIT_MPS2
+from tirenet.constants import G_MPS2, G_UNIT_MPS2
 from tirenet.tire.surfaces import Surface, get_surface
 from tirenet.errors import InputError
 
 __all__ = ["TireSpec", "RunConditions", "RigTruth", "simulate_run", "TIRES",
-           "DEFAULT_FS_HZ", "G", "snow_final_density", "snow_sinkage_m",
+           "DEFAULT_FS_HZ", "snow_final_density", "snow_sinkage_m",
            "snow_entry_half_length", "texture_rms_level"]
 
-G = G_UNIT_MPS2
-"""The rig simulator's gravity [m/s^2]: standard gravity, not the vehicle models'
-``tirenet.constants.G_MPS2`` (9.81). Kept so that the shipped CNN checkpoints reproduce
-from the commands on their cards; the switch to ``G_MPS2`` (measured to move no classifier
-figure, BENCHMARKS.md "Issue 19: gravity") waits for their retraining."""
 DEFAULT_FS_HZ = 25600.0  # a common DAQ rate (>= 20 kHz asked for)
 SPEED_OF_SOUND = 343.0  # air at 20 C [m/s]
 
@@ -437,9 +432,9 @@ def simulate_run(cond: RunConditions, rng: np.random.Generator, *, n_rev: int = 
                         - np.exp(-0.5 * ((ul - 1) / CIRC_PEAK_WIDTH) ** 2))
     radial = a_cent * (1.0 + local(shape_r))
     circ = a_cent * local(shape_c)
-    # gravity (+-G at the rotation frequency; G: see its docstring)
-    radial += G * np.cos(phi)
-    circ += G * np.sin(phi)
+    # gravity (+-G_MPS2 at the rotation frequency; the physics gravity of every simulator)
+    radial += G_MPS2 * np.cos(phi)
+    circ += G_MPS2 * np.sin(phi)
 
     # envelopes (ours): near-patch window, leading / pre-trailing regions, rear sliding zone
     near = local(_box(ul, u_f - 0.15, 1.15, 0.08))
