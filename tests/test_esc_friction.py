@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from tirenet.control.esc import (CARRIED_HOLD_S, FALLBACK_MU, FRICTION_HOLD_S, MU_SIGMA_K,
-                                 ESCMeasurements, make_controller, nominal_reference)
+from tirenet.control.esc import (CARRIED_HOLD_S, FALLBACK_MU, FRICTION_HOLD_S, MU_RAISE_FROM,
+                                 MU_RAISE_FULL, MU_SIGMA_K, ESCMeasurements, make_controller,
+                                 nominal_reference)
 from tirenet.errors import InputError
 from tirenet.estimation.vehicle_state import MU_CARRIED_MARGIN_G, MU_CARRIED_SCALE_MARGIN
 from tirenet.vehicle.longitudinal import G_MPS2
@@ -101,13 +102,13 @@ def test_fixed_mu_controllers_ignore_the_flag_and_bad_fallback_refused():
         make_controller("aware", nominal_reference(), fallback_mu=0.0)
 
 
-def _episode(amplitude_factor=5.0, lobe="left"):
+def _episode(amplitude_factor=5.0, lobe="left", surface="dry_asphalt", seed=TUNING_SEED):
     from tirenet.bench.envs import make_env
     from tirenet.truth import scoring
     from tirenet.vehicle.plants import plant_for_seed
 
-    env = make_env("ESC", surface="dry_asphalt", amplitude_factor=amplitude_factor,
-                   friction_info="estimated", first_lobe=lobe, plant=plant_for_seed(TUNING_SEED),
+    env = make_env("ESC", surface=surface, amplitude_factor=amplitude_factor,
+                   friction_info="estimated", first_lobe=lobe, plant=plant_for_seed(seed),
                    sensors="production")
     ctl = make_controller("aware", env.reference, p_max_pa=env.p_max,
                           rolling_radius_m=env.nominal_rolling_radius_m)
@@ -121,7 +122,7 @@ def _episode(amplitude_factor=5.0, lobe="left"):
         return e
 
     vse.step = recording
-    info = env.run_controller(ctl, seed=TUNING_SEED)
+    info = env.run_controller(ctl, seed=seed)
     with scoring():
         mu_true = env.mu_true
     scale = env._mu_y_file
@@ -153,23 +154,63 @@ def _meas_std(mu, std, valid=True):
                            pressures_pa=np.zeros(4), mu=mu, mu_valid=valid, mu_std=std)
 
 
-def test_valid_estimate_raised_by_its_sigma_bounded_by_the_fallback():
+def test_valid_estimate_raised_by_its_sigma_only_where_it_under_reads():
     ctl = _aware()
     assert ctl.mu_sigma_k == MU_SIGMA_K
+    assert FALLBACK_MU == 1.0 and MU_SIGMA_K == 1.0      # the literals below assume them
+    assert (MU_RAISE_FROM, MU_RAISE_FULL) == (0.7, 0.8)
     ctl.reset()
-    ctl(_meas_std(0.3, 0.05), 0.01)
-    assert ctl.last_mu == pytest.approx(0.3 + MU_SIGMA_K * 0.05)
+    ctl(_meas_std(0.3, 0.05), 0.01)               # a low estimate is taken as it is
+    assert ctl.last_mu == pytest.approx(0.3)
+    ctl(_meas_std(0.7, 0.1), 0.01)
+    assert ctl.last_mu == pytest.approx(0.7)
+    ctl(_meas_std(0.75, 0.1), 0.01)               # half the raise half-way
+    assert ctl.last_mu == pytest.approx(0.8)
+    ctl(_meas_std(0.8, 0.1), 0.01)                # the whole sigma from MU_RAISE_FULL up
+    assert ctl.last_mu == pytest.approx(0.9)
     # the hold keeps the raised value; an invalid estimate's sigma is not used
     ctl(_meas_std(0.2, 0.5, valid=False), 0.01)
-    assert ctl.used_fallback and ctl.last_mu == pytest.approx(0.35)
-    assert FALLBACK_MU == 1.0 and MU_SIGMA_K == 1.0      # the literals below assume them
+    assert ctl.used_fallback and ctl.last_mu == pytest.approx(0.9)
     ctl(_meas_std(0.95, 0.15), 0.01)              # never above the fallback's dry assumption
     assert ctl.last_mu == pytest.approx(1.0)
     ctl(_meas_std(1.1, 0.15), 0.01)               # nor lowered to it
     assert ctl.last_mu == pytest.approx(1.1)
     plain = make_controller("aware", nominal_reference(), mu_sigma_k=0.0)
     plain.reset()
-    plain(_meas_std(0.3, 0.05), 0.01)
-    assert plain.last_mu == pytest.approx(0.3)
+    plain(_meas_std(0.85, 0.05), 0.01)
+    assert plain.last_mu == pytest.approx(0.85)
     with pytest.raises(InputError):
         make_controller("aware", nominal_reference(), mu_sigma_k=-1.0)
+
+
+SNOW_TUNING_SEED = 7
+"""Tuning seed whose packed-snow FMVSS 126 5A run (first lobe right; plant: Chrono's Sedan
+Pac02 tire, cornering stiffness 0.71 of the nominal's at 4 kN) had its valid friction above
+the plant's true peak on every valid step before session 10 (median 1.26 x the truth): the
+slip-angle scale learned in the first lobe on the dry prior was kept once the friction had
+come down."""
+
+
+def test_valid_friction_on_packed_snow_does_not_over_read():
+    """Tuning seed 7, packed snow, 5A, first lobe right: the valid estimate is not above the
+    plant's true peak on most of its valid steps (before: on every one), its median over the
+    valid steps is not above the truth, and every valid sample covers the truth within two
+    sigmas."""
+    info, mu_true, mu, sd, ok = _episode(surface="packed_snow", lobe="right",
+                                         seed=SNOW_TUNING_SEED)
+    assert ok.mean() > 0.05, float(ok.mean())
+    ratio = mu[ok] / mu_true
+    assert np.mean(ratio > 1.0) <= 0.25, (float(np.mean(ratio > 1.0)), float(np.median(ratio)))
+    assert np.median(ratio) <= 1.0, float(np.median(ratio))
+    assert np.all(mu[ok] - 2.0 * sd[ok] <= mu_true), float(np.max((mu[ok] - mu_true) / sd[ok]))
+    # the yaw-rate criteria hold (the lateral one is out of reach at mu 0.3)
+    f = info["fmvss126"]
+    assert f["pass_yrr_1_0"] and f["pass_yrr_1_75"], f
+
+
+def test_stiffness_rebase_ratio_validated():
+    from tirenet.estimation.vehicle_state import EstimatorTuning, VehicleStateEstimator
+
+    for bad in (-0.1, 1.0, float("nan")):
+        with pytest.raises(InputError, match="cs_rebase_ratio"):
+            VehicleStateEstimator(tuning=EstimatorTuning(cs_rebase_ratio=bad))

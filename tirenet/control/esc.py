@@ -39,8 +39,8 @@ Direct yaw control (DYC), rule based
 Controllers
 -----------
 :class:`FrictionAwareESC` uses the friction in the measurements (oracle or estimated)
-while it is valid (``ESCMeasurements.mu_valid``; raised by ``MU_SIGMA_K`` of its sigma
-``ESCMeasurements.mu_std``, to at most ``FALLBACK_MU``) and otherwise the last valid one
+while it is valid (``ESCMeasurements.mu_valid``; at estimates from ``MU_RAISE_FROM`` up raised by
+up to ``MU_SIGMA_K`` of its sigma ``ESCMeasurements.mu_std``, to at most ``FALLBACK_MU``) and otherwise the last valid one
 (for ``FRICTION_HOLD_S``) or the fallback ``FALLBACK_MU``, bounded below by the held peak
 ``|a_y|/g`` (:meth:`RuleBasedESC.friction`);
 :class:`FrictionUnawareESC` always assumes ``mu = 0.8``; :class:`NoESC` does nothing.
@@ -80,6 +80,8 @@ __all__ = [
     "CARRIED_HOLD_S",
     "FRICTION_HOLD_S",
     "MU_SIGMA_K",
+    "MU_RAISE_FROM",
+    "MU_RAISE_FULL",
 ]
 
 CONTROLLERS = ("none", "unaware", "aware")
@@ -102,8 +104,9 @@ a car leaving a low-friction patch is back on the high-friction assumption withi
 BENCHMARKS.md, issue 14, "ESC-v0 with a relative friction validity"."""
 MU_SIGMA_K = 1.0
 """How many of its sigmas (``ESCMeasurements.mu_std``) the friction-aware ESC adds to a
-valid told friction, bounded by the fallback (:data:`FALLBACK_MU`) and never lowering it
-[1/1] (ours). The estimator's friction on a tire that is not its nominal one reads low on dry
+valid told friction at or above :data:`MU_RAISE_FULL` (a part of it between
+:data:`MU_RAISE_FROM` and :data:`MU_RAISE_FULL`, none below), bounded by the fallback
+(:data:`FALLBACK_MU`) and never lowering it [1/1] (ours). The estimator's friction on a tire that is not its nominal one reads low on dry
 asphalt (its sigma carries the model error ``MU_MODEL_REL_STD``), which bounds the yaw
 reference low and lets the ESC take the lateral displacement of FMVSS 126 away.
 
@@ -114,7 +117,21 @@ surface (the under-read that motivates it is shown on dry only; on packed snow t
 over-reads and the raised value exceeds the true peak: BENCHMARKS.md, "Does the ESC believe
 more grip than the road has?"). Chosen on tuning seeds
 (dry and packed snow), with sideslip as its measured cost: BENCHMARKS.md, issue 14, "ESC-v0
-after the free-rolling yaw-rate offset (session 9)"."""
+after the free-rolling yaw-rate offset (session 9)"; limited to the estimates where the
+under-read is shown by :data:`MU_RAISE_FROM` (session 10)."""
+MU_RAISE_FROM = 0.7
+"""Valid told friction [-] at and below which the friction-aware ESC adds none of its sigma
+(:data:`MU_SIGMA_K`); the raise grows linearly to its full value at :data:`MU_RAISE_FULL`
+(ours). Where the estimate under-reads is shown on tuning seeds only for estimates from 0.8
+up: ESC-v0 FMVSS 126, tuning seeds 0-19, 3A and 5A, both lobes, on four catalogue surfaces,
+the share of valid steps whose estimate is above the plant's true peak, by estimate, pooled:
+0.35 at 0.3-0.4, 0.45 at 0.5-0.6, 0.48 at 0.6-0.7, 0.17 at 0.7-0.8 (wet asphalt 0.51),
+0.00 at 0.8-0.9 and 0.01 above (dry asphalt only). Below, a raise is believing more grip
+than the estimate, where the estimate is as often above the truth as below. BENCHMARKS.md,
+issue 14, "The ESC's friction on packed snow (session 10)"."""
+MU_RAISE_FULL = 0.8
+"""Valid told friction [-] from which the friction-aware ESC adds the whole
+:data:`MU_SIGMA_K` of its sigma (see :data:`MU_RAISE_FROM`; ours)."""
 CARRIED_HOLD_S = MU_EXCITATION_HOLD_S
 """How long the friction-aware ESC holds the carried acceleration that bounds its fallback
 from below [s]: the estimator's excitation hold,
@@ -294,8 +311,9 @@ class RuleBasedESC:
         margin-corrected held peak of ``|a_y|/g``); :meth:`friction`.
     mu_sigma_k : float
         A valid told friction is raised by this many of its sigmas
-        (``ESCMeasurements.mu_std``), to at most ``fallback_mu`` (default
-        :data:`MU_SIGMA_K`; 0: the told friction as it is).
+        (``ESCMeasurements.mu_std``), to at most ``fallback_mu``, in full from
+        :data:`MU_RAISE_FULL` up, by a linearly smaller part down to :data:`MU_RAISE_FROM`,
+        not below (default :data:`MU_SIGMA_K`; 0: the told friction as it is).
     """
 
     def __init__(self, reference: ReferenceModel, *, gains: ESCGains | None = None,
@@ -341,7 +359,8 @@ class RuleBasedESC:
         """The friction this step acts on [-] (fixed, told, or the fallback; see the class).
 
         A valid told friction is raised by :attr:`mu_sigma_k` of its sigmas, to at most
-        :attr:`fallback_mu` (never lowered). While the told friction is not valid: the last
+        :attr:`fallback_mu` (never lowered), in full from :data:`MU_RAISE_FULL` up, by a
+        linearly smaller part down to :data:`MU_RAISE_FROM`, not at all below. While the told friction is not valid: the last
         valid one (so raised) for
         :data:`FRICTION_HOLD_S` after it was last valid, then :attr:`fallback_mu`; either
         bounded below by what the road has carried: ``ESCMeasurements.carried_g`` where
@@ -365,7 +384,8 @@ class RuleBasedESC:
         if m.mu_valid and math.isfinite(m.mu):
             mu = float(m.mu)
             if self.mu_sigma_k > 0.0 and math.isfinite(m.mu_std) and m.mu_std > 0.0:
-                mu = max(mu, min(mu + self.mu_sigma_k * float(m.mu_std), self.fallback_mu))
+                w = min(max((mu - MU_RAISE_FROM) / (MU_RAISE_FULL - MU_RAISE_FROM), 0.0), 1.0)
+                mu = max(mu, min(mu + w * self.mu_sigma_k * float(m.mu_std), self.fallback_mu))
             self._mu_valid_last, self._t_valid = mu, 0.0
             return mu
         self.used_fallback = True

@@ -196,6 +196,20 @@ class EstimatorTuning:
     0-99, ``plant_for_seed(s).tire_model().cornering_stiffness(4000)``; LKY +-20 % included).
     Without it, a plant tire with half the nominal stiffness drove the friction scale to its
     bound in the first steering lobe (tuning seed 5; BENCHMARKS.md, issue 14, "ESC-v0 with honest estimated friction").
+
+    ``cs_rebase_ratio`` [1/1]: once the friction scale falls below this fraction of its value
+    when the slip-angle scale began learning (or was last rebased), the slip-angle scale goes
+    back to the nominal tire's (1) with its prior sigma ``cs_prior_std`` (0: never). On a
+    low-friction road first steered on the dry prior, the nominal tire at friction 1 is still
+    linear where the real one is at its peak, so the EKF reads the missing force as a soft
+    tire (the friction scale has no sensitivity there) and keeps that stiffness once the
+    friction has come down: a stiffness below the tire's makes the model less saturated than
+    the tire and the friction over-reads. Ours, 0.5, chosen on tuning seeds 0-19 (ESC-v0
+    FMVSS 126 3A and 5A, both lobes) against 0.7: on the exact model the learned scale ended
+    at 0.38-1.0 against 1 and the estimate read above the truth on 85 % of the valid steps
+    (42 % with the scale held at 1); 0.7 also fires on dry plants and deepens the dry
+    under-read. Figures: BENCHMARKS.md, issue 14, "The ESC's friction on packed snow
+    (session 10)".
     """
 
     accel_noise_mps2: float = 0.15
@@ -218,6 +232,7 @@ class EstimatorTuning:
     ekf_q_cs: float = 0.01
     cs_prior_std: float = 0.3
     cs_bounds: tuple = (0.2, 1.5)
+    cs_rebase_ratio: float = 0.5
     bank_q: float = (1.5 * DEG) ** 2
     yaw_bias_tau_s: float = 2.0
     stuck_samples: int = 25
@@ -345,7 +360,8 @@ SC_TPK = SC_APK + 1      # time the held peak has been held [s]
 SC_NIS = SC_TPK + 1      # low-passed normalised innovation squared of the lateral acceleration
 SC_ELA = SC_NIS + 1      # elasticity of the model's lateral acceleration in the friction scale
 SC_MUB = SC_ELA + 1      # 1 when the friction scale sits on a bound (floor included) at this step
-N_SC = SC_MUB + 1
+SC_MUCS = SC_MUB + 1     # friction scale when the slip-angle scale began learning (0: not yet)
+N_SC = SC_MUCS + 1
 N_OUT = 33
 
 
@@ -421,6 +437,8 @@ class ChainTuning(NamedTuple):
     mu_hi: float
     cs_lo: float
     cs_hi: float
+    cs_rebase_ratio: float
+    cs_prior_std: float
     bank_q: float
     yaw_bias_tau_s: float
     stuck_samples: float
@@ -445,7 +463,8 @@ class ChainTuning(NamedTuple):
             ekf_q_mu=float(tu.ekf_q[2]), ekf_q_cs=float(tu.ekf_q_cs),
             ekf_r_ay=float(tu.ekf_r_std[1]), mu_lo=float(tu.mu_bounds[0]),
             mu_hi=float(tu.mu_bounds[1]), cs_lo=float(tu.cs_bounds[0]),
-            cs_hi=float(tu.cs_bounds[1]), bank_q=float(tu.bank_q),
+            cs_hi=float(tu.cs_bounds[1]), cs_rebase_ratio=float(tu.cs_rebase_ratio),
+            cs_prior_std=float(tu.cs_prior_std), bank_q=float(tu.bank_q),
             yaw_bias_tau_s=float(tu.yaw_bias_tau_s), stuck_samples=float(tu.stuck_samples),
             wheel_accel_max=float(tu.wheel_accel_max), wheel_slope_n=float(tu.wheel_slope_n),
             wheel_substeps=float(tu.wheel_substeps), wheel_slip_gate=float(tu.wheel_slip_gate),
@@ -793,6 +812,8 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
         # noise (cornering), held otherwise
         cs_exc = abs(Jm[0, 3]) * math.sqrt(max(Pe[3, 3], 0.0)) / tun.ekf_r_ay > MU_EXCITATION_RATIO
         held = (xe[2], xe[3])
+        if cs_exc and sc[SC_MUCS] == 0.0:
+            sc[SC_MUCS] = xe[2]
         ob.ekf_predict(xe, Pe, vx, delta, omega_ekf, fz, dt, Q, prm, tires, mu_lo, tun.mu_hi,
                        gy_road)
         for i, on in ((2, excited), (3, cs_exc)):
@@ -821,6 +842,15 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
             xe += k_vy * (0.0 - xe[0])
             Pe[:, :] = Pe - np.outer(k_vy, Pe[0, :])
             Pe[:, :] = 0.5 * (Pe + Pe.T)
+        # a slip-angle scale learned while the friction scale was more than 1/cs_rebase_ratio
+        # times today's was learned on the wrong curve (the friction's error read as a soft
+        # tire): back to the nominal tire's (1) with its prior sigma, correlations cut
+        if sc[SC_MUCS] > 0.0 and xe[2] < tun.cs_rebase_ratio * sc[SC_MUCS]:
+            xe[3] = 1.0
+            for j in range(4):
+                Pe[3, j] = Pe[j, 3] = 0.0
+            Pe[3, 3] = tun.cs_prior_std * tun.cs_prior_std
+            sc[SC_MUCS] = xe[2]
         cs_c = min(max(xe[3], tun.cs_lo), tun.cs_hi)
         if cs_c != xe[3]:
             Pe[3, 3] = max(Pe[3, 3], (cs_c - xe[3]) ** 2)
@@ -902,6 +932,8 @@ class VehicleStateEstimator:
             raise InputError(f"dt must be in (0, 0.05] s, got {dt}")
         self.params = params or ObserverParams()
         self.tuning = tuning or EstimatorTuning()
+        if not 0.0 <= self.tuning.cs_rebase_ratio < 1.0:
+            raise InputError(f"cs_rebase_ratio must be in [0, 1), got {self.tuning.cs_rebase_ratio!r}")
         self.prm = self.params.array()
         self.re = float(self.prm[ob.P_RE])
         self.tires = ob.tire_stack(self.params.tir_path)
