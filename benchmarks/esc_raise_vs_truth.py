@@ -3,10 +3,13 @@
 ESC-v0 FMVSS 126 with ``friction_info="estimated"`` on population plants of the TUNING seeds
 (never report seeds), production sensors: at every control step where the ESC uses a valid
 estimate (not its fallback) it records the friction it believes (the estimate raised by
-``tirenet.control.esc.MU_SIGMA_K`` of its sigma) and the estimate itself, against the plant's
-true peak (the told friction of the same run in ``friction_info="oracle"`` mode, read only here,
-for scoring). Prints, per surface: the largest ratio per run (median, worst over runs), the runs
-above 1.0 and 1.1, and the share of valid steps above the truth (median over runs).
+``tirenet.control.esc.MU_SIGMA_K`` of its sigma where ``MU_RAISE_FROM`` lets it) and the
+estimate itself, against the plant's true peak (the told friction of the same run in
+``friction_info="oracle"`` mode, read only here, for scoring). Prints, per surface: the largest
+ratio per run (median, worst over runs), the runs above 1.0 and 1.1, the share of valid steps
+above the truth (median over runs), and, pooled over every valid step of every run, the shares
+of the believed friction, the estimate and the estimate less two of its sigmas above the
+truth.
 
     python benchmarks/esc_raise_vs_truth.py packed_snow dry_asphalt --seeds 0-19
 """
@@ -38,7 +41,7 @@ class _Recorder:
     def __call__(self, m, dt):
         out = self.ctl(m, dt)
         if not self.ctl.used_fallback and m.mu_valid:
-            self.used.append((self.ctl.last_mu, m.mu))
+            self.used.append((self.ctl.last_mu, m.mu, m.mu_std))
         return out
 
 
@@ -57,9 +60,11 @@ def surface_stats(surface: str, seeds, amplitude_factors=(3.0, 5.0), lobes=("lef
                 rec = _Recorder(make_controller("aware", env.reference, p_max_pa=env.p_max,
                                                 rolling_radius_m=env.nominal_rolling_radius_m))
                 env.run_controller(rec, seed=seed)
-                u = np.array(rec.used, float).reshape(-1, 2) / mu_true
-                runs.append((u[:, 0].max(), u[:, 1].max(), np.mean(u[:, 0] > 1), np.mean(u[:, 1] > 1))
-                            if len(u) else (np.nan,) * 4)
+                u = np.array(rec.used, float).reshape(-1, 3) / mu_true
+                runs.append((u[:, 0].max(), u[:, 1].max(), np.mean(u[:, 0] > 1), np.mean(u[:, 1] > 1),
+                             len(u), np.sum(u[:, 0] > 1), np.sum(u[:, 1] > 1),
+                             np.sum(u[:, 1] - 2.0 * u[:, 2] > 1))
+                            if len(u) else (np.nan,) * 4 + (0,) * 4)
     r = np.array(runs, float)
     return {"runs": len(runs), "with_valid": int(np.isfinite(r[:, 0]).sum()),
             "believed_max_median": float(np.nanmedian(r[:, 0])), "believed_max_worst": float(np.nanmax(r[:, 0])),
@@ -67,7 +72,11 @@ def surface_stats(surface: str, seeds, amplitude_factors=(3.0, 5.0), lobes=("lef
             "believed_runs_above_1_1": int(np.nansum(r[:, 0] > 1.1)),
             "estimate_max_median": float(np.nanmedian(r[:, 1])), "estimate_max_worst": float(np.nanmax(r[:, 1])),
             "believed_share_above": float(np.nanmedian(r[:, 2])),
-            "estimate_share_above": float(np.nanmedian(r[:, 3]))}
+            "estimate_share_above": float(np.nanmedian(r[:, 3])),
+            "valid_steps": int(r[:, 4].sum()),
+            "pooled_believed_above": float(r[:, 5].sum() / max(r[:, 4].sum(), 1)),
+            "pooled_estimate_above": float(r[:, 6].sum() / max(r[:, 4].sum(), 1)),
+            "pooled_estimate_less_2_sigma_above": float(r[:, 7].sum() / max(r[:, 4].sum(), 1))}
 
 
 def main(argv=None) -> None:

@@ -40,8 +40,8 @@ Controllers
 -----------
 :class:`FrictionAwareESC` uses the friction in the measurements (oracle or estimated)
 while it is valid (``ESCMeasurements.mu_valid``; at estimates from ``MU_RAISE_FROM`` up raised by
-up to ``MU_SIGMA_K`` of its sigma ``ESCMeasurements.mu_std``, to at most ``FALLBACK_MU``) and otherwise the last valid one
-(for ``FRICTION_HOLD_S``) or the fallback ``FALLBACK_MU``, bounded below by the held peak
+up to ``MU_SIGMA_K`` of its sigma ``ESCMeasurements.mu_std``, to at most ``FALLBACK_MU``) and
+otherwise the last valid one (for ``FRICTION_HOLD_S``) or the fallback ``FALLBACK_MU``, bounded below by the held peak
 ``|a_y|/g`` (:meth:`RuleBasedESC.friction`);
 :class:`FrictionUnawareESC` always assumes ``mu = 0.8``; :class:`NoESC` does nothing.
 
@@ -106,19 +106,21 @@ MU_SIGMA_K = 1.0
 """How many of its sigmas (``ESCMeasurements.mu_std``) the friction-aware ESC adds to a
 valid told friction at or above :data:`MU_RAISE_FULL` (a part of it between
 :data:`MU_RAISE_FROM` and :data:`MU_RAISE_FULL`, none below), bounded by the fallback
-(:data:`FALLBACK_MU`) and never lowering it [1/1] (ours). The estimator's friction on a tire that is not its nominal one reads low on dry
-asphalt (its sigma carries the model error ``MU_MODEL_REL_STD``), which bounds the yaw
-reference low and lets the ESC take the lateral displacement of FMVSS 126 away.
+(:data:`FALLBACK_MU`) and never lowering it [1/1] (ours). The estimator's friction on a
+tire that is not its nominal one reads low on dry asphalt (its sigma carries the model
+error ``MU_MODEL_REL_STD``), which bounds the yaw reference low and lets the ESC take the
+lateral displacement of FMVSS 126 away.
 
 Pitfall: this is the unsafe direction. The ESC believes more grip than estimated, so its
 yaw-reference bound is higher and it steps in later; a valid estimate has sigma below
-``MU_VALID_REL_STD`` (0.2) of itself, so the raise is at most 1.2 x the estimate, on every
-surface (the under-read that motivates it is shown on dry only; on packed snow the estimate
-over-reads and the raised value exceeds the true peak: BENCHMARKS.md, "Does the ESC believe
-more grip than the road has?"). Chosen on tuning seeds
-(dry and packed snow), with sideslip as its measured cost: BENCHMARKS.md, issue 14, "ESC-v0
-after the free-rolling yaw-rate offset (session 9)"; limited to the estimates where the
-under-read is shown by :data:`MU_RAISE_FROM` (session 10)."""
+``MU_VALID_REL_STD`` (0.2) of itself, so the raise is at most 1.2 x the estimate. It is
+applied only where the estimate is high (dry asphalt), where the tuning seeds show the
+under-read; on dry the raised value is still above the plant's true peak on about a third
+of the valid steps (up to 1.26 x). Chosen on tuning seeds (dry and packed snow), with
+sideslip as its measured cost: BENCHMARKS.md, issue 14, "ESC-v0 after the free-rolling
+yaw-rate offset (session 9)"; limited by :data:`MU_RAISE_FROM` in session 10 ("The ESC's
+friction on packed snow (session 10)"), where before it raised the snow estimate above the
+truth on every valid step."""
 MU_RAISE_FROM = 0.7
 """Valid told friction [-] at and below which the friction-aware ESC adds none of its sigma
 (:data:`MU_SIGMA_K`); the raise grows linearly to its full value at :data:`MU_RAISE_FULL`
@@ -360,8 +362,8 @@ class RuleBasedESC:
 
         A valid told friction is raised by :attr:`mu_sigma_k` of its sigmas, to at most
         :attr:`fallback_mu` (never lowered), in full from :data:`MU_RAISE_FULL` up, by a
-        linearly smaller part down to :data:`MU_RAISE_FROM`, not at all below. While the told friction is not valid: the last
-        valid one (so raised) for
+        linearly smaller part down to :data:`MU_RAISE_FROM`, not at all below. While the told
+        friction is not valid: the last valid one (so raised) for
         :data:`FRICTION_HOLD_S` after it was last valid, then :attr:`fallback_mu`; either
         bounded below by what the road has carried: ``ESCMeasurements.carried_g`` where
         given (the estimator's), else the ESC's own, formed as the estimator forms it
