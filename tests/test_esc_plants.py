@@ -27,7 +27,10 @@ steering correction, a cornering-stiffness scale, friction validity) and the ESC
 back when the estimate is not valid; entries 2-3 again on branch i14-esc-valid (relative
 friction validity, the ESC's carried floor from the estimator; entry 4 did not change);
 entries 2-4 again on branch s9-esc (the yaw-rate gyro offset learned only while the rear
-wheels roll freely; the ESC's valid friction raised by one sigma); the others are main's."""
+wheels roll freely; the ESC's valid friction raised by one sigma); entry 3 again on branch
+s10-esc (the EKF's slip-angle scale back to the nominal tire's when the friction scale halves,
+the ESC's raise only from ``MU_RAISE_FROM``; entries 2 and 4 did not change); the others are
+main's."""
 
 
 def _controller(env, name="aware"):
