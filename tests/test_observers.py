@@ -258,8 +258,8 @@ def test_wheel_kf_step_tracks_steady_braking_force():
     filter converges on the spin-balance force with and without the slip-stiffness lag."""
     import numpy as np
     from tirenet.estimation import observers as ob
-    prm = ob.ObserverParams().array()
-    re, iw, g = prm[ob.P_RE], prm[ob.P_IW], prm[ob.P_GF]
+    prm = ob.ObserverParams().design()
+    re, iw, g = prm.rolling_radius_m, prm.wheel_inertia_kgm2, prm.brake_gain_front_nm_per_pa
     dt, a_car, p = 0.01, -6.0, 4.0e6
     fx_true = -(g * p + iw * a_car / re) / re          # wheel decelerating with the car
     for slope, nsub in ((0.0, 1), (3.0, 5)):

@@ -382,14 +382,14 @@ class ChainState(NamedTuple):
 class ChainModel(NamedTuple):
     """The nominal car and tire the chain knows (read only).
 
-    ``prm`` (``N_PRM``,) the car's design data (``ObserverParams.array``, ``P_*`` layout of
-    :mod:`tirenet.estimation.observers.params`); ``tires`` the EKF's tire tables
+    ``prm`` the car's design data (:class:`~tirenet.estimation.observers.params.CarDesign`,
+    :meth:`ObserverParams.design`); ``tires`` the EKF's tire tables
     (:class:`~tirenet.tire.tables.TireModelStack`); ``wheel_x_m``, ``wheel_y_m`` (4,) the
     wheel positions from the CG [m]; ``slip`` the braking slip table
     (:class:`~tirenet.tire.tables.SlipTable`).
     """
 
-    prm: np.ndarray
+    prm: ob.CarDesign
     tires: TireModelStack
     wheel_x_m: np.ndarray
     wheel_y_m: np.ndarray
@@ -523,10 +523,10 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
     xbank, Pbank, sc, ms = st.xbank, st.Pbank, st.sc, st.ms
     prm, tires, wx, wy = car.prm, car.tires, car.wheel_x_m, car.wheel_y_m
     stz, stk, stf = car.slip.fz, car.slip.kappa, car.slip.fx
-    dt, g = tun.dt, prm[ob.P_G]
-    re = prm[ob.P_RE]
+    dt, g = tun.dt, prm.g_mps2
+    re = prm.rolling_radius_m
     monitor_step(raw, ms, reason, re, xs[0], tun.stuck_samples, tun.wheel_accel_max, dt, 5.0 * g, 300.0 * DEG,
-                 prm[ob.P_TR])
+                 prm.track_rear_m)
     clean = np.empty(15)
     first = sc[SC_INIT] == 0.0
     for i in range(15):
@@ -542,7 +542,7 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
         wvalid[k] = reason[6 + k] == 0
         w[k] = clean[6 + k]
         p[k] = max(clean[11 + k], 0.0)
-    delta = clean[10] / prm[ob.P_RATIO] + afs
+    delta = clean[10] / prm.steering_ratio + afs
     ok_p, ok_q, ok_r = reason[0] == 0, reason[1] == 0, reason[2] == 0
     ok_ax, ok_ay = reason[3] == 0, reason[4] == 0
     fx_m, fy_m = clean[3], clean[4]
@@ -564,7 +564,7 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
     r_wheel = math.nan
     if (wvalid[2] and wvalid[3] and p[2] < pbrk and p[3] < pbrk and vx > 3.0
             and abs(td[2]) + abs(td[3]) == 0.0):
-        r_wheel = (w[3] - w[2]) * re / prm[ob.P_TR]
+        r_wheel = (w[3] - w[2]) * re / prm.track_rear_m
     if ok_r:
         # the offset is learned only while both rear wheels roll freely by the speed
         # filter's test (filtered spin accelerations, with this step's reading, within
@@ -588,7 +588,7 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
         r_var = 0.03 ** 2
     r_ok = math.isfinite(r_meas)
     # (a) roll and pitch
-    kr, kp = prm[ob.P_KROLL], prm[ob.P_KPITCH]
+    kr, kp = prm.roll_gradient, prm.pitch_gradient
     bank = xbank[0]
     sa = tun.accel_noise_mps2
     z_roll = kr * (fy_m - g * math.sin(bank)) / (1.0 + kr * g) if ok_ay else math.nan
@@ -629,7 +629,7 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
             sc[SC_NR0 + k] = 0.0
         else:
             sc[SC_NR0 + k] += 1.0
-        age = min(ob.wheel_reading_lag(w[k], dt, prm[ob.P_PITCH]) + sc[SC_NR0 + k] * dt, 0.2)
+        age = min(ob.wheel_reading_lag(w[k], dt, prm.tooth_angle_rad) + sc[SC_NR0 + k] * dt, 0.2)
         wm[k] = w[k] * re + sc[SC_AXK] * age
     vcg = ob.wheel_to_cg_speed(wm, r_meas if r_ok else r_est, vy, delta, wx, wy)
     # free-rolling reference wheels: unbraked, undriven, and not spinning up or down:
@@ -659,8 +659,8 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
         vbd[k] = vcg[k]
         if (p[k] > pbrk and out[11 + k] > 0.0 and not first
                 and abs(sc[SC_AW0 + k] - sc[SC_AXK]) < WHEEL_FREE_ACCEL_MPS2):
-            gain = prm[ob.P_GF] if k < 2 else prm[ob.P_GR]
-            fx_qs = (td[k] - gain * p[k] - prm[ob.P_IW] * sc[SC_AW0 + k] / re) / re
+            gain = prm.brake_gain_front_nm_per_pa if k < 2 else prm.brake_gain_rear_nm_per_pa
+            fx_qs = (td[k] - gain * p[k] - prm.wheel_inertia_kgm2 * sc[SC_AW0 + k] / re) / re
             kb = max(ob.braking_slip_bound(fx_qs, out[11 + k], stz, stk, stf), -0.03)
             vbd[k] = vcg[k] / (1.0 + kb)
             varb[k] = (0.3 * kb * vbd[k]) ** 2
@@ -711,10 +711,10 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
         # wheel filters (per unit load): wheel_force_rel braked, 1 % (ours) rolling freely
         # or driven, 30 % past the slip gate (locked or spun up: unobserved by the spin
         # balance) or with an invalid wheel-speed reading (force only predicted)
-        mass = prm[ob.P_M]
-        z = mass * ax_tire + prm[ob.P_KDRAG] * vx * abs(vx)
+        mass = prm.mass_kg
+        z = mass * ax_tire + prm.drag_coef_kg_per_m * vx * abs(vx)
         if vx > 0.1:
-            z += prm[ob.P_CRR] * mass * g
+            z += prm.rolling_resistance * mass * g
         z += sd * (out[19] + out[20])
         csum = np.array([cd, cd, 1.0, 1.0])
         sig = np.empty(4)
@@ -902,14 +902,14 @@ class VehicleStateEstimator:
             raise InputError(f"dt must be in (0, 0.05] s, got {dt}")
         self.params = params or ObserverParams()
         self.tuning = tuning or EstimatorTuning()
-        self.prm = self.params.array()
-        self.re = float(self.prm[ob.P_RE])
+        self.prm = self.params.design()
+        self.re = float(self.prm.rolling_radius_m)
         self.tires = ob.tire_stack(self.params.tir_path)
         self._slip = ob.slip_table(self.params.tir_path)
         from tirenet.tire.tables import load_tire
         m = self.params.planar.vehicle.mass_kg
         self._mu_file = float(load_tire(str(self.params.tir_path)).peak_friction(
-            m * float(self.prm[ob.P_G]) / 4.0, direction="y"))
+            m * float(self.prm.g_mps2) / 4.0, direction="y"))
         self.dt = float(dt)
         self.mu0 = float(mu0)
         #: the nominal file's lateral peak friction at the mean static load [-]: a friction
@@ -983,7 +983,7 @@ class VehicleStateEstimator:
             mu_scale_std=mu_std, mu_scale_valid=bool(mu_valid),
             wheel_glitch=sc[SC_GL0:SC_GL0 + 4] > 0.0,
             stiffness_scale=float(self._st.xe[3]),
-            carried_g=float(sc[SC_APK]) / float(self.prm[ob.P_G]))
+            carried_g=float(sc[SC_APK]) / float(self.prm.g_mps2))
 
     def speed_measurement_update(self, speed_mps: float, sigma_mps: float) -> None:
         """Correct the speed filter with a direct speed measurement (e.g. GNSS).

@@ -45,9 +45,11 @@ side up, roll + left side up, pitch + nose up) and the package convention for sl
 forces (slip ratio ``(omega*Re - v)/v``; ``Fy`` opposes the slip angle).
 
 Parameters: :class:`ObserverParams` (design data of the car the control unit knows: mass,
-inertias, geometry, rolling radius, brake gains, roll/pitch gradients, the tire file).
+inertias, geometry, rolling radius, brake gains, roll/pitch gradients, the tire file); the
+kernels take its :class:`CarDesign` (:meth:`ObserverParams.design`, a named tuple of floats
+read by field name: ``prm.mass_kg``).
 
-Modules (one job each): :mod:`.params` (the car's design data, parameter layout),
+Modules (one job each): :mod:`.params` (the car's design data),
 :mod:`.attitude` (a, b), :mod:`.speed` (c, kernels), :mod:`.speed_observer` (c as a class),
 :mod:`.forces` (d, e), :mod:`.sideslip` (f, g and :class:`SideslipEKF`). Every name is
 importable from this package as before.
@@ -58,11 +60,9 @@ from __future__ import annotations
 from tirenet.estimation.observers.attitude import bank_kf_step, gravity_compensate, tilt_kf_step
 from tirenet.estimation.observers.forces import (lateral_kf_step, normal_loads, reconcile_wheel_forces,
                                                  wheel_kf_step)
-from tirenet.estimation.observers.params import (DEG, N_PRM,  # noqa: F401  (parameter layout)
-                                                P_M, P_IZ, P_LF, P_LR, P_TF, P_TR, P_H, P_RE, P_IW,
-                                                P_GF, P_GR, P_QF, P_KROLL, P_KPITCH, P_G, P_FZF0,
-                                                P_FZR0, P_VG, P_RATIO, P_PITCH, P_KDRAG, P_CRR)
-from tirenet.estimation.observers.params import MU_GRID, ObserverParams, observer_params, tire_stack
+from tirenet.estimation.observers.params import DEG  # noqa: F401
+from tirenet.estimation.observers.params import (MU_GRID, CarDesign, ObserverParams, observer_params,
+                                                tire_stack)
 from tirenet.estimation.observers.sideslip import (SideslipEKF, _ekf_jac, _lookup_mu,  # noqa: F401
                                                    axle_lateral_shares, ekf_predict, ekf_update,
                                                    model_accels, wheel_slips)
@@ -75,6 +75,7 @@ from tirenet.tire.tables import SlipTable, TireModelStack, slip_table
 
 __all__ = [
     "ObserverParams",
+    "CarDesign",
     "observer_params",
     "TireModelStack",
     "tire_stack",

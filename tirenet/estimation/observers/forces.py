@@ -7,8 +7,6 @@ import math
 import numpy as np
 from numba import njit
 
-from tirenet.estimation.observers.params import (P_FZF0, P_FZR0, P_G, P_GF, P_GR, P_H, P_IW, P_IZ, P_LF, P_LR,
-                                                 P_M, P_QF, P_RE, P_TF, P_TR)
 
 
 # ---------------------------------------------------------------------------------------
@@ -23,16 +21,16 @@ def normal_loads(ax, ay, grade, bank, prm):
     (the same lumped model as the two-track simulator, whose CG height includes the roll
     and pitch of the body).
     """
-    m, g, h = prm[P_M], prm[P_G], prm[P_H]
-    lf, lr = prm[P_LF], prm[P_LR]
+    m, g, h = prm.mass_kg, prm.g_mps2, prm.cg_height_m
+    lf, lr = prm.cg_to_front_m, prm.cg_to_rear_m
     L = lf + lr
     w = m * g * math.cos(grade) * math.cos(bank)
     fxs = ax + g * math.sin(grade)
     fys = ay + g * math.sin(bank)
     ff = w * lr / L - m * fxs * h / L
     fr = w * lf / L + m * fxs * h / L
-    dlf = prm[P_QF] * m * fys * h / prm[P_TF]
-    dlr = (1.0 - prm[P_QF]) * m * fys * h / prm[P_TR]
+    dlf = prm.roll_share_front * m * fys * h / prm.track_front_m
+    dlr = (1.0 - prm.roll_share_front) * m * fys * h / prm.track_rear_m
     out = np.empty(4)
     out[0] = max(ff / 2.0 - dlf, 0.0)
     out[1] = max(ff / 2.0 + dlf, 0.0)
@@ -75,14 +73,14 @@ def wheel_kf_step(x, P, omega_meas, valid, p_brake, p_prev, t_drive, a_car, v, f
     The wheel-speed reading is the mean over the last period: it is compared with the
     state half a period back. Invalid wheels are predicted only.
     """
-    re, iw = prm[P_RE], prm[P_IW]
+    re, iw = prm.rolling_radius_m, prm.wheel_inertia_kgm2
     m = max(int(n_sub), 1)
     h = dt / m
     a = -h * re / iw
     vv = max(v, 1.0)
-    fzn = 0.25 * (prm[P_FZF0] + prm[P_FZR0])
+    fzn = 0.25 * (prm.static_axle_load_front_n + prm.static_axle_load_rear_n)
     for k in range(4):
-        gain = prm[P_GF] if k < 2 else prm[P_GR]
+        gain = prm.brake_gain_front_nm_per_pa if k < 2 else prm.brake_gain_rear_nm_per_pa
         om, fx = x[k, 0], x[k, 1]
         p00, p01, p11 = P[k, 0, 0], P[k, 0, 1], P[k, 1, 1]
         c = max(slope_n[k], 0.0) * max(fz[k], 0.0) * re * re / (iw * vv)
@@ -174,7 +172,7 @@ def lateral_kf_step(x, P, r_meas, ay_kin, mz_x, dt, prm, q_fy, r_r, r_ay, use_r,
     axle forces' acceleration ``(Fyf + Fyr)/m``: the kinematic lateral acceleration plus
     the road's lateral gravity on a banked road.
     """
-    iz, lf, lr, m = prm[P_IZ], prm[P_LF], prm[P_LR], prm[P_M]
+    iz, lf, lr, m = prm.yaw_inertia_kgm2, prm.cg_to_front_m, prm.cg_to_rear_m, prm.mass_kg
     F = np.eye(3)
     F[0, 1] = dt * lf / iz
     F[0, 2] = -dt * lr / iz

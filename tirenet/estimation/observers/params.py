@@ -1,10 +1,12 @@
-"""Design data of the car the observers know (:class:`ObserverParams`) and the parameter
-array layout their kernels read (``P_*`` indices)."""
+"""Design data of the car the observers know (:class:`ObserverParams`) and the kernels' view
+of it (:class:`CarDesign`, a named tuple of floats read by field name)."""
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -21,10 +23,47 @@ DEG = math.pi / 180.0
 MU_GRID = (0.08, 0.15, 0.25, 0.35, 0.5, 0.65, 0.8, 1.0, 1.2)
 """Friction scales (MF ``mu_scale`` relative to the ``.tir`` file) of the EKF's tire tables."""
 
-# parameter array layout
-(P_M, P_IZ, P_LF, P_LR, P_TF, P_TR, P_H, P_RE, P_IW, P_GF, P_GR, P_QF, P_KROLL, P_KPITCH,
- P_G, P_FZF0, P_FZR0, P_VG, P_RATIO, P_PITCH, P_KDRAG, P_CRR) = range(22)
-N_PRM = 22
+
+class CarDesign(NamedTuple):
+    """The numba kernels' view of :class:`ObserverParams` (floats, SI units), built by
+    :meth:`ObserverParams.design` and read by field name (``prm.mass_kg``).
+
+    ``mass_kg``, ``yaw_inertia_kgm2``; ``cg_to_front_m``, ``cg_to_rear_m`` the CG to axle
+    distances; ``track_front_m``, ``track_rear_m``; ``cg_height_m``; ``rolling_radius_m``
+    (:meth:`ObserverParams.radius`); ``wheel_inertia_kgm2``; ``brake_gain_front_nm_per_pa``,
+    ``brake_gain_rear_nm_per_pa`` the brake torque per pressure of a wheel of each axle;
+    ``roll_share_front`` [-] the front axle's share of the roll stiffness;
+    ``roll_gradient``, ``pitch_gradient`` [rad per m/s^2]; ``g_mps2`` gravity;
+    ``static_axle_load_front_n``, ``static_axle_load_rear_n``; ``v_guard_mps`` the speed
+    floor of the slip definitions; ``steering_ratio`` [-] (steering-wheel per road-wheel
+    angle); ``tooth_angle_rad`` the angle between two teeth of the wheel-speed encoder
+    ring (``2*pi / wheel_teeth``); ``drag_coef_kg_per_m`` ``0.5 * air density * drag area`` (drag force
+    ``drag_coef_kg_per_m * v^2``); ``rolling_resistance`` [-] the rolling-resistance
+    coefficient.
+    """
+
+    mass_kg: float
+    yaw_inertia_kgm2: float
+    cg_to_front_m: float
+    cg_to_rear_m: float
+    track_front_m: float
+    track_rear_m: float
+    cg_height_m: float
+    rolling_radius_m: float
+    wheel_inertia_kgm2: float
+    brake_gain_front_nm_per_pa: float
+    brake_gain_rear_nm_per_pa: float
+    roll_share_front: float
+    roll_gradient: float
+    pitch_gradient: float
+    g_mps2: float
+    static_axle_load_front_n: float
+    static_axle_load_rear_n: float
+    v_guard_mps: float
+    steering_ratio: float
+    tooth_angle_rad: float
+    drag_coef_kg_per_m: float
+    rolling_resistance: float
 
 
 @dataclass(frozen=True)
@@ -56,17 +95,32 @@ class ObserverParams:
             return float(self.rolling_radius_m)
         return float(self.planar.vehicle.rolling_radius_m(MagicFormula.from_tir(self.tir_path)))
 
-    def array(self) -> np.ndarray:
-        """The numba kernels' parameter vector (layout ``P_*``)."""
+    def design(self) -> CarDesign:
+        """The numba kernels' view of the design data (:class:`CarDesign`)."""
         p, v = self.planar, self.planar.vehicle
         fzf0, fzr0 = v.static_axle_loads_n
-        return np.array([v.mass_kg, p.yaw_inertia_kgm2, v.cg_to_front_m, v.cg_to_rear_m,
-                         p.track_front_m, p.track_rear_m, v.cg_height_m, self.radius(),
-                         v.wheel_inertia_kgm2, v.brakes.gain_front_nm_per_pa,
-                         v.brakes.gain_rear_nm_per_pa, p.roll_share_front, self.roll_gradient,
-                         self.pitch_gradient, G_MPS2, fzf0, fzr0, p.v_guard_mps,
-                         p.steering_ratio, 2.0 * math.pi / self.wheel_teeth,
-                         0.5 * v.air_density_kgm3 * v.drag_area_m2, v.rolling_resistance])
+        return CarDesign(
+            mass_kg=float(v.mass_kg), yaw_inertia_kgm2=float(p.yaw_inertia_kgm2),
+            cg_to_front_m=float(v.cg_to_front_m), cg_to_rear_m=float(v.cg_to_rear_m),
+            track_front_m=float(p.track_front_m), track_rear_m=float(p.track_rear_m),
+            cg_height_m=float(v.cg_height_m), rolling_radius_m=self.radius(),
+            wheel_inertia_kgm2=float(v.wheel_inertia_kgm2),
+            brake_gain_front_nm_per_pa=float(v.brakes.gain_front_nm_per_pa),
+            brake_gain_rear_nm_per_pa=float(v.brakes.gain_rear_nm_per_pa),
+            roll_share_front=float(p.roll_share_front), roll_gradient=float(self.roll_gradient),
+            pitch_gradient=float(self.pitch_gradient), g_mps2=float(G_MPS2),
+            static_axle_load_front_n=float(fzf0), static_axle_load_rear_n=float(fzr0),
+            v_guard_mps=float(p.v_guard_mps), steering_ratio=float(p.steering_ratio),
+            tooth_angle_rad=float(2.0 * math.pi / self.wheel_teeth),
+            drag_coef_kg_per_m=float(0.5 * v.air_density_kgm3 * v.drag_area_m2),
+            rolling_resistance=float(v.rolling_resistance))
+
+    def array(self) -> CarDesign:
+        """Deprecated alias of :meth:`design` (a :class:`DeprecationWarning`); it returns the
+        :class:`CarDesign` named tuple, no longer an array read by index."""
+        warnings.warn("ObserverParams.array() is deprecated: use ObserverParams.design() (a CarDesign "
+                      "named tuple, read by field name)", DeprecationWarning, stacklevel=2)
+        return self.design()
 
 
 def observer_params(preset: CarPreset | str) -> ObserverParams:

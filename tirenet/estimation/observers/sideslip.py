@@ -8,10 +8,7 @@ import numpy as np
 from numba import njit
 
 from tirenet.tire.tables import tire_lookup as _tire_lookup
-from tirenet.estimation.observers.params import (DEG, P_M, P_IZ, P_LF, P_LR, P_TF, P_TR, P_RE, P_VG)
-
-
-from tirenet.estimation.observers.params import ObserverParams, tire_stack
+from tirenet.estimation.observers.params import DEG, ObserverParams, tire_stack
 from tirenet.estimation.observers.speed import _bracket
 
 
@@ -33,9 +30,9 @@ def _lookup_mu(tires, kappa, alpha, fz, mirrored, mu):
 def _wheel_slip(k, vx, vy, r, cd, sd, omega_k, prm):
     """Slip ratio and slip angle of wheel ``k`` (FL, FR, RL, RR) as the two-track model
     defines them; ``cd, sd`` the cosine and sine of the front road-wheel angle."""
-    re, vg = prm[P_RE], prm[P_VG]
-    xk = prm[P_LF] if k < 2 else -prm[P_LR]
-    half = (prm[P_TF] if k < 2 else prm[P_TR]) / 2.0
+    re, vg = prm.rolling_radius_m, prm.v_guard_mps
+    xk = prm.cg_to_front_m if k < 2 else -prm.cg_to_rear_m
+    half = (prm.track_front_m if k < 2 else prm.track_rear_m) / 2.0
     yk = half if k % 2 == 0 else -half
     ux = vx - r * yk
     uy = vy + r * xk
@@ -60,7 +57,7 @@ def model_accels(vy, r, mu, vx, delta, omega, fz, prm, tires, cs=1.0):
     slip angle, so its cornering stiffness is ``cs`` times the file's while its force
     peak is unchanged (the peak moves to ``1/cs`` of the file's slip angle).
     """
-    lf, lr, tf2, tr2 = prm[P_LF], prm[P_LR], prm[P_TF] / 2.0, prm[P_TR] / 2.0
+    lf, lr, tf2, tr2 = prm.cg_to_front_m, prm.cg_to_rear_m, prm.track_front_m / 2.0, prm.track_rear_m / 2.0
     cd, sd = math.cos(delta), math.sin(delta)
     sfx = 0.0
     sfy = 0.0
@@ -78,8 +75,8 @@ def model_accels(vy, r, mu, vx, delta, omega, fz, prm, tires, cs=1.0):
         sfx += bx
         sfy += by
         mz += xk * by - yk * bx
-    m = prm[P_M]
-    return sfy / m, mz / prm[P_IZ], sfx / m
+    m = prm.mass_kg
+    return sfy / m, mz / prm.yaw_inertia_kgm2, sfx / m
 
 
 @njit(cache=True)
@@ -228,7 +225,7 @@ class SideslipEKF:
                  mu0: float = 1.0, q=(0.5, 0.05, 0.02), r_std=(0.1 * DEG * 2, 0.2),
                  mu_bounds=(0.08, 1.2)) -> None:
         self.params = params or ObserverParams()
-        self.prm = self.params.array()
+        self.prm = self.params.design()
         self.tires = tire_stack(self.params.tir_path)
         self.dt = float(dt)
         self.Q = np.array(q, float) ** 2
