@@ -72,6 +72,7 @@ import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -168,26 +169,62 @@ _W0 = 6      # 4 wheel speeds
 _P0 = 10     # 4 brake pressures
 _AX, _AY, _T = 14, 15, 16
 _N_STATE = 17
-# prm layout
-(_M, _IZ, _LF, _LR, _TF, _TR, _H, _RE, _IW, _G0, _G1, _ALAG, _DPUP, _DPDN, _PMAX, _CD, _FR,
- _GRAV, _QF, _VG, _FZF0, _FZR0, _GRADE, _BANK) = range(24)
+
+
+class _PlantConsts(NamedTuple):
+    """What :func:`_integrate` reads of the car, its brakes and the road (floats, SI units;
+    built by keyword in :class:`TwoTrackVehicle`, read by field name).
+
+    Brakes per physics step ``dt``: ``brake_lag_step`` the first-order lag's step fraction
+    ``1 - exp(-dt/lag_s)`` [-], ``brake_step_up_pa`` / ``brake_step_down_pa`` the rate limits
+    times ``dt``; ``drag_coef_kg_per_m`` ``0.5 * air density * drag area`` (drag force
+    ``drag_coef_kg_per_m * v^2``); ``static_axle_load_front_n`` / ``_rear_n`` the static axle
+    loads; ``grade_rad``, ``bank_rad`` the road under the car (:meth:`TwoTrackVehicle.set_road`).
+    """
+
+    mass_kg: float
+    yaw_inertia_kgm2: float
+    cg_to_front_m: float
+    cg_to_rear_m: float
+    track_front_m: float
+    track_rear_m: float
+    cg_height_m: float
+    rolling_radius_m: float
+    wheel_inertia_kgm2: float
+    brake_gain_front_nm_per_pa: float
+    brake_gain_rear_nm_per_pa: float
+    brake_lag_step: float
+    brake_step_up_pa: float
+    brake_step_down_pa: float
+    p_max_pa: float
+    drag_coef_kg_per_m: float
+    rolling_resistance: float
+    g_mps2: float
+    roll_share_front: float
+    v_guard_mps: float
+    static_axle_load_front_n: float
+    static_axle_load_rear_n: float
+    grade_rad: float
+    bank_rad: float
+
 
 
 @njit(cache=True)
 def _integrate(state, buf, head, n_steps, dt, delta, p_cmd, t_drive, prm, tfx, tfy, g,
                left_mirrored, fz_out, kappa_out, alpha_out):
     """Advance ``state`` by ``n_steps`` physics steps; returns the new ring-buffer head."""
-    m, iz, lf, lr = prm[_M], prm[_IZ], prm[_LF], prm[_LR]
-    tf2, tr2, h, re, iw = prm[_TF] / 2.0, prm[_TR] / 2.0, prm[_H], prm[_RE], prm[_IW]
+    m, iz, lf, lr = prm.mass_kg, prm.yaw_inertia_kgm2, prm.cg_to_front_m, prm.cg_to_rear_m
+    tf2, tr2 = prm.track_front_m / 2.0, prm.track_rear_m / 2.0
+    h, re, iw = prm.cg_height_m, prm.rolling_radius_m, prm.wheel_inertia_kgm2
     L = lf + lr
     nbuf = buf.shape[0]
     xs = (lf, lf, -lr, -lr)
     ys = (tf2, -tf2, tr2, -tr2)
     cd, cs = math.cos(delta), math.sin(delta)
     # road gravity: components along the body axes [m/s^2] and the normal-load factor
-    gx = prm[_GRAV] * math.sin(prm[_GRADE])
-    gy = prm[_GRAV] * math.cos(prm[_GRADE]) * math.sin(prm[_BANK])
-    cw = math.cos(prm[_GRADE]) * math.cos(prm[_BANK])
+    gx = prm.g_mps2 * math.sin(prm.grade_rad)
+    gy = prm.g_mps2 * math.cos(prm.grade_rad) * math.sin(prm.bank_rad)
+    cw = math.cos(prm.grade_rad) * math.cos(prm.bank_rad)
     fxb = np.zeros(4)
     fyb = np.zeros(4)
     for _ in range(n_steps):
@@ -200,20 +237,20 @@ def _integrate(state, buf, head, n_steps, dt, delta, p_cmd, t_drive, prm, tfx, t
         head = rd
         # quasi-static loads (weight normal to the road, transfer by the specific forces)
         dlon = m * (ax + gx) * h / (2.0 * L)
-        dlf = prm[_QF] * m * (ay + gy) * h / prm[_TF]
-        dlr = (1.0 - prm[_QF]) * m * (ay + gy) * h / prm[_TR]
-        fz_out[0] = max(cw * prm[_FZF0] / 2.0 - dlon - dlf, 0.0)
-        fz_out[1] = max(cw * prm[_FZF0] / 2.0 - dlon + dlf, 0.0)
-        fz_out[2] = max(cw * prm[_FZR0] / 2.0 + dlon - dlr, 0.0)
-        fz_out[3] = max(cw * prm[_FZR0] / 2.0 + dlon + dlr, 0.0)
+        dlf = prm.roll_share_front * m * (ay + gy) * h / prm.track_front_m
+        dlr = (1.0 - prm.roll_share_front) * m * (ay + gy) * h / prm.track_rear_m
+        fz_out[0] = max(cw * prm.static_axle_load_front_n / 2.0 - dlon - dlf, 0.0)
+        fz_out[1] = max(cw * prm.static_axle_load_front_n / 2.0 - dlon + dlf, 0.0)
+        fz_out[2] = max(cw * prm.static_axle_load_rear_n / 2.0 + dlon - dlr, 0.0)
+        fz_out[3] = max(cw * prm.static_axle_load_rear_n / 2.0 + dlon + dlr, 0.0)
         sfx = 0.0
         sfy = 0.0
         smz = 0.0
         for k in range(4):
             p = state[_P0 + k]
-            dp = prm[_ALAG] * (buf[rd, k] - p)
-            dp = min(max(dp, -prm[_DPDN]), prm[_DPUP])
-            p = min(max(p + dp, 0.0), prm[_PMAX])
+            dp = prm.brake_lag_step * (buf[rd, k] - p)
+            dp = min(max(dp, -prm.brake_step_down_pa), prm.brake_step_up_pa)
+            p = min(max(p + dp, 0.0), prm.p_max_pa)
             state[_P0 + k] = p
             ux = vx - r * ys[k]
             uy = vy + r * xs[k]
@@ -224,16 +261,16 @@ def _integrate(state, buf, head, n_steps, dt, delta, p_cmd, t_drive, prm, tfx, t
                 vwx = ux
                 vwy = uy
             om = state[_W0 + k]
-            den = max(abs(vwx), prm[_VG])
+            den = max(abs(vwx), prm.v_guard_mps)
             kap = (om * re - vwx) / den
             kap = min(max(kap, -1.0), 1.0)
-            alp = math.atan2(vwy, max(vwx, prm[_VG]))
+            alp = math.atan2(vwy, max(vwx, prm.v_guard_mps))
             kappa_out[k] = kap
             alpha_out[k] = alp
             fx, fy, slope = _tire_lookup(tfx, tfy, g, kap, alp, fz_out[k],
                                          left_mirrored and (k % 2 == 0))
             # wheel spin, linearly implicit in the slip stiffness
-            gain = prm[_G0] if k < 2 else prm[_G1]
+            gain = prm.brake_gain_front_nm_per_pa if k < 2 else prm.brake_gain_rear_nm_per_pa
             tb = gain * p
             jac = iw + dt * re * re * max(slope, 0.0) / den
             om_new = om + dt * (-fx * re - tb + t_drive[k]) / jac
@@ -249,9 +286,9 @@ def _integrate(state, buf, head, n_steps, dt, delta, p_cmd, t_drive, prm, tfx, t
             sfx += bx
             sfy += by
             smz += xs[k] * by - ys[k] * bx
-        res = prm[_CD] * vx * abs(vx)
+        res = prm.drag_coef_kg_per_m * vx * abs(vx)
         if vx > 0.1:
-            res += prm[_FR] * m * prm[_GRAV]
+            res += prm.rolling_resistance * m * prm.g_mps2
         ax_new = (sfx - res) / m - gx
         ay_new = sfy / m - gy
         psi = state[_PSI]
@@ -331,14 +368,22 @@ class TwoTrackVehicle:
         b = v.brakes
         self.p_max_pa = b.p_max_pa
         fzf0, fzr0 = v.static_axle_loads_n
-        self._prm = np.array([
-            v.mass_kg, self.params.yaw_inertia_kgm2, v.cg_to_front_m, v.cg_to_rear_m,
-            self.params.track_front_m, self.params.track_rear_m, v.cg_height_m,
-            self.rolling_radius_m, v.wheel_inertia_kgm2, b.gain_front_nm_per_pa,
-            b.gain_rear_nm_per_pa, 1.0 - math.exp(-self.dt / b.lag_s), self.dt * b.rate_up_pa_s,
-            self.dt * b.rate_down_pa_s, b.p_max_pa, 0.5 * v.air_density_kgm3 * v.drag_area_m2,
-            v.rolling_resistance, G_MPS2, self.params.roll_share_front, self.params.v_guard_mps,
-            fzf0, fzr0, 0.0, 0.0])
+        self._prm = _PlantConsts(
+            mass_kg=float(v.mass_kg), yaw_inertia_kgm2=float(self.params.yaw_inertia_kgm2),
+            cg_to_front_m=float(v.cg_to_front_m), cg_to_rear_m=float(v.cg_to_rear_m),
+            track_front_m=float(self.params.track_front_m), track_rear_m=float(self.params.track_rear_m),
+            cg_height_m=float(v.cg_height_m), rolling_radius_m=float(self.rolling_radius_m),
+            wheel_inertia_kgm2=float(v.wheel_inertia_kgm2),
+            brake_gain_front_nm_per_pa=float(b.gain_front_nm_per_pa),
+            brake_gain_rear_nm_per_pa=float(b.gain_rear_nm_per_pa),
+            brake_lag_step=float(1.0 - math.exp(-self.dt / b.lag_s)),
+            brake_step_up_pa=float(self.dt * b.rate_up_pa_s),
+            brake_step_down_pa=float(self.dt * b.rate_down_pa_s), p_max_pa=float(b.p_max_pa),
+            drag_coef_kg_per_m=float(0.5 * v.air_density_kgm3 * v.drag_area_m2),
+            rolling_resistance=float(v.rolling_resistance), g_mps2=float(G_MPS2),
+            roll_share_front=float(self.params.roll_share_front),
+            v_guard_mps=float(self.params.v_guard_mps), static_axle_load_front_n=float(fzf0),
+            static_axle_load_rear_n=float(fzr0), grade_rad=0.0, bank_rad=0.0)
         self._delay_steps = int(round(b.delay_s / self.dt))
         self.state = np.zeros(_N_STATE)
         self._buf = np.zeros((self._delay_steps + 1, 4))
@@ -383,10 +428,10 @@ class TwoTrackVehicle:
         g, b = float(grade_rad), float(bank_rad)
         if not (math.isfinite(g) and math.isfinite(b) and abs(g) < 0.35 and abs(b) < 0.35):
             raise InputError(f"grade and bank must be finite and |.| < 0.35 rad, got {g}, {b}")
-        self._prm[_GRADE], self._prm[_BANK] = g, b
+        self._prm = self._prm._replace(grade_rad=g, bank_rad=b)
 
-    grade_rad = property(lambda self: float(self._prm[_GRADE]))
-    bank_rad = property(lambda self: float(self._prm[_BANK]))
+    grade_rad = property(lambda self: self._prm.grade_rad)
+    bank_rad = property(lambda self: self._prm.bank_rad)
 
     def step(self, road_wheel_angle_rad: float, pressure_cmd_pa: np.ndarray | None = None,
              n_steps: int = 10, drive_torque_nm: np.ndarray | None = None) -> None:
