@@ -1,4 +1,4 @@
-"""Compiled measurement stage of ABS-v0 and ABSVecEnv (issue 16): car sensors, speed observer
+"""Compiled measurement stage of ABS-v0 and ABSVecEnv: car sensors, speed observer
 and the real-time friction estimator's feed, for ``n`` cars in one call.
 
 :func:`measure_kernel` runs after :func:`envs.abs.step_kernel` (physics and the ideal

@@ -142,7 +142,7 @@ class ABSEnv(gym.Env):
       (catalogue scaling ``mf_mu_scale``); it changes at a friction jump;
     - ``"estimated"``: tirenet's :class:`~tirenet.estimation.RealtimeEstimator`
       (``"fx"`` mode; its compiled update runs inside the env's compiled measurement stage,
-      :mod:`envs._abs_meas`, shared with :class:`envs.abs_vec.ABSVecEnv`; issue 16)
+      :mod:`envs._abs_meas`, shared with :class:`envs.abs_vec.ABSVecEnv`)
       fed once per control step and axle with what the car computes:
       ``Fx = -(gain*p_meas + I*domega_meas/dt)/Re`` (the wheel's moment balance),
       ``Fz`` = static load + load transfer from the measured deceleration, slip from
@@ -152,7 +152,7 @@ class ABSEnv(gym.Env):
       (``|Fx|/Fz``, smoothed over about 3 steps): the road must be able to give it, so
       a held estimate below it (after a jump to a grippier surface) is raised.
 
-    Plant and sensors (issue 14):
+    Plant and sensors:
 
     - ``plant``: the car and tire simulated. None (default): the nominal car
       (``vehicle``) on the nominal tire (``tire``), exactly the env as before;
@@ -184,7 +184,7 @@ class ABSEnv(gym.Env):
       flagged not valid and the window trimmed; 20 points are 100 ms of both axles at
       100 Hz). The benches use 20.
 
-    Compiled measurement stage (issue 16): with car sensors, the observer or the estimated
+    Compiled measurement stage: with car sensors, the observer or the estimated
     friction, those run in one compiled call after the physics
     (:func:`envs._abs_meas.measure_kernel`, the same one :class:`~envs.abs_vec.ABSVecEnv`
     runs for each of its cars), drawing the car sensors' noise from the same generator in

@@ -14,7 +14,7 @@ Differences from a ``DummyVecEnv`` of ABS-v0:
 - the conditions of each episode (surface, jump-mu road, initial speed, mass) are drawn
   per vehicle (domain randomisation) from a ``numpy.random.Generator`` seeded by
   ``seed()`` (or ``seed=``), which also draws the sensor noise;
-- ``friction_info`` is ``"none"``, ``"oracle"`` or ``"estimated"`` (issue 16: the
+- ``friction_info`` is ``"none"``, ``"oracle"`` or ``"estimated"`` (the
   RealtimeEstimator of ABS-v0, same window, update rate and feed, inside the compiled
   step, :mod:`envs._abs_meas`); ``speed_signal="observer"`` and ``sensors="car"`` as in
   ABS-v0 (the observer without its upper speed bound, which is not batched);
@@ -22,7 +22,8 @@ Differences from a ``DummyVecEnv`` of ABS-v0:
   every car draws its noise as ``ABSEnv.reset(seed=s)`` does, from its own episode seed
   ``s`` (the sampler's ``"seed"`` key, else drawn from the env's generator): a car's
   episode is then the scalar env's for the same seed, plant and conditions (to rounding;
-  ``tests/test_abs_vec.py``). Without them the noise stream is the one before issue 16;
+  ``tests/test_abs_vec.py``). Without them the noise stream is the env's own generator for every car (the
+  stream of the env before per-episode seeds);
 - infos are empty dicts except at an episode's end (``terminal_observation``,
   ``TimeLimit.truncated``, ``stopping_distance_m``, ``stopping_time_s``, ``conditions``),
   and there is no ``bound_m`` per step (see :meth:`ABSVecEnv.bound`);

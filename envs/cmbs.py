@@ -183,7 +183,7 @@ class CMBSEnv(AbstractEnv):
     radar_noise : bool
         Add radar noise (``self.np_random``).
     plant : None, "population" or Plant
-        The host car the simulator drives (issue 14 item 3): None, the nominal car and tire
+        The host car the simulator drives: None, the nominal car and tire
         (exactly the earlier behaviour); ``"population"``, drawn at each reset from
         ``self.np_random`` (:func:`tirenet.vehicle.plants.draw_plant`); a
         :class:`~tirenet.vehicle.plants.Plant`, fixed. The plant sets the host's mass and

@@ -195,7 +195,7 @@ def _cmd_eval_abs(args: argparse.Namespace) -> int:
     if args.learned_aware or args.learned_unaware or args.learned_aware_estimated:
         from tirenet.bench.policy_eval import format_policy_eval, plot_policy_eval, run_policy_eval
 
-        # issue 16: the estimated-friction policies at every speed, without the oracle reference
+        # the estimated-friction policies at every speed, without the oracle reference
         est = tuple(args.learned_aware_estimated or ())
         kw = {"speeds_kmh": SPEEDS_KMH if speeds is None else speeds, "workers": args.workers} if est else {}
         res = run_policy_eval(aware=args.learned_aware or (), unaware=args.learned_unaware or (),
@@ -550,7 +550,7 @@ def build_parser() -> argparse.ArgumentParser:
     bc.add_argument("--n-rev", type=int_at_least(1), default=None,
                     help="revolutions per run (default 8; with --spread 12)")
     bc.add_argument("--spread", action="store_true",
-                    help="issue 15: a checkpoint trained over the real-world spread (train.classifier "
+                    help="a checkpoint trained over the real-world spread (train.classifier "
                          "--spread) on sets held out of it (sizes 225/45R17 and 185/60R14, 140-160 km/h, "
                          "1.6-1.8 and 3.0-3.2 bar) on the report seeds; accuracy per causal 3-revolution "
                          "decision and per revolution, dangerous over-estimates, DSP + CNN cost")
@@ -562,7 +562,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "cornering: LM-only, classifier-only and fused estimates against the truth.")
     bf.add_argument("--checkpoint", default=str(DEFAULT_CNN), help=f"CNN checkpoint (default {DEFAULT_CNN})")
     bf.add_argument("--cycle", choices=("random", "fixed"), default="random",
-                    help="'random' (default, issue 15): one random cycle per seed "
+                    help="'random' (default): one random cycle per seed "
                     "(tirenet.bench.cycles), driven by the seed's plant; 'fixed': the earlier "
                     "fixed cycle of five 20 s segments at 80 km/h (the options below marked fixed)")
     bf.add_argument("--route", nargs="+", type=surface_name,
@@ -641,7 +641,7 @@ def build_parser() -> argparse.ArgumentParser:
     ea.add_argument("--learned-unaware", nargs="+", metavar="CKPT",
                     help="friction-unaware learned policies (one checkpoint per training seed)")
     ea.add_argument("--learned-aware-estimated", nargs="+", metavar="CKPT",
-                    help="friction-aware learned policies on the estimated friction (issue 16; one checkpoint "
+                    help="friction-aware learned policies on the estimated friction (one checkpoint "
                     "per training seed): against Bosch and the rule-based friction-aware ABS on the estimated "
                     "friction, at every speed (--speeds), on --workers; the oracle reference unless "
                     "--friction-info estimated")

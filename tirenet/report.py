@@ -14,7 +14,7 @@ and count as a failure. At the end every link of the report is checked
 (:func:`check_links`). A section is a function ``(out_dir, quick) -> markdown``; later parts
 of tirenet add theirs to :data:`SECTIONS`.
 
-``workers`` (``tirenet reproduce --workers N``, issue 20 item 4): with N >= 2 the report
+``workers`` (``tirenet reproduce --workers N``): with N >= 2 the report
 runs on the sweep engine: a local Ray instance with N CPUs, every section but ``speed`` one
 Ray task (longest expected first) whose case loops run in its own worker, in order (nested
 tasks made Ray start a new worker process, which imports and loads every kernel and policy
@@ -25,7 +25,7 @@ serial run (``--workers 1``: every section and case in this process, in order); 
 wall times differ. Without ``workers`` the sections run in order as before (the full run's
 ABS and ESC case loops on every core, through the same engine).
 
-``from_sweep`` (``tirenet reproduce --from-sweep TABLE.parquet``, issue 20 item 5): a
+``from_sweep`` (``tirenet reproduce --from-sweep TABLE.parquet``): a
 section ``sweep`` drawn from a table of ``tirenet sweep eval`` (one figure per metric over
 the axes, :mod:`tirenet.sweep.figures`), instead of running the benches again.
 """
@@ -312,7 +312,7 @@ def _classifier_section(out: Path, quick: bool) -> str:
 
 
 def _spread_classifier_lines(out: Path, quick: bool) -> list[str]:
-    """Issue 15: the checkpoints trained over the real-world spread, on its held-out sets."""
+    """The checkpoints trained over the real-world spread, on its held-out sets."""
     from tirenet.bench.classifier_spread import format_spread, run_spread_bench
     from tirenet.bench.results import load_note
     from tirenet.checkpoint import SPREAD5_SURFACE_CNN, SPREAD_SURFACE_CNN
@@ -395,7 +395,7 @@ def _fusion_section(out: Path, quick: bool) -> str:
     cfg = replace(CycleConfig(), seed=REPORT_SEEDS[0])
     from tirenet.parallel import map_cases
 
-    # issue 15: the random cycles are the headline; the fixed-cycle population run and the
+    # the random cycles are the headline; the fixed-cycle population run and the
     # one-cycle run follow: three tasks of the engine with --workers
     parts = [("random", quick, cfg), ("population", quick, cfg), ("cycle", quick, cfg)]
     (rnd, rnd_wall), (pop, pop_wall), (res, wall) = map_cases(_fusion_part, parts,

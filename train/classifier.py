@@ -126,7 +126,7 @@ def get_args_parser(add_help: bool = True, prog: str | None = None) -> argparse.
                    help="--simulate: sensor noise density range [mg/sqrt(Hz)] drawn per run (default: "
                         "the rig's 5)")
     p.add_argument("--spread", action="store_true",
-                   help="--simulate: the real-world spread of issue 15 (SPREAD_TRAINING: six family "
+                   help="--simulate: the real-world spread (SPREAD_TRAINING: six family "
                         "sizes, 20-140 km/h, 2.5-7 kN, 1.8-3.0 bar, noise 5-10 mg/sqrt(Hz)); replaces "
                         "--speed-kmh, --fz-n, --pressure-bar, --tire(s) and --noise-mg")
     p.add_argument("--augment-noise", type=finite_float(0.0), default=0.0, metavar="MG",

@@ -32,7 +32,7 @@ differential braking); the env's reward minus ``reward.spin_penalty`` at a spin-
 held-out evaluation is FMVSS 126 (``env.heldout``: surfaces x speed x amplitude factors;
 the final one over ``final_surfaces`` x ``final_amplitude_factors``).
 
-Estimated friction (issue 16, ``train/configs/abs_ppo_estimated.yaml``): ``env.friction_info:
+Estimated friction (``train/configs/abs_ppo_estimated.yaml``): ``env.friction_info:
 estimated`` with ``speed_signal``, ``sensors`` and ``estimator_change_points`` passed to the
 ABSVecEnv; features ``abs_slip_est_v1`` (the estimate's validity and sigma appended,
 :func:`with_estimate`). ``env.plants`` (:class:`PlantSpec`, estimated mode only): the cars are
@@ -196,7 +196,7 @@ def with_estimate(venv, obs: np.ndarray, features: str) -> np.ndarray:
     return np.concatenate([obs, abs_estimate_columns(*venv.estimate_flags())], axis=1)
 
 
-# -- plant population (issue 16): K sub-batches, one tuning-seed plant each -------------------
+# -- plant population: K sub-batches, one tuning-seed plant each -------------------
 class PlantSpec:
     """The training plants of ``env.plants``: ``plant_for_seed(s, tires=...)`` of tuning seeds.
 

@@ -1,6 +1,6 @@
 """ABS stopping distances against the physical bound of the plant driven (``tirenet/ABS-v0``).
 
-Issue 14 regime (design.md, "Truth, plants and seeds"): every case is a straight-line stop
+The regime of design.md, "Truth, plants and seeds": every case is a straight-line stop
 in :class:`envs.abs.ABSEnv` on the **report seeds** (:data:`tirenet.seeds.REPORT_SEEDS`,
 20), each seed driving its own **plant** from the population
 (:func:`tirenet.vehicle.plants.plant_for_seed`: tire file and scalings, mass, CoG, brake
@@ -14,13 +14,13 @@ plant on every seed instead: the labelled "exact model" comparison, never the he
 Cases: every uniform surface at each speed of ``speeds_kmh`` (60, 100, 130 km/h), and the
 jump-mu roads at ``jump_speed_kmh`` (100 km/h, jump at 15 m). Controllers: Bosch-style
 (no friction information), the friction-aware ABS per friction mode (``estimated``: the
-issue-14 target; ``oracle``: the plant's true peak, a labelled reference), optionally
+target; ``oracle``: the plant's true peak, a labelled reference), optionally
 locked wheels. Per case and controller the ratio distance / bound of the plant driven is
 summarised over the seeds (:func:`tirenet.bench.stats.summarize`: median, worst, bootstrap
 90 % interval of the median); a stop that does not end within ``max_time_s`` counts as an
 infinite ratio (and makes the worst infinite).
 
-Targets (issue 14): friction-aware with estimated friction <= 1.05x the bound (median) and
+Targets (the project's specification, :func:`abs_targets`): friction-aware with estimated friction <= 1.05x the bound (median) and
 <= 1.10x (worst) on every uniform case; shorter than Bosch on every jump-mu case (reported
 per seed: the seed and plant are the same for both controllers).
 
@@ -56,9 +56,9 @@ __all__ = ["run_abs_eval", "format_abs", "plot_abs", "JUMP_AT_M", "V0_KMH", "PRO
            "SURFACES", "JUMPS", "QUICK_SEEDS", "ENV_DEFAULTS", "FA_ADAPTIVE", "abs_targets"]
 
 V0_KMH = 100.0
-"""Speed of the jump-mu cases [km/h] (and of the pre-issue-14 bench)."""
+"""Speed of the jump-mu cases [km/h] (and of the earlier bench, before plants and report seeds)."""
 SPEEDS_KMH = (60.0, 100.0, 130.0)
-"""Initial speeds of the uniform cases [km/h] (issue 14 target)."""
+"""Initial speeds of the uniform cases [km/h] (the targets hold at each)."""
 JUMP_AT_M = 15.0
 """Distance of the friction jump [m] in the jump-mu cases."""
 SURFACES = ("dry_asphalt", "wet_asphalt", "gravel", "packed_snow", "ice")
@@ -82,12 +82,12 @@ FA_ADAPTIVE: dict[str, Any] = {"peak_seeking": True, "seek_mu_ref": 0.4, "seek_g
                                "untrusted_rel_std": 0.1, "untrusted_floor": 0.3,
                                "untrusted_slip_factor": 1.0,
                                "untrusted_margin": 1.5}
-"""Issue-14 options of the friction-aware ABS in the bench (with the observer speed, as
+"""Options of the friction-aware ABS in the bench (with the observer speed, as
 :data:`PROBE`): peak seeking on the measured force-slip elasticity (the slip target adapts
 to the plant's tire), and, in estimated mode, an estimate that is not valid or has a
 relative sigma above 0.1 is trusted only until the wheels contradict it, then replaced by
 the friction the tires use x 1.5 (floor 0.3). Chosen on tuning seeds 0-7 at 100 km/h
-(BENCHMARKS.md, "Issue 14: report seeds, mismatched plants", "ABS")."""
+(BENCHMARKS.md, "report seeds, mismatched plants", "ABS (ABS-v0, `tirenet eval abs`)")."""
 _TARGET_MEDIAN, _TARGET_WORST = 1.05, 1.10
 
 
@@ -305,7 +305,7 @@ def _summaries(rows: list[dict]) -> dict[str, dict[str, dict[str, float]]]:
 
 
 def abs_targets(res: dict, label: str = "friction_aware/estimated") -> dict[str, Any]:
-    """The issue-14 ABS targets of a result: per uniform case median <= 1.05 and worst <=
+    """The ABS targets of a result: per uniform case median <= 1.05 and worst <=
     1.10 of ``label``; per jump case ``label`` shorter than Bosch (per seed, same plant)."""
     summ, rows = res["summary"], res["cases"]
     out: dict[str, Any] = {"cases": {}}
@@ -344,7 +344,7 @@ def _fmt(s: dict | None) -> str:
 
 def format_abs(res: dict) -> str:
     """Markdown: per case and controller the median ratio to the plant's bound, its 90 %
-    interval and the worst seed; then the issue-14 targets."""
+    interval and the worst seed; then the targets."""
     summ = res["summary"]
     labels = list(dict.fromkeys(lab for s in summ.values() for lab in s))
     n = len(res.get("seeds", []))

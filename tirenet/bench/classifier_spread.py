@@ -1,4 +1,4 @@
-"""Road-surface classifiers over real-world spread (issue 15; ``tirenet bench classifier --spread``).
+"""Road-surface classifiers over real-world spread (``tirenet bench classifier --spread``).
 
 The checkpoint is trained on the spread of
 :data:`tirenet.classify.dataset.SPREAD_TRAINING` (six tire sizes, 20-140 km/h, 2.5-7 kN,
@@ -53,10 +53,10 @@ SPREAD_SETS: dict[str, dict[str, Any]] = {
     "3.0-3.2 bar": {**SPREAD_TRAINING, "pressure_bar": (3.0, 3.2)},
 }
 """The bench's sets: ``train-like`` (the training spread, a reference) and five sets held
-out on one axis each (issue 15)."""
+out on one axis each."""
 
 TARGETS = {"decision_paper5": 0.97, "decision_7": 0.90, "dangerous_decisions": 0.01, "dsp_cnn_ms": 1.0}
-"""Issue 15's targets: paper's five >= 97 % and seven classes >= 90 % per 3-revolution
+"""The targets (the project's specification): paper's five >= 97 % and seven classes >= 90 % per 3-revolution
 decision (worst held-out set, low slip), dangerous over-estimates <= 1 % of decisions,
 DSP + CNN <= 1 ms per revolution."""
 

@@ -144,10 +144,11 @@ PAPER_SCENARIO = {"mu_road": PAPER_CMBS["mu_road"]}
 """The paper's scenario (section 8) as CMBS-v0 config."""
 
 CUT_TARGET = 0.34
-"""Issue 14: the impact-speed cut of estimated friction against ``none`` (the paper's 34 %)."""
+"""Target: the impact-speed cut of estimated friction against ``none`` (the paper's 34 %,
+[SinghTaheri2015] section 8)."""
 
 AVOID_SHARE_TARGET = 0.90
-"""Issue 14: a seed succeeds with a cut >= :data:`CUT_TARGET` or no collision; the target is
+"""Target (the project's specification): a seed succeeds with a cut >= :data:`CUT_TARGET` or no collision; the target is
 met when at least this share of the seeds succeeds."""
 
 
@@ -180,7 +181,7 @@ def run_cmbs_population(seeds: Sequence[int] | None = None, *, plant: str | Plan
                         modes: Sequence[str] = ("none", "oracle", "estimated"),
                         classifier: str | Path | None = None, road_grade: float | str = "random",
                         config: dict | None = None, workers: int = 1) -> dict:
-    """The paper scenario on report seeds with population plants (issue 14 item 4).
+    """The paper scenario on report seeds with population plants.
 
     Every seed drives its plant (:func:`tirenet.vehicle.plants.plant_for_seed`, or the
     given ``plant`` for all) in every mode with the same seed, the host's production

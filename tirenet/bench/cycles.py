@@ -1,4 +1,4 @@
-"""Randomised drive cycles for the fusion bench (issue 15 item 3).
+"""Randomised drive cycles for the fusion bench.
 
 :func:`random_cycle` draws a route the estimators were not tuned on; :func:`cycle_for_seed`
 is the cycle of one seed (its own random stream, independent of the seed's plant draw and
@@ -6,28 +6,31 @@ of its sensor noise). A cycle is part of the simulated world: it holds the truth
 segment's friction factor), so it is handed to the simulator and the scoring, never to an
 estimator.
 
-The draw (every quantity uniform in its range unless said otherwise; the ranges are issue
-15 item 3's):
+The draw (every quantity uniform in its range unless said otherwise; the ranges are the
+project's specification, "spec" and "ours", with the reason in the note):
 
 =============================  ===========================  ================================
 quantity                       range                        note
 =============================  ===========================  ================================
-segments                       5-8                          issue 15
+segments                       5-8                          spec: several surface changes
+                                                            per cycle
 surface of a segment           the given surfaces           equal chances; never the same as
                                (default: the shipped        the segment before (a boundary
                                classifier's seven classes,  between two stretches of one
                                wet asphalt, packed snow     surface is no surface change);
                                and ice among them)          ours
-segment length                 8-30 s                       issue 15
-set speed of a segment         40-120 km/h                  issue 15
-true friction of a segment     catalogue value x [0.85,     issue 15: the plant tire on the
+segment length                 8-30 s                       spec: long enough for one event
+                                                            with its margins (below)
+set speed of a segment         40-120 km/h                  spec: town to motorway
+true friction of a segment     catalogue value x [0.85,     spec: the plant tire on the
                                1.15]                        catalogue's scale, times the
                                                             factor (so the class-to-friction
                                                             map is a prior, not the answer)
 events per segment             1 or more                    as many as fit (below)
 event kind                     braking or cornering         equal chances (ours)
-event peak utilisation         30-95 % of the segment's     issue 15; the driver's target,
-                               true friction                the front-left tire's achieved
+event peak utilisation         30-95 % of the segment's     spec: gentle to near the limit;
+                               true friction                the driver's target, the
+                                                            front-left tire's achieved
                                                             utilisation is measured
 rig (accelerometer) tire       the rig's tires              :data:`tirenet.sensing.rig.TIRES`
                                                             (205/55R16, 255/55R19)
@@ -40,8 +43,8 @@ at least 1 s before the segment does; an event that does not fit is not drawn, a
 first always fits (the shortest segment, 8 s, holds the longest event, 4.6 s, with its
 margins). A **cornering** event ramps the lateral-acceleration target up in 1.6 s, holds it
 0.4-1.4 s and ramps down in 1.6 s (the 1.6 s ramp of the earlier fixed cycle, whose driver
-spun the car with shorter ramps, BENCHMARKS.md "Integrated friction estimate over a drive
-cycle (issue 4)"). A **braking** event ramps the deceleration target up in 0.3 s, holds it
+spun the car with shorter ramps, BENCHMARKS.md, "Integrated friction estimate over a drive
+cycle"). A **braking** event ramps the deceleration target up in 0.3 s, holds it
 and releases it in 0.3 s; the hold is 0.3-1.2 s, cut so that the event takes at most 35 %
 of the set speed (``u*mu*g*(hold + 0.3) <= 0.35*v``): the car keeps rolling.
 """
@@ -75,7 +78,7 @@ RANGES: dict[str, tuple[float, float]] = {
     "mu_factor": (0.85, 1.15),
     "peak_utilization": (0.30, 0.95),
 }
-"""The issue's ranges (see the module docstring)."""
+"""The draw's ranges (the project's specification, see the module docstring)."""
 
 CORNER_RAMP_S = 1.6
 """Ramp of a cornering event's lateral-acceleration target [s] (ours, module docstring)."""

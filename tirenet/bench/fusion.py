@@ -61,7 +61,7 @@ from tirenet.tire.surfaces import get_surface  # noqa: E402
 from tirenet.tire.tir import SAMPLE_TIR_61  # noqa: E402
 from tirenet.truth import Truth, scoring  # noqa: E402
 from tirenet.vehicle.plants import NOMINAL_PLANT, Plant  # noqa: E402
-from tirenet.vehicle.sensors import CarSensorSuite  # noqa: E402  (importable here, its home before issue 19)
+from tirenet.vehicle.sensors import CarSensorSuite  # noqa: E402  (importable here, its earlier home)
 
 __all__ = ["CycleConfig", "run_fusion_bench", "format_fusion", "plot_fusion", "TARGETS", "FORCE_SOURCES",
            "run_fusion_population", "format_fusion_population"]
@@ -578,7 +578,7 @@ def plot_fusion(res: dict, path: Path) -> Path:
 def run_fusion_population(checkpoint: str | Path, seeds: Sequence[int] | None = None,
                           cfg: CycleConfig = CycleConfig(), *, plant: str | Plant = "population",
                           progress: Callable[[Iterable], Iterable] | None = None) -> dict:
-    """The drive cycle on report seeds with population plants (issue 14 items 3, 4).
+    """The drive cycle on report seeds with population plants.
 
     Every seed drives its plant (:func:`tirenet.vehicle.plants.plant_for_seed`;
     ``"nominal"``: the exact model, a labelled comparison; a :class:`Plant`: that one) with

@@ -1,4 +1,4 @@
-"""The fusion bench on randomised drive cycles (issue 15 items 3 and 5).
+"""The fusion bench on randomised drive cycles.
 
 ``tirenet bench fusion`` (default): one random cycle per seed
 (:func:`tirenet.bench.cycles.cycle_for_seed`), driven by the seed's plant
@@ -10,7 +10,7 @@ Pipeline (design.md, "Truth, plants and seeds")::
     simulate_cycle(cycle, plant, seed)  -> measurements (observer streams, classifier
                                            probabilities per revolution), Truth
     estimate_cycle(measurements)        -> fx / fy / classifier / fused traces (no truth)
-    score_cycle(estimates, truth)       -> the issue's figures
+    score_cycle(estimates, truth)       -> the bench's figures (:data:`CYCLE_TARGETS`)
 
 Simulation: the two-track car of :mod:`tirenet.vehicle.two_track` (the plant) drives the
 route; per segment the tire's friction scale is the catalogue's ``mf_mu_scale`` times the
@@ -41,7 +41,7 @@ takes the class-to-friction map of the nominal tire as a prior with its honest s
 Truth (scoring only): the plant tire's longitudinal peak friction per segment at the
 plant's static front-left load, its utilisation ``hypot(Fx, Fy)/(mu Fz)``, the events.
 
-Scored (issue 15 targets): (a) on the stretches after each segment's first event whose
+Scored (targets: :data:`CYCLE_TARGETS`, the project's specification): (a) on the stretches after each segment's first event whose
 front-left utilisation exceeds 50 % (from that event's end to the segment's end), the share
 of time within +/-10 %; (b) over the whole cycle, the share with the truth inside
 ``mu_hat +/- 2 sigma``; (c) after each change to a lower friction, the time until the truth
@@ -72,7 +72,8 @@ __all__ = ["simulate_cycle", "estimate_cycle", "score_cycle", "run_cycle_bench",
 
 CYCLE_TARGETS = {"after_event_within_median": 0.95, "after_event_within_worst": 0.90,
                  "coverage_2sigma": (0.90, 0.98), "lower_change_s": 1.0}
-"""Issue 15's fusion targets (see the module docstring)."""
+"""The fusion targets on the random cycles (the project's specification; the scores in the
+module docstring)."""
 
 RATE_HZ = 100.0
 PRESSURE_PA = 2.3e5
@@ -656,7 +657,7 @@ def format_cycle_population(res: dict) -> str:
 
 def _cycle_fusion_params():
     """The fusion's tuning for the random cycles (tuning seeds 0-3; figures in BENCHMARKS.md,
-    "Issue 15: fusion on randomised cycles"): held estimates keep their weight for the
+    "fusion on randomised cycles"): held estimates keep their weight for the
     segment (``drift_rate`` 0.002/s, std +0.045 after 1 s against 0.3 with the default 0.09)
     until the class friction moves by 15 % (``change_rel``, a surface change; 0.25 gave
     0.25 instead of 0.40 on seed 3); every fresh force estimate carries at least 30 % of its

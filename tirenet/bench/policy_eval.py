@@ -3,7 +3,7 @@
 The cases and the episode code are :func:`tirenet.bench.abs_eval.run_abs_eval`'s (one stop
 from 100 km/h per surface and jump-mu road, jump at 15 m, default 1500 kg nominal car; these
 speed, mass and jump distance are held out of the shipped policies' training ranges), with
-its issue-14 defaults: the report seeds, a population plant per seed, the car's sensors and
+its defaults: the report seeds, a population plant per seed, the car's sensors and
 the speed observer (the shipped policies were trained on the ideal sensors, the noisy true
 speed and the nominal plant: this is a test off their training distribution;
 ``env_options={"sensors": "ideal", "speed_signal": "noisy_truth"}`` and ``plants="exact"``
@@ -20,10 +20,10 @@ own population plant).
 Targets checked: learned aware within 2 % of the friction-aware rule-based ABS
 on every case, and shorter than Bosch-style on every jump-mu case.
 
-Issue 16 (``aware_estimated``): learned friction-aware policies trained on the estimated
+Estimated friction (``aware_estimated``): learned friction-aware policies trained on the estimated
 friction (``friction_info`` estimated, features ``abs_slip_est_v1``) against the rule-based
 friction-aware ABS on the same estimated friction (``friction_aware/estimated``, the
-bench's issue-14 controller) and Bosch; targets: median ratio over the plants (all rows of
+bench's friction-aware controller) and Bosch; targets: median ratio over the plants (all rows of
 the group: seeds x checkpoints) <= 1.05 on every uniform case, mean within 2 % of the
 rule-based ABS on estimated friction, shorter than Bosch on every jump. ``oracle=False``
 leaves out the oracle reference (``friction_aware/oracle``) when no oracle policy is given.
@@ -98,7 +98,7 @@ def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Pa
     aware, unaware : checkpoint folders (one per training seed) of friction-aware
         (oracle) and friction-unaware (none) policies.
     aware_estimated : checkpoint folders of friction-aware policies on the estimated
-        friction (issue 16); adds the rule-based ``friction_aware/estimated``.
+        friction; adds the rule-based ``friction_aware/estimated``.
     oracle : run the rule-based ABS on the oracle friction too (a labelled reference;
         always when ``aware`` is given).
     seeds : seeds of every case (sensor noise and plant; default the 20 report seeds).

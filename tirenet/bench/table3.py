@@ -94,8 +94,8 @@ class Table3Config:
         runs only).
     model_tir_path : str or None
         The estimators' (nominal) tire. None: ``tir_path`` itself, the exact-model run
-        (the table of issue 2). Otherwise ``tir_path`` is the plant that generates the
-        data and every estimator keeps this tire.
+        (the exact-model Table 3: the data's tire is the estimators'). Otherwise ``tir_path``
+        is the plant that generates the data and every estimator keeps this tire.
     plant_seed : int or None
         If set, the data come from the tire of the population plant
         ``plant_for_seed(plant_seed)`` (``tir_path`` is then unused) and the estimators
@@ -120,7 +120,7 @@ class Table3Config:
 
     @property
     def exact_model(self) -> bool:
-        """True when the estimators' tire is the data's (the issue-2 table)."""
+        """True when the estimators' tire is the data's (the exact-model Table 3)."""
         return self.plant_seed is None and (
             self.model_tir_path is None or Path(self.model_tir_path) == Path(self.tir_path))
 

@@ -10,27 +10,30 @@ it (:meth:`Plant.tire_model`, :meth:`Plant.vehicle_params`, :meth:`Plant.planar_
 :data:`NOMINAL_PLANT` is the exact model (what the envs drive by default, and the
 labelled "exact model" comparison of the benches).
 
-The population (:func:`draw_plant`, every factor uniform in its range):
+The population (:func:`draw_plant`, every factor uniform in its range). The ranges are the
+project's specification (**ours**, ``docs/references.md``): each one is the spread the reason
+beside it gives, chosen wide enough that a tuned estimator meets tires and cars it was not
+tuned on.
 
 ========================  =====================  =============================================
-quantity                  range                  why / source
+quantity                  range                  why
 ========================  =====================  =============================================
 tire file                 :data:`POPULATION_     public passenger-car ``.tir`` files other than
                           TIRES`                 the nominal (shipped MF 5.2 sample, Chrono's
                                                  PAC2002 sedan / SUV / 185/80R14 / UAZ files,
-                                                 PacTire's 235/60R16), issue 14 item 3
+                                                 PacTire's 235/60R16)
 LKX, LKY (slip and        x [0.8, 1.2]           +/-20 %: stiffness spread between tires of
-cornering stiffness)                             one size and with wear (issue 14)
-LCX, LEX, LTR             x [0.85, 1.15]         +/-15 %: shape, curvature, trail (issue 14)
-wear                      x [0.85, 1.0] on       worn tread loses friction (issue 14)
+cornering stiffness)                             one size and with wear
+LCX, LEX, LTR             x [0.85, 1.15]         +/-15 %: shape, curvature, trail
+wear                      x [0.85, 1.0] on       worn tread loses friction
                           LMUX and LMUY
 inflation pressure        INFLPRES +/-0.3 bar    MF 6.x files only (others have no pressure
                                                  terms; the draw is then 0)
-mass                      x [0.8, 1.2]           load from driver alone to fully laden
-                                                 (issue 14); yaw inertia scales with it
-CoG height                x [0.85, 1.15]         load and roof load (issue 14)
-brake gain (per axle)     x [0.85, 1.15]         pad friction spread and fade (issue 14)
-rolling radius            x [0.98, 1.02]         wear and pressure (issue 14)
+mass                      x [0.8, 1.2]           load from driver alone to fully laden; yaw
+                                                 inertia scales with it
+CoG height                x [0.85, 1.15]         load and roof load
+brake gain (per axle)     x [0.85, 1.15]         pad friction spread and fade
+rolling radius            x [0.98, 1.02]         wear and pressure
 ========================  =====================  =============================================
 
 Tires of other sizes keep the nominal car's rolling radius (times its factor): a car is
