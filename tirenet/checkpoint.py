@@ -68,7 +68,7 @@ PAPER5_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_paper5_v3"
 """The shipped CNN on the paper's five surfaces only (its own problem; in the report)."""
 
 SPREAD_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_spread7_v1"
-"""Seven classes trained over the real-world spread of issue 15 (``tirenet bench classifier --spread``)."""
+"""Seven classes trained over the real-world spread (``tirenet bench classifier --spread``)."""
 
 SPREAD5_SURFACE_CNN = CHECKPOINTS_DIR / "cnn_surface_spread5_v1"
 """The paper's five surfaces trained over the same spread."""

@@ -1,4 +1,4 @@
-"""Case loops of the benches and the report on the sweep engine (issue 20 item 4).
+"""Case loops of the benches and the report on the sweep engine.
 
 :func:`map_cases` is the one way a bench (``tirenet eval abs | esc | cmbs``, the observer
 bench) or ``tirenet reproduce --workers N`` runs its independent cases in parallel: one Ray

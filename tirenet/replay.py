@@ -435,7 +435,8 @@ first wheel-speed sample; scored with 0.2 s margins."""
 
 
 def comma2k19_report(folder: str | Path, progress: Callable[[Iterable], Iterable] | None = None) -> dict:
-    """Replay a comma2k19-format folder with and without GNSS; the figures of issue 14.
+    """Replay a comma2k19-format folder with and without GNSS; the figures of BENCHMARKS.md,
+    "Real-data replay (comma2k19)".
 
     The reference (``pose.csv``) is read after the replays, for scoring only. Returns a
     JSON-ready dict: per mode the speed scores (:func:`score_speed`, glitch windows of

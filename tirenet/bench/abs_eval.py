@@ -20,9 +20,10 @@ summarised over the seeds (:func:`tirenet.bench.stats.summarize`: median, worst,
 90 % interval of the median); a stop that does not end within ``max_time_s`` counts as an
 infinite ratio (and makes the worst infinite).
 
-Targets (the project's specification, :func:`abs_targets`): friction-aware with estimated friction <= 1.05x the bound (median) and
-<= 1.10x (worst) on every uniform case; shorter than Bosch on every jump-mu case (reported
-per seed: the seed and plant are the same for both controllers).
+Targets (the project's specification, :func:`abs_targets`): friction-aware with estimated
+friction <= 1.05x the bound (median) and <= 1.10x (worst) on every uniform case; shorter
+than Bosch on every jump-mu case (reported per seed: the seed and plant are the same for
+both controllers).
 
 Runtime: about 1 ms per control step in one process; ``workers`` > 1 runs the (case,
 controller) groups as tasks of the sweep engine (:func:`tirenet.parallel.map_cases`: Ray

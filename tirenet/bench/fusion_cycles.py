@@ -41,8 +41,9 @@ takes the class-to-friction map of the nominal tire as a prior with its honest s
 Truth (scoring only): the plant tire's longitudinal peak friction per segment at the
 plant's static front-left load, its utilisation ``hypot(Fx, Fy)/(mu Fz)``, the events.
 
-Scored (targets: :data:`CYCLE_TARGETS`, the project's specification): (a) on the stretches after each segment's first event whose
-front-left utilisation exceeds 50 % (from that event's end to the segment's end), the share
+Scored (targets: :data:`CYCLE_TARGETS`, the project's specification): (a) on the stretches
+after each segment's first event whose front-left utilisation exceeds 50 % (from that
+event's end to the segment's end), the share
 of time within +/-10 %; (b) over the whole cycle, the share with the truth inside
 ``mu_hat +/- 2 sigma``; (c) after each change to a lower friction, the time until the truth
 is inside +/-10 % or inside +/-2 sigma (first entry).

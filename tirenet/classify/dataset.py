@@ -359,7 +359,7 @@ class DatasetSpec:
 SPREAD_TRAINING: dict[str, Any] = dict(
     speed_kmh=(20.0, 140.0), fz_n=(2500.0, 7000.0), pressure_bar=(1.8, 3.0),
     tires=TRAIN_SIZES, noise_mg=(5.0, 10.0))
-"""The real-world spread of issue 15 (``python -m train.classifier --spread``): six sizes of
+"""The real-world spread (``python -m train.classifier --spread``): six sizes of
 :data:`tirenet.sensing.tire_family.TRAIN_SIZES`, 20-140 km/h, 2.5-7 kN, 1.8-3.0 bar, and the
 sensor's noise density drawn per run from 5 mg/sqrt(Hz) (the rig's own) to twice that
 (ours: a part of the same class with a poorer noise figure, or a noisier installation).

@@ -24,7 +24,7 @@ from tirenet.errors import InputError
 __all__ = ["DECISION_REVOLUTIONS", "combine_block", "block_decisions", "BlockDecider"]
 
 DECISION_REVOLUTIONS = 3
-"""Revolutions per decision (issue 15: a decision per 3 revolutions; about 0.2 s at
+"""Revolutions per decision (the project's specification: a decision per 3 revolutions; about 0.2 s at
 40 km/h and 0.05 s at 150 km/h on a 205/55R16)."""
 
 _P_MIN = 1e-12  # floor of a probability before its log (an ONNX softmax can give 0.0)

@@ -16,7 +16,7 @@ signal, wheel accelerations from successive wheel-speed samples.
   the estimated friction (a lookup, :class:`PeakMap`), tracked by a PI controller on the
   brake pressure, with feed-forward of the pressure that holds the peak force
   (brake pre-conditioning: the first command is already the pressure of the estimated
-  optimal deceleration). Options (issue 14, used by the ABS bench): peak seeking on the
+  optimal deceleration). Options (used by the ABS bench): peak seeking on the
   measured force-slip points (the slip target adapts to the tire driven) and a fallback
   for an estimate that is not valid or too uncertain.
 """
@@ -352,7 +352,8 @@ class FrictionAwareABS:
         noise), the measured force-slip elasticity between the halves drives
         ``log(slip_gain)`` with ``seek_gain`` [-] towards the elasticity
         ``seek_elasticity`` [-], bounded by ``seek_bounds`` [-]. Ours, chosen on tuning
-        seeds 0-7 at 100 km/h (BENCHMARKS.md, issue 14, ABS).
+        seeds 0-7 at 100 km/h (BENCHMARKS.md, "ABS after peak seeking, the untrusted-estimate
+        fallback and change detection").
     seek_half_period_s, seek_amplitude, seek_elasticity, seek_gain, seek_bounds, seek_mu_ref
         See ``peak_seeking``.
     untrusted_rel_std : float or None

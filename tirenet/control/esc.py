@@ -91,15 +91,12 @@ assumption of an ESC that has not identified the road."""
 FRICTION_HOLD_S = 5.0
 """How long the friction-aware ESC keeps the last valid friction once the estimate stops
 being valid [s] (ours). Provenance: first added after a report-seed run (packed snow,
-the ESC falling back to dry while the estimate was briefly invalid: sideslip 13.7 deg
-median); then swept on tuning seeds only (branch ``i14-esc-valid``, relative validity
-0.2): seeds 0-19, FMVSS 126 6A, first lobe left, packed snow and dry asphalt, holds 2.5,
-5 and 10 s gave the same pass/fail, YRR, lateral displacement and sideslip on every run
-(dry 20/20, snow 0/20 on responsiveness, sideslip at most 3.2 deg); 2.5 s left the snow
-runs on the dry fallback for 24 % of the control steps (median; 5 and 10 s: 16 %). 5 s is
-kept as the shortest of the holds that do not add fallback time on snow: short enough that
-a car leaving a low-friction patch is back on the high-friction assumption within seconds.
-BENCHMARKS.md, issue 14, "ESC-v0 with a relative friction validity"."""
+the ESC falling back to dry while the estimate was briefly invalid); then swept on tuning
+seeds only (seeds 0-19, FMVSS 126 6A, packed snow and dry asphalt, holds 2.5, 5 and 10 s):
+5 s is kept as the shortest of the holds that do not add fallback time on snow, short
+enough that a car leaving a low-friction patch is back on the high-friction assumption
+within seconds. Figures: BENCHMARKS.md, "ESC-v0 with a relative friction validity",
+"The hold"."""
 MU_SIGMA_K = 1.0
 """How many of its sigmas (``ESCMeasurements.mu_std``) the friction-aware ESC adds to a
 valid told friction, bounded by the fallback (:data:`FALLBACK_MU`) and never lowering it
@@ -113,7 +110,7 @@ yaw-reference bound is higher and it steps in later; a valid estimate has sigma 
 surface (the under-read that motivates it is shown on dry only; on packed snow the estimate
 over-reads and the raised value exceeds the true peak: BENCHMARKS.md, "Does the ESC believe
 more grip than the road has?"). Chosen on tuning seeds
-(dry and packed snow), with sideslip as its measured cost: BENCHMARKS.md, issue 14, "ESC-v0
+(dry and packed snow), with sideslip as its measured cost: BENCHMARKS.md, "ESC-v0
 after the free-rolling yaw-rate offset (session 9)"."""
 CARRIED_HOLD_S = MU_EXCITATION_HOLD_S
 """How long the friction-aware ESC holds the carried acceleration that bounds its fallback

@@ -76,7 +76,7 @@ ABS_FEATURES = {
     "abs_slip_est_v1": _ABS_RAW + ("slip_f", "slip_r") + ABS_ESTIMATE_COLUMNS,
 }
 """Feature sets of ABS policies: name -> column names. ``abs_slip_est_v1`` (estimated
-friction, issue 16) reads the ABS-v0 observation extended by :func:`abs_estimate_columns`
+friction) reads the ABS-v0 observation extended by :func:`abs_estimate_columns`
 (12 columns); the others read the 10 columns of the ABS-v0 observation."""
 _SLIP_V_MIN = 0.05   # slip denominator floor, in units of v0
 _SPEED_RANGE, _ACCEL_RANGE_G, _MU_RANGE = 1.5, 2.0, 2.5   # as envs.abs

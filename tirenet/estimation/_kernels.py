@@ -273,8 +273,8 @@ def realtime_step(kind, buf, n, weight_power, state, max_iter, intercept):
 
 
 # ---------------------------------------------------------------------------------------
-# The whole real-time update (RealtimeEstimator.update, issue 16: callable from the ABS
-# envs' compiled step). Config ``cfg`` (EC_*), estimate and bookkeeping ``ef`` (EF_*).
+# The whole real-time update (RealtimeEstimator.update, callable from the ABS envs'
+# compiled step). Config ``cfg`` (EC_*), estimate and bookkeeping ``ef`` (EF_*).
 # ---------------------------------------------------------------------------------------
 EC_KIND, EC_SIGN, EC_FX, EC_WINDOW, EC_MIN_POINTS, EC_THRESHOLD, EC_NLR, EC_WPOW = range(8)
 EC_MAX_ITER, EC_INTERCEPT, EC_MAX_UTIL, EC_CHANGE_POINTS, EC_CHANGE_RATIO = range(8, 13)

@@ -74,7 +74,7 @@ multipliers (``LKX``, ``LKY``, ``LTR``) and ``SHIFT``, an additive slip offset [
 on top of the nominal tire's horizontal shift (``SHx``/``SHy``, 4.E17/4.E27): the shifts
 of one tire (ply-steer, conicity, rolling resistance) do not carry over to another, and
 at low friction a shift error of a few thousandths is a tenth of the slip at the peak
-(BENCHMARKS.md, issue 15). The aligning moment alone cannot separate ``LTR`` from ``LKY``
+(BENCHMARKS.md, "Table 3 under mismatch"). The aligning moment alone cannot separate ``LTR`` from ``LKY``
 and ``LMUY`` (``Mz`` keeps its shape when the three scale together), so ``mz`` fits
 ``LKY`` only."""
 
@@ -99,8 +99,8 @@ NOISE_MZ_NM = 1.0
 """Default moment-channel noise scale [N m] (ours: the Table 3 noise level)."""
 MAX_REL_STD = 0.1
 """Largest relative standard deviation ``mu_std/mu`` of an accepted update (ours: the
-Table 3 band is +/-10 %; with 0.25 a fit on barely bending data was accepted at 20 %
-utilisation with mu 0.23 for a true 1.03; tuning seeds, BENCHMARKS.md, issue 15)."""
+Table 3 band is +/-10 %; a looser gate accepted fits on barely bending data far from the
+truth, tuning seeds: BENCHMARKS.md, "Moved with the citation clean-up")."""
 NONLINEARITY_RATIO = 1.2
 """Default of the paper's line-versus-model test (ours; the paper gives no number; 1.5 in
 ``RealtimeEstimator``): with the relative-spread gate above, 1.2 reaches the band at lower
@@ -108,7 +108,8 @@ utilisation at low friction (Table 3 under mismatch, tuning seeds: worst fx 86 a
 89 %, fy 90 against 94 % on the MF 5.2 plant) and changes no high-friction cell."""
 MAX_ITER = 1
 """Default LM iterations per update (ours: each is a pass over the window; warm-started,
-1, 2 and 4 give the same Table 3 cells on the tuning seeds, BENCHMARKS.md, issue 15)."""
+more iterations gave the same Table 3 cells on the tuning seeds, BENCHMARKS.md, "Table 3 under
+mismatch")."""
 
 
 class MFEstimate(NamedTuple):

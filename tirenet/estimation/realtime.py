@@ -126,7 +126,7 @@ class RealtimeEstimator:
         the window, ``max |F|/(mu*Fz) <= max_utilization`` (default
         :data:`~tirenet.estimation.fit.MAX_UTILIZATION`): a brush tire cannot carry more
         than ``mu*Fz``, so a fit below the measured forces is the model bent to noise or
-        to a force bias (real data, issue 14: utilisation 2.18 at mu 0.075). Fits on
+        to a force bias (real data: BENCHMARKS.md, "Real-data replay (comma2k19)"). Fits on
         fewer than three distinct slip values are never accepted (not identifiable).
     change_points : int or None
         Change detection (None, default: off, the estimator as before). With ``k`` here,

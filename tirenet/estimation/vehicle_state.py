@@ -195,7 +195,8 @@ class EstimatorTuning:
     cornering stiffness at 4 kN is 0.28-1.07 of the nominal MF 6.1 sample's (tuning seeds
     0-99, ``plant_for_seed(s).tire_model().cornering_stiffness(4000)``; LKY +-20 % included).
     Without it, a plant tire with half the nominal stiffness drove the friction scale to its
-    bound in the first steering lobe (tuning seed 5; BENCHMARKS.md, issue 14, "ESC-v0 with honest estimated friction").
+    bound in the first steering lobe (tuning seed 5; BENCHMARKS.md, "ESC-v0 with honest
+    estimated friction").
     """
 
     accel_noise_mps2: float = 0.15
@@ -245,8 +246,8 @@ below ``sqrt(0.2^2 - 0.15^2) = 0.13``; it is below 0.27, the relative sigma of t
 never valid. An absolute bound (sigma < 0.1) would need a scale below 0.667 for any
 validity, because the model error alone is 0.15 x scale. The sweep (dry asphalt and
 packed snow, FMVSS 126 6.5A; a looser bound lets the still-dry prior become valid on an
-excited snow road): BENCHMARKS.md, "ESC-v0 with a relative friction validity (issue 14,
-audit of ...)", paragraph "Choosing the bound". The guarantee "no friction output valid with sigma < 0.1
+excited snow road): BENCHMARKS.md, "ESC-v0 with a relative friction validity", paragraph
+"Choosing the bound". The guarantee "no friction output valid with sigma < 0.1
 without excitation" is the excitation gate's, not this bound's."""
 MU_MODEL_REL_STD = 0.15
 """Relative model error of the friction scale [1/1], added to the EKF's variance in
@@ -254,8 +255,7 @@ MU_MODEL_REL_STD = 0.15
 on dry asphalt: a tire of the plant population identified through the nominal tire's
 curve, with its own cornering-stiffness scale, reads below the plant's true peak friction
 by far more than the EKF's own sigma; the error is systematic, so more data does not
-shrink it; figures: BENCHMARKS.md, "ESC-v0 with honest estimated friction (issue 14 item
-5)")."""
+shrink it; figures: BENCHMARKS.md, "ESC-v0 with honest estimated friction")."""
 MU_IDENT_AY_MIN_MPS2 = 0.5
 """Smallest model lateral acceleration [m/s^2] in the denominator of the diagnostic
 elasticity ``d ln ay / d ln mu`` (scalar ``SC_ELA``; ours: keeps it finite in straight

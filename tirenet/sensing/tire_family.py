@@ -66,7 +66,7 @@ TRAIN_SIZES: Final[tuple[str, ...]] = ("175/65R14", "195/65R15", "205/55R16", "2
 """Six passenger sizes for training (14-19 in rims, 175-245 mm wide, aspect 40-65)."""
 
 HELD_OUT_SIZES: Final[tuple[str, ...]] = ("225/45R17", "185/60R14")
-"""Sizes never trained on (the held-out bench sets of issue 15)."""
+"""Sizes never trained on (the held-out sets of ``tirenet bench classifier --spread``)."""
 
 _SIZE_RE = re.compile(r"^\s*(\d{3})\s*/\s*(\d{2})\s*Z?R\s*(\d{2})\s*$", re.IGNORECASE)
 

@@ -1,4 +1,4 @@
-"""Sweeps that outgrow one process: the evaluation matrix on Ray (issue 20).
+"""Sweeps that outgrow one process: the evaluation matrix on Ray.
 
 ``tirenet sweep eval CONFIG.yaml --out TABLE.parquet`` runs every cell of a matrix
 (controllers x friction modes x roads x plants x seeds ...) described in one YAML file

@@ -1,4 +1,4 @@
-"""The report of a sweep table: one figure per metric over the axes (issue 20 item 5).
+"""The report of a sweep table: one figure per metric over the axes.
 
 ``tirenet reproduce --from-sweep TABLE.parquet`` draws the report from the rows that
 ``tirenet sweep eval`` wrote instead of running the benches again. The axes of a table are

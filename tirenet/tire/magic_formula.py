@@ -105,8 +105,8 @@ where Kxk is positive at low loads the accepted load range is capped at the sign
 and larger loads are refused), peak friction
 outside :data:`PEAK_FRICTION_RANGE` (warning), forces NaN or identically zero on a grid
 over the declared ranges (errors). Loads above ``max_load_factor*FZMAX`` are refused by
-every evaluation method (issue 18: at 1e12 N the MF 6.1 sample's Fx had the wrong sign,
-at 1e300 N it was NaN).
+every evaluation method (without the cap, the MF 6.1 sample's Fx had the wrong sign at
+1e12 N and was NaN at 1e300 N).
 
 Simplifications (stated, not hidden)
 ------------------------------------
@@ -431,7 +431,7 @@ def _finite_result(method: Callable[..., _R]) -> Callable[..., _R]:
     pi/2``, ``1/sqrt(1 + inf) = 0``: e.g. a slip ratio of 1e300 gives finite forces), so
     numpy's overflow/invalid/divide warnings are silenced inside; a NaN or infinite
     *output* is never returned but raised as a ``ValueError`` naming the method
-    (issue 18: "no NaN leaves a public function"). Outputs are unchanged otherwise.
+    (the package's contract: no NaN leaves a public function). Outputs are unchanged otherwise.
     """
 
     @functools.wraps(method)

@@ -18,7 +18,7 @@ Parameters and sources
   mu_peak*g (ABS cycles around the peak slip; Bosch Automotive Handbook, 9th ed.,
   brake control systems: ABS stopping distances within a few % of the optimum); ours.
 
-Plant options (issue 14 item 3; defaults give the exact model, bit for bit):
+Plant options (defaults give the exact model, bit for bit):
 ``decel_gain`` is the realised brake deceleration per commanded one (a plant whose
 brake gain or mass differs from the nominal car's turns the nominal car's pressure for a
 command into another deceleration: ``gain_factor / mass_factor``); ``grade_rad`` the road

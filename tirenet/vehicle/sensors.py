@@ -72,7 +72,8 @@ Sensor values (defaults) and sources
   m/s robust sigma (1.4826 x median absolute deviation; 0.040-0.056 m/s plain standard
   deviation, the difference being tails from road excitation and the 20-50 ms front-wheel
   excursions the README lists), modelled as 0.03 m/s white noise per frame. Measured with
-  the script in BENCHMARKS.md ("Issue 14: report seeds, mismatched plants", ABS).
+  the script in BENCHMARKS.md, "report seeds, mismatched plants", "ABS (ABS-v0, `tirenet eval
+  abs`)".
 
 Faults (:func:`inject_fault`) for the tests and the bench: ``"nan"``, ``"stuck"`` (the
 value freezes), ``"dropout"`` (wheel-speed signal reads 0), ``"spike"``.
