@@ -1,4 +1,4 @@
-"""Where the bench's friction-aware ABS loses distance (issue 14, ABS; tuning seeds only).
+"""Where the bench's friction-aware ABS loses distance (tuning seeds only).
 
 For each stop the deceleration deficit against the plant's bound deceleration
 (``(mu_peak + f_r)*g + K*v^2``, the bound of :func:`tirenet.vehicle.stopping_bound`) is

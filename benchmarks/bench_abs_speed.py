@@ -10,7 +10,7 @@ ABS/CartPole; then control steps per second of :class:`envs.abs_vec.ABSVecEnv`
 (random actions in [-1, 1], auto-reset, jump-mu and mass randomised) in each of
 ``--vec-modes``.
 
-Modes (issue 16): ``none``, ``oracle``, ``estimated`` (ideal sensors, noisy true speed: the
+Modes: ``none``, ``oracle``, ``estimated`` (ideal sensors, noisy true speed: the
 env's defaults besides the friction) and ``estimated-car`` (estimated friction with change
 detection on 20 points, the speed observer and the car sensors: what the benches and
 ``tirenet eval abs`` run).

@@ -1,4 +1,4 @@
-"""Per-revolution cost of signal processing + CNN (issue 3): old path against new, same process.
+"""Per-revolution cost of signal processing + CNN: old path against new, same process.
 
     .venv/bin/python benchmarks/bench_dsp.py
     .venv/bin/python benchmarks/bench_dsp.py --reps 40 --runs 6

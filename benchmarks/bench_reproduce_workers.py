@@ -1,4 +1,4 @@
-"""``tirenet reproduce --workers 2`` against the serial report (issue 20 target: >= 1.8x).
+"""``tirenet reproduce --workers 2`` against the serial report (the project's target: >= 1.8x).
 
 Runs ``tirenet reproduce [--quick] --workers 1`` and ``--workers 2`` one after the other
 (the order alternates with ``--repeat``), records the wall time of each and the machine's

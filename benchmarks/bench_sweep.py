@@ -7,7 +7,7 @@ serial runner (``tirenet sweep eval --serial``: the same cells plus the table), 
 sweep on a local Ray instance with ``--workers`` CPUs, whose wall time includes Ray's
 start-up and each worker's first imports and numba cache loads. The numba kernels are
 compiled (and cached) before the timings by a warm-up cell. It checks that the sweep's
-metrics equal the serial ones and prints the ratio serial / sweep (issue 20's target: >= 1.8
+metrics equal the serial ones and prints the ratio serial / sweep (the project's target: >= 1.8
 with 2 workers, measured on an otherwise idle machine; the load average is printed beside
 the figures: a loaded machine's ratio means nothing).
 """

@@ -3,8 +3,8 @@
 Each case is the MF 6.1 sample file followed by one adversarial line of about 40 kB (the
 kinds that made the old regular-expression reader hang: a long number ending in a letter,
 a section header padded with spaces, long table rows and keys). The figure is the median
-of ``--repeat`` reads divided by the file size in units of 10 kB; the target of issue 17
-is <= 50 ms per 10 kB on every case. A refused file (``TirFormatError``) counts like a
+of ``--repeat`` reads divided by the file size in units of 10 kB; the project's target
+is <= 50 ms per 10 kB on every case (BENCHMARKS.md, "`.tir` parsing"). A refused file (``TirFormatError``) counts like a
 read one: the time until the answer is what matters.
 
     python benchmarks/bench_tir_parse.py [--repeat 5] [--size-kb 40]
@@ -21,7 +21,7 @@ from pathlib import Path
 
 from tirenet.tire.tir import SAMPLE_TIR_61, TirFormatError, TirWarning, read_tir
 
-#: Target of issue 17 [ms per 10 kB].
+#: The project's target [ms per 10 kB].
 TARGET_MS_PER_10KB = 50.0
 
 

@@ -1,4 +1,4 @@
-"""Upper bound on road-surface accuracy from texture level alone, on the rig simulator (issue 3).
+"""Upper bound on road-surface accuracy from texture level alone, on the rig simulator.
 
     .venv/bin/python benchmarks/classifier_ceiling.py
     .venv/bin/python benchmarks/classifier_ceiling.py --runs 4000 --classes smooth_asphalt regular_asphalt rough_asphalt

@@ -1,4 +1,4 @@
-"""Wheel-speed frame timing, resolution and noise of the comma2k19 RAV4 minute (issue 14 item 4).
+"""Wheel-speed frame timing, resolution and noise of the comma2k19 RAV4 minute.
 
 The figures behind :class:`tirenet.vehicle.sensors.CanWheelSpeedSpec`:
 ``python benchmarks/comma2k19_wheel_timing.py`` (reads ``wheel_speeds.csv`` through

@@ -1,4 +1,4 @@
-"""Issue 14, ABS: peak seeking, the untrusted-estimate fallback and the estimator's change
+"""ABS: peak seeking, the untrusted-estimate fallback and the estimator's change
 detection (the bench's FA_ADAPTIVE options)."""
 
 import math

@@ -1,4 +1,4 @@
-"""ABS-v0 with plants, car sensors and the truth firewall (issue 14 items 2-4)."""
+"""ABS-v0 with plants, car sensors and the truth firewall."""
 
 from pathlib import Path
 
@@ -45,7 +45,7 @@ def _ctl(name: str, env: ABSEnv):
 
 @pytest.mark.parametrize("name", list(MAIN_CASES))
 def test_plant_none_is_bit_identical_to_main(name):
-    """plant=None (and sensors="ideal") keeps the episodes of main before issue 14: the
+    """plant=None (and sensors="ideal") keeps the episodes of main at 79152f2 (before plants): the
     observations and rewards of tests/data/abs_v0_main_79152f2.npz, recorded there with
     the same controllers and seed."""
     ref = np.load(DATA)
@@ -114,7 +114,7 @@ def _firewall_episode(env: ABSEnv, ctl) -> dict:
 
 @pytest.mark.parametrize("sensors", ["ideal", "car"])
 def test_truth_firewall_estimated_episode_on_a_population_plant(sensors):
-    """Issue 14 item 2: estimated friction and observer speed on a population plant, with
+    """The truth firewall: estimated friction and observer speed on a population plant, with
     the truth strict: the stop completes and nothing read the truth outside scoring."""
     env = ABSEnv(surface="packed_snow", friction_info="estimated", speed_signal="observer",
                  sensors=sensors, max_time_s=30.0, plant="population")
@@ -231,7 +231,7 @@ _EST_CASES = {
 
 @pytest.mark.parametrize("name", sorted(_EST_CASES))
 def test_compiled_measurement_stage_gives_mains_episodes(name):
-    """Issue 16: ABS-v0's estimated friction, observer and car sensors run compiled
+    """ABS-v0's estimated friction, observer and car sensors run compiled
     (envs._abs_meas); the episodes are bit-identical to main at fbfb540 (Python estimator
     feed and sensors), recorded with the friction-aware ABS on seed 1000: a jump and a
     population plant with an accelerometer offset."""

@@ -131,7 +131,7 @@ def test_sb3_vecenv_checks_and_ppo_smoke():
     assert act.shape == (16, 2)
 
 
-# -- issue 16: estimated friction, observer and car sensors inside the batched kernel -------
+# -- estimated friction, observer and car sensors inside the batched kernel -----------------
 _EST = dict(friction_info="estimated", speed_signal="observer", sensors="car",
             estimator_change_points=20)
 
@@ -200,7 +200,7 @@ def test_estimated_mode_reproduces_single_env(case):
 
 @pytest.mark.parametrize("kernel", ["measure_kernel_car", "measure_kernel"])
 def test_estimated_kernel_reads_no_truth(monkeypatch, kernel):
-    """Firewall of the batched measurement stage (issue 16): at every step the compiled car
+    """Firewall of the batched measurement stage: at every step the compiled car
     sensors (``measure_kernel_car``; ideal sensors: ``measure_kernel``), observer and
     estimator feed give the same result with every truth entry of the step's output (true
     distance, speed, slip, road segment, stop, lock) replaced by NaN, and the feed uses the

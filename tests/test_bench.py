@@ -137,7 +137,7 @@ def test_report_classifier_section_benches_both_shipped_checkpoints(tmp_path):
     assert text.count("| conditions | slip | CNN | fuzzy |") == 2
     for sub in (tmp_path / "classifier", tmp_path / "classifier" / "classifier_paper5"):
         assert (sub / "classifier.json").is_file() and (sub / "classifier_confusion.png").is_file()
-    # issue 15: the spread-trained checkpoints on their held-out sets, per 3-revolution decision
+    # the spread-trained checkpoints on their held-out sets, per 3-revolution decision
     assert "cnn_surface_spread7_v1" in text and "cnn_surface_spread5_v1" in text
     assert text.count("| CNN per 3-revolution decision, low slip, worst set") == 2
     for sub in ("classifier_spread7", "classifier_spread5"):

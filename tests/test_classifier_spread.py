@@ -1,4 +1,4 @@
-"""Issue 15 items 4-5: the tire-size family, the 3-revolution decision, the spread bench's held-out sets."""
+"""Classifiers over real-world spread: the tire-size family, the 3-revolution decision, the spread bench's held-out sets."""
 
 import json
 
@@ -147,7 +147,7 @@ def test_rig_seeds_come_from_the_report_seed():
 def test_default_rig_stream_is_pinned():
     """The rig's default stream is pinned: the signals of a small default-spec dataset hash
     to a recorded value. Recorded on main before the spread work (fbfb540,
-    8adec4b75afce197...); re-recorded once, by issue 19's one deliberate change (the rig's
+    8adec4b75afce197...); re-recorded once, by the structure refactor's one deliberate change (the rig's
     gravity term 9.80665 -> the physics G_MPS2 = 9.81; nothing else in the stream changed)."""
     import hashlib
 

@@ -100,7 +100,7 @@ def test_estimated_friction_reads_the_signal_not_the_hidden_friction():
     assert 0.05 < a[0] < 1.5
 
 
-# ---- issue 14: measurements only, plants, the truth firewall ---------------------------
+# ---- measurements only, plants, the truth firewall ------------------------------------
 
 def _full_braking(env, n):
     info = None
@@ -173,7 +173,7 @@ def test_cmbs_plant_sets_the_host_car_and_keeps_the_nominal_estimators():
 
 
 def test_cmbs_estimated_firewall_on_a_population_plant():
-    """Issue 14 item 2: the episode runs with the truth strict and completes; nothing
+    """The truth firewall: the episode runs with the truth strict and completes; nothing
     outside scoring read it."""
     from tirenet.truth import reads_outside_scoring
     from tirenet.vehicle.plants import plant_for_seed

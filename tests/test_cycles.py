@@ -1,4 +1,4 @@
-"""The random drive-cycle generator (issue 15 item 3): its distributions and limits."""
+"""The random drive-cycle generator: its distributions and limits."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Issue 14 item 5 in ESC-v0: the estimated friction never claims a certainty it does not have
+"""ESC-v0 on estimated friction: the estimated friction never claims a certainty it does not have
 on a plant whose tire is not the estimator's, and the ESC falls back when it is not valid."""
 
 from __future__ import annotations

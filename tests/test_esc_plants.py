@@ -1,4 +1,4 @@
-"""ESC-v0 with plants (issue 14 items 2-4): bit-identity of the default episodes, the truth
+"""ESC-v0 with plants: bit-identity of the default episodes, the truth
 firewall of ``friction_info="estimated"``, the nominal calibration of every car-side part,
 production sensor quantisation and the yaw-rate stuck check on quantised signals."""
 
@@ -73,7 +73,7 @@ def test_nominal_plant_instance_matches_the_exact_model():
 
 
 def test_estimated_episode_on_a_population_plant_with_strict_truth():
-    """Issue 14 item 2: the truth raises on any read outside scoring; the episode completes."""
+    """The truth firewall: the truth raises on any read outside scoring; the episode completes."""
     plant = plant_for_seed(1003)
     assert not plant.is_nominal
     reads_outside_scoring()                      # clear
@@ -199,7 +199,7 @@ def _holds(x):
 
 def test_yaw_stuck_check_quiet_on_the_rav4_can_yaw_rate(shared_data):
     """The RAV4's CAN yaw rate (0.244 deg/s steps) holds one value up to 82 frames while
-    driving straight; the stuck check must not fire on it (issue 14 item 4)."""
+    driving straight; the stuck check must not fire on it."""
     from tirenet.sensing.rigdata import read_csv_table
 
     d = shared_data / "real" / "comma2k19"

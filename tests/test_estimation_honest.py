@@ -1,7 +1,7 @@
 """Estimates never claim certainty the data cannot give; bad input gets a clear error.
 
-Issue 14 item 5 (identifiability, residual degrees of freedom, physical bounds) and the
-estimation bullet of issue 18 (each bad value a ``ValueError`` subclass naming it).
+Identifiability, residual degrees of freedom, physical bounds, and bad inputs (each bad
+value a ``ValueError`` subclass naming it).
 """
 
 import math
@@ -74,8 +74,8 @@ def _brush_stream(glitch: bool, max_utilization: float):
 
 
 def test_realtime_rejects_fit_with_utilisation_above_bound():
-    # without the bound the glitches leave a valid mu at utilisation ~2.4 (issue 14's
-    # comma2k19 case: 2.18); with it no such fit is accepted, clean data still are
+    # without the bound the glitches leave a valid mu at utilisation ~2.4 (as on the real
+    # comma2k19 data); with it no such fit is accepted, clean data still are
     assert _brush_stream(True, 10.0)[1] > 100
     assert _brush_stream(True, 1.1)[1] == 0
     n_valid, n_over = _brush_stream(False, 1.1)

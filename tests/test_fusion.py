@@ -143,7 +143,7 @@ def test_cycle_config_rejects_unknown_force_source():
 
 
 def test_observer_streams_come_from_the_estimator_and_track_the_truth():
-    """Issue 7 item 3: the fusion inputs are observer outputs on sensor readings."""
+    """The fusion inputs are observer outputs on sensor readings."""
     from tirenet.bench.fusion import CycleConfig, _observer_streams
 
     cfg = CycleConfig(route=("regular_asphalt", "wet_asphalt"), segment_s=8.0)
@@ -193,10 +193,10 @@ def test_observer_cycle_stops_loudly_when_its_driver_spins_the_car():
         _observer_streams(cfg, np.random.default_rng(0), t, seg, np.array([1.14, 0.8]))
 
 
-# ---- issue 14: the observers' speed for the DSP, plants, the truth firewall ---------------
+# ---- the observers' speed for the DSP, plants, the truth firewall -------------------------
 
 def test_fusion_bench_firewall_plant_and_observer_speed_for_the_dsp(monkeypatch):
-    """Issue 14 items 1-3: on a population plant the cycle runs with the truth strict (no
+    """On a population plant the cycle runs with the truth strict (no
     read outside scoring), the truth is the plant tire's, and the signal processing is
     given the observers' speed (offset here by 1 m/s to see it), not the true one."""
     from pathlib import Path
@@ -245,7 +245,7 @@ def test_fusion_bench_firewall_plant_and_observer_speed_for_the_dsp(monkeypatch)
     assert abs(res["mu_true_segments"][0] - mu_nom) > 0.01
 
 
-# ---- issue 15: the class map as a prior, change detection on the class friction ------------
+# ---- the class map as a prior, change detection on the class friction ---------------------
 
 def test_class_map_extra_spread_is_added_in_quadrature():
     mean0, var0 = class_friction_map(CLASSES)

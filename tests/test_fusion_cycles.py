@@ -1,4 +1,4 @@
-"""The fusion bench on random cycles (issue 15 items 3, 5): truth firewall and scoring."""
+"""The fusion bench on random cycles: truth firewall and scoring."""
 
 from pathlib import Path
 

@@ -144,7 +144,7 @@ def _stream(est, d, fz):
 def test_mismatch_nominal_61_on_plant_52_has_bounded_bias(mode, level):
     """Nominal MF 6.1 tire, data from the MF 5.2 tire (other size, shape and shifts): the
     estimate settles within the +/-10 % band below 95 % utilisation and ends within 3 %
-    of the plant's peak friction (tuning seed 0; measured: BENCHMARKS.md, issue 15)."""
+    of the plant's peak friction (tuning seed 0; measured: BENCHMARKS.md, "Table 3 under mismatch")."""
     model, plant = load_tire(SAMPLE_TIR_61), load_tire(SAMPLE_TIR_52)
     fz = plant.fnomin_n
     cfg = Table3Config()

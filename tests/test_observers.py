@@ -240,7 +240,7 @@ def test_axle_lateral_shares():
 
 @pytest.mark.parametrize("seed", [0, 3])
 def test_abs_stop_speed_target_dry(seed):
-    """Issue 7: speed RMS <= 2 % in a full ABS stop (seed 3 was 4.4 % before the
+    """Speed RMS <= 2 % (the target) in a full ABS stop (seed 3 was 4.4 % before the
     reference-wheel gate and the slip compensation)."""
     from tirenet.bench.observers import score, simulate
     s = score(simulate("abs_stop", "dry_asphalt", seed=seed), "abs_stop")
@@ -392,7 +392,7 @@ def test_reconcile_wheel_forces_moves_the_uncertain_wheels_onto_the_sum():
 
 
 def test_force_reconciliation_lowers_the_abs_stop_fx_error():
-    """Issue 7: with the accelerometer's force sum the dry ABS stop's wheel Fx error is
+    """With the accelerometer's force sum the dry ABS stop's wheel Fx error is
     below the 5 % target on seed 6 (session 3, before the reconciliation: 5.48 % of Fz,
     the worst of seeds 0-7), and more than a point below the same chain without it."""
     import functools
@@ -410,10 +410,10 @@ def test_force_reconciliation_lowers_the_abs_stop_fx_error():
     assert s["fx_rms_pct_fz"] < s_off["fx_rms_pct_fz"] - 1.0
 
 
-# ---- issue 14: nominal design data, plants, the truth firewall ----------------------------
+# ---- nominal design data, plants, the truth firewall -------------------------------------
 
 def test_observer_bench_firewall_on_a_population_plant():
-    """Issue 14 item 2: a run on a population plant with the truth strict completes, no
+    """The truth firewall: a run on a population plant with the truth strict completes, no
     read outside scoring; the truth holds the plant and is not in the run's arrays."""
     from tirenet.bench.observers import score, simulate
     from tirenet.truth import TruthAccessError, reads_outside_scoring

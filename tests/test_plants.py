@@ -1,4 +1,4 @@
-"""The plant population and the declared seeds (issue 14 items 3 and 6)."""
+"""The plant population and the declared seeds (tuning 0-99, report 1000-1019)."""
 
 from pathlib import Path
 

@@ -1,4 +1,4 @@
-"""Learned ABS on the estimated friction (issue 16 item 2): features with the estimate's flags,
+"""Learned ABS on the estimated friction: features with the estimate's flags,
 training over the plant population (tuning seeds only), the card's plant distribution."""
 
 import json

@@ -1,4 +1,4 @@
-"""Replay of the real comma2k19 minute (issue 14 item 7) through the public replay API.
+"""Replay of the real comma2k19 minute through the public replay API.
 
 The data are read from the shared folder (``shared_data`` fixture; the test fails, never
 skips, without them). The reference speed (``pose.csv``) is read only for scoring.

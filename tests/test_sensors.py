@@ -80,7 +80,7 @@ def test_steering_pressure_and_faults():
 
 
 def test_wheel_speed_reading_lag_matches_the_observer_model():
-    """A decelerating wheel reads high by about accel * wheel_reading_lag (issue 7)."""
+    """A decelerating wheel reads high by about accel * wheel_reading_lag."""
     from tirenet.estimation.observers import wheel_reading_lag
 
     re, dt, a = 0.39, 0.01, -3.0                                   # m, s, m/s^2

@@ -1,4 +1,4 @@
-"""The sideslip EKF's straight-driving bound (fusion cycles, issue 15: slip-angle runaway)."""
+"""The sideslip EKF's straight-driving bound (fusion cycles: slip-angle runaway)."""
 
 import math
 

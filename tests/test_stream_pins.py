@@ -1,6 +1,6 @@
 """Pinned hashes of the observer bench's simulated streams and estimates.
 
-A refactor that claims bit-identical behaviour (issue 19) re-checks these; a deliberate change
+A refactor that claims bit-identical behaviour re-checks these; a deliberate change
 of the simulator or the estimator re-records them in its own commit, saying why. The hash covers
 every array the bench returns (measurements, estimates, the truth used for scoring) exactly.
 Raw float bytes: a different numpy, numba or CPU build may change them for reasons unrelated

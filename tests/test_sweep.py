@@ -1,4 +1,4 @@
-"""Sweeps on Ray (issue 20): the evaluation matrix, resume, failures, training sweeps.
+"""Sweeps on Ray: the evaluation matrix, resume, failures, training sweeps.
 
 One local Ray instance with 2 CPUs is shared by the tests of this module (its start-up is
 seconds); the two-node test starts its own head and worker node (``ray start``) and is slow.

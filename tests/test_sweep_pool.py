@@ -1,4 +1,4 @@
-"""Benches and the report on the sweep engine (issue 20 items 4 and 5).
+"""Benches and the report on the sweep engine.
 
 ``--workers N`` runs the case loops of the benches as Ray tasks (:mod:`tirenet.parallel`)
 with bit-identical numbers to the serial run; ``tirenet reproduce --from-sweep`` draws the

@@ -340,7 +340,7 @@ def test_plausibility_reports_all_its_errors(tmp_path: Path) -> None:
 
 def test_missing_coefficient_and_plausibility_errors_are_reported_together(
         tmp_path: Path) -> None:
-    """Audit of issue 17: PEX1 removed, PKY2 = 0 and NOMPRES = 0 reported only PEX1."""
+    """Audit of the .tir checks: PEX1 removed, PKY2 = 0 and NOMPRES = 0 reported only PEX1."""
     text = sample61_text().splitlines()
     out = []
     for line in text:
@@ -482,7 +482,7 @@ def test_shipped_files_are_plausible() -> None:
         assert check_plausibility(mf) == []
 
 
-# ---- loads far outside the range (issue 18) ------------------------------------------------
+# ---- loads far outside the range ---------------------------------------------------------
 
 @pytest.mark.parametrize("fz", [1e300, 1e12])
 def test_extreme_load_is_refused(fz: float) -> None:
@@ -578,7 +578,7 @@ def test_tire_info_prints_the_findings(shared_data: Path, capsys: pytest.Capture
 
 
 def test_citybus_braking_force_never_flips_silently(shared_data: Path) -> None:
-    """Audit of issue 17: with only the 1.5 FZMAX guard, CityBus had no finding yet gave
+    """Audit of the .tir checks: with only the 1.5 FZMAX guard, CityBus had no finding yet gave
     Fx = +27984 N at slip ratio -0.1 and 100 kN (Kxk changes sign at 87.9 kN)."""
     path = shared_data / "tir-wild" / "projectchrono__chrono__CityBus_Pac02Tire.tir"
     with pytest.warns(TirPlausibilityWarning, match="changes sign at Fz = 87942 N"):
