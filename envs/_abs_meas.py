@@ -119,8 +119,10 @@ def measure_kernel_car(n_steps, phys_dt, dt_ctrl, v_stop, p_max, speed_rng, mu_r
         Car-sensor state (n, N_CAR) and settings (N_CC,).
     obs_cfg, obs_st, obs_x, obs_p : ndarray
         Speed observer per car: settings (n, N_OC), state, ``x`` (n, 2), ``P`` (n, 2, 2).
-    est_cfg, est_buf, est_slip, est_st, est_ef : ndarray
-        Real-time estimator per car (settings shared): see
+    est_cfg : tirenet.estimation._kernels.RealtimeConfig
+        The real-time estimator's settings (shared by every car).
+    est_buf, est_slip, est_st, est_ef : ndarray
+        Real-time estimator per car: see
         :func:`tirenet.estimation._kernels.realtime_update`.
     feed_p, feed : ndarray
         Nominal car data (n, N_FP) and feed state (n, N_FD).

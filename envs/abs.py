@@ -807,7 +807,8 @@ class _MeasArrays:
         self.obs_st = np.zeros((m_obs, _SO.speed_observer_state_size(2)))
         self.obs_x = np.zeros((m_obs, 2))
         self.obs_p = np.zeros((m_obs, 2, 2))
-        self.est_cfg = np.zeros(EK.N_EC)
+        # the estimator's settings (one for every car), a placeholder until start_estimator
+        self.est_cfg = EK.RealtimeConfig._make([0.0] * len(EK.RealtimeConfig._fields))
         self.est_buf = np.ones((m_est, 5, window))
         self.est_slip = np.zeros((m_est, window))
         self.est_st = np.zeros((m_est, EK.N_STATE))
@@ -829,7 +830,7 @@ class _MeasArrays:
             w_hist: np.ndarray, v0: np.ndarray, re: np.ndarray) -> None:
         """One compiled measurement stage (with or without car sensors)."""
         args = self._args
-        if args is None or args[-6] is not self.est_buf:     # built once (per window size)
+        if args is None or args[-6] is not self.est_buf or args[-7] is not self.est_cfg:  # rebuilt on a change
             args = self._args = self.args()
         kernel = AM.measure_kernel if self.gens is None else AM.measure_kernel_car
         kernel(n_steps, phys_dt, dt_ctrl, v_stop, p_max, _SPEED_RANGE, _MU_RANGE, use_obs,
@@ -856,7 +857,7 @@ class _MeasArrays:
     def start_estimator(self, i: int, est: RealtimeEstimator, mu0: float) -> None:
         """Car ``i``'s estimator from a fresh :class:`RealtimeEstimator` and the feed state."""
         cfg, buf, slip, st, ef = est.kernel_arrays()
-        self.est_cfg[:] = cfg
+        self.est_cfg = cfg
         if buf.shape[1] != self.est_buf.shape[2]:
             self.est_buf = np.ones((self.est_buf.shape[0], 5, buf.shape[1]))
             self.est_slip = np.zeros((self.est_buf.shape[0], buf.shape[1]))

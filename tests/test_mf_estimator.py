@@ -239,3 +239,12 @@ def test_mirrored_tire_keeps_the_sign_convention():
     for a, f in zip(alpha, tire.pure_fy(alpha, fz, lmuy=0.7)):
         e = est.update(float(a), float(f), fz)
     assert e.valid and e.scale == pytest.approx(0.7, rel=1e-3)
+
+
+def test_coefficient_index_constants_follow_cf_names():
+    """The kernels read ``cf[C_<NAME>]`` from the vector packed in the order of
+    ``CF_NAMES``; the hand-written ``C_*`` tuple must name the same order (``C_R0`` is
+    ``UNLOADED_RADIUS``), or every coefficient after a slip would be read as its neighbour."""
+    names = {("C_R0" if n == "UNLOADED_RADIUS" else "C_" + n): i for i, n in enumerate(K.CF_NAMES)}
+    consts = {k: v for k, v in vars(K).items() if k.startswith("C_") and k[2:].isupper() and isinstance(v, int)}
+    assert consts == names

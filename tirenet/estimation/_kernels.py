@@ -19,6 +19,7 @@ numba's cache at a folder keyed by every tirenet/envs source file
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -162,7 +163,9 @@ def lm_solve(kind, s, y, fz, a, sw, p, lo, hi, max_iter, xtol, lam0, jtj_out):
     return cost, it, converged
 
 
-# Layout of the real-time buffers (rows of ``buf``) and of the ``state`` vector.
+# Layout of the real-time buffers (rows of ``buf``) and of the ``state`` vector. State
+# (``st``, ``ef``) stays in arrays laid out by offsets: its scalars are mutable and shared in
+# place by every kernel that updates them (a named tuple is immutable in numba).
 ROW_S, ROW_Y, ROW_FZ, ROW_A, ROW_SW = 0, 1, 2, 3, 4
 SLIP_FLOOR = 1e-12
 """Largest window slip below which a window carries no information (ours: the slip
@@ -274,15 +277,36 @@ def realtime_step(kind, buf, n, weight_power, state, max_iter, intercept):
 
 # ---------------------------------------------------------------------------------------
 # The whole real-time update (RealtimeEstimator.update, callable from the ABS envs'
-# compiled step). Config ``cfg`` (EC_*), estimate and bookkeeping ``ef`` (EF_*).
+# compiled step). Config ``cfg`` (RealtimeConfig), estimate and bookkeeping ``ef`` (EF_*).
 # ---------------------------------------------------------------------------------------
-EC_KIND, EC_SIGN, EC_FX, EC_WINDOW, EC_MIN_POINTS, EC_THRESHOLD, EC_NLR, EC_WPOW = range(8)
-EC_MAX_ITER, EC_INTERCEPT, EC_MAX_UTIL, EC_CHANGE_POINTS, EC_CHANGE_RATIO = range(8, 13)
-EC_LO_MU, EC_HI_MU = 13, 14
-N_EC = 15
-"""Config layout: kind, measurement sign, fx mode (1/0), window, min_points, slip
-threshold (NaN: none), nonlinearity ratio, weight power, LM iterations, intercept (1/0),
-max utilisation, change points (0: off), change ratio, log mu bounds."""
+
+
+class RealtimeConfig(NamedTuple):
+    """Settings of :func:`realtime_update` (floats; built by keyword in
+    :class:`~tirenet.estimation.realtime.RealtimeEstimator`, read by field name): ``kind``
+    (``KIND_*``), the measurement ``sign``, ``fx`` mode (1/0), ``window`` and ``min_points``
+    [points], ``slip_threshold`` (NaN: none), ``nonlinearity_ratio``, ``weight_power``,
+    ``max_iter`` (LM iterations), ``line_intercept`` (1/0), ``max_utilization``,
+    ``change_points`` (0: off), ``change_ratio``, and the bounds of log mu ``log_mu_lo``,
+    ``log_mu_hi``."""
+
+    kind: float
+    sign: float
+    fx: float
+    window: float
+    min_points: float
+    slip_threshold: float
+    nonlinearity_ratio: float
+    weight_power: float
+    max_iter: float
+    line_intercept: float
+    max_utilization: float
+    change_points: float
+    change_ratio: float
+    log_mu_lo: float
+    log_mu_hi: float
+
+
 EF_MU, EF_STD, EF_VALID, EF_UPDATED, EF_C, EF_NONLIN, EF_NPTS, EF_UTIL = range(8)
 EF_COUNT, EF_HEAD, EF_NCHANGES, EF_CREF = range(8, 12)
 N_EF = 12
@@ -345,8 +369,8 @@ def np_sum(a):  # pragma: no cover
 @numba.njit(cache=True)
 def _detect_change(cfg, buf, slip, st, ef):  # pragma: no cover
     """Change detection of :meth:`RealtimeEstimator.update` (see ``change_points``)."""
-    k = int(cfg[EC_CHANGE_POINTS])
-    win = int(cfg[EC_WINDOW])
+    k = int(cfg.change_points)
+    win = int(cfg.window)
     head = int(ef[EF_HEAD])
     idx = np.empty(k, dtype=np.int64)
     for j in range(k):
@@ -374,7 +398,7 @@ def _detect_change(cfg, buf, slip, st, ef):  # pragma: no cover
             used_max = used
     bias = np_sum(err) / k
     noise = math.sqrt(max(st[ST_SSE], 0.0) / max(ef[EF_COUNT], 1.0))
-    tol = max(cfg[EC_CHANGE_RATIO] * (np_sum(mm) / k), 3.0 * noise / math.sqrt(k))
+    tol = max(cfg.change_ratio * (np_sum(mm) / k), 3.0 * noise / math.sqrt(k))
     if not abs(bias) > tol:
         return
     ef[EF_NCHANGES] += 1.0
@@ -396,7 +420,7 @@ def _detect_change(cfg, buf, slip, st, ef):  # pragma: no cover
     ef[EF_HEAD] = k % win
     for q in range(ST_J00, st.shape[0]):
         st[q] = 0.0
-    lo, hi = cfg[EC_LO_MU], cfg[EC_HI_MU]
+    lo, hi = cfg.log_mu_lo, cfg.log_mu_hi
     st[ST_P0] = min(max(math.log(max(used_max, 1e-9)), lo + 1e-6), hi - 1e-6)
     ef[EF_CREF] = math.nan
     ef[EF_STD] = math.inf
@@ -411,8 +435,8 @@ def realtime_update(cfg, buf, slip_raw, st, ef, slip, measured, fz, av):  # prag
 
     Parameters
     ----------
-    cfg : ndarray (N_EC,)
-        The estimator's settings (``EC_*``).
+    cfg : RealtimeConfig
+        The estimator's settings.
     buf : ndarray (5, window)
         Window rows ``s, y, fz, a, sw`` (``ROW_*``); ``slip_raw`` (window,) the raw slips.
     st : ndarray (N_STATE,)
@@ -421,18 +445,18 @@ def realtime_update(cfg, buf, slip_raw, st, ef, slip, measured, fz, av):  # prag
         The point: slip ratio [-] or slip angle [rad], Fx / Fy [N] or Mz [N m], load [N],
         half contact length [m] (``mz``; 1 otherwise). Checked by the caller.
     """
-    kind = int(cfg[EC_KIND])
+    kind = int(cfg.kind)
     if kind == KIND_FORCE:
-        if cfg[EC_FX] > 0.0:
+        if cfg.fx > 0.0:
             s = slip / (1.0 + slip)
         else:
             s = math.tan(slip)
     else:
         s = math.tan(slip)
-    win = int(cfg[EC_WINDOW])
+    win = int(cfg.window)
     i = int(ef[EF_HEAD])
     buf[0, i] = s
-    buf[1, i] = cfg[EC_SIGN] * measured
+    buf[1, i] = cfg.sign * measured
     buf[2, i] = fz
     buf[3, i] = av
     slip_raw[i] = slip
@@ -440,23 +464,23 @@ def realtime_update(cfg, buf, slip_raw, st, ef, slip, measured, fz, av):  # prag
     if ef[EF_COUNT] < win:
         ef[EF_COUNT] += 1.0
     n = int(ef[EF_COUNT])
-    thr = cfg[EC_THRESHOLD]
+    thr = cfg.slip_threshold
     below = False
     if not math.isnan(thr):
         smax = 0.0
         for j in range(n):
             smax = max(smax, abs(slip_raw[j]))
         below = smax < thr
-    if n < cfg[EC_MIN_POINTS] or below:
+    if n < cfg.min_points or below:
         ef[EF_UPDATED] = 0.0
         ef[EF_NONLIN] = 0.0
         ef[EF_NPTS] = n
         return
-    lo, hi = cfg[EC_LO_MU], cfg[EC_HI_MU]
+    lo, hi = cfg.log_mu_lo, cfg.log_mu_hi
     if st[0] <= lo or st[0] >= hi:
         st[0] = math.log(ef[EF_MU])       # the last fit stuck on a bound: restart
     mse_line, mse_fit, _k, _wsum, util, distinct3 = realtime_step(
-        kind, buf, n, cfg[EC_WPOW], st, int(cfg[EC_MAX_ITER]), cfg[EC_INTERCEPT] > 0.0)
+        kind, buf, n, cfg.weight_power, st, int(cfg.max_iter), cfg.line_intercept > 0.0)
     if not mse_fit >= 0.0:
         ratio = 0.0
     elif mse_fit > 0.0:
@@ -464,9 +488,9 @@ def realtime_update(cfg, buf, slip_raw, st, ef, slip, measured, fz, av):  # prag
     else:
         ratio = math.inf if mse_line > 0.0 else 0.0
     p0 = st[0]
-    physical = kind != KIND_FORCE or util <= cfg[EC_MAX_UTIL]
+    physical = kind != KIND_FORCE or util <= cfg.max_utilization
     accepted = False
-    if ratio > cfg[EC_NLR] and lo + 1e-9 < p0 < hi - 1e-9 and distinct3 and physical:
+    if ratio > cfg.nonlinearity_ratio and lo + 1e-9 < p0 < hi - 1e-9 and distinct3 and physical:
         mu = math.exp(p0)
         c = math.exp(st[1])
         mu_std, _cs = covariance_std(st[ST_J00], st[ST_J01], st[ST_J11], st[ST_B00],
@@ -490,6 +514,6 @@ def realtime_update(cfg, buf, slip_raw, st, ef, slip, measured, fz, av):  # prag
         ef[EF_UPDATED] = 0.0
         ef[EF_NONLIN] = ratio
         ef[EF_NPTS] = n
-    cp = cfg[EC_CHANGE_POINTS]
+    cp = cfg.change_points
     if cp > 0.0 and ef[EF_VALID] > 0.0 and kind == KIND_FORCE and n >= cp:
         _detect_change(cfg, buf, slip_raw, st, ef)

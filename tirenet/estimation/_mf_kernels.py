@@ -19,7 +19,8 @@ arrives (:func:`point_constants`), so that one pass over the window costs two or
 ``atan`` and one ``sin``/``cos`` pair per point and channel.
 
 Layout: ``cf`` holds the file's coefficients in the order of :data:`CF_NAMES` (built by
-:func:`tirenet.estimation.mf_estimator.pack_coefficients`); ``buf`` has the rows
+name by :func:`tirenet.estimation.mf_estimator.pack_coefficients`; the ``C_*`` offsets list
+the same order, checked against :data:`CF_NAMES` by the test suite); ``buf`` has the rows
 ``R_*`` below, one column per window point.
 
 ISO-W inputs throughout (tirenet's convention for a tire evaluated as measured; the

@@ -240,17 +240,16 @@ class RealtimeEstimator:
         self._state[K.ST_HI0:K.ST_HI1 + 1] = np.log([mu_bounds[1], c_bounds[1]])
         self._lo_mu = float(self._state[K.ST_LO0])
         self._hi_mu = float(self._state[K.ST_HI0])
-        # the settings as the compiled update reads them (_kernels.EC_*)
-        cfg = np.zeros(K.N_EC)
-        cfg[K.EC_KIND], cfg[K.EC_SIGN], cfg[K.EC_FX] = self._kind, self._sign, mode == "fx"
-        cfg[K.EC_WINDOW], cfg[K.EC_MIN_POINTS] = self.window, self.min_points
-        cfg[K.EC_THRESHOLD] = math.nan if slip_threshold is None else slip_threshold
-        cfg[K.EC_NLR], cfg[K.EC_WPOW] = self.nonlinearity_ratio, self.weight_power
-        cfg[K.EC_MAX_ITER], cfg[K.EC_INTERCEPT] = self.max_iter, self.line_intercept
-        cfg[K.EC_MAX_UTIL] = self.max_utilization
-        cfg[K.EC_CHANGE_POINTS] = 0 if change_points is None else change_points
-        cfg[K.EC_CHANGE_RATIO] = self.change_ratio
-        cfg[K.EC_LO_MU], cfg[K.EC_HI_MU] = self._lo_mu, self._hi_mu
+        # the settings as the compiled update reads them
+        cfg = K.RealtimeConfig(
+            kind=float(self._kind), sign=float(self._sign), fx=float(mode == "fx"),
+            window=float(self.window), min_points=float(self.min_points),
+            slip_threshold=math.nan if slip_threshold is None else float(slip_threshold),
+            nonlinearity_ratio=float(self.nonlinearity_ratio), weight_power=float(self.weight_power),
+            max_iter=float(self.max_iter), line_intercept=float(self.line_intercept),
+            max_utilization=float(self.max_utilization),
+            change_points=0.0 if change_points is None else float(change_points),
+            change_ratio=float(self.change_ratio), log_mu_lo=self._lo_mu, log_mu_hi=self._hi_mu)
         self._cfg = cfg
         self._ef = np.zeros(K.N_EF)
         self.reset()
@@ -285,9 +284,10 @@ class RealtimeEstimator:
         """The latest :class:`Estimate`."""
         return self._estimate
 
-    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(cfg, buf, slip, state, ef)``: the arrays :func:`._kernels.realtime_update` works on
-        (settings, window, raw slips, fit state, estimate), live: a compiled caller (the ABS
+    def kernel_arrays(self) -> tuple[K.RealtimeConfig, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(cfg, buf, slip, state, ef)``: what :func:`._kernels.realtime_update` works on
+        (settings, a :class:`~._kernels.RealtimeConfig`; the arrays of the window, raw slips, fit
+        state, estimate), live: a compiled caller (the ABS
         envs' step) updates this estimator through them, and :meth:`sync` reads the result."""
         return self._cfg, self._buf, self._slip, self._state, self._ef
 

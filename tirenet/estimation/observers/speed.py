@@ -263,7 +263,12 @@ OC_RE, OC_DT, OC_SIGMA_W, OC_K_SLIP, OC_GATE, OC_Q_V, OC_Q_B, OC_P_BRAKE = range
 OC_REF_TOL, OC_RELEASE_HOLD, OC_REF_STEPS, OC_RA_MIN, OC_RA_VAR, OC_RA_BMAX = range(8, 14)
 OC_RA_SPREAD = 14
 N_OC = 15
-"""Settings of :func:`speed_observer_update` (SpeedObserver's attributes of the same names)."""
+"""Settings of :func:`speed_observer_update` (SpeedObserver's attributes of the same names).
+
+They stay an array laid out by these offsets: the ABS envs keep one row per car in a
+batched (n, N_OC) array that their compiled step
+indexes per car; the state (``OS_*``) is an array because its scalars are mutable and
+updated in place by every kernel (a named tuple is immutable in numba)."""
 OS_INIT, OS_N_USED, OS_SINCE_BRAKE, OS_VI, OS_TI, OS_EP_D, OS_EP_T, OS_EP_N = range(8)
 OS_N_REANCHOR, OS_WHEELS = 8, 9
 """State layout: init flag, wheels used, time since the last braked sample [s], the
