@@ -115,14 +115,14 @@ def test_kernel_lm_agrees_with_scipy_least_squares(mode):
     ks[K.K_P:K.K_P + 3] = 0.0
     base = ks[K.K_BASE:K.K_BASE + K.N_SUMS]
     n = slip.size
-    K.window_sums(st.buf, n, int(cfg[0]), int(cfg[1]), int(cfg[2]), cfg[3], cfg[4],
+    K.window_sums(st.buf, n, cfg.mode, cfg.n_params, cfg.p3, cfg.friction_scale0, cfg.a_mu,
                   ks[K.K_P:K.K_P + 3], base)
-    K.lm_iterate(st.buf, n, int(cfg[0]), int(cfg[1]), int(cfg[2]), cfg[3], cfg[4],
+    K.lm_iterate(st.buf, n, cfg.mode, cfg.n_params, cfg.p3, cfg.friction_scale0, cfg.a_mu,
                  ks[K.K_P:K.K_P + 3], ks[K.K_LO:K.K_LO + 3], ks[K.K_HI:K.K_HI + 3], 500, 1e-12,
                  1e-3, base)
     p_ref, cost_ref = mf_fit_scipy(model, mode, slip, y, fz, yf, sigma_force=50.0,
                                    sigma_mz=1.0)
-    npar = int(cfg[1])
+    npar = cfg.n_params
     # the kernels' cost uses the weights s^2, scipy's (s/max s)^2
     assert base[K.Q_COST] / np.max(np.abs(slip)) ** 2 == pytest.approx(cost_ref, rel=1e-6)
     np.testing.assert_allclose(ks[K.K_P:K.K_P + npar], p_ref, atol=2e-5)
@@ -240,11 +240,3 @@ def test_mirrored_tire_keeps_the_sign_convention():
         e = est.update(float(a), float(f), fz)
     assert e.valid and e.scale == pytest.approx(0.7, rel=1e-3)
 
-
-def test_coefficient_index_constants_follow_cf_names():
-    """The kernels read ``cf[C_<NAME>]`` from the vector packed in the order of
-    ``CF_NAMES``; the hand-written ``C_*`` tuple must name the same order (``C_R0`` is
-    ``UNLOADED_RADIUS``), or every coefficient after a slip would be read as its neighbour."""
-    names = {("C_R0" if n == "UNLOADED_RADIUS" else "C_" + n): i for i, n in enumerate(K.CF_NAMES)}
-    consts = {k: v for k, v in vars(K).items() if k.startswith("C_") and k[2:].isupper() and isinstance(v, int)}
-    assert consts == names

@@ -174,6 +174,23 @@ class MFParams:
     max_rel_std: float = MAX_REL_STD
 
 
+class MFKernelConfig(NamedTuple):
+    """The compiled step's settings (:func:`mf_init` builds them by keyword): the kernel
+    mode (``_mf_kernels.MODE_*``), the number of fitted parameters ``n_params`` (friction
+    plus nuisances), the third parameter's kind ``p3`` (``_mf_kernels.P3_*``), the nominal
+    file's friction scale coefficient ``friction_scale0`` (``LMUX`` or ``LMUY``), its
+    friction-decay ``a_mu`` (4.E8), the LM iterations per update ``max_iter`` and the step
+    tolerance ``xtol``."""
+
+    mode: int
+    n_params: int
+    p3: int
+    friction_scale0: float
+    a_mu: float
+    max_iter: int
+    xtol: float
+
+
 @dataclass
 class MFState:
     """Mutable state of the estimator (create with :func:`mf_init`).
@@ -186,7 +203,7 @@ class MFState:
     params: MFParams
     tire: MagicFormula
     cf: np.ndarray
-    cfg: np.ndarray
+    cfg: MFKernelConfig
     buf: np.ndarray
     kstate: np.ndarray
     res: np.ndarray = field(default_factory=lambda: np.zeros(K.N_STEP))
@@ -271,8 +288,8 @@ def mf_init(tire: MagicFormula | str | Path | None = None, mode: str = "fy", *,
     npar = 1 + len(nuis)
     ls0 = float(mf.coefficients[_FRICTION[mode]])
     p3 = (K.P3_SHIFT if "SHIFT" in nuis else K.P3_TRAIL if "LTR" in nuis else K.P3_NONE)
-    # cfg: mode, npar, p3, ls0, a_mu, max_iter, xtol
-    cfg = np.array([_MODE_ID[mode], npar, p3, ls0, mf.a_mu, max_iter, xtol], dtype=float)
+    cfg = MFKernelConfig(mode=_MODE_ID[mode], n_params=npar, p3=p3, friction_scale0=ls0,
+                         a_mu=float(mf.a_mu), max_iter=int(max_iter), xtol=float(xtol))
     kstate = np.zeros(K.N_KSTATE)
     kstate[K.K_LO] = math.log(sb[0])
     kstate[K.K_HI] = math.log(sb[1])
@@ -305,14 +322,14 @@ def mf_reset(state: MFState) -> None:
 def _insert_and_step(cf, cfg, buf, col, full, step, slip, yf, ym, fz, isf, ism, n, kstate,
                      res):
     """Write the new point into column ``col``; then (``step``) run one estimator step."""
-    mode = int(cfg[0])
-    npar = int(cfg[1])
-    p3 = int(cfg[2])
-    K.insert_point(cf, mode, p3, cfg[3], cfg[4], buf, col, full, slip, yf, ym, fz, isf, ism,
-                   kstate)
+    mode = int(cfg.mode)
+    npar = int(cfg.n_params)
+    p3 = int(cfg.p3)
+    K.insert_point(cf, mode, p3, cfg.friction_scale0, cfg.a_mu, buf, col, full, slip, yf, ym, fz,
+                   isf, ism, kstate)
     if step:
-        K.estimator_step(buf, n, col, mode, npar, p3, cfg[3], cfg[4], kstate, int(cfg[5]),
-                         cfg[6], res)
+        K.estimator_step(buf, n, col, mode, npar, p3, cfg.friction_scale0, cfg.a_mu, kstate,
+                         int(cfg.max_iter), cfg.xtol, res)
 
 
 def mf_update(state: MFState, slip: float, measured: float, fz: float,
