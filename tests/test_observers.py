@@ -470,3 +470,18 @@ def test_observer_population_smoke():
     assert e["per_seed"][0]["plant"] == "population seed 4"
     assert e["summary"]["load_err_rms_pct"]["n"] == 1
     assert "lane_change/dry_asphalt" in format_observer_population(res)
+
+
+def test_car_design_is_built_by_name_and_array_is_a_deprecated_alias():
+    """The kernels read the car's design data by field name (no order to keep in step with
+    index constants); ``ObserverParams.array()``, the old name, warns and returns the same."""
+    p = ob.ObserverParams()
+    prm = p.design()
+    v = p.planar.vehicle
+    assert isinstance(prm, ob.CarDesign)
+    assert prm.mass_kg == v.mass_kg and prm.cg_to_rear_m == v.cg_to_rear_m
+    assert prm.rolling_radius_m == p.radius() and prm.g_mps2 == G_MPS2
+    assert prm.static_axle_load_front_n + prm.static_axle_load_rear_n == pytest.approx(v.mass_kg * G_MPS2)
+    assert all(isinstance(x, float) for x in prm)       # one numba type for every car
+    with pytest.warns(DeprecationWarning, match="design"):
+        assert p.array() == prm

@@ -37,9 +37,9 @@ class CarDesign(NamedTuple):
     ``static_axle_load_front_n``, ``static_axle_load_rear_n``; ``v_guard_mps`` the speed
     floor of the slip definitions; ``steering_ratio`` [-] (steering-wheel per road-wheel
     angle); ``tooth_angle_rad`` the angle between two teeth of the wheel-speed encoder
-    ring (``2*pi / wheel_teeth``); ``drag_coef_kg_per_m`` ``0.5 * air density * drag area`` (drag force
-    ``drag_coef_kg_per_m * v^2``); ``rolling_resistance`` [-] the rolling-resistance
-    coefficient.
+    ring (``2*pi / wheel_teeth``); ``drag_coef_kg_per_m`` ``0.5 * air density * drag
+    area`` (drag force ``drag_coef_kg_per_m * v^2``); ``rolling_resistance`` [-] the
+    rolling-resistance coefficient.
     """
 
     mass_kg: float
