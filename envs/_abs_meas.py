@@ -39,6 +39,8 @@ __all__ = ["measure_kernel", "measure_kernel_car", "make_generators", "set_gener
 # row indices of out (envs.abs.O_*; repeated here to keep this module free of gymnasium)
 _O_T, _O_MU, _O_VMEAS, _O_AMEAS, _O_W, _O_P, _N_OUT = 3, 9, 12, 13, 14, 16, 19
 
+# Per-car state (CAR_*, FD_*) and the feed's car data (N_FP) are rows of (n, ...) arrays laid
+# out by offsets: one row per car of the batch, the state updated in place by the kernels.
 CAR_W, CAR_T, CAR_NEXT, CAR_SCALE = 0, 2, 3, 4
 N_CAR = 6
 """Car-sensor state per car: latest frame's wheel spin (2) [rad/s], its time [s], the next
