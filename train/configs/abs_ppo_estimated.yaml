@@ -1,4 +1,4 @@
-# Friction-aware ABS policy on what the car has (issue 16 item 2): the estimated friction with
+# Friction-aware ABS policy on what the car has: the estimated friction with
 # its sigma and validity, the speed observer and the car's sensors, trained over the plant
 # population (tuning seeds, training tires). PPO on the batched ABS-v0. See train/policy.py.
 name: abs_ppo_estimated
@@ -26,7 +26,7 @@ env:
     surfaces: [dry_asphalt, wet_asphalt, gravel, packed_snow, ice]
     jump_prob: 0.35
     surfaces_after: [dry_asphalt, wet_asphalt, gravel, packed_snow, ice]
-    v0_kmh: [40, 140]                      # issue 16: 40-140 km/h
+    v0_kmh: [40, 140]                      # covers the bench's 60, 100 and 130 km/h
     mass_kg: [[1250, 1450], [1550, 1800]]  # 1450-1550 kg held out (the benchmark's 1500)
     jump_at_m: [[4, 12], [18, 40]]         # 12-18 m held out (the benchmark's 15)
   # periodic evaluation (nominal plant, estimated friction): every surface and jump at the
