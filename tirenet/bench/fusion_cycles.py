@@ -657,15 +657,13 @@ def format_cycle_population(res: dict) -> str:
     return "\n".join(lines)
 
 def _cycle_fusion_params():
-    """The fusion's tuning for the random cycles (tuning seeds 0-3; figures in BENCHMARKS.md,
-    "fusion on randomised cycles"): held estimates keep their weight for the
-    segment (``drift_rate`` 0.002/s, std +0.045 after 1 s against 0.3 with the default 0.09)
-    until the class friction moves by 15 % (``change_rel``, a surface change; 0.25 gave
-    0.25 instead of 0.40 on seed 3); every fresh force estimate carries at least 30 % of its
-    value as std (``rel_std_floor``: the force estimates on the observers' inputs were
-    20-60 % off at the ends of events with fit sigmas of 1-5 %, tuning seeds 0-3); the output
-    sigma is scaled by 1.2 (coverage 0.87-0.99 on seeds 0-3; with 1.0 and the brush fx
-0.81-0.97, with 1.2 0.84-0.98)."""
+    """The fusion's tuning for the random cycles (ours, chosen on tuning seeds 0-3; the
+    figures behind each value: BENCHMARKS.md, "Moved with the citation clean-up"): held
+    estimates keep their weight for the segment (``drift_rate`` 0.002/s) until the class
+    friction moves by 15 % (``change_rel``, a surface change); every fresh force estimate
+    carries at least 30 % of its value as std (``rel_std_floor``: the force estimates on the
+    observers' inputs are far further off at the ends of events than their fit sigmas say);
+    the output sigma is scaled by 1.2 (``sigma_scale``, for the 2-sigma coverage)."""
     from tirenet.estimation.fusion import FusionParams
     return FusionParams(drift_rate=0.002, change_rel=0.15, rel_std_floor=0.3, sigma_scale=1.2)
 
