@@ -24,6 +24,7 @@ No gymnasium import (the firewall test reads this module's imports).
 
 from __future__ import annotations
 
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -45,10 +46,23 @@ CAR_W, CAR_T, CAR_NEXT, CAR_SCALE = 0, 2, 3, 4
 N_CAR = 6
 """Car-sensor state per car: latest frame's wheel spin (2) [rad/s], its time [s], the next
 frame's time [s], pressure-sensor scale factors (2)."""
-CC_SHAPE, CC_THETA, CC_NOISE, CC_LSB, CC_MEAN, CC_P_NOISE = range(6)
-N_CC = 6
-"""Car-sensor settings: gamma shape and scale of the frame interval [-, s] (theta 0: fixed
-interval), wheel-speed noise [m/s], resolution [m/s], mean interval [s], pressure noise [Pa]."""
+
+
+class CarSensorConfig(NamedTuple):
+    """Car-sensor settings (shared by every car; built by keyword in
+    ``envs.abs._MeasArrays.start_car``, read by field name): gamma shape ``interval_shape``
+    [-] and scale ``interval_scale_s`` [s] of the wheel-speed frame interval (scale 0: a
+    fixed interval), ``wheel_noise_mps`` and resolution ``wheel_lsb_mps`` of the wheel
+    speed [m/s], the mean frame interval ``interval_mean_s`` [s], the pressure noise
+    ``pressure_noise_pa`` [Pa]."""
+
+    interval_shape: float
+    interval_scale_s: float
+    wheel_noise_mps: float
+    wheel_lsb_mps: float
+    interval_mean_s: float
+    pressure_noise_pa: float
+
 FD_PREV_W, FD_PREV_T, FD_UTIL, FD_LAST_MU, FD_HAS_PREV = 0, 2, 3, 4, 5
 N_FD = 6
 """Estimator-feed state per car: previous wheel spin (2), its time [s], the smoothed
@@ -60,18 +74,18 @@ axle loads (2) [N], mass [kg], CoG height [m], wheelbase [m]."""
 
 @njit(cache=True)
 def _interval(gen, cc):  # pragma: no cover
-    if cc[CC_THETA] == 0.0:
-        return cc[CC_MEAN]
-    return gen.gamma(cc[CC_SHAPE], cc[CC_THETA])
+    if cc.interval_scale_s == 0.0:
+        return cc.interval_mean_s
+    return gen.gamma(cc.interval_shape, cc.interval_scale_s)
 
 
 @njit(cache=True)
 def _frame(gen, cc, car, i, om0, om1, re):  # pragma: no cover
     """CanWheelSpeeds._frame: noise, quantisation, clip at 0, back to spin."""
-    q = cc[CC_LSB]
+    q = cc.wheel_lsb_mps
     for a in range(2):
         om = om0 if a == 0 else om1
-        v = om * re + cc[CC_NOISE] * gen.standard_normal()
+        v = om * re + cc.wheel_noise_mps * gen.standard_normal()
         if q > 0:
             v = np.rint(v / q) * q
         car[i, CAR_W + a] = max(v, 0.0) / re
@@ -118,7 +132,7 @@ def measure_kernel_car(n_steps, phys_dt, dt_ctrl, v_stop, p_max, speed_rng, mu_r
     gens : numba.typed.List of numpy.random.Generator
         Each car's sensor generator.
     car, cc : ndarray
-        Car-sensor state (n, N_CAR) and settings (N_CC,).
+        Car-sensor state (n, N_CAR) and settings (:class:`CarSensorConfig`).
     obs_cfg, obs_st, obs_x, obs_p : ndarray
         Speed observer per car: settings (n, N_OC), state, ``x`` (n, 2), ``P`` (n, 2, 2).
     est_cfg : tirenet.estimation._kernels.RealtimeConfig
@@ -149,7 +163,7 @@ def measure_kernel_car(n_steps, phys_dt, dt_ctrl, v_stop, p_max, speed_rng, mu_r
                 while car[i, CAR_NEXT] <= tj:
                     car[i, CAR_NEXT] += _interval(gen, cc)
         for a in range(2):
-            pa = car[i, CAR_SCALE + a] * out[o + _O_P + a] + cc[CC_P_NOISE] * gen.standard_normal()
+            pa = car[i, CAR_SCALE + a] * out[o + _O_P + a] + cc.pressure_noise_pa * gen.standard_normal()
             pa = min(max(pa, 0.0), p_max)
             wa = car[i, CAR_W + a]
             out[o + _O_W + a] = wa

@@ -802,7 +802,8 @@ class _MeasArrays:
         m_car, m_obs, m_est = (n if car else 1), (n if observer else 1), (n if estimated else 1)
         self.gens: Any = AM.make_generators(np.random.default_rng(0), n) if car else None
         self.car = np.zeros((m_car, AM.N_CAR))
-        self.cc = np.zeros(AM.N_CC)
+        # the car sensors' settings (one for every car), a placeholder until start_car
+        self.cc = AM.CarSensorConfig._make([0.0] * len(AM.CarSensorConfig._fields))
         self.obs_cfg = np.zeros((m_obs, _SO.N_OC))
         self.obs_st = np.zeros((m_obs, _SO.speed_observer_state_size(2)))
         self.obs_x = np.zeros((m_obs, 2))
@@ -830,7 +831,7 @@ class _MeasArrays:
             w_hist: np.ndarray, v0: np.ndarray, re: np.ndarray) -> None:
         """One compiled measurement stage (with or without car sensors)."""
         args = self._args
-        if args is None or args[-6] is not self.est_buf or args[-7] is not self.est_cfg:  # rebuilt on a change
+        if args is None:                   # rebuilt when start_car/start_estimator replace a part
             args = self._args = self.args()
         kernel = AM.measure_kernel if self.gens is None else AM.measure_kernel_car
         kernel(n_steps, phys_dt, dt_ctrl, v_stop, p_max, _SPEED_RANGE, _MU_RANGE, use_obs,
@@ -844,8 +845,12 @@ class _MeasArrays:
         c[AM.CAR_T], c[AM.CAR_NEXT] = ws.t_frame, ws._next
         c[AM.CAR_SCALE:AM.CAR_SCALE + 2] = ps.scale
         sp = ws.spec
-        self.cc[:] = (ws._k if math.isfinite(ws._k) else 0.0, ws._theta, sp.noise_mps,
-                      sp.resolution_mps, sp.interval_mean_s, ps.noise)
+        self.cc = AM.CarSensorConfig(
+            interval_shape=float(ws._k) if math.isfinite(ws._k) else 0.0,
+            interval_scale_s=float(ws._theta), wheel_noise_mps=float(sp.noise_mps),
+            wheel_lsb_mps=float(sp.resolution_mps), interval_mean_s=float(sp.interval_mean_s),
+            pressure_noise_pa=float(ps.noise))
+        self._args = None
 
     def start_observer(self, i: int, so: SpeedObserver) -> None:
         """Car ``i``'s speed observer from a fresh :class:`SpeedObserver` (no upper bound)."""
@@ -858,6 +863,7 @@ class _MeasArrays:
         """Car ``i``'s estimator from a fresh :class:`RealtimeEstimator` and the feed state."""
         cfg, buf, slip, st, ef = est.kernel_arrays()
         self.est_cfg = cfg
+        self._args = None
         if buf.shape[1] != self.est_buf.shape[2]:
             self.est_buf = np.ones((self.est_buf.shape[0], 5, buf.shape[1]))
             self.est_slip = np.zeros((self.est_buf.shape[0], buf.shape[1]))
