@@ -240,7 +240,7 @@ def test_axle_lateral_shares():
 
 @pytest.mark.parametrize("seed", [0, 3])
 def test_abs_stop_speed_target_dry(seed):
-    """Issue 7: speed RMS <= 2 % in a full ABS stop (seed 3 was 4.4 % before the
+    """Speed RMS <= 2 % (the target) in a full ABS stop (seed 3 was 4.4 % before the
     reference-wheel gate and the slip compensation)."""
     from tirenet.bench.observers import score, simulate
     s = score(simulate("abs_stop", "dry_asphalt", seed=seed), "abs_stop")
@@ -258,8 +258,8 @@ def test_wheel_kf_step_tracks_steady_braking_force():
     filter converges on the spin-balance force with and without the slip-stiffness lag."""
     import numpy as np
     from tirenet.estimation import observers as ob
-    prm = ob.ObserverParams().array()
-    re, iw, g = prm[ob.P_RE], prm[ob.P_IW], prm[ob.P_GF]
+    prm = ob.ObserverParams().design()
+    re, iw, g = prm.rolling_radius_m, prm.wheel_inertia_kgm2, prm.brake_gain_front_nm_per_pa
     dt, a_car, p = 0.01, -6.0, 4.0e6
     fx_true = -(g * p + iw * a_car / re) / re          # wheel decelerating with the car
     for slope, nsub in ((0.0, 1), (3.0, 5)):
@@ -392,7 +392,7 @@ def test_reconcile_wheel_forces_moves_the_uncertain_wheels_onto_the_sum():
 
 
 def test_force_reconciliation_lowers_the_abs_stop_fx_error():
-    """Issue 7: with the accelerometer's force sum the dry ABS stop's wheel Fx error is
+    """With the accelerometer's force sum the dry ABS stop's wheel Fx error is
     below the 5 % target on seed 6 (session 3, before the reconciliation: 5.48 % of Fz,
     the worst of seeds 0-7), and more than a point below the same chain without it."""
     import functools
@@ -410,10 +410,10 @@ def test_force_reconciliation_lowers_the_abs_stop_fx_error():
     assert s["fx_rms_pct_fz"] < s_off["fx_rms_pct_fz"] - 1.0
 
 
-# ---- issue 14: nominal design data, plants, the truth firewall ----------------------------
+# ---- nominal design data, plants, the truth firewall -------------------------------------
 
 def test_observer_bench_firewall_on_a_population_plant():
-    """Issue 14 item 2: a run on a population plant with the truth strict completes, no
+    """The truth firewall: a run on a population plant with the truth strict completes, no
     read outside scoring; the truth holds the plant and is not in the run's arrays."""
     from tirenet.bench.observers import score, simulate
     from tirenet.truth import TruthAccessError, reads_outside_scoring
@@ -470,3 +470,18 @@ def test_observer_population_smoke():
     assert e["per_seed"][0]["plant"] == "population seed 4"
     assert e["summary"]["load_err_rms_pct"]["n"] == 1
     assert "lane_change/dry_asphalt" in format_observer_population(res)
+
+
+def test_car_design_is_built_by_name_and_array_is_a_deprecated_alias():
+    """The kernels read the car's design data by field name (no order to keep in step with
+    index constants); ``ObserverParams.array()``, the old name, warns and returns the same."""
+    p = ob.ObserverParams()
+    prm = p.design()
+    v = p.planar.vehicle
+    assert isinstance(prm, ob.CarDesign)
+    assert prm.mass_kg == v.mass_kg and prm.cg_to_rear_m == v.cg_to_rear_m
+    assert prm.rolling_radius_m == p.radius() and prm.g_mps2 == G_MPS2
+    assert prm.static_axle_load_front_n + prm.static_axle_load_rear_n == pytest.approx(v.mass_kg * G_MPS2)
+    assert all(isinstance(x, float) for x in prm)       # one numba type for every car
+    with pytest.warns(DeprecationWarning, match="design"):
+        assert p.array() == prm

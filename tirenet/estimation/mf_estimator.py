@@ -74,7 +74,7 @@ multipliers (``LKX``, ``LKY``, ``LTR``) and ``SHIFT``, an additive slip offset [
 on top of the nominal tire's horizontal shift (``SHx``/``SHy``, 4.E17/4.E27): the shifts
 of one tire (ply-steer, conicity, rolling resistance) do not carry over to another, and
 at low friction a shift error of a few thousandths is a tenth of the slip at the peak
-(BENCHMARKS.md, issue 15). The aligning moment alone cannot separate ``LTR`` from ``LKY``
+(BENCHMARKS.md, "Table 3 under mismatch"). The aligning moment alone cannot separate ``LTR`` from ``LKY``
 and ``LMUY`` (``Mz`` keeps its shape when the three scale together), so ``mz`` fits
 ``LKY`` only."""
 
@@ -99,8 +99,8 @@ NOISE_MZ_NM = 1.0
 """Default moment-channel noise scale [N m] (ours: the Table 3 noise level)."""
 MAX_REL_STD = 0.1
 """Largest relative standard deviation ``mu_std/mu`` of an accepted update (ours: the
-Table 3 band is +/-10 %; with 0.25 a fit on barely bending data was accepted at 20 %
-utilisation with mu 0.23 for a true 1.03; tuning seeds, BENCHMARKS.md, issue 15)."""
+Table 3 band is +/-10 %; a looser gate accepted fits on barely bending data far from the
+truth, tuning seeds: BENCHMARKS.md, "Moved with the citation clean-up")."""
 NONLINEARITY_RATIO = 1.2
 """Default of the paper's line-versus-model test (ours; the paper gives no number; 1.5 in
 ``RealtimeEstimator``): with the relative-spread gate above, 1.2 reaches the band at lower
@@ -108,7 +108,8 @@ utilisation at low friction (Table 3 under mismatch, tuning seeds: worst fx 86 a
 89 %, fy 90 against 94 % on the MF 5.2 plant) and changes no high-friction cell."""
 MAX_ITER = 1
 """Default LM iterations per update (ours: each is a pass over the window; warm-started,
-1, 2 and 4 give the same Table 3 cells on the tuning seeds, BENCHMARKS.md, issue 15)."""
+more iterations gave the same Table 3 cells on the tuning seeds, BENCHMARKS.md, "Table 3 under
+mismatch")."""
 
 
 class MFEstimate(NamedTuple):
@@ -173,6 +174,23 @@ class MFParams:
     max_rel_std: float = MAX_REL_STD
 
 
+class MFKernelConfig(NamedTuple):
+    """The compiled step's settings (:func:`mf_init` builds them by keyword): the kernel
+    mode (``_mf_kernels.MODE_*``), the number of fitted parameters ``n_params`` (friction
+    plus nuisances), the third parameter's kind ``p3`` (``_mf_kernels.P3_*``), the nominal
+    file's friction scale coefficient ``friction_scale0`` (``LMUX`` or ``LMUY``), its
+    friction-decay ``a_mu`` (4.E8), the LM iterations per update ``max_iter`` and the step
+    tolerance ``xtol``."""
+
+    mode: int
+    n_params: int
+    p3: int
+    friction_scale0: float
+    a_mu: float
+    max_iter: int
+    xtol: float
+
+
 @dataclass
 class MFState:
     """Mutable state of the estimator (create with :func:`mf_init`).
@@ -185,7 +203,7 @@ class MFState:
     params: MFParams
     tire: MagicFormula
     cf: np.ndarray
-    cfg: np.ndarray
+    cfg: MFKernelConfig
     buf: np.ndarray
     kstate: np.ndarray
     res: np.ndarray = field(default_factory=lambda: np.zeros(K.N_STEP))
@@ -270,8 +288,8 @@ def mf_init(tire: MagicFormula | str | Path | None = None, mode: str = "fy", *,
     npar = 1 + len(nuis)
     ls0 = float(mf.coefficients[_FRICTION[mode]])
     p3 = (K.P3_SHIFT if "SHIFT" in nuis else K.P3_TRAIL if "LTR" in nuis else K.P3_NONE)
-    # cfg: mode, npar, p3, ls0, a_mu, max_iter, xtol
-    cfg = np.array([_MODE_ID[mode], npar, p3, ls0, mf.a_mu, max_iter, xtol], dtype=float)
+    cfg = MFKernelConfig(mode=_MODE_ID[mode], n_params=npar, p3=p3, friction_scale0=ls0,
+                         a_mu=float(mf.a_mu), max_iter=int(max_iter), xtol=float(xtol))
     kstate = np.zeros(K.N_KSTATE)
     kstate[K.K_LO] = math.log(sb[0])
     kstate[K.K_HI] = math.log(sb[1])
@@ -304,14 +322,14 @@ def mf_reset(state: MFState) -> None:
 def _insert_and_step(cf, cfg, buf, col, full, step, slip, yf, ym, fz, isf, ism, n, kstate,
                      res):
     """Write the new point into column ``col``; then (``step``) run one estimator step."""
-    mode = int(cfg[0])
-    npar = int(cfg[1])
-    p3 = int(cfg[2])
-    K.insert_point(cf, mode, p3, cfg[3], cfg[4], buf, col, full, slip, yf, ym, fz, isf, ism,
-                   kstate)
+    mode = int(cfg.mode)
+    npar = int(cfg.n_params)
+    p3 = int(cfg.p3)
+    K.insert_point(cf, mode, p3, cfg.friction_scale0, cfg.a_mu, buf, col, full, slip, yf, ym, fz,
+                   isf, ism, kstate)
     if step:
-        K.estimator_step(buf, n, col, mode, npar, p3, cfg[3], cfg[4], kstate, int(cfg[5]),
-                         cfg[6], res)
+        K.estimator_step(buf, n, col, mode, npar, p3, cfg.friction_scale0, cfg.a_mu, kstate,
+                         int(cfg.max_iter), cfg.xtol, res)
 
 
 def mf_update(state: MFState, slip: float, measured: float, fz: float,
