@@ -318,7 +318,7 @@ def _spread_classifier_lines(out: Path, quick: bool) -> list[str]:
     from tirenet.checkpoint import SPREAD5_SURFACE_CNN, SPREAD_SURFACE_CNN
     from tirenet.seeds import report_seeds
 
-    lines = ["### Over real-world spread (issue 15): tire sizes, speed, pressure, load, sensor noise", "",
+    lines = ["### Over real-world spread: tire sizes, speed, pressure, load, sensor noise", "",
              "Trained on six tire sizes, 20-140 km/h, 2.5-7 kN, 1.8-3.0 bar and 5-10 mg/sqrt(Hz) of "
              "sensor noise; each set below is held out on one axis (sizes 225/45R17 and 185/60R14, "
              "140-160 km/h, 1.6-1.8 and 3.0-3.2 bar); a decision per 3 revolutions (causal, the "
@@ -429,7 +429,7 @@ def _fusion_section(out: Path, quick: bool) -> str:
     return "\n".join([
         "## Integrated friction estimate over a drive cycle",
         "",
-        "### Random cycles on population plants (headline, issue 15)",
+        "### Random cycles on population plants (headline)",
         "",
         ("`tirenet bench fusion --seeds 1000 1001`: a smoke run on 2 report seeds, not a reported "
          "figure" if quick else "`tirenet bench fusion`: one random cycle (`tirenet.bench.cycles`) "

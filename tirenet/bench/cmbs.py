@@ -286,7 +286,7 @@ def format_cmbs_population(res: dict) -> str:
     t = res["targets"]
     if res["target_met"] is not None:
         est = res["summary"]["estimated"]
-        lines.append(f"Target (issue 14): estimated friction cuts the impact speed by >= "
+        lines.append(f"Target: estimated friction cuts the impact speed by >= "
                      f"{100 * t['cut']:.0f} % against none, or avoids the collision, on >= "
                      f"{100 * t['avoided_share']:.0f} % of the seeds: "
                      f"{'met' if res['target_met'] else 'missed'} ({100 * est['success_share']:.0f} %; "
