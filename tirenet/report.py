@@ -14,7 +14,7 @@ and count as a failure. At the end every link of the report is checked
 (:func:`check_links`). A section is a function ``(out_dir, quick) -> markdown``; later parts
 of tirenet add theirs to :data:`SECTIONS`.
 
-``workers`` (``tirenet reproduce --workers N``, issue 20 item 4): with N >= 2 the report
+``workers`` (``tirenet reproduce --workers N``): with N >= 2 the report
 runs on the sweep engine: a local Ray instance with N CPUs, every section but ``speed`` one
 Ray task (longest expected first) whose case loops run in its own worker, in order (nested
 tasks made Ray start a new worker process, which imports and loads every kernel and policy
@@ -25,7 +25,7 @@ serial run (``--workers 1``: every section and case in this process, in order); 
 wall times differ. Without ``workers`` the sections run in order as before (the full run's
 ABS and ESC case loops on every core, through the same engine).
 
-``from_sweep`` (``tirenet reproduce --from-sweep TABLE.parquet``, issue 20 item 5): a
+``from_sweep`` (``tirenet reproduce --from-sweep TABLE.parquet``): a
 section ``sweep`` drawn from a table of ``tirenet sweep eval`` (one figure per metric over
 the axes, :mod:`tirenet.sweep.figures`), instead of running the benches again.
 """
@@ -312,13 +312,13 @@ def _classifier_section(out: Path, quick: bool) -> str:
 
 
 def _spread_classifier_lines(out: Path, quick: bool) -> list[str]:
-    """Issue 15: the checkpoints trained over the real-world spread, on its held-out sets."""
+    """The checkpoints trained over the real-world spread, on its held-out sets."""
     from tirenet.bench.classifier_spread import format_spread, run_spread_bench
     from tirenet.bench.results import load_note
     from tirenet.checkpoint import SPREAD5_SURFACE_CNN, SPREAD_SURFACE_CNN
     from tirenet.seeds import report_seeds
 
-    lines = ["### Over real-world spread (issue 15): tire sizes, speed, pressure, load, sensor noise", "",
+    lines = ["### Over real-world spread: tire sizes, speed, pressure, load, sensor noise", "",
              "Trained on six tire sizes, 20-140 km/h, 2.5-7 kN, 1.8-3.0 bar and 5-10 mg/sqrt(Hz) of "
              "sensor noise; each set below is held out on one axis (sizes 225/45R17 and 185/60R14, "
              "140-160 km/h, 1.6-1.8 and 3.0-3.2 bar); a decision per 3 revolutions (causal, the "
@@ -395,7 +395,7 @@ def _fusion_section(out: Path, quick: bool) -> str:
     cfg = replace(CycleConfig(), seed=REPORT_SEEDS[0])
     from tirenet.parallel import map_cases
 
-    # issue 15: the random cycles are the headline; the fixed-cycle population run and the
+    # the random cycles are the headline; the fixed-cycle population run and the
     # one-cycle run follow: three tasks of the engine with --workers
     parts = [("random", quick, cfg), ("population", quick, cfg), ("cycle", quick, cfg)]
     (rnd, rnd_wall), (pop, pop_wall), (res, wall) = map_cases(_fusion_part, parts,
@@ -429,7 +429,7 @@ def _fusion_section(out: Path, quick: bool) -> str:
     return "\n".join([
         "## Integrated friction estimate over a drive cycle",
         "",
-        "### Random cycles on population plants (headline, issue 15)",
+        "### Random cycles on population plants (headline)",
         "",
         ("`tirenet bench fusion --seeds 1000 1001`: a smoke run on 2 report seeds, not a reported "
          "figure" if quick else "`tirenet bench fusion`: one random cycle (`tirenet.bench.cycles`) "

@@ -93,15 +93,12 @@ assumption of an ESC that has not identified the road."""
 FRICTION_HOLD_S = 5.0
 """How long the friction-aware ESC keeps the last valid friction once the estimate stops
 being valid [s] (ours). Provenance: first added after a report-seed run (packed snow,
-the ESC falling back to dry while the estimate was briefly invalid: sideslip 13.7 deg
-median); then swept on tuning seeds only (branch ``i14-esc-valid``, relative validity
-0.2): seeds 0-19, FMVSS 126 6A, first lobe left, packed snow and dry asphalt, holds 2.5,
-5 and 10 s gave the same pass/fail, YRR, lateral displacement and sideslip on every run
-(dry 20/20, snow 0/20 on responsiveness, sideslip at most 3.2 deg); 2.5 s left the snow
-runs on the dry fallback for 24 % of the control steps (median; 5 and 10 s: 16 %). 5 s is
-kept as the shortest of the holds that do not add fallback time on snow: short enough that
-a car leaving a low-friction patch is back on the high-friction assumption within seconds.
-BENCHMARKS.md, issue 14, "ESC-v0 with a relative friction validity"."""
+the ESC falling back to dry while the estimate was briefly invalid); then swept on tuning
+seeds only (seeds 0-19, FMVSS 126 6A, packed snow and dry asphalt, holds 2.5, 5 and 10 s):
+5 s is kept as the shortest of the holds that do not add fallback time on snow, short
+enough that a car leaving a low-friction patch is back on the high-friction assumption
+within seconds. Figures: BENCHMARKS.md, "ESC-v0 with a relative friction validity",
+"The hold"."""
 MU_SIGMA_K = 1.0
 """How many of its sigmas (``ESCMeasurements.mu_std``) the friction-aware ESC adds to a
 valid told friction at or above :data:`MU_RAISE_FULL` (a part of it between
@@ -117,8 +114,8 @@ yaw-reference bound is higher and it steps in later; a valid estimate has sigma 
 applied only where the estimate is high (dry asphalt), where the tuning seeds show the
 under-read; on dry the raised value is still above the plant's true peak on about a third
 of the valid steps (up to 1.26 x). Chosen on tuning seeds (dry and packed snow), with
-sideslip as its measured cost: BENCHMARKS.md, issue 14, "ESC-v0 after the free-rolling
-yaw-rate offset (session 9)"; limited by :data:`MU_RAISE_FROM` in session 10 ("The ESC's
+sideslip as its measured cost: BENCHMARKS.md, "ESC-v0 after the free-rolling
+yaw-rate offset (session 9)"; limited by :data:`MU_RAISE_FROM` (BENCHMARKS.md, "The ESC's
 friction on packed snow (session 10)"), where before it raised the snow estimate above the
 truth on every valid step."""
 MU_RAISE_FROM = 0.7
@@ -130,7 +127,7 @@ the share of valid steps whose estimate is above the plant's true peak, by estim
 0.35 at 0.3-0.4, 0.45 at 0.5-0.6, 0.48 at 0.6-0.7, 0.17 at 0.7-0.8 (wet asphalt 0.51),
 0.00 at 0.8-0.9 and 0.01 above (dry asphalt only). Below, a raise is believing more grip
 than the estimate, where the estimate is as often above the truth as below. BENCHMARKS.md,
-issue 14, "The ESC's friction on packed snow (session 10)"."""
+"The ESC's friction on packed snow (session 10)"."""
 MU_RAISE_FULL = 0.8
 """Valid told friction [-] from which the friction-aware ESC adds the whole
 :data:`MU_SIGMA_K` of its sigma (see :data:`MU_RAISE_FROM`; ours)."""

@@ -195,7 +195,8 @@ class EstimatorTuning:
     cornering stiffness at 4 kN is 0.28-1.07 of the nominal MF 6.1 sample's (tuning seeds
     0-99, ``plant_for_seed(s).tire_model().cornering_stiffness(4000)``; LKY +-20 % included).
     Without it, a plant tire with half the nominal stiffness drove the friction scale to its
-    bound in the first steering lobe (tuning seed 5; BENCHMARKS.md, issue 14, "ESC-v0 with honest estimated friction").
+    bound in the first steering lobe (tuning seed 5; BENCHMARKS.md, "ESC-v0 with honest
+    estimated friction").
 
     ``cs_rebase_ratio`` [1/1]: once the friction scale falls below this fraction of its value
     when the slip-angle scale began learning (or was last rebased), the slip-angle scale goes
@@ -208,8 +209,8 @@ class EstimatorTuning:
     FMVSS 126 3A and 5A, both lobes) against 0.7: on the exact model the learned scale ended
     at 0.38-1.0 against 1 and the estimate read above the truth on 85 % of the valid steps
     (42 % with the scale held at 1); 0.7 also fires on dry plants and deepens the dry
-    under-read. Figures: BENCHMARKS.md, issue 14, "The ESC's friction on packed snow
-    (session 10)".
+    under-read. Figures: BENCHMARKS.md, "The ESC's friction on packed snow (session
+    10)".
     """
 
     accel_noise_mps2: float = 0.15
@@ -260,8 +261,8 @@ below ``sqrt(0.2^2 - 0.15^2) = 0.13``; it is below 0.27, the relative sigma of t
 never valid. An absolute bound (sigma < 0.1) would need a scale below 0.667 for any
 validity, because the model error alone is 0.15 x scale. The sweep (dry asphalt and
 packed snow, FMVSS 126 6.5A; a looser bound lets the still-dry prior become valid on an
-excited snow road): BENCHMARKS.md, "ESC-v0 with a relative friction validity (issue 14,
-audit of ...)", paragraph "Choosing the bound". The guarantee "no friction output valid with sigma < 0.1
+excited snow road): BENCHMARKS.md, "ESC-v0 with a relative friction validity", paragraph
+"Choosing the bound". The guarantee "no friction output valid with sigma < 0.1
 without excitation" is the excitation gate's, not this bound's."""
 MU_MODEL_REL_STD = 0.15
 """Relative model error of the friction scale [1/1], added to the EKF's variance in
@@ -269,8 +270,7 @@ MU_MODEL_REL_STD = 0.15
 on dry asphalt: a tire of the plant population identified through the nominal tire's
 curve, with its own cornering-stiffness scale, reads below the plant's true peak friction
 by far more than the EKF's own sigma; the error is systematic, so more data does not
-shrink it; figures: BENCHMARKS.md, "ESC-v0 with honest estimated friction (issue 14 item
-5)")."""
+shrink it; figures: BENCHMARKS.md, "ESC-v0 with honest estimated friction")."""
 MU_IDENT_AY_MIN_MPS2 = 0.5
 """Smallest model lateral acceleration [m/s^2] in the denominator of the diagnostic
 elasticity ``d ln ay / d ln mu`` (scalar ``SC_ELA``; ours: keeps it finite in straight
@@ -345,7 +345,9 @@ M_PREV, M_SAME, M_MOVING, M_WBAD, M_LAST, M_COUNT = 0, 15, 30, 45, 49, 64
 M_RWF = M_COUNT + 15 * 6    # low-passed rear wheel-speed yaw rate [rad/s] (yaw stuck check)
 M_RWN = M_RWF + 1           # samples in a row the yaw rate has disagreed with it
 M_SIZE = M_RWN + 1
-# scalar state layout
+# scalar state layout (``sc``, and ``ms`` above, stay arrays laid out by offsets: their
+# scalars are mutable and shared in place by every kernel of the chain; a named tuple is
+# immutable in numba)
 # SC_W0..+3: last wheel speeds [rad/s]; SC_AW0..+3: filtered wheel accelerations [m/s^2]
 SC_INIT, SC_YAWB, SC_VYP, SC_VYD, SC_RP, SC_RD, SC_AXK, SC_W0 = range(8)
 SC_AW0 = SC_W0 + 4
@@ -398,14 +400,14 @@ class ChainState(NamedTuple):
 class ChainModel(NamedTuple):
     """The nominal car and tire the chain knows (read only).
 
-    ``prm`` (``N_PRM``,) the car's design data (``ObserverParams.array``, ``P_*`` layout of
-    :mod:`tirenet.estimation.observers.params`); ``tires`` the EKF's tire tables
+    ``prm`` the car's design data (:class:`~tirenet.estimation.observers.params.CarDesign`,
+    :meth:`ObserverParams.design`); ``tires`` the EKF's tire tables
     (:class:`~tirenet.tire.tables.TireModelStack`); ``wheel_x_m``, ``wheel_y_m`` (4,) the
     wheel positions from the CG [m]; ``slip`` the braking slip table
     (:class:`~tirenet.tire.tables.SlipTable`).
     """
 
-    prm: np.ndarray
+    prm: ob.CarDesign
     tires: TireModelStack
     wheel_x_m: np.ndarray
     wheel_y_m: np.ndarray
@@ -542,10 +544,10 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
     xbank, Pbank, sc, ms = st.xbank, st.Pbank, st.sc, st.ms
     prm, tires, wx, wy = car.prm, car.tires, car.wheel_x_m, car.wheel_y_m
     stz, stk, stf = car.slip.fz, car.slip.kappa, car.slip.fx
-    dt, g = tun.dt, prm[ob.P_G]
-    re = prm[ob.P_RE]
+    dt, g = tun.dt, prm.g_mps2
+    re = prm.rolling_radius_m
     monitor_step(raw, ms, reason, re, xs[0], tun.stuck_samples, tun.wheel_accel_max, dt, 5.0 * g, 300.0 * DEG,
-                 prm[ob.P_TR])
+                 prm.track_rear_m)
     clean = np.empty(15)
     first = sc[SC_INIT] == 0.0
     for i in range(15):
@@ -561,7 +563,7 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
         wvalid[k] = reason[6 + k] == 0
         w[k] = clean[6 + k]
         p[k] = max(clean[11 + k], 0.0)
-    delta = clean[10] / prm[ob.P_RATIO] + afs
+    delta = clean[10] / prm.steering_ratio + afs
     ok_p, ok_q, ok_r = reason[0] == 0, reason[1] == 0, reason[2] == 0
     ok_ax, ok_ay = reason[3] == 0, reason[4] == 0
     fx_m, fy_m = clean[3], clean[4]
@@ -583,7 +585,7 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
     r_wheel = math.nan
     if (wvalid[2] and wvalid[3] and p[2] < pbrk and p[3] < pbrk and vx > 3.0
             and abs(td[2]) + abs(td[3]) == 0.0):
-        r_wheel = (w[3] - w[2]) * re / prm[ob.P_TR]
+        r_wheel = (w[3] - w[2]) * re / prm.track_rear_m
     if ok_r:
         # the offset is learned only while both rear wheels roll freely by the speed
         # filter's test (filtered spin accelerations, with this step's reading, within
@@ -607,7 +609,7 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
         r_var = 0.03 ** 2
     r_ok = math.isfinite(r_meas)
     # (a) roll and pitch
-    kr, kp = prm[ob.P_KROLL], prm[ob.P_KPITCH]
+    kr, kp = prm.roll_gradient, prm.pitch_gradient
     bank = xbank[0]
     sa = tun.accel_noise_mps2
     z_roll = kr * (fy_m - g * math.sin(bank)) / (1.0 + kr * g) if ok_ay else math.nan
@@ -648,7 +650,7 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
             sc[SC_NR0 + k] = 0.0
         else:
             sc[SC_NR0 + k] += 1.0
-        age = min(ob.wheel_reading_lag(w[k], dt, prm[ob.P_PITCH]) + sc[SC_NR0 + k] * dt, 0.2)
+        age = min(ob.wheel_reading_lag(w[k], dt, prm.tooth_angle_rad) + sc[SC_NR0 + k] * dt, 0.2)
         wm[k] = w[k] * re + sc[SC_AXK] * age
     vcg = ob.wheel_to_cg_speed(wm, r_meas if r_ok else r_est, vy, delta, wx, wy)
     # free-rolling reference wheels: unbraked, undriven, and not spinning up or down:
@@ -678,8 +680,8 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
         vbd[k] = vcg[k]
         if (p[k] > pbrk and out[11 + k] > 0.0 and not first
                 and abs(sc[SC_AW0 + k] - sc[SC_AXK]) < WHEEL_FREE_ACCEL_MPS2):
-            gain = prm[ob.P_GF] if k < 2 else prm[ob.P_GR]
-            fx_qs = (td[k] - gain * p[k] - prm[ob.P_IW] * sc[SC_AW0 + k] / re) / re
+            gain = prm.brake_gain_front_nm_per_pa if k < 2 else prm.brake_gain_rear_nm_per_pa
+            fx_qs = (td[k] - gain * p[k] - prm.wheel_inertia_kgm2 * sc[SC_AW0 + k] / re) / re
             kb = max(ob.braking_slip_bound(fx_qs, out[11 + k], stz, stk, stf), -0.03)
             vbd[k] = vcg[k] / (1.0 + kb)
             varb[k] = (0.3 * kb * vbd[k]) ** 2
@@ -730,10 +732,10 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
         # wheel filters (per unit load): wheel_force_rel braked, 1 % (ours) rolling freely
         # or driven, 30 % past the slip gate (locked or spun up: unobserved by the spin
         # balance) or with an invalid wheel-speed reading (force only predicted)
-        mass = prm[ob.P_M]
-        z = mass * ax_tire + prm[ob.P_KDRAG] * vx * abs(vx)
+        mass = prm.mass_kg
+        z = mass * ax_tire + prm.drag_coef_kg_per_m * vx * abs(vx)
         if vx > 0.1:
-            z += prm[ob.P_CRR] * mass * g
+            z += prm.rolling_resistance * mass * g
         z += sd * (out[19] + out[20])
         csum = np.array([cd, cd, 1.0, 1.0])
         sig = np.empty(4)
@@ -934,14 +936,14 @@ class VehicleStateEstimator:
         self.tuning = tuning or EstimatorTuning()
         if not 0.0 <= self.tuning.cs_rebase_ratio < 1.0:
             raise InputError(f"cs_rebase_ratio must be in [0, 1), got {self.tuning.cs_rebase_ratio!r}")
-        self.prm = self.params.array()
-        self.re = float(self.prm[ob.P_RE])
+        self.prm = self.params.design()
+        self.re = float(self.prm.rolling_radius_m)
         self.tires = ob.tire_stack(self.params.tir_path)
         self._slip = ob.slip_table(self.params.tir_path)
         from tirenet.tire.tables import load_tire
         m = self.params.planar.vehicle.mass_kg
         self._mu_file = float(load_tire(str(self.params.tir_path)).peak_friction(
-            m * float(self.prm[ob.P_G]) / 4.0, direction="y"))
+            m * float(self.prm.g_mps2) / 4.0, direction="y"))
         self.dt = float(dt)
         self.mu0 = float(mu0)
         #: the nominal file's lateral peak friction at the mean static load [-]: a friction
@@ -1015,7 +1017,7 @@ class VehicleStateEstimator:
             mu_scale_std=mu_std, mu_scale_valid=bool(mu_valid),
             wheel_glitch=sc[SC_GL0:SC_GL0 + 4] > 0.0,
             stiffness_scale=float(self._st.xe[3]),
-            carried_g=float(sc[SC_APK]) / float(self.prm[ob.P_G]))
+            carried_g=float(sc[SC_APK]) / float(self.prm.g_mps2))
 
     def speed_measurement_update(self, speed_mps: float, sigma_mps: float) -> None:
         """Correct the speed filter with a direct speed measurement (e.g. GNSS).
