@@ -211,6 +211,15 @@ def _cmd_eval_abs(args: argparse.Namespace) -> int:
     return _emit(res, format_abs(res), args.out, "abs.json", plot_abs)
 
 
+def _cmd_eval_compare(args: argparse.Namespace) -> int:
+    from tirenet.bench.compare import format_comparison, run_comparison
+
+    res = run_comparison(quick=args.quick, root=args.checkpoints, seeds=args.seeds, workers=args.workers)
+    out = {"table": res["table"], "policies": res["policies"], "abs_seeds": res["abs"]["seeds"],
+           "esc_seeds": res["esc"]["seeds"], "quick": args.quick}
+    return _emit(out, format_comparison(res["table"]), args.out, "compare.json")
+
+
 def _esc_seeds(args: argparse.Namespace) -> tuple[int, ...]:
     """``--seeds`` / ``--seed`` / ``--quick`` of ``eval esc`` (default the 20 report seeds)."""
     from tirenet.bench.esc_eval import QUICK_SEEDS
@@ -647,6 +656,21 @@ def build_parser() -> argparse.ArgumentParser:
                     "--friction-info estimated")
     ea.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     ea.set_defaults(func=_cmd_eval_abs)
+    eq = esub.add_parser("compare", help="one table: every learned and rule-based ABS and ESC controller",
+                         description="The report's comparison table (issue 16 item 4): ABS on every surface at "
+                         "60, 100 and 130 km/h and every jump-mu road, ESC on FMVSS 126 (dry asphalt, packed "
+                         "snow), over the report seeds' population plants; Bosch, rule-based and learned "
+                         "friction-aware on the estimated friction, learned unaware, and the oracle versions "
+                         "as a reference; learned checkpoints found by their cards.")
+    eq.add_argument("--quick", action="store_true",
+                    help="smoke run: the benches' quick seeds, ABS on dry asphalt and packed snow only, ESC "
+                    "amplitudes 1.5A, 4A, 6.5A (never a reported figure)")
+    eq.add_argument("--seeds", type=_SEED, nargs="+", help="seeds of both benches (default: the 20 report seeds)")
+    eq.add_argument("--checkpoints", default=None, metavar="DIR",
+                    help="folder of checkpoint folders (default: the shipped checkpoints/)")
+    eq.add_argument("--workers", type=int_at_least(1), default=1, metavar="N", help=WORKERS_HELP)
+    eq.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
+    eq.set_defaults(func=_cmd_eval_compare)
     ee = esub.add_parser("esc", help="ESC: FMVSS 126 sine-with-dwell or ISO 3888-2 lane change, "
                          "dry and packed snow",
                          description="Sine-with-dwell series (1.5A..6.5A) at 80 km/h per surface and "

@@ -593,64 +593,92 @@ def _lane_change_part(out: Path, quick: bool) -> list[str]:
             ]), "", _names(ctrls), ""] + [f"![iso3888-2]({Path(f).name})" for f in figs] + [""]
 
 
-def _policy_section(out: Path, quick: bool) -> str:
-    from tirenet.bench.policy_eval import format_policy_eval, plot_policy_eval, run_policy_eval
-    from tirenet.checkpoint import DEFAULT_SURFACE_CNN as DEFAULT_CNN
+_COMPARE_COLUMNS = [
+    ("case", "ABS: `surface @speed` (a uniform road from that speed [km/h]) or `before->after @100` "
+     "(the jump-mu road, jump at 15 m); ESC: the FMVSS 126 sine with dwell at 80 km/h, every "
+     "criterion or the yaw-rate criteria only"),
+    ("ABS cells", "stopping distance / bound of the plant driven: median [min-max] over every run "
+     "of the column (rule-based: the plants, one per seed; learned: plants x checkpoints, one "
+     "checkpoint per training seed); `no stop`: a stop that did not end within the episode"),
+    ("ESC cells", "plants on which every amplitude passes in both first-lobe directions / plants "
+     "(learned: plants x checkpoints, [range of the pass rate over the checkpoints])"),
+    ("Bosch (ESC: rule-based unaware)", "the Bosch-style ABS; in the ESC rows the rule-based "
+     "friction-unaware ESC (`unaware`)"),
+    ("estimated / oracle", "the friction the controller sees: the real-time estimate (what a car "
+     "has) or the plant's true peak (a labelled reference, no car has it)"),
+    ("not built", "no such controller exists in `checkpoints/` (no learned ESC on the estimated "
+     "friction, no learned friction-unaware ESC); `-`: it exists but has no result in this run"),
+]
 
-    root = DEFAULT_CNN.parent
-    aware = sorted(str(p) for p in root.glob("abs_ppo_aware_s*") if (p / "card.json").is_file())
-    unaware = sorted(str(p) for p in root.glob("abs_ppo_unaware_s*") if (p / "card.json").is_file())
-    if not aware and not unaware:
-        return "## Learned ABS\n\nNo learned checkpoints under `checkpoints/`.\n"
-    from tirenet.bench.abs_eval import quick_seeds
+
+def _policy_section(out: Path, quick: bool) -> str:
+    from tirenet.bench.compare import QUICK_AMPLITUDES, format_comparison, run_comparison
+    from tirenet.bench.policy_eval import format_policy_eval, plot_policy_eval
+    from tirenet.checkpoint import DEFAULT_SURFACE_CNN as DEFAULT_CNN
     from tirenet.seeds import REPORT_SEEDS
 
-    seeds = quick_seeds() if quick else REPORT_SEEDS
-    res = run_policy_eval(aware=aware, unaware=unaware, seeds=seeds, workers=_workers(1))
-    figs = plot_policy_eval(res, out)
-    _write(out, "abs_policies.json", res)
-    return "\n".join(["## Learned ABS (stable-baselines3) against rule-based", "",
-                      f"Policies: {', '.join(Path(p).name for p in aware + unaware)} "
-                      f"(`tirenet eval abs --learned-aware ... --learned-unaware ... --seeds "
-                      f"{' '.join(map(str, seeds))}`).", "",
-                      format_policy_eval(res), "",
-                      _columns(_ABS_COLUMNS[:1] + [
-                          ("ratio cells", "stopping distance / bound of the plant driven, mean +- "
-                           "std: a learned controller over its checkpoints (one per training seed; "
-                           "each checkpoint's figure is its mean over the seeds), a rule-based one "
-                           "over the seeds (report seeds, each driving its own population plant); "
-                           "`n` = how many"),
-                          ("gap to friction-aware", "(learned aware - rule-based friction-aware) / "
-                           "rule-based friction-aware"),
-                          ("vs Bosch", "% shorter than the Bosch-style ABS (jump cases only)"),
-                      ]), "", _names(["bosch", "friction_aware/oracle", "learned_unaware",
-                                      "learned_aware"]), ""]
-                     + [f"![policies]({Path(f).name})" for f in figs] + [""]
-                     + _learned_esc_lines(out, quick))
+    root = DEFAULT_CNN.parent
+    res = run_comparison(quick=quick, root=root, workers=_workers(1 if quick else (os.cpu_count() or 1)))
+    ab, esc, pol, table = res["abs"], res["esc"], res["policies"], res["table"]
+    figs = plot_policy_eval(ab, out)
+    _write(out, "abs_policies.json", ab)
+    _write(out, "compare.json", {"table": table, "policies": pol, "abs_seeds": ab["seeds"],
+                                 "esc_seeds": esc["seeds"], "quick": quick})
+    used = [n for g in pol["abs"].values() for n in g]
+    abs_seeds, esc_seeds = " ".join(map(str, ab["seeds"])), " ".join(map(str, esc["seeds"]))
+    surfaces = list(dict.fromkeys(r["surface"] for r in ab["cases"] if r["surface_after"] is None))
+    speeds = "/".join(f"{v:.0f}" for v in ab["speeds_kmh"])
+    smoke = (f": a smoke run (ABS on {', '.join(surfaces)} only at {speeds} km/h and every jump, report "
+             f"seeds {abs_seeds}; ESC report seeds {esc_seeds}, amplitudes "
+             f"{', '.join(f'{a:g}A' for a in QUICK_AMPLITUDES)}), not a "
+             "reported figure" if quick else
+             f" (the {len(REPORT_SEEDS)} report seeds, each driving its own population plant; ABS at "
+             f"{speeds} km/h, jumps at {ab['jump_speed_kmh']:.0f} km/h)")
+    md = ["## Learned and rule-based controllers: one comparison table", "",
+          f"Every controller on held-out plants{smoke}. Checkpoints found by their cards' `env_id` and "
+          f"`friction_info` (`tirenet.bench.compare.find_policies`): ABS {', '.join(used) or 'none'}; "
+          f"ESC {', '.join(n for g in pol['esc'].values() for n in g) or 'none'} "
+          f"(`tirenet eval compare{' --quick' if quick else ''}`; the table also as JSON: "
+          "[compare.json](compare.json)).", "",
+          format_comparison(table), "", _columns(_COMPARE_COLUMNS), "",
+          "### Learned ABS (stable-baselines3) against rule-based, with the issue-16 targets", "",
+          f"`tirenet eval abs --learned-aware ... --learned-unaware ... --learned-aware-estimated ... "
+          f"--friction-info estimated oracle --surfaces {' '.join(surfaces)} --speeds "
+          f"{' '.join(f'{v:.0f}' for v in ab['speeds_kmh'])} --seeds {abs_seeds}`.", "",
+          format_policy_eval(ab), "",
+          _columns(_ABS_COLUMNS[:1] + [
+              ("ratio cells", "stopping distance / bound of the plant driven, mean +- "
+               "std: a learned controller over its checkpoints (one per training seed; "
+               "each checkpoint's figure is its mean over the seeds), a rule-based one "
+               "over the seeds (report seeds, each driving its own population plant); "
+               "`n` = how many"),
+              ("gap to friction-aware", "(learned aware - rule-based friction-aware) / "
+               "rule-based friction-aware, on the same friction information"),
+              ("vs Bosch", "% shorter than the Bosch-style ABS (jump cases only)"),
+          ]), "", _names(["bosch", "friction_aware/estimated", "friction_aware/oracle", "learned_unaware",
+                          "learned_aware"]), ""]
+    md += [f"![policies]({Path(f).name})" for f in figs] + [""]
+    return "\n".join(md + _learned_esc_lines(out, esc))
 
 
-def _learned_esc_lines(out: Path, quick: bool) -> list[str]:
-    """The learned ESC policies' FMVSS 126 series (about 15 s; the rule-based rows are in ``esc``)."""
+def _learned_esc_lines(out: Path, res: dict[str, Any]) -> list[str]:
+    """The FMVSS 126 series behind the table's ESC rows (learned ESC beside the rule-based
+    controllers on the same plants)."""
     from tirenet.bench.esc_eval import format_esc_cases
-    from tirenet.bench.esc_policy import format_esc_policy, run_esc_policy_eval
+    from tirenet.bench.esc_policy import format_esc_policy
     from tirenet.bench.results import load_note
-    from tirenet.checkpoint import DEFAULT_SURFACE_CNN as DEFAULT_CNN
 
-    esc = sorted(str(p) for p in DEFAULT_CNN.parent.glob("esc_ppo_aware_s*") if (p / "card.json").is_file())
-    if not esc:
-        return ["## Learned ESC", "", "No learned ESC checkpoints under `checkpoints/`.", ""]
-    from tirenet.bench.esc_eval import QUICK_SEEDS
-
-    kw: dict[str, Any] = {"amplitude_factors": (1.5, 4.0, 6.5), "seeds": QUICK_SEEDS} if quick else {}
-    res = run_esc_policy_eval(esc, controllers=(), keep_traces=False, workers=_workers(1), **kw)
     _write(out, "esc_policies.json", res)
+    if not res.get("checkpoints"):
+        return ["### ESC", "", "No learned ESC checkpoints under `checkpoints/`; the table's ESC rows are "
+                "the rule-based controllers only (their full tables are in the ESC section).", ""]
     link = _appendix(out, "esc_policy_cases", "Learned ESC: every FMVSS 126 case",
-                     "One row per surface, checkpoint, first-lobe direction and amplitude factor "
+                     "One row per surface, controller, first-lobe direction and amplitude factor "
                      "(`tirenet eval esc --learned-aware ...`); columns as in the report's ESC section.",
                      format_esc_cases(res), res["cases"])
-    return ["## Learned ESC (stable-baselines3 PPO), FMVSS 126 sine with dwell", "",
-            f"Policies: {', '.join(Path(p).name for p in esc)}, friction-aware (oracle friction), 80 km/h "
-            "(held out of training); the rule-based rows are in the ESC section "
+    return ["### Learned ESC (stable-baselines3 PPO), FMVSS 126 sine with dwell", "",
+            f"Policies: {', '.join(res['checkpoints'])}, friction-aware (oracle friction), 80 km/h "
+            "(held out of training), beside the rule-based ESC on the same plants "
             "(`tirenet eval esc --learned-aware ...`).", "", format_esc_policy(res, per_case=False), "",
             f"Every case ({len(res['cases'])} rows): {link}.", "",
             _columns([
@@ -660,7 +688,7 @@ def _learned_esc_lines(out: Path, quick: bool) -> list[str]:
                  "environment steps of its training, their rate and the training's wall time "
                  "(other jobs shared the machine while they trained; the card's numbers, not "
                  f"this run's; this run ended at {load_note()})"),
-            ] + _ESC_COLUMNS[1:]), ""]
+            ] + _ESC_COLUMNS[1:]), "", _names(["unaware", "aware", "aware_estimated"]), ""]
 
 
 def _observer_section(out: Path, quick: bool) -> str:
