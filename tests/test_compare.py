@@ -170,3 +170,16 @@ def test_quick_policies_section_writes_the_table(tmp_path):
     for row in table["rows"]:
         if row["task"] == "abs":
             assert all(isinstance(v, dict) for k, v in row["cells"].items()), row
+
+
+def test_rule_based_columns_run_without_any_checkpoint(tmp_path):
+    from tirenet.bench.policy_eval import run_policy_eval
+
+    ab = run_policy_eval(seeds=(1000,), surfaces=("dry_asphalt",), jumps=(), speeds_kmh=(100.0,),
+                         oracle=False, estimated=True)
+    t = build_comparison(ab, None, find_policies(tmp_path))
+    cells = t["rows"][0]["cells"]
+    assert set(k for k, v in cells.items() if isinstance(v, dict)) == {"bosch", "rule_aware_estimated"}
+    assert cells["rule_aware_oracle"] == MISSING
+    assert all(cells[k] == NOT_BUILT for k in ("learned_aware_estimated", "learned_unaware", "learned_aware_oracle"))
+    assert 1.0 < cells["rule_aware_estimated"]["median"] < cells["bosch"]["median"]

@@ -288,7 +288,8 @@ def run_comparison(*, quick: bool = False, root: str | Path | None = None, seeds
     abs_seeds = tuple(seeds) if seeds is not None else (quick_seeds() if quick else REPORT_SEEDS)
     esc_seeds = tuple(seeds) if seeds is not None else (QUICK_SEEDS if quick else REPORT_SEEDS)
     abs_res = run_policy_eval(aware=a["learned_aware"], unaware=a["learned_unaware"],
-                              aware_estimated=a["learned_aware_estimated"], oracle=True, seeds=abs_seeds,
+                              aware_estimated=a["learned_aware_estimated"], oracle=True, estimated=True,
+                              seeds=abs_seeds,
                               surfaces=QUICK_SURFACES if quick else SURFACES, jumps=JUMPS,
                               speeds_kmh=SPEEDS_KMH, workers=workers)
     esc_kw: dict[str, Any] = {"amplitude_factors": QUICK_AMPLITUDES} if quick else {}

@@ -90,7 +90,7 @@ class LearnedABSFactory:
 
 def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Path] = (),
                     seeds: Sequence[int] | None = None, *, aware_estimated: Sequence[str | Path] = (),
-                    oracle: bool = True, **abs_eval_kw: Any) -> dict[str, Any]:
+                    oracle: bool = True, estimated: bool = False, **abs_eval_kw: Any) -> dict[str, Any]:
     """Evaluate learned ABS checkpoints next to the rule-based controllers.
 
     Parameters
@@ -101,6 +101,8 @@ def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Pa
         friction; adds the rule-based ``friction_aware/estimated``.
     oracle : run the rule-based ABS on the oracle friction too (a labelled reference;
         always when ``aware`` is given).
+    estimated : run the rule-based ABS on the estimated friction (always when
+        ``aware_estimated`` is given).
     seeds : seeds of every case (sensor noise and plant; default the 20 report seeds).
     abs_eval_kw : passed to :func:`run_abs_eval` (``surfaces``, ``jumps``, ``env_options``,
         ``plants``, ``workers``); the speed is 100 km/h unless ``speeds_kmh`` is given.
@@ -128,7 +130,7 @@ def run_policy_eval(aware: Sequence[str | Path] = (), unaware: Sequence[str | Pa
             extra[label] = (mode, LearnedABSFactory(folder))
             names[group].append(Path(folder).name)
     abs_eval_kw.setdefault("speeds_kmh", (V0_KMH,))
-    modes = (("estimated",) if aware_estimated else ()) + (("oracle",) if oracle or aware else ())
+    modes = (("estimated",) if aware_estimated or estimated else ()) + (("oracle",) if oracle or aware else ())
     if not modes and not unaware:
         raise InputError("run_policy_eval: no policies given and the oracle reference left out")
     res = run_abs_eval(controllers=("bosch", "friction_aware") if modes else ("bosch",), friction_info=modes,
