@@ -1,4 +1,4 @@
-"""The comparison table of issue 16 item 4 (tirenet.bench.compare): builder on synthetic results,
+"""The report's one comparison table (tirenet.bench.compare): builder on synthetic results,
 discovery of checkpoints by their cards."""
 
 from __future__ import annotations

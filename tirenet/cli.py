@@ -657,7 +657,7 @@ def build_parser() -> argparse.ArgumentParser:
     ea.add_argument("--out", default="bench_out", help="output folder (default: bench_out)")
     ea.set_defaults(func=_cmd_eval_abs)
     eq = esub.add_parser("compare", help="one table: every learned and rule-based ABS and ESC controller",
-                         description="The report's comparison table (issue 16 item 4): ABS on every surface at "
+                         description="The report's comparison table: ABS on every surface at "
                          "60, 100 and 130 km/h and every jump-mu road, ESC on FMVSS 126 (dry asphalt, packed "
                          "snow), over the report seeds' population plants; Bosch, rule-based and learned "
                          "friction-aware on the estimated friction, learned unaware, and the oracle versions "

@@ -641,7 +641,7 @@ def _policy_section(out: Path, quick: bool) -> str:
           f"(`tirenet eval compare{' --quick' if quick else ''}`; the table also as JSON: "
           "[compare.json](compare.json)).", "",
           format_comparison(table), "", _columns(_COMPARE_COLUMNS), "",
-          "### Learned ABS (stable-baselines3) against rule-based, with the issue-16 targets", "",
+          "### Learned ABS (stable-baselines3) against rule-based, with its targets", "",
           f"`tirenet eval abs --learned-aware ... --learned-unaware ... --learned-aware-estimated ... "
           f"--friction-info estimated oracle --surfaces {' '.join(surfaces)} --speeds "
           f"{' '.join(f'{v:.0f}' for v in ab['speeds_kmh'])} --seeds {abs_seeds}`.", "",

@@ -1,4 +1,4 @@
-"""One comparison table of every ABS and ESC controller over held-out plants (issue 16 item 4).
+"""One comparison table of every ABS and ESC controller over held-out plants.
 
 Rows are cases, columns controllers; the controllers see the measurements and the nominal
 car and tire only, each seed drives its own population plant
