@@ -94,7 +94,7 @@ def test_esc_cells_pass_rates_and_not_built_columns():
     lines = md.splitlines()
     assert len(lines) == 2 + 3
     assert all(line.count("|") == len(COLUMNS) + 2 for line in lines)
-    assert "FMVSS 126 dry_asphalt @80, every criterion" in md and NOT_BUILT in md
+    assert "FMVSS 126 dry_asphalt, every criterion" in md and NOT_BUILT in md
 
 
 def test_a_built_column_without_results_reads_missing_and_no_rows_is_an_error():

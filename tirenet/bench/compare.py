@@ -11,7 +11,7 @@ car and tire only, each seed drives its own population plant
   distance over the bound of the plant driven: median [min-max] over every run of the
   column (plants for a rule-based controller, plants x checkpoints for a learned one). A
   stop that does not end within the episode counts as an infinite ratio.
-- **ESC rows**: FMVSS 126 sine with dwell at 80 km/h on dry asphalt and packed snow
+- **ESC rows**: FMVSS 126 sine with dwell (ESC-v0's speed) on dry asphalt and packed snow
   (:func:`tirenet.bench.esc_policy.run_esc_policy_eval` with the rule-based controllers
   of :func:`tirenet.bench.esc_eval.run_esc_eval`), once with every criterion and once with
   the yaw-rate criteria only (:func:`tirenet.bench.esc_eval.esc_summary`: ``passed_all``,
@@ -183,11 +183,8 @@ def build_comparison(abs_res: Mapping[str, Any] | None, esc_res: Mapping[str, An
     """
     rows_out: list[dict[str, Any]] = []
 
-    def status(task: str, col: dict[str, Any], have: bool) -> str:
-        grp = col[task]
-        if col["learned"] and built is not None and not built.get(task, {}).get(grp):
-            return NOT_BUILT
-        if col["learned"] and built is None and not have:
+    def status(task: str, col: dict[str, Any]) -> str:
+        if col["learned"] and (built is None or not built.get(task, {}).get(col[task])):
             return NOT_BUILT
         return MISSING
 
@@ -197,7 +194,7 @@ def build_comparison(abs_res: Mapping[str, Any] | None, esc_res: Mapping[str, An
         cells: dict[str, Any] = {}
         for col in COLUMNS:
             gr = [r for r in cr if _group(r["controller"], r.get("friction_info")) == col["abs"]]
-            cells[col["key"]] = _abs_cell(gr) if gr else status("abs", col, False)
+            cells[col["key"]] = _abs_cell(gr) if gr else status("abs", col)
         rows_out.append({"task": "abs", "case": case, "cells": cells})
     esc_rows = list(esc_res["cases"]) if esc_res else []
     for surface in [s for s in _ESC_SURFACES if any(r["surface"] == s for r in esc_rows)]:
@@ -206,8 +203,8 @@ def build_comparison(abs_res: Mapping[str, Any] | None, esc_res: Mapping[str, An
             cells = {}
             for col in COLUMNS:
                 gr = [r for r in sr if _group(r["controller"], None) == col["esc"]]
-                cells[col["key"]] = _esc_cell(gr, surface, key) if gr else status("esc", col, False)
-            rows_out.append({"task": "esc", "case": f"FMVSS 126 {surface} @80", "criteria": crit,
+                cells[col["key"]] = _esc_cell(gr, surface, key) if gr else status("esc", col)
+            rows_out.append({"task": "esc", "case": f"FMVSS 126 {surface}", "criteria": crit,
                              "cells": cells})
     if not rows_out:
         raise InputError("build_comparison: no ABS and no ESC rows")
