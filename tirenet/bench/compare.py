@@ -67,7 +67,7 @@ controller of :func:`~tirenet.bench.esc_eval.run_esc_eval`, or the learned group
 are ``<group>@<checkpoint>``)."""
 
 QUICK_SURFACES = ("dry_asphalt", "packed_snow")
-"""Uniform surfaces of the quick (smoke) table; the ESC surfaces too."""
+"""Uniform ABS surfaces of the quick (smoke) table, each at every speed; the ESC surfaces too."""
 QUICK_AMPLITUDES = AMPLITUDE_FACTORS[::5]
 """FMVSS 126 amplitude factors of the quick table (1.5A, 4A, 6.5A)."""
 
