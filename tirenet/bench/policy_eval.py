@@ -233,7 +233,7 @@ def format_policy_eval(res: dict) -> str:
         out.append(f"| {case} | {res['bound_m'][case]:.1f} | " + " | ".join(_cell(s.get(g)) for g in groups) + " |")
     tg = res["targets"]["cases"]
     if any("est_gap_to_friction_aware_estimated_pct" in t or "est_median_le_1_05" in t for t in tg.values()):
-        out += ["", "Targets (learned aware on estimated friction, issue 16): median ratio over plants x checkpoints "
+        out += ["", "Targets (learned aware on estimated friction): median ratio over plants x checkpoints "
                 "<= 1.05 on every uniform case; mean at most 2 % longer than the rule-based friction-aware ABS "
                 "on the same estimated friction; jump-mu shorter than Bosch on every run (checkpoint x plant)", ""]
         out.append("| case | learned est. median (worst) | median <= 1.05 | gap to friction-aware/estimated [%] "
