@@ -1,4 +1,4 @@
-"""Citations a reader can open: the package's docstrings and comments name no project issue
+"""Citations a reader can open: the package's docstrings, comments and printed strings name no project issue
 ("issue 14") and no private notes ("field notes"), and every ``BENCHMARKS.md, "..."`` they
 cite names text that exists there (a heading or a bold lead-in).
 
@@ -35,16 +35,15 @@ def _files() -> list[Path]:
 
 def _texts(path: Path) -> list[tuple[int, str]]:
     """(line, text) of every docstring (module, class, function and attribute strings:
-    every bare string statement) and every run of consecutive comment lines of a file;
-    of ``tirenet/cli.py`` every string constant too (its ``--help`` texts)."""
+    every bare string statement), every other string constant (``--help`` texts, the report's
+    and benches' printed text) and every run of consecutive comment lines of a file."""
     src = path.read_text(encoding="utf-8")
     out: list[tuple[int, str]] = []
     tree = ast.parse(src)
     for node in ast.walk(tree):
         if isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str):
             out.append((node.lineno, node.value.value))
-        elif (path.name == "cli.py" and path.parent.name == "tirenet" and isinstance(node, ast.Constant)
-              and isinstance(node.value, str)):
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str):     # --help, report text
             out.append((node.lineno, node.value))
     run: list[str] = []
     start = last = 0
