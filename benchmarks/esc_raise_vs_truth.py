@@ -9,7 +9,8 @@ estimate itself, against the plant's true peak (the told friction of the same ru
 ratio per run (median, worst over runs), the runs above 1.0 and 1.1, the share of valid steps
 above the truth (median over runs), and, pooled over every valid step of every run, the shares
 of the believed friction, the estimate and the estimate less two of its sigmas above the
-truth.
+truth. ``by_estimate``: the same shares of the estimate and of the believed friction
+per bin of the estimate's value (:data:`BIN_EDGES`), per surface.
 
     python benchmarks/esc_raise_vs_truth.py packed_snow dry_asphalt --seeds 0-19
 """
@@ -45,8 +46,12 @@ class _Recorder:
         return out
 
 
+BIN_EDGES = (0.0, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 9.9)
+"""Bins of the valid estimate's value [-] for the shares above the truth (by_estimate)."""
+
+
 def surface_stats(surface: str, seeds, amplitude_factors=(3.0, 5.0), lobes=("left", "right")) -> dict:
-    runs = []
+    runs, steps = [], []
     for seed in seeds:
         plant = plant_of(seed, "population")
         for lobe in lobes:
@@ -60,13 +65,22 @@ def surface_stats(surface: str, seeds, amplitude_factors=(3.0, 5.0), lobes=("lef
                 rec = _Recorder(make_controller("aware", env.reference, p_max_pa=env.p_max,
                                                 rolling_radius_m=env.nominal_rolling_radius_m))
                 env.run_controller(rec, seed=seed)
-                u = np.array(rec.used, float).reshape(-1, 3) / mu_true
+                raw = np.array(rec.used, float).reshape(-1, 3)
+                u = raw / mu_true
+                steps += [(e, b > mu_true, e > mu_true) for b, e, _ in raw]
                 runs.append((u[:, 0].max(), u[:, 1].max(), np.mean(u[:, 0] > 1), np.mean(u[:, 1] > 1),
                              len(u), np.sum(u[:, 0] > 1), np.sum(u[:, 1] > 1),
                              np.sum(u[:, 1] - 2.0 * u[:, 2] > 1))
                             if len(u) else (np.nan,) * 4 + (0,) * 4)
     r = np.array(runs, float)
-    return {"runs": len(runs), "with_valid": int(np.isfinite(r[:, 0]).sum()),
+    st = np.array(steps, float).reshape(-1, 3)
+    bins = {}
+    for lo, hi in zip(BIN_EDGES[:-1], BIN_EDGES[1:]):
+        sel = (st[:, 0] >= lo) & (st[:, 0] < hi)
+        if sel.any():
+            bins[f"{lo:.1f}-{hi:.1f}"] = {"steps": int(sel.sum()), "estimate_above": round(float(st[sel, 2].mean()), 3),
+                                          "believed_above": round(float(st[sel, 1].mean()), 3)}
+    return {"by_estimate": bins, "runs": len(runs), "with_valid": int(np.isfinite(r[:, 0]).sum()),
             "believed_max_median": float(np.nanmedian(r[:, 0])), "believed_max_worst": float(np.nanmax(r[:, 0])),
             "believed_runs_above_1": int(np.nansum(r[:, 0] > 1.0)),
             "believed_runs_above_1_1": int(np.nansum(r[:, 0] > 1.1)),

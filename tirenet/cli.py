@@ -216,7 +216,9 @@ def _cmd_eval_compare(args: argparse.Namespace) -> int:
 
     res = run_comparison(quick=args.quick, root=args.checkpoints, seeds=args.seeds, workers=args.workers)
     out = {"table": res["table"], "policies": res["policies"], "abs_seeds": res["abs"]["seeds"],
-           "esc_seeds": res["esc"]["seeds"], "quick": args.quick}
+           "esc_seeds": res["esc"]["seeds"], "quick": args.quick,
+           # every run behind the cells, so that the table can be re-derived from this file
+           "abs_cases": res["abs"].get("cases", []), "esc_cases": res["esc"].get("cases", [])}
     return _emit(out, format_comparison(res["table"]), args.out, "compare.json")
 
 
