@@ -122,13 +122,11 @@ truth on half the valid steps: a known defect, same section, "Wider check after 
 MU_RAISE_FROM = 0.7
 """Valid told friction [-] at and below which the friction-aware ESC adds none of its sigma
 (:data:`MU_SIGMA_K`); the raise grows linearly to its full value at :data:`MU_RAISE_FULL`
-(ours). Where the estimate under-reads is shown on tuning seeds only for estimates from 0.8
-up: ESC-v0 FMVSS 126, tuning seeds 0-19, 3A and 5A, both lobes, on four catalogue surfaces,
-the share of valid steps whose estimate is above the plant's true peak, by estimate, pooled:
-0.35 at 0.3-0.4, 0.45 at 0.5-0.6, 0.48 at 0.6-0.7, 0.17 at 0.7-0.8 (wet asphalt 0.51),
-0.00 at 0.8-0.9 and 0.01 above (dry asphalt only). Below, a raise is believing more grip
-than the estimate, where the estimate is as often above the truth as below. BENCHMARKS.md,
-"The ESC's friction on packed snow (session 10)"."""
+(ours). Chosen on tuning seeds (ESC-v0 FMVSS 126) from the share of valid steps whose
+estimate is above the plant's true peak, by the estimate's value: the under-read that the raise
+answers was shown only from 0.8 up (dry asphalt); below, a raise believes more grip than an
+estimate that is as often above the truth as below. Figures, and the smooth-asphalt case where
+the threshold does not hold: BENCHMARKS.md, "The ESC's friction on packed snow (session 10)"."""
 MU_RAISE_FULL = 0.8
 """Valid told friction [-] from which the friction-aware ESC adds the whole
 :data:`MU_SIGMA_K` of its sigma (see :data:`MU_RAISE_FROM`; ours)."""

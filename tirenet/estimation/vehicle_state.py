@@ -205,12 +205,9 @@ class EstimatorTuning:
     linear where the real one is at its peak, so the EKF reads the missing force as a soft
     tire (the friction scale has no sensitivity there) and keeps that stiffness once the
     friction has come down: a stiffness below the tire's makes the model less saturated than
-    the tire and the friction over-reads. Ours, 0.5, chosen on tuning seeds 0-19 (ESC-v0
-    FMVSS 126 3A and 5A, both lobes) against 0.7: on the exact model the learned scale ended
-    at 0.38-1.0 against 1 and the estimate read above the truth on 85 % of the valid steps
-    (42 % with the scale held at 1); 0.7 also fires on dry plants and deepens the dry
-    under-read. Figures: BENCHMARKS.md, "The ESC's friction on packed snow (session
-    10)".
+    the tire and the friction over-reads. Ours, 0.5, chosen on tuning seeds (ESC-v0 FMVSS 126)
+    against 0.7, which also fires on dry plants and deepens the dry under-read. Figures:
+    BENCHMARKS.md, "The ESC's friction on packed snow (session 10)".
     """
 
     accel_noise_mps2: float = 0.15
