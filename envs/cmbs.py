@@ -14,7 +14,7 @@ from highway_env.vehicle.kinematics import Vehicle
 from tirenet.control.cmbs import ABSUnitMonitor
 from tirenet.friction_info import FRICTION_MODES
 from tirenet.tire.surfaces import get_surface
-from tirenet.tire.tables import load_tire
+from tirenet.tire.tables import braking_curve, load_tire
 from tirenet.truth import Truth, scoring
 from tirenet.vehicle.longitudinal import G_MPS2, VehicleParams
 from tirenet.vehicle.plants import NOMINAL_TIRE, Plant, draw_plant
@@ -67,8 +67,7 @@ _DECEL_MAX_MPS2 = 15.0
 
 def _curve_peak(tire, fz_n: float, mu_scale: float) -> float:
     """Longitudinal peak ``max |Fx|/Fz`` [-] of a tire's pure-slip curve at a load and scale."""
-    k = np.linspace(0.0, 0.5, 2001)
-    return float(np.max(np.abs(tire.pure_fx(-k, fz_n, mu_scale=mu_scale)))) / fz_n
+    return float(np.max(braking_curve(tire, fz_n, mu_scale)[1]))
 
 
 class _PointMassVehicle(Vehicle):

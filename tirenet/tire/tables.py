@@ -48,6 +48,7 @@ from tirenet.errors import InputError
 
 __all__ = [
     "load_tire",
+    "braking_curve",
     "left_mirrored",
     "TireTable",
     "CombinedTireTable",
@@ -453,6 +454,30 @@ class PeakMap:
             row = (1 - w) * tab[i] + w * tab[i + 1]
             out.append(np.interp(fz, self.fz, row))
         return out[0], out[1]
+
+
+def braking_curve(tire: MagicFormula, fz_n: float, mu_scale: float,
+                  n_slip: int = 2001) -> tuple[np.ndarray, np.ndarray]:
+    """A tire's pure-slip braking curve: slip magnitudes and ``|Fx|/Fz`` at one load.
+
+    Parameters
+    ----------
+    tire : MagicFormula
+    fz_n : float
+        Load [N].
+    mu_scale : float
+        Friction scale of the file [-].
+    n_slip : int
+        Slip samples, uniform on the slip magnitude [0, 0.5].
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        Slip magnitude [-] and ``|Fx|/Fz`` [-] (braking, slip ``-k``), each shape (n_slip,).
+        Used by :class:`tirenet.vehicle.point_mass.BrakingSlip` and the CMBS env's peak.
+    """
+    k = np.linspace(0.0, 0.5, n_slip)
+    return k, np.abs(np.asarray(tire.pure_fx(-k, fz_n, mu_scale=mu_scale), float)) / fz_n
 
 
 def braking_peak_ratio(tire: MagicFormula, fz_grid_n: np.ndarray,

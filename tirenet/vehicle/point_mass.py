@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tirenet.tire.tables import braking_curve
 from tirenet.vehicle.longitudinal import G_MPS2
 from tirenet.errors import InputError
 
@@ -215,8 +216,7 @@ class BrakingSlip:
     def from_tire(cls, tire, fz_n: float, mu_scale: float, **kwargs) -> "BrakingSlip":
         """The slip curve of a :class:`~tirenet.tire.magic_formula.MagicFormula` at a load [N]
         and friction scale [-] (pure longitudinal slip, up to its peak)."""
-        k = np.linspace(0.0, 0.5, 2001)
-        mu = np.abs(np.asarray(tire.pure_fx(-k, fz_n, mu_scale=mu_scale), float)) / fz_n
+        k, mu = braking_curve(tire, fz_n, mu_scale)
         i_pk = int(np.argmax(mu))
         mu_up = np.maximum.accumulate(mu[:i_pk + 1])
         keep = np.concatenate([[True], np.diff(mu_up) > 0])
