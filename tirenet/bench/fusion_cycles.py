@@ -94,28 +94,24 @@ _AA = np.linspace(0.0, 0.4, 4001)
 
 FY_LAG_S = 0.02
 """Time constant of the first-order lag on the slip angle fed to the fy estimators [s].
-Chosen on tuning seeds 1 and 2 (grid 0, 0.02, 0.05, 0.08, 0.1, 0.15, 0.2, 0.3 s): the residual
-of a per-segment odd-polynomial fit of the observers' Fy/Fz on the lagged slip angle was
-lowest at 0.02 s (2.86 against 2.89 at 0 and 2.95 at 0.05; seeds 0 and 3 were flat, their
-residual dominated by the sideslip divergence, :data:`SA_CONSISTENCY`). The plant has no
-tire relaxation, so the lag is the observers' lateral filter's, and small."""
+Chosen on tuning seeds (a grid of lags; the residual of a per-segment odd-polynomial fit of
+the observers' Fy/Fz on the lagged slip angle lowest at 0.02 s: BENCHMARKS.md, "Moved with the
+citation clean-up (session 10)"). The plant has no tire relaxation, so the lag is the
+observers' lateral filter's, and small."""
 
 CLASS_EXTRA_REL_STD = 0.14
 """Relative spread added to each class's catalogue spread in the prior: the car's tire is not
-the nominal one. Measured on the plants of tuning seeds 0-99: the plant tire's longitudinal
-peak over the nominal tire's (static front-left load) has mean 0.910 and standard deviation
-0.096 (range 0.69-1.05), an RMS relative deviation from the nominal of 0.14. The road's own
-spread about the catalogue value is the catalogue's ``mu_std``."""
+the nominal one. Set to the RMS relative deviation of the plant tire's longitudinal peak from the nominal
+tire's, measured on the plants of tuning seeds (BENCHMARKS.md, "Moved with the citation
+clean-up (session 10)"). The road's own spread about the catalogue value is the catalogue's
+``mu_std``."""
 
 FORCE_ESTIMATORS = {"fx": "mf", "fy": "brush"}
 """Which estimator feeds the fusion per channel: ``"brush"`` (RealtimeEstimator) or
 ``"mf"`` (MFEstimator on the nominal tire). Chosen on tuning seeds 0-3 with
-:data:`CYCLE_FUSION` ("whichever the evidence favours"): fused within +/-10 % after the first
-event above 50 % 0.14 / 0.35 / 0.43 / 0.42 and +/-2 sigma coverage 0.99 / 0.93 / 0.87 / 0.96
-with the MF fx estimator, 0.10 / 0.47 / 0.45 / 0.40 and 0.98 / 0.91 / 0.87 / 0.84 with the
-brush one (same median, better worst seed and coverage). MF on fy was not tried on the
-final inputs (on the earlier ones, before the CNN's slip-angle side input was checked, it was
-no better than the brush fy)."""
+:data:`CYCLE_FUSION` ("whichever the evidence favours"): the MF fx estimator has the brush
+one's median, a better worst seed and better coverage; MF on fy was not tried on the final
+inputs. Figures: BENCHMARKS.md, "Moved with the citation clean-up (session 10)"."""
 
 CYCLE_FUSION = None  # set below
 

@@ -218,9 +218,8 @@ SIDE_NAMES = ("abs_slip_ratio", "abs_slip_angle_deg") + tuple(f"log10_{n}" for n
 angle| [deg], log10 band levels (``FeatureSettings.side_names`` gives a checkpoint's own).
 
 Speed, load and pressure are deliberately *not* inputs: a CNN given them extrapolated
-badly outside the training ranges (held-out sets 71-75 %, second tire 73 %, against
-74-75 % and 93 % without them, the spectrogram normalised for speed instead, see
-:func:`cnn_inputs`)."""
+badly outside the training ranges (the spectrogram is normalised for speed instead, see
+:func:`cnn_inputs`; figures: BENCHMARKS.md, "Moved with the citation clean-up (session 10)")."""
 
 
 def cnn_inputs(spectrogram: np.ndarray, centripetal_mps2: np.ndarray, slip_ratio, slip_angle_rad,

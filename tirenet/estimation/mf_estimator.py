@@ -104,8 +104,8 @@ truth, tuning seeds: BENCHMARKS.md, "Moved with the citation clean-up")."""
 NONLINEARITY_RATIO = 1.2
 """Default of the paper's line-versus-model test (ours; the paper gives no number; 1.5 in
 ``RealtimeEstimator``): with the relative-spread gate above, 1.2 reaches the band at lower
-utilisation at low friction (Table 3 under mismatch, tuning seeds: worst fx 86 against
-89 %, fy 90 against 94 % on the MF 5.2 plant) and changes no high-friction cell."""
+utilisation at low friction and changes no high-friction cell (Table 3 under mismatch, tuning
+seeds: BENCHMARKS.md, "Moved with the citation clean-up (session 10)")."""
 MAX_ITER = 1
 """Default LM iterations per update (ours: each is a pass over the window; warm-started,
 more iterations gave the same Table 3 cells on the tuning seeds, BENCHMARKS.md, "Table 3 under
