@@ -148,7 +148,9 @@ def test_default_rig_stream_is_pinned():
     """The rig's default stream is pinned: the signals of a small default-spec dataset hash
     to a recorded value. Recorded on main before the spread work (fbfb540,
     8adec4b75afce197...); re-recorded once, by the structure refactor's one deliberate change (the rig's
-    gravity term 9.80665 -> the physics G_MPS2 = 9.81; nothing else in the stream changed)."""
+    gravity term 9.80665 -> the physics G_MPS2 = 9.81; nothing else in the stream changed).
+    Re-recording it means the simulated training data of the shipped CNN checkpoints changed:
+    retrain the four from the commands on their cards (their cards record the data's sha256)."""
     import hashlib
 
     from tirenet.classify.dataset import DatasetSpec, simulate_runs

@@ -5,7 +5,9 @@
   environments through their gymnasium ids, :mod:`tirenet.bench.envs`);
 - physics (``tirenet.tire``, ``tirenet.vehicle``, ``tirenet.sensing``, ``tirenet.estimation``)
   never imports gymnasium or torch;
-- no import circle between the modules of ``tirenet``, nor between its sub-packages.
+- no import circle between the modules of ``tirenet`` (also through a package's re-exports), nor
+  between its sub-packages. A module name held in a variable (``gym.make("envs:...")``, an
+  ``import_module(name)``) is not seen: the gymnasium-id route of the benches is such a string.
 """
 
 from __future__ import annotations
@@ -53,10 +55,37 @@ def _imports(name: str, path: Path, known: set[str]) -> set[str]:
     return deps
 
 
+def _from_names(name: str, path: Path) -> list[tuple[str, str]]:
+    """(module, name) of every ``from module import name`` of ``name``'s source (absolute)."""
+    is_pkg = path.name == "__init__.py"
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = name.split(".") if is_pkg else name.split(".")[:-1]
+                base = base[: len(base) - (node.level - 1)]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            out += [(mod, a.name) for a in node.names]
+    return out
+
+
 def _graph() -> dict[str, set[str]]:
+    """Import edges; ``from package import Name`` of a name the package's ``__init__``
+    re-exports from one of its modules is also an edge to that module (so a circle through
+    a re-export is seen, though the edge to the ``__init__`` itself is pruned below)."""
     mods = _modules()
     known = set(mods)
-    return {n: _imports(n, p, known) for n, p in mods.items()}
+    graph = {n: _imports(n, p, known) for n, p in mods.items()}
+    reexport = {n: {nm: m for m, nm in _from_names(n, p) if m in known}
+                for n, p in mods.items() if p.name == "__init__.py"}
+    for n, p in mods.items():
+        for m, nm in _from_names(n, p):
+            src = reexport.get(m, {}).get(nm)
+            if src is not None and src != n:
+                graph[n].add(src)
+    return graph
 
 
 def _top(mod: str) -> str:
@@ -109,6 +138,21 @@ def test_the_graph_sees_every_kind_of_import():
     # function-level imports (the report imports its benches lazily)
     assert "tirenet.bench.table3" in g["tirenet.report"]
     assert len(g) > 40
+
+
+def test_a_circle_through_a_package_reexport_is_seen():
+    """The checker itself: were ``_kernels`` to import ``RealtimeEstimator`` from the
+    ``tirenet.estimation`` package (which re-exports it from ``realtime``, which imports
+    ``_kernels``), the re-export resolves to ``realtime`` and the circle is found."""
+    mods = _modules()
+    src = {nm: m for m, nm in _from_names("tirenet.estimation", mods["tirenet.estimation"])}
+    assert src["RealtimeEstimator"] == "tirenet.estimation.realtime"
+    g = _graph()
+    assert "tirenet.estimation._kernels" in g["tirenet.estimation.realtime"]
+    g["tirenet.estimation._kernels"].add(src["RealtimeEstimator"])     # the edge _graph would add
+    pruned = {n: {d for d in deps if not n.startswith(d + ".")} for n, deps in g.items()}
+    assert any({"tirenet.estimation._kernels", "tirenet.estimation.realtime"} <= set(c)
+               for c in _cycles(pruned))
 
 
 def test_tirenet_never_imports_envs_or_train():

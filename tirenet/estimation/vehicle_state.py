@@ -342,9 +342,10 @@ M_PREV, M_SAME, M_MOVING, M_WBAD, M_LAST, M_COUNT = 0, 15, 30, 45, 49, 64
 M_RWF = M_COUNT + 15 * 6    # low-passed rear wheel-speed yaw rate [rad/s] (yaw stuck check)
 M_RWN = M_RWF + 1           # samples in a row the yaw rate has disagreed with it
 M_SIZE = M_RWN + 1
-# scalar state layout (``sc``, and ``ms`` above, stay arrays laid out by offsets: their
-# scalars are mutable and shared in place by every kernel of the chain; a named tuple is
-# immutable in numba)
+# scalar state layout (``sc``, and ``ms`` above, are two arrays of ChainState laid out once by
+# offsets, each slot named by its constant: about 30 mutable scalars that every kernel of the
+# chain reads and updates in place; a named tuple of one-element arrays would hold the same
+# values with no gain in safety, the layout being written in one place)
 # SC_W0..+3: last wheel speeds [rad/s]; SC_AW0..+3: filtered wheel accelerations [m/s^2]
 SC_INIT, SC_YAWB, SC_VYP, SC_VYD, SC_RP, SC_RD, SC_AXK, SC_W0 = range(8)
 SC_AW0 = SC_W0 + 4
