@@ -112,8 +112,8 @@ Pitfall: this is the unsafe direction. The ESC believes more grip than estimated
 yaw-reference bound is higher and it steps in later; a valid estimate has sigma below
 ``MU_VALID_REL_STD`` (0.2) of itself, so the raise is at most 1.2 x the estimate. It is
 applied only where the estimate is high (dry asphalt), where the tuning seeds show the
-under-read; on dry the raised value is still above the plant's true peak on about a third
-of the valid steps (up to 1.26 x). Chosen on tuning seeds (dry and packed snow), with
+under-read; on dry the raised value is still above the plant's true peak on part of the
+valid steps (the sections named below). Chosen on tuning seeds (dry and packed snow), with
 sideslip as its measured cost: BENCHMARKS.md, "ESC-v0 after the free-rolling
 yaw-rate offset (session 9)"; limited by :data:`MU_RAISE_FROM` (BENCHMARKS.md, "The ESC's
 friction on packed snow (session 10)"), where before it raised the snow estimate above the
