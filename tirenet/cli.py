@@ -389,8 +389,9 @@ def _braking_peak(mf, fz: float) -> float:
     """Largest |Fx|/Fz of the pure braking curve (slip ratio 0 to -0.6, 0.001 steps) [-]."""
     import numpy as np
 
-    slip = np.linspace(0.0, -0.6, 601)
-    return float(np.max(np.abs(mf.pure_fx(slip, fz))) / fz)
+    from tirenet.tire.tables import pure_slip_forces
+
+    return float(np.max(pure_slip_forces(mf, fz, None, "x", 0.6, 601)[1]) / fz)
 
 
 def _cmd_tire_info(args: argparse.Namespace) -> int:

@@ -63,6 +63,7 @@ from tirenet.bench.cycles import DriveCycle, cycle_for_seed
 from tirenet.errors import ConfigError, InputError, TirenetError
 from tirenet.tire.magic_formula import MagicFormula
 from tirenet.tire.surfaces import get_surface
+from tirenet.tire.tables import pure_slip_forces
 from tirenet.tire.tir import SAMPLE_TIR_61
 from tirenet.truth import Truth, scoring
 from tirenet.vehicle.plants import NOMINAL_PLANT, Plant
@@ -89,8 +90,6 @@ BETA_GAIN = 0.5
 """The driver's counter-steer on the body slip angle [rad/rad] (ours, with the above: no spin
 on tuning seed 0)."""
 _I_DECAY = 0.995   # per 10 ms step: the bend's steering integrator fades in about 2 s (ours)
-_KK = np.linspace(0.0, 0.5, 5001)
-_AA = np.linspace(0.0, 0.4, 4001)
 
 FY_LAG_S = 0.02
 """Time constant of the first-order lag on the slip angle fed to the fy estimators [s].
@@ -109,17 +108,16 @@ clean-up (session 10)"). The road's own spread about the catalogue value is the 
 FORCE_ESTIMATORS = {"fx": "mf", "fy": "brush"}
 """Which estimator feeds the fusion per channel: ``"brush"`` (RealtimeEstimator) or
 ``"mf"`` (MFEstimator on the nominal tire). Chosen on tuning seeds 0-3 with
-:data:`CYCLE_FUSION` ("whichever the evidence favours"): the MF fx estimator has the brush
-one's median, a better worst seed and better coverage; MF on fy was not tried on the final
+:data:`CYCLE_FUSION` ("whichever the evidence favours"): the MF fx estimator has a slightly lower
+median than the brush one but a better worst seed and better coverage; MF on fy was not tried on the final
 inputs. Figures: BENCHMARKS.md, "Moved with the citation clean-up (session 10)"."""
 
 CYCLE_FUSION = None  # set below
 
 
 def _peak(mf: MagicFormula, fz: float, scale: float, direction: str) -> float:
-    if direction == "x":
-        return float(np.max(np.abs(mf.pure_fx(-_KK, fz, mu_scale=scale)))) / fz
-    return float(np.max(np.abs(mf.pure_fy(_AA, fz, mu_scale=scale)))) / fz
+    grid = (0.5, 5001) if direction == "x" else (0.4, 4001)
+    return float(np.max(pure_slip_forces(mf, fz, scale, direction, *grid)[1])) / fz
 
 
 def _segment_surface(surface: str, factor: float):

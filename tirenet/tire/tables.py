@@ -49,6 +49,7 @@ from tirenet.errors import InputError
 __all__ = [
     "load_tire",
     "braking_curve",
+    "pure_slip_forces",
     "left_mirrored",
     "TireTable",
     "CombinedTireTable",
@@ -476,8 +477,42 @@ def braking_curve(tire: MagicFormula, fz_n: float, mu_scale: float,
         Slip magnitude [-] and ``|Fx|/Fz`` [-] (braking, slip ``-k``), each shape (n_slip,).
         Used by :class:`tirenet.vehicle.point_mass.BrakingSlip` and the CMBS env's peak.
     """
-    k = np.linspace(0.0, 0.5, n_slip)
-    return k, np.abs(np.asarray(tire.pure_fx(-k, fz_n, mu_scale=mu_scale), float)) / fz_n
+    k, f = pure_slip_forces(tire, fz_n, mu_scale, "x", 0.5, n_slip)
+    return k, f / fz_n
+
+
+def pure_slip_forces(tire: MagicFormula, fz_n: float, mu_scale: float | None = None,
+                     direction: str = "x", max_slip: float = 0.5,
+                     n_slip: int = 2001) -> tuple[np.ndarray, np.ndarray]:
+    """A tire's pure-slip force magnitude over a uniform slip grid at one load.
+
+    Parameters
+    ----------
+    tire : MagicFormula
+    fz_n : float
+        Load [N].
+    mu_scale : float, optional
+        Friction scale of the file [-] (None: the file as measured).
+    direction : {"x", "y"}
+        ``"x"``: braking, ``|Fx|`` at slip ratio ``-s``; ``"y"``: ``|Fy|`` at slip angle ``s`` [rad].
+    max_slip : float
+        Largest slip magnitude [-] or [rad]; the grid is ``linspace(0, max_slip, n_slip)``.
+    n_slip : int
+        Slip samples.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        The slip magnitudes and the force magnitudes [N], each shape (n_slip,). Peaks are
+        taken on the forces (``argmax``) before any division by the load, so that a peak
+        slip does not depend on rounding.
+    """
+    if direction not in ("x", "y"):
+        raise ValueError(f"direction must be 'x' or 'y', got {direction!r}")
+    s = np.linspace(0.0, max_slip, n_slip)
+    kw = {} if mu_scale is None else {"mu_scale": mu_scale}
+    f = tire.pure_fx(-s, fz_n, **kw) if direction == "x" else tire.pure_fy(s, fz_n, **kw)
+    return s, np.abs(np.asarray(f, float))
 
 
 def braking_peak_ratio(tire: MagicFormula, fz_grid_n: np.ndarray,
