@@ -117,8 +117,8 @@ valid steps (the sections named below). Chosen on tuning seeds (dry and packed s
 sideslip as its measured cost: BENCHMARKS.md, "ESC-v0 after the free-rolling
 yaw-rate offset (session 9)"; limited by :data:`MU_RAISE_FROM` (BENCHMARKS.md, "The ESC's
 friction on packed snow (session 10)"), where before it raised the snow estimate above the
-truth on every valid step. On smooth asphalt (not in that study) it puts the belief above the
-truth on half the valid steps: a known defect, same section, "Wider check after the audit"."""
+truth on every valid step. On smooth asphalt (not in that study) it often puts the belief above the
+truth: a known defect, same section, "Wider check after the audit"."""
 MU_RAISE_FROM = 0.7
 """Valid told friction [-] at and below which the friction-aware ESC adds none of its sigma
 (:data:`MU_SIGMA_K`); the raise grows linearly to its full value at :data:`MU_RAISE_FULL`
