@@ -21,7 +21,7 @@ def test_cycle_bench_firewall_truth_is_the_plants_and_scores_are_complete():
     """The estimators run with the truth strict (no read outside scoring); the truth per
     segment is the plant tire's peak times the segment's factor; every figure is there."""
     from tirenet.bench.fusion_cycles import estimate_cycle, score_cycle, simulate_cycle
-    from tirenet.bench.fusion_cycles import _peak
+    from tirenet.tire.tables import pure_slip_peak
     from tirenet.checkpoint import DEFAULT_SURFACE_CNN
     from tirenet.tire.surfaces import get_surface
     from tirenet.truth import reads_outside_scoring, scoring
@@ -42,7 +42,7 @@ def test_cycle_bench_firewall_truth_is_the_plants_and_scores_are_complete():
     with scoring():
         mu_seg = truth.mu_true_segments
     for k, sg in enumerate(cyc.segments):
-        want = _peak(p.tire_model(), fz, get_surface(sg.surface).mf_mu_scale * sg.mu_factor, "x")
+        want = pure_slip_peak(p.tire_model(), fz, get_surface(sg.surface).mf_mu_scale * sg.mu_factor, "x")[1]
         assert mu_seg[k] == pytest.approx(want)
     assert mu_seg[1] < mu_seg[0] and res["lower_changes"] == 1
     f = res["scores"]["fused"]

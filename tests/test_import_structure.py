@@ -29,6 +29,15 @@ def _modules() -> dict[str, Path]:
     return out
 
 
+def _absolute(node: ast.ImportFrom, name: str, is_pkg: bool) -> str:
+    """The absolute module of a ``from ... import`` in module ``name`` (relative resolved)."""
+    if not node.level:
+        return node.module or ""
+    base = name.split(".") if is_pkg else name.split(".")[:-1]
+    base = base[: len(base) - (node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
 def _imports(name: str, path: Path, known: set[str]) -> set[str]:
     """Every module that ``name`` imports anywhere in its source (absolute names)."""
     is_pkg = path.name == "__init__.py"
@@ -37,12 +46,7 @@ def _imports(name: str, path: Path, known: set[str]) -> set[str]:
         if isinstance(node, ast.Import):
             deps.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = name.split(".") if is_pkg else name.split(".")[:-1]
-                base = base[: len(base) - (node.level - 1)]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
+            mod = _absolute(node, name, is_pkg)
             deps.add(mod)
             deps.update(f"{mod}.{a.name}" for a in node.names if f"{mod}.{a.name}" in known)
         elif isinstance(node, ast.Call):
@@ -61,12 +65,7 @@ def _from_names(name: str, path: Path) -> list[tuple[str, str]]:
     out = []
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = name.split(".") if is_pkg else name.split(".")[:-1]
-                base = base[: len(base) - (node.level - 1)]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
+            mod = _absolute(node, name, is_pkg)
             out += [(mod, a.name) for a in node.names]
     return out
 

@@ -58,7 +58,7 @@ from tirenet.estimation.fusion import class_friction_map  # noqa: E402
 from tirenet.sensing.rig import TIRES, RunConditions, simulate_run  # noqa: E402
 from tirenet.tire.magic_formula import MagicFormula  # noqa: E402
 from tirenet.tire.surfaces import get_surface  # noqa: E402
-from tirenet.tire.tables import pure_slip_forces  # noqa: E402
+from tirenet.tire.tables import pure_slip_peak  # noqa: E402
 from tirenet.tire.tir import SAMPLE_TIR_61  # noqa: E402
 from tirenet.truth import Truth, scoring  # noqa: E402
 from tirenet.vehicle.plants import NOMINAL_PLANT, Plant  # noqa: E402
@@ -165,9 +165,7 @@ def _profile(t: np.ndarray, seg_s: float, kappa_pk: np.ndarray, alpha_pk: np.nda
 
 
 def _peak_slips(mf: MagicFormula, fz: float, scale: float) -> tuple[float, float]:
-    k, fx = pure_slip_forces(mf, fz, scale, "x", 0.5, 5001)
-    a, fy = pure_slip_forces(mf, fz, scale, "y", 0.4, 4001)
-    return float(k[np.argmax(fx)]), float(a[np.argmax(fy)])
+    return pure_slip_peak(mf, fz, scale, "x")[0], pure_slip_peak(mf, fz, scale, "y")[0]
 
 
 def _set_surface(veh, surface: str) -> None:
@@ -361,22 +359,19 @@ def run_fusion_bench(checkpoint: str | Path, cfg: CycleConfig = CycleConfig(),
     sr, sa = _profile(t, cfg.segment_s, peaks[seg, 0], peaks[seg, 1])
     mu_x_file = float(mf.peak_friction(fz, direction="x"))
 
-    def peak(tire: MagicFormula, load: float, s: float, d: str) -> float:
-        return float(np.max(pure_slip_forces(tire, load, s, d, *((0.5, 5001) if d == "x" else (0.4, 4001)))[1])) / load
-
     # truth: the plant tire's longitudinal peak friction on each surface (scoring only)
-    mu_true_seg = np.array([peak(mf_plant, fz_plant, s, "x") for s in scales])
+    mu_true_seg = np.array([pure_slip_peak(mf_plant, fz_plant, s, "x")[1] for s in scales])
     # estimator side: the nominal tire's mu_x/mu_y ratio (a property of the tire file, it
     # does not vary with the scale)
-    mu_x_nom = np.array([peak(mf, fz, s, "x") for s in scales])
-    mu_y_nom = np.array([peak(mf, fz, s, "y") for s in scales])
+    mu_x_nom = np.array([pure_slip_peak(mf, fz, s, "x")[1] for s in scales])
+    mu_y_nom = np.array([pure_slip_peak(mf, fz, s, "y")[1] for s in scales])
     ratio_xy = float(np.median(mu_x_nom / mu_y_nom))
     mu_true = mu_true_seg[seg]
     if observers:
         # the driver (simulated world) aims at the plant tire's friction; a plant tire
         # whose lateral peak is below its longitudinal one is cornered to its lateral peak
         mu_drive = mu_true_seg if plant is None else np.minimum(mu_true_seg, np.array(
-            [peak(mf_plant, fz_plant, s, "y") for s in scales]))
+            [pure_slip_peak(mf_plant, fz_plant, s, "y")[1] for s in scales]))
         st = _observer_streams(cfg, rng, t, seg, mu_drive, plant)
         sr, sa, v_t, fz_t = st["sr"], st["sa"], st["v"], st["fz"]
         sr_m, sa_m, fx_m, fy_m, fz_m = st["sr_m"], st["sa_m"], st["fx_m"], st["fy_m"], st["fz_m"]

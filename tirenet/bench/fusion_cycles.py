@@ -63,7 +63,7 @@ from tirenet.bench.cycles import DriveCycle, cycle_for_seed
 from tirenet.errors import ConfigError, InputError, TirenetError
 from tirenet.tire.magic_formula import MagicFormula
 from tirenet.tire.surfaces import get_surface
-from tirenet.tire.tables import pure_slip_forces
+from tirenet.tire.tables import pure_slip_peak
 from tirenet.tire.tir import SAMPLE_TIR_61
 from tirenet.truth import Truth, scoring
 from tirenet.vehicle.plants import NOMINAL_PLANT, Plant
@@ -113,11 +113,6 @@ median than the brush one but a better worst seed and better coverage; MF on fy 
 inputs. Figures: BENCHMARKS.md, "Moved with the citation clean-up (session 10)"."""
 
 CYCLE_FUSION = None  # set below
-
-
-def _peak(mf: MagicFormula, fz: float, scale: float, direction: str) -> float:
-    grid = (0.5, 5001) if direction == "x" else (0.4, 4001)
-    return float(np.max(pure_slip_forces(mf, fz, scale, direction, *grid)[1])) / fz
 
 
 def _segment_surface(surface: str, factor: float):
@@ -234,8 +229,8 @@ def simulate_cycle(checkpoint: str | Path, cycle: DriveCycle, plant: Plant | Non
     t = np.arange(int(round(cycle.duration_s * RATE_HZ))) / RATE_HZ
     seg = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(cycle.segments) - 1)
     scales = [get_surface(s.surface).mf_mu_scale * s.mu_factor for s in cycle.segments]
-    mu_true_seg = np.array([_peak(mf_plant, fz_plant, sc, "x") for sc in scales])
-    mu_drive = np.minimum(mu_true_seg, [_peak(mf_plant, fz_plant, sc, "y") for sc in scales])
+    mu_true_seg = np.array([pure_slip_peak(mf_plant, fz_plant, sc, "x")[1] for sc in scales])
+    mu_drive = np.minimum(mu_true_seg, [pure_slip_peak(mf_plant, fz_plant, sc, "y")[1] for sc in scales])
     st = _drive(cycle, plant, rng, t, seg, mu_drive, tir_path)
     mu_true = mu_true_seg[seg]
     util = np.hypot(st["fx"], st["fy"]) / (mu_true * st["fz"])
@@ -348,8 +343,8 @@ def estimator_traces(meas: dict, *, tir_path: str = str(SAMPLE_TIR_61),
     fy_lag_s = FY_LAG_S if fy_lag_s is None else fy_lag_s
     mf = MagicFormula.from_tir(tir_path)
     fz = float(PlanarParams().static_wheel_loads_n[0])     # the nominal car's static load
-    ratio_xy = float(np.median([_peak(mf, fz, get_surface(s).mf_mu_scale, "x")
-                                / _peak(mf, fz, get_surface(s).mf_mu_scale, "y")
+    ratio_xy = float(np.median([pure_slip_peak(mf, fz, get_surface(s).mf_mu_scale, "x")[1]
+                                / pure_slip_peak(mf, fz, get_surface(s).mf_mu_scale, "y")[1]
                                 for s in meas["classes"]]))
     t = meas["t"]
     sr, fx, fy, fzm = meas["sr"], meas["fx"], meas["fy"], meas["fz"]

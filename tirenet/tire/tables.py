@@ -50,6 +50,8 @@ __all__ = [
     "load_tire",
     "braking_curve",
     "pure_slip_forces",
+    "pure_slip_peak",
+    "FINE_SLIP_GRIDS",
     "left_mirrored",
     "TireTable",
     "CombinedTireTable",
@@ -514,6 +516,35 @@ def pure_slip_forces(tire: MagicFormula, fz_n: float, mu_scale: float | None = N
     f = tire.pure_fx(-s, fz_n, **kw) if direction == "x" else tire.pure_fy(s, fz_n, **kw)
     return s, np.abs(np.asarray(f, float))
 
+
+
+FINE_SLIP_GRIDS = {"x": (0.5, 5001), "y": (0.4, 4001)}
+"""``(max_slip, n_slip)`` of :func:`pure_slip_peak` per direction: slip ratio to 0.5 in steps of
+1e-4, slip angle to 0.4 rad in steps of 1e-4 rad (the drive-cycle benches' grids)."""
+
+
+def pure_slip_peak(tire: MagicFormula, fz_n: float, mu_scale: float | None = None,
+                   direction: str = "x") -> tuple[float, float]:
+    """The pure-slip peak on :data:`FINE_SLIP_GRIDS`: ``(slip at the peak, max |F| / Fz)``.
+
+    Parameters
+    ----------
+    tire : MagicFormula
+    fz_n : float
+        Load [N].
+    mu_scale : float, optional
+        Friction scale of the file [-] (None: the file as measured).
+    direction : {"x", "y"}
+        As :func:`pure_slip_forces`.
+
+    Returns
+    -------
+    (float, float)
+        Slip magnitude at the peak ([-] or [rad]) and the peak friction ``max|F|/Fz`` [-].
+    """
+    s, f = pure_slip_forces(tire, fz_n, mu_scale, direction, *FINE_SLIP_GRIDS[direction])
+    k = int(np.argmax(f))
+    return float(s[k]), float(f[k]) / fz_n
 
 def braking_peak_ratio(tire: MagicFormula, fz_grid_n: np.ndarray,
                        n_slip: int = 2001) -> np.ndarray:
