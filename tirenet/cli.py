@@ -238,9 +238,9 @@ def _esc_seeds(args: argparse.Namespace) -> tuple[int, ...]:
 
 def _esc_amplitudes(args: argparse.Namespace) -> tuple[float, ...]:
     """FMVSS 126 amplitude factors: 1.5A..6.5A, or 1.5A, 4A, 6.5A with ``--quick``."""
-    from tirenet.bench.esc_eval import AMPLITUDE_FACTORS
+    from tirenet.bench.esc_eval import AMPLITUDE_FACTORS, QUICK_AMPLITUDES
 
-    return (1.5, 4.0, 6.5) if args.quick else AMPLITUDE_FACTORS
+    return QUICK_AMPLITUDES if args.quick else AMPLITUDE_FACTORS
 
 
 def _cmd_eval_esc(args: argparse.Namespace) -> int:

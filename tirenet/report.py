@@ -532,9 +532,9 @@ _ESC_COLUMNS = [
 def _esc_section(out: Path, quick: bool) -> str:
     from tirenet.bench.esc_eval import format_esc, format_esc_cases, plot_esc, run_esc_eval
 
-    from tirenet.bench.esc_eval import QUICK_SEEDS
+    from tirenet.bench.esc_eval import QUICK_AMPLITUDES, QUICK_SEEDS
 
-    kw: dict[str, Any] = ({"amplitude_factors": (1.5, 4.0, 6.5), "seeds": QUICK_SEEDS,
+    kw: dict[str, Any] = ({"amplitude_factors": QUICK_AMPLITUDES, "seeds": QUICK_SEEDS,
                            "workers": _workers(1)} if quick
                           else {"workers": _workers(os.cpu_count() or 1)})
     res = run_esc_eval(**kw)

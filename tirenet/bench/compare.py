@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from tirenet.bench.esc_eval import AMPLITUDE_FACTORS
+from tirenet.bench.esc_eval import QUICK_AMPLITUDES
 from tirenet.errors import InputError
 
 __all__ = ["COLUMNS", "QUICK_SURFACES", "QUICK_AMPLITUDES", "NOT_BUILT", "MISSING", "find_policies", "build_comparison",
@@ -68,8 +68,6 @@ are ``<group>@<checkpoint>``)."""
 
 QUICK_SURFACES = ("dry_asphalt", "packed_snow")
 """Uniform ABS surfaces of the quick (smoke) table, each at every speed; the ESC surfaces too."""
-QUICK_AMPLITUDES = AMPLITUDE_FACTORS[::5]
-"""FMVSS 126 amplitude factors of the quick table (1.5A, 4A, 6.5A)."""
 
 NOT_BUILT = "not built"
 """Cell of a learned column without checkpoints."""

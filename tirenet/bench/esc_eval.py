@@ -49,6 +49,8 @@ QUICK_SEEDS = REPORT_SEEDS[:2]
 """The ``--quick`` smoke path's seeds (never a reported figure)."""
 
 AMPLITUDE_FACTORS = tuple(1.5 + 0.5 * k for k in range(11))   # 1.5 ... 6.5
+QUICK_AMPLITUDES = AMPLITUDE_FACTORS[::5]
+"""FMVSS 126 amplitude factors of the quick (smoke) runs: 1.5A, 4A, 6.5A."""
 FIRST_LOBES = ("left", "right")                                 # FMVSS 126 S7.9: both directions
 
 
