@@ -148,8 +148,10 @@ def lm_solve(kind, s, y, fz, a, sw, p, lo, hi, max_iter, xtol, lam0, jtj_out):
             p[0] = pn[0]
             p[1] = pn[1]
             cost = cn
-            jtj[:, :] = jtj_n
-            jtr[:] = jtr_n
+            for i in range(2):  # element by element: no broadcasting checks to compile
+                jtr[i] = jtr_n[i]
+                for j in range(2):
+                    jtj[i, j] = jtj_n[i, j]
             lam = max(lam * 0.3, 1e-9)
             if step < xtol or rel < 1e-12:
                 converged = True
@@ -159,7 +161,9 @@ def lm_solve(kind, s, y, fz, a, sw, p, lo, hi, max_iter, xtol, lam0, jtj_out):
             if lam > 1e12:
                 converged = True  # no descent direction left: at a (bounded) minimum
                 break
-    jtj_out[:, :] = jtj
+    for i in range(2):
+        for j in range(2):
+            jtj_out[i, j] = jtj[i, j]
     return cost, it, converged
 
 

@@ -65,6 +65,7 @@ from numba import njit
 
 from tirenet.estimation import observers as ob
 from tirenet.estimation.observers import ObserverParams
+from tirenet.estimation.observers import _linalg as la
 from tirenet.estimation.observers.speed import _median
 from tirenet.tire.tables import SlipTable, TireModelStack
 from tirenet.errors import InputError
@@ -748,7 +749,8 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
         rsum = (mass * tun.wheel_sum_sigma_mps2) ** 2
         fxr = xw[:, 1].copy()
         ob.reconcile_wheel_forces(fxr, sig, z, rsum, csum)
-        xw[:, 1] = fxr
+        for k in range(4):
+            xw[k, 1] = fxr[k]
     mz_x = 0.0
     for k in range(4):
         bxk = xw[k, 1] * cd if k < 2 else xw[k, 1]
@@ -839,9 +841,8 @@ def _chain_step(raw, td, afs, st, out, reason, car, tun):
                 and abs(xe[0]) > VY_STRAIGHT_GATE * VY_STRAIGHT_STD_MPS):
             s_vy = Pe[0, 0] + VY_STRAIGHT_STD_MPS * VY_STRAIGHT_STD_MPS
             k_vy = Pe[:, 0] / s_vy
-            xe += k_vy * (0.0 - xe[0])
-            Pe[:, :] = Pe - np.outer(k_vy, Pe[0, :])
-            Pe[:, :] = 0.5 * (Pe + Pe.T)
+            la.correct(xe, Pe, k_vy, Pe[0, :].copy(), 0.0 - xe[0])
+            la.symmetrize(Pe, Pe)
         # a slip-angle scale learned while the friction scale was more than 1/cs_rebase_ratio
         # times today's was learned on the wrong curve (the friction's error read as a soft
         # tire): back to the nominal tire's (1) with its prior sigma, correlations cut

@@ -7,6 +7,7 @@ import math
 import numpy as np
 from numba import njit
 
+from tirenet.estimation.observers._linalg import correct, symmetrize
 
 
 # ---------------------------------------------------------------------------------------
@@ -186,15 +187,13 @@ def lateral_kf_step(x, P, r_meas, ay_kin, mz_x, dt, prm, q_fy, r_r, r_ay, use_r,
         s = Pn[0, 0] + r_r
         K = Pn[:, 0] / s
         y = r_meas - x[0]
-        x += K * y
-        Pn = Pn - np.outer(K, Pn[0, :])
+        correct(x, Pn, K, Pn[0, :].copy(), y)
     if use_ay:
         h = np.array([0.0, 1.0 / m, 1.0 / m])
         ph = Pn @ h
         s = h @ ph + r_ay
         K = ph / s
         y = ay_kin - (x[1] + x[2]) / m
-        x += K * y
-        Pn = Pn - np.outer(K, ph)
-    P[:, :] = 0.5 * (Pn + Pn.T)
+        correct(x, Pn, K, ph, y)
+    symmetrize(P, Pn)
     return x, P

@@ -7,6 +7,7 @@ import math
 import numpy as np
 from numba import njit
 
+from tirenet.estimation.observers._linalg import assign, correct, symmetrize
 from tirenet.tire.tables import tire_lookup as _tire_lookup
 from tirenet.estimation.observers.params import DEG, ObserverParams, tire_stack
 from tirenet.estimation.observers.speed import _bracket
@@ -156,7 +157,7 @@ def ekf_predict(x, P, vx, delta, omega, fz, dt, Q, prm, tires, mu_lo, mu_hi, roa
     Pn = F @ P @ F.T
     for i in range(n):
         Pn[i, i] += Q[i] * dt
-    P[:, :] = Pn
+    assign(P, Pn)
     return x, P
 
 
@@ -179,8 +180,7 @@ def ekf_update(x, P, r_meas, ay_meas, R, use_r, use_ay, vx, delta, omega, fz, pr
         y = r_meas - x[1]
         innov[0] = y
         innov[2] = s
-        x += K * y
-        P[:, :] = P - np.outer(K, P[1, :])
+        correct(x, P, K, P[1, :].copy(), y)
     if use_ay:
         ay, _, J = _ekf_jac(x, vx, delta, omega, fz, prm, tires)
         h = J[0, :].copy()
@@ -190,10 +190,9 @@ def ekf_update(x, P, r_meas, ay_meas, R, use_r, use_ay, vx, delta, omega, fz, pr
         y = ay_meas - ay
         innov[1] = y
         innov[3] = s
-        x += K * y
-        P[:, :] = P - np.outer(K, ph)
+        correct(x, P, K, ph, y)
     x[2] = min(max(x[2], mu_lo), mu_hi)
-    P[:, :] = 0.5 * (P + P.T)
+    symmetrize(P, P)
     return x, P, innov
 
 
