@@ -350,8 +350,9 @@ def _paper5_classifier_lines(out: Path, quick: bool) -> list[str]:
         "",
         "The same bench on the checkpoint trained on smooth, regular and rough asphalt, wet "
         "asphalt and gravel (the paper's section 7). `benchmarks/classifier_ceiling.py` bounds "
-        "the three dry asphalts, which the rig separates only by texture level, at about 96 % "
-        "for a classifier that knew each run's texture level exactly (BENCHMARKS.md). Columns "
+        "the accuracy on the three dry asphalts, which the rig separates only by texture level, "
+        "by that of a classifier that knew each run's texture level exactly (its figure in "
+        "BENCHMARKS.md, not measured by this report). Columns "
         f"as above; timings at {load}.",
         "",
         format_classifier(res),
