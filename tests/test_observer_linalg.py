@@ -19,9 +19,10 @@ def test_correct_and_symmetrize_match_the_array_expressions(n):
         x_ref = x.copy()
         x_ref += K * y
         P_ref = P - np.outer(K, P[1, :])
-        P_ref = 0.5 * (P_ref + P_ref.T)
         x_new, P_new = x.copy(), P.copy()
         correct(x_new, P_new, K, P_new[1, :].copy(), y)
+        assert P_new.tobytes() == P_ref.tobytes()       # before symmetrising: the outer product's order
+        P_ref = 0.5 * (P_ref + P_ref.T)
         symmetrize(P_new, P_new)
         assert x_new.tobytes() == x_ref.tobytes()
         assert P_new.tobytes() == P_ref.tobytes()

@@ -48,3 +48,33 @@ def test_the_bound_leaves_cornering_alone():
     ec = _straight(c, 20.0, 1, r=0.2, steer=0.05 * c.params.planar.steering_ratio)
     assert ec.vy_mps > 1.5                         # the bound would take it to ~0
     assert math.isfinite(ec.mu_scale)
+
+
+RUNAWAY_STREAM_PIN = "6c6926da9bd71a8f"
+"""SHA-256 (first 16 hex digits) of every field of every estimate of the runaway scenario
+below: a bit-identity pin of the straight-road correction, which the observer-bench pins
+(``tests/test_stream_pins.py``) do not reach. A deliberate change of the estimator
+re-records it in its own commit, saying why."""
+
+
+def test_runaway_stream_is_pinned():
+    import dataclasses
+    import hashlib
+
+    m = hashlib.sha256()
+    est = VehicleStateEstimator()
+    v = 25.0
+    f = specific_force(0.0, 0.0, 0.0, 0.0, pitch_rad=0.0, roll_rad=0.0)
+
+    def run(n):
+        for _ in range(n):
+            e = est.step(SensorFrame(np.zeros(3), f, np.full(4, v / est.re), 0.0, np.zeros(4)))
+            for fld in dataclasses.fields(e):
+                val = getattr(e, fld.name)
+                m.update(fld.name.encode())
+                m.update(val.tobytes() if isinstance(val, np.ndarray) else repr(val).encode())
+
+    run(300)
+    _diverge(est, 4.0, 0.145)
+    run(550)
+    assert m.hexdigest()[:16] == RUNAWAY_STREAM_PIN

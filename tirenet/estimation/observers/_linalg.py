@@ -2,12 +2,14 @@
 
 Written as array expressions (``x += K * y``, ``P[:, :] = P - np.outer(K, ph)``,
 ``0.5 * (P + P.T)``, ``P[:, :] = Pn``), every such line made numba compile its broadcasting
-checks with their formatted error messages (string building, ``repr`` of shapes), about 16 s
-of the observer chain's 40 s compile (:func:`tirenet.estimation.vehicle_state._chain_step`).
-These loops do the same floating-point operations element for element, so the results are
-bit-identical. The 3x3 and 4x4 matrix products (``F @ P @ F.T``, ``P @ h``) stay on numba's
-BLAS wrappers: loops would save about 2.5 s more of compile but change the last bits of every
-estimator stream (OpenBLAS's kernels use fused multiply-adds).
+checks with their formatted error messages (string building, ``repr`` of shapes): much
+of the observer chain's compile time
+(:func:`tirenet.estimation.vehicle_state._chain_step`; measured in BENCHMARKS.md, "Compile
+time shrunk: element loops instead of array expressions"). These loops do the same
+floating-point operations element for element, so the results are bit-identical. The 3x3
+and 4x4 matrix products (``F @ P @ F.T``, ``P @ h``) stay on numba's BLAS wrappers: loops
+would compile a little faster still but change the last bits of every estimator stream
+(OpenBLAS's kernels use fused multiply-adds).
 """
 
 from __future__ import annotations
