@@ -41,8 +41,10 @@ def main(argv: list[str] | None = None) -> None:
                     us = []
                     for seed in range(args.seeds):
                         d = make_sweep(mf, args.signal, scale, mf.fnomin_n, np.random.default_rng([seed, 7]), cfg)
-                        mu, valid = _stream(lambda: RealtimeEstimator(args.signal, weight_power=wp, window=w,
-                                                                          line_intercept=args.intercept), d, None)
+                        # wp and w bound as defaults (B023); _stream calls the factory at once, so unchanged
+                        mu, valid = _stream(lambda wp=wp, w=w: RealtimeEstimator(args.signal, weight_power=wp, window=w,
+                                                                                 line_intercept=args.intercept),
+                                            d, None)
                         u = score_utilization(mu, valid, d.mu_true, d.utilization, cfg.band)
                         us.append(np.inf if u is None else 100 * u)
                     cells.append(f"{name} {lvl}: {np.median(us):.0f}/{max(us):.0f}")

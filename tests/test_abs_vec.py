@@ -6,10 +6,11 @@ from _extras import require_train
 
 require_train(("stable_baselines3",), module_level=True)
 
-from envs.abs import ABSEnv
-from envs.abs_vec import ABSVecEnv
-from tirenet.truth import scoring
-from tirenet.vehicle import VehicleParams
+# imported after the skip on purpose: envs.abs_vec imports stable_baselines3
+from envs.abs import ABSEnv  # noqa: E402
+from envs.abs_vec import ABSVecEnv  # noqa: E402
+from tirenet.truth import scoring  # noqa: E402
+from tirenet.vehicle import VehicleParams  # noqa: E402
 
 COND = dict(surface="dry_asphalt", surface_after="packed_snow", jump_at_m=12.0, v0_kmh=90.0, mass_kg=1650.0)
 

@@ -143,7 +143,8 @@ def test_malformed_structure_is_refused(tmp_path, rig_bytes, what):
 
 
 @FAST
-@given(ver=st.one_of(st.text(H5_CHARS, max_size=4), st.floats(allow_nan=True), st.integers(-5, 5).filter(lambda v: v != 1),
+@given(ver=st.one_of(st.text(H5_CHARS, max_size=4), st.floats(allow_nan=True),
+                     st.integers(-5, 5).filter(lambda v: v != 1),
                      st.lists(st.integers(0, 3), min_size=1, max_size=3), st.just(1.5), st.just(True)))
 def test_bad_schema_version(tmp_path, rig_bytes, ver):
     p = tmp_path / "v.h5"
@@ -551,7 +552,8 @@ def test_fuzzy_json_is_validated(tmp_path, fuzzy, key, value):
 # ---- DSP entry -------------------------------------------------------------------------------
 @FAST
 @given(fs=st.one_of(NON_FINITE, st.floats(max_value=0.0), st.floats(min_value=1.01e7, allow_infinity=False),
-                    st.none(), st.text(max_size=3).filter(lambda t: not t.strip().lstrip("+-").replace(".", "", 1).isdigit())),
+                    st.none(),
+                    st.text(max_size=3).filter(lambda t: not t.strip().lstrip("+-").replace(".", "", 1).isdigit())),
        n=st.integers(0, 15))
 def test_process_run_entry_checks(fs, n):
     from tirenet.sensing.dsp import process_run

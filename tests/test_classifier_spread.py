@@ -1,4 +1,5 @@
-"""Classifiers over real-world spread: the tire-size family, the 3-revolution decision, the spread bench's held-out sets."""
+"""Classifiers over real-world spread: the tire-size family, the 3-revolution decision,
+the spread bench's held-out sets."""
 
 import json
 

@@ -83,9 +83,9 @@ def test_accel_bias_shifts_the_accelerometer_and_what_the_observer_reads():
     assert ABSEnv.default_config()["accel_bias_mps2"] == 0.0
     from envs.abs import G_MPS2
 
-    envs = [ABSEnv(speed_signal="observer", accel_bias_mps2=b) for b in (0.0, 0.3)]
+    bias_envs = [ABSEnv(speed_signal="observer", accel_bias_mps2=b) for b in (0.0, 0.3)]
     fed = [[], []]
-    for i, env in enumerate(envs):
+    for i, env in enumerate(bias_envs):
         obs, _ = env.reset(seed=4)
         real_update = env._speed_obs.update
 
@@ -96,12 +96,12 @@ def test_accel_bias_shifts_the_accelerometer_and_what_the_observer_reads():
         o = [obs]
         for _ in range(5):
             o.append(env.step(np.zeros(2, dtype=np.float32))[0])
-        envs[i].o = np.array(o)
+        bias_envs[i].o = np.array(o)
     # same noise stream: the signals differ by the offset alone
-    assert np.allclose(envs[1].o[:, 3] - envs[0].o[:, 3], 0.3 / G_MPS2, atol=1e-6)
-    assert envs[1].measurements().accel_mps2 - envs[0].measurements().accel_mps2 == pytest.approx(0.3)
+    assert np.allclose(bias_envs[1].o[:, 3] - bias_envs[0].o[:, 3], 0.3 / G_MPS2, atol=1e-6)
+    assert bias_envs[1].measurements().accel_mps2 - bias_envs[0].measurements().accel_mps2 == pytest.approx(0.3)
     assert np.allclose(np.subtract(fed[1], fed[0]), 0.3)
-    assert np.array_equal(envs[1].o[:, [0, 1, 4, 5]], envs[0].o[:, [0, 1, 4, 5]])
+    assert np.array_equal(bias_envs[1].o[:, [0, 1, 4, 5]], bias_envs[0].o[:, [0, 1, 4, 5]])
 
 
 @pytest.mark.parametrize("bound", [False, True])

@@ -86,9 +86,9 @@ def test_estimated_episode_on_a_population_plant_with_strict_truth():
     assert "fmvss126" in info and info["fmvss126"]["r_peak_radps"] is not None
     assert reads_outside_scoring() == []
     with pytest.raises(TruthAccessError):
-        env.vehicle                              # the simulator is truth
+        _ = env.vehicle                          # the simulator is truth
     with pytest.raises(TruthAccessError):
-        env.mu_true
+        _ = env.mu_true
 
 
 def test_car_side_parts_are_nominal_not_the_plant():

@@ -54,8 +54,8 @@ def test_centreline_keeps_the_car_inside_the_lanes():
     for lane, (xa, xb) in enumerate(((0.0, 12.0), (25.5, 36.5), (49.0, 61.0))):
         x = np.linspace(xa, xb, 200)
         y = c.centreline(x)
-        r, l = c.lane_limits_m[lane]
-        assert np.all(y - fp.width_m / 2 >= r - 1e-9) and np.all(y + fp.width_m / 2 <= l + 1e-9)
+        right_m, left_m = c.lane_limits_m[lane]
+        assert np.all(y - fp.width_m / 2 >= right_m - 1e-9) and np.all(y + fp.width_m / 2 <= left_m + 1e-9)
     assert c.centreline(-5.0) == pytest.approx(0.0)
     assert c.centreline(30.0) == pytest.approx(c.lane_centres_m[1])
 

@@ -134,7 +134,8 @@ class MFevalRef:
         fz, dfz, dpi, fz0p = b["Fz"], b["dfz"], b["dpi"], b["Fz0p"]
         gs = gamma_star
         kya = (c["PKY1"] * fz0p * (1 + c["PPY1"] * dpi) * (1 - c["PKY3"] * abs(gs))
-               * math.sin(c["PKY4"] * math.atan((fz / fz0p) / ((c["PKY2"] + c["PKY5"] * gs**2) * (1 + c["PPY2"] * dpi))))
+               * math.sin(c["PKY4"]
+                          * math.atan((fz / fz0p) / ((c["PKY2"] + c["PKY5"] * gs**2) * (1 + c["PPY2"] * dpi))))
                * c["LKY"])  # 4.E25 (zeta3 = 1)
         svyg = fz * (c["PVY3"] + c["PVY4"] * dfz) * gs * c["LKYC"] * b["LMUY_prime"]  # 4.E28
         if self.mf52:
@@ -178,7 +179,8 @@ class MFevalRef:
         dt = ((c["QDZ1"] + c["QDZ2"] * dfz) * (1 - c["PPZ1"] * dpi) * (1 + c["QDZ3"] * g + c["QDZ4"] * g**2)
               * fz * (r0 / fz0p) * c["LTR"])
         # (A58)
-        bt = (c["QBZ1"] + c["QBZ2"] * dfz + c["QBZ3"] * dfz**2) * (1 + c["QBZ4"] * g + c["QBZ5"] * abs(g)) * c["LKY"] / lmuy_s
+        bt = ((c["QBZ1"] + c["QBZ2"] * dfz + c["QBZ3"] * dfz**2) * (1 + c["QBZ4"] * g + c["QBZ5"] * abs(g))
+              * c["LKY"] / lmuy_s)
         ct = c["QCZ1"]  # 4.E41
         et = (c["QEZ1"] + c["QEZ2"] * dfz + c["QEZ3"] * dfz**2) * (
             1 + (c["QEZ4"] + c["QEZ5"] * gs) * (2 / math.pi) * math.atan(bt * ct * at))  # 4.E44
@@ -205,7 +207,8 @@ class MFevalRef:
         if self.exa_cap:
             exa = min(exa, 1.0)
         shxa = c["RHX1"]  # 4.E57
-        bxa = (c["RBX1"] + c["RBX3"] * b["gamma_star"] ** 2) * math.cos(math.atan(c["RBX2"] * b["kappa"])) * c["LXAL"]  # 4.E54
+        bxa = ((c["RBX1"] + c["RBX3"] * b["gamma_star"] ** 2) * math.cos(math.atan(c["RBX2"] * b["kappa"]))
+               * c["LXAL"])  # 4.E54
         a_s = b["alpha_star"] + shxa  # 4.E53
         g0 = math.cos(cxa * math.atan(bxa * shxa - exa * (bxa * shxa - math.atan(bxa * shxa))))  # 4.E52
         return math.cos(cxa * math.atan(bxa * a_s - exa * (bxa * a_s - math.atan(bxa * a_s)))) / g0  # 4.E51
@@ -241,14 +244,16 @@ class MFevalRef:
         ratio2 = (kxk / m["Kyap"]) ** 2 * kappa**2
         ar_eq = math.atan(math.sqrt(math.tan(m["ar"]) ** 2 + ratio2)) * _sign(m["ar"])  # (A54)
         at_eq = math.atan(math.sqrt(math.tan(m["at"]) ** 2 + ratio2)) * _sign(m["at"])  # (A55)
-        s = r0 * (c["SSZ1"] + c["SSZ2"] * (fyc / c["FNOMIN"]) + (c["SSZ3"] + c["SSZ4"] * dfz) * gamma) * c["LS"]  # (A56)
+        s = (r0 * (c["SSZ1"] + c["SSZ2"] * (fyc / c["FNOMIN"]) + (c["SSZ3"] + c["SSZ4"] * dfz) * gamma)
+             * c["LS"])  # (A56)
         mzr = m["Dr"] * math.cos(m["Cr"] * math.atan(m["Br"] * ar_eq))  # 4.E75 (no cos(alpha'))
         sub0 = self._fy0(b, 0.0)
         # Gyk evaluated with the *actual* gamma_star (Solver.m: "better match with TNO")
         _, gyk_sub0, svyk_sub0 = self._fy(b, sub0["Fy0"], sub0["muy"], b["gamma_star"])
         fy_p = gyk_sub0 * sub0["Fy0"]  # 4.E74
         bt, ct, et = m["Bt"], m["Ct"], m["Et"]
-        t = m["Dt"] * math.cos(ct * math.atan(bt * at_eq - et * (bt * at_eq - math.atan(bt * at_eq)))) * math.cos(b["alpha_prime"])  # 4.E73
+        t = (m["Dt"] * math.cos(ct * math.atan(bt * at_eq - et * (bt * at_eq - math.atan(bt * at_eq))))
+             * math.cos(b["alpha_prime"]))  # 4.E73
         t *= c["LFZO"]  # MFeval: empirically matches TNO
         if self.mf52:
             svyk_mz = svyk_sub0 if self.mz52 == "4.0.0" else svyk

@@ -18,7 +18,7 @@ def test_speed_observer_noise_free_and_abs_like_slip():
     re, dt = 0.39, 0.01
     obs = ob.SpeedObserver(re, dt)
     v = 25.0
-    for k in range(100):                       # free rolling, ideal signals
+    for _ in range(100):                       # free rolling, ideal signals
         obs.update(np.full(2, v / re), 0.0)
     assert obs.speed_mps == pytest.approx(v, rel=1e-6)
     # ABS: -8 m/s^2, wheels 5-20 % slow with a short recovery every 0.12 s
@@ -42,7 +42,7 @@ def test_speed_observer_does_not_follow_wheels_slipping_for_the_whole_stop():
     v = 27.8
     obs.update(np.full(2, v / re), 0.0)
     errs = []
-    for k in range(2000):
+    for _ in range(2000):
         v -= 1.1 * dt
         w = np.full(2, v * (1.0 - 0.015) / re) + rng.normal(0, 0.01 / re, 2)
         errs.append(obs.update(w, -1.1 + rng.normal(0, 0.05), np.full(2, 0.8e6)) - v)
@@ -52,7 +52,7 @@ def test_speed_observer_does_not_follow_wheels_slipping_for_the_whole_stop():
     assert np.max(np.abs(errs)) < 0.15
     assert abs(obs.x[1]) < 1e-9                  # offset held while braked
     # release to free rolling: the wheels re-anchor the speed
-    for k in range(30):
+    for _ in range(30):
         v -= 0.1 * dt
         obs.update(np.full(2, v / re), -0.1, np.zeros(2))
     assert obs.speed_mps == pytest.approx(v, abs=0.02)
@@ -99,7 +99,8 @@ def swd_runs():
     out = {}
     for name, kw in {"ideal": dict(noise=False), "noisy": dict(seed=3),
                      "gyro_nan": dict(seed=1, faults={"kind": "nan", "channel": "gyro_r", "t0": 2.5, "t1": 3.0}),
-                     "ay_stuck": dict(seed=2, faults={"kind": "stuck", "channel": "acc_y", "t0": 3.0, "t1": 3.6})}.items():
+                     "ay_stuck": dict(seed=2, faults={"kind": "stuck", "channel": "acc_y", "t0": 3.0, "t1": 3.6}),
+                     }.items():
         tr = simulate("sine_with_dwell", "dry_asphalt", **kw)
         out[name] = (tr, score(tr, "sine_with_dwell"))
     return out

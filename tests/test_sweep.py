@@ -40,8 +40,8 @@ TINY_ABS = {"bench": "abs", "axes": {"case": ["dry_asphalt", "dry_asphalt->packe
 
 @pytest.fixture(scope="module")
 def cluster():
-    ray.init(address="local", num_cpus=2, include_dashboard=False, object_store_memory=256 * 1024 ** 2, log_to_driver=False,
-             configure_logging=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, object_store_memory=256 * 1024 ** 2,
+             log_to_driver=False, configure_logging=False)
     yield ray
     ray.shutdown()
 
@@ -349,8 +349,9 @@ def test_two_nodes_on_one_machine_share_the_cells(tmp_path):
     dashboard agent's 52365, the worker range 10002-19999). Now it has a token of its own
     (``RAY_AUTH_TOKEN``), its own temporary folder (``--temp-dir`` and ``RAY_TMPDIR``) for
     every process of it, the drivers included, and free ports of its own, and the test
-    waits until both nodes' CPUs are registered before it runs the sweep. Left outside the test's control: a ``ray stop``
-    run by someone else on the machine stops every Ray process, this test's included.
+    waits until both nodes' CPUs are registered before it runs the sweep. Left outside the
+    test's control: a ``ray stop`` run by someone else on the machine stops every Ray
+    process, this test's included.
     """
     import secrets
     import shutil
