@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections import OrderedDict
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -190,24 +191,53 @@ def _abs_normalize(cell: dict[str, Any]) -> dict[str, Any]:
     return cell
 
 
-def _abs_cell(cell: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
-    """One stop of :func:`tirenet.bench.abs_eval.run_abs_eval` (same env, controller, episode)."""
+_ABS_STOPS_MAX = 8
+"""ABS cell groups whose (env, controller) a worker process keeps (:data:`_ABS_STOPS`)."""
+
+_ABS_STOPS: OrderedDict[tuple, tuple[Any, Any]] = OrderedDict()
+"""Per process: the env and controller of the latest ABS cell groups (case, speed, friction
+mode, sensors, controller, plant axis), reused by the next cell of the same group, the seeds of one
+group as :func:`tirenet.bench.abs_eval.run_abs_eval` runs them in one env and controller
+(``env.reset(seed, plant)`` and ``ctrl.reset()`` start every stop afresh, so the numbers are
+those of the serial bench); building them again per cell cost about a sixth more than the
+serial bench (BENCHMARKS.md, "sweep eval, session 11"). The oldest is closed past
+:data:`_ABS_STOPS_MAX`."""
+
+
+def _abs_stop(cell: dict[str, Any]) -> tuple[Any, Any]:
+    """The (env, controller) of ``cell``'s group, built or reused (:data:`_ABS_STOPS`)."""
     from tirenet.bench import abs_eval as ae
     from tirenet.bench.envs import make_env
 
-    surf, _, after = cell["case"].partition("->")
-    kw: dict[str, Any] = {} if not after else {"surface_after": after, "jump_at_m": ae.JUMP_AT_M}
-    env_options = {**ae.ENV_DEFAULTS, "speed_signal": cell["speed_signal"],
-                   "accel_bias_mps2": cell["accel_bias_mps2"], "sensors": cell["sensors"]}
-    env = make_env("ABS", v0_kmh=float(cell["v0_kmh"]), surface=surf, friction_info=cell["friction_info"],
-                   **kw, **env_options)
-    name = cell["controller"]
-    if name.startswith("learned:"):
-        from tirenet.control.learned import LearnedABS, OnnxPolicy
+    key = (cell["case"], float(cell["v0_kmh"]), cell["friction_info"], cell["speed_signal"],
+           float(cell["accel_bias_mps2"]), cell["sensors"], cell["controller"], cell.get("plant", "population"))
+    hit = _ABS_STOPS.pop(key, None)
+    if hit is None:
+        surf, _, after = cell["case"].partition("->")
+        kw: dict[str, Any] = {} if not after else {"surface_after": after, "jump_at_m": ae.JUMP_AT_M}
+        env_options = {**ae.ENV_DEFAULTS, "speed_signal": cell["speed_signal"],
+                       "accel_bias_mps2": cell["accel_bias_mps2"], "sensors": cell["sensors"]}
+        env = make_env("ABS", v0_kmh=float(cell["v0_kmh"]), surface=surf,
+                       friction_info=cell["friction_info"], **kw, **env_options)
+        name = cell["controller"]
+        if name.startswith("learned:"):
+            from tirenet.control.learned import LearnedABS, OnnxPolicy
 
-        ctrl = LearnedABS(OnnxPolicy(name[len("learned:"):]), env)
-    else:
-        ctrl = ae._controller(name, env)
+            ctrl = LearnedABS(OnnxPolicy(name[len("learned:"):]), env)
+        else:
+            ctrl = ae._controller(name, env)
+        hit = (env, ctrl)
+    _ABS_STOPS[key] = hit                    # the newest last
+    while len(_ABS_STOPS) > _ABS_STOPS_MAX:
+        _ABS_STOPS.popitem(last=False)[1][0].close()
+    return hit
+
+
+def _abs_cell(cell: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
+    """One stop of :func:`tirenet.bench.abs_eval.run_abs_eval` (same env, controller, episode)."""
+    from tirenet.bench import abs_eval as ae
+
+    env, ctrl = _abs_stop(cell)
     plant = _plant_of(cell)
     row = ae._episode(env, ctrl, int(cell["seed"]), False, None if plant.is_nominal else plant)
     row.pop("plant", None)                   # the plant axis names it
