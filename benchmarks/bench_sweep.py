@@ -67,7 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"serial tirenet eval abs:          {t_serial:7.2f} s")
     print(f"sweep eval --serial (with table): {s_local.wall_s:7.2f} s")
     print(f"sweep eval --workers {args.workers} (Ray):    {s_ray.wall_s:7.2f} s   "
-          f"ratio serial/sweep {t_serial / s_ray.wall_s:.2f} (target >= 1.8 with 2 workers, idle machine)")
+          f"ratio serial/sweep {t_serial / s_ray.wall_s:.3f} (target >= 1.8 with 2 workers, idle machine: "
+          f"{'met' if t_serial / s_ray.wall_s >= 1.8 else 'missed'})")
     print(f"sweep metrics identical to the serial eval: {same}; nodes used: {len({r['node'] for r in rows})}")
     return 0 if same and s_ray.n_failed == 0 else 1
 
