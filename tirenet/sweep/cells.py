@@ -199,7 +199,7 @@ _ABS_STOPS: OrderedDict[tuple, tuple[Any, Any]] = OrderedDict()
 mode, sensors, controller, plant axis), reused by the next cell of the same group, the seeds of one
 group as :func:`tirenet.bench.abs_eval.run_abs_eval` runs them in one env and controller
 (``env.reset(seed, plant)`` and ``ctrl.reset()`` start every stop afresh, so the numbers are
-those of the serial bench); building them again per cell cost about a sixth more than the
+those of the serial bench); building them again per cell made the sweep slower than the
 serial bench (BENCHMARKS.md, "sweep eval, session 11"). The oldest is closed past
 :data:`_ABS_STOPS_MAX`."""
 
