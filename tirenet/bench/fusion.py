@@ -164,10 +164,6 @@ def _profile(t: np.ndarray, seg_s: float, kappa_pk: np.ndarray, alpha_pk: np.nda
     return sr, sa
 
 
-def _peak_slips(mf: MagicFormula, fz: float, scale: float) -> tuple[float, float]:
-    return pure_slip_peak(mf, fz, scale, "x")[0], pure_slip_peak(mf, fz, scale, "y")[0]
-
-
 def _set_surface(veh, surface: str) -> None:
     """Switch a :class:`~tirenet.vehicle.two_track.TwoTrackVehicle` to another surface.
 
@@ -355,17 +351,17 @@ def run_fusion_bench(checkpoint: str | Path, cfg: CycleConfig = CycleConfig(),
     t = np.arange(int(round(n_seg * cfg.segment_s * cfg.rate_hz))) * dt
     seg = np.minimum((t // cfg.segment_s).astype(int), n_seg - 1)
     scales = np.array([get_surface(s).mf_mu_scale for s in cfg.route])
-    peaks = np.array([_peak_slips(mf, fz, s) for s in scales])
-    sr, sa = _profile(t, cfg.segment_s, peaks[seg, 0], peaks[seg, 1])
+    # the nominal tire's pure-slip peaks per surface, (slip, friction), shape (n_seg, 2) each
+    pk_x = np.array([pure_slip_peak(mf, fz, s, "x") for s in scales])
+    pk_y = np.array([pure_slip_peak(mf, fz, s, "y") for s in scales])
+    sr, sa = _profile(t, cfg.segment_s, pk_x[seg, 0], pk_y[seg, 0])
     mu_x_file = float(mf.peak_friction(fz, direction="x"))
 
     # truth: the plant tire's longitudinal peak friction on each surface (scoring only)
     mu_true_seg = np.array([pure_slip_peak(mf_plant, fz_plant, s, "x")[1] for s in scales])
     # estimator side: the nominal tire's mu_x/mu_y ratio (a property of the tire file, it
     # does not vary with the scale)
-    mu_x_nom = np.array([pure_slip_peak(mf, fz, s, "x")[1] for s in scales])
-    mu_y_nom = np.array([pure_slip_peak(mf, fz, s, "y")[1] for s in scales])
-    ratio_xy = float(np.median(mu_x_nom / mu_y_nom))
+    ratio_xy = float(np.median(pk_x[:, 1] / pk_y[:, 1]))
     mu_true = mu_true_seg[seg]
     if observers:
         # the driver (simulated world) aims at the plant tire's friction; a plant tire

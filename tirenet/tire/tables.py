@@ -517,7 +517,6 @@ def pure_slip_forces(tire: MagicFormula, fz_n: float, mu_scale: float | None = N
     return s, np.abs(np.asarray(f, float))
 
 
-
 FINE_SLIP_GRIDS = {"x": (0.5, 5001), "y": (0.4, 4001)}
 """``(max_slip, n_slip)`` of :func:`pure_slip_peak` per direction: slip ratio to 0.5 in steps of
 1e-4, slip angle to 0.4 rad in steps of 1e-4 rad (the drive-cycle benches' grids)."""
@@ -545,6 +544,7 @@ def pure_slip_peak(tire: MagicFormula, fz_n: float, mu_scale: float | None = Non
     s, f = pure_slip_forces(tire, fz_n, mu_scale, direction, *FINE_SLIP_GRIDS[direction])
     k = int(np.argmax(f))
     return float(s[k]), float(f[k]) / fz_n
+
 
 def braking_peak_ratio(tire: MagicFormula, fz_grid_n: np.ndarray,
                        n_slip: int = 2001) -> np.ndarray:
