@@ -46,7 +46,7 @@ import numpy as np  # noqa: E402
 
 from tirenet.bench.envs import make_env  # noqa: E402
 from tirenet.bench.results import Progress, ticks  # noqa: E402
-from tirenet.bench.figures import readable, save_figure  # noqa: E402
+from tirenet.bench.figures import readable, save_figure, widen_for_xticklabels  # noqa: E402
 from tirenet.bench.stats import summarize  # noqa: E402
 from tirenet.control.abs import BoschABS, FrictionAwareABS  # noqa: E402
 from tirenet.errors import InputError  # noqa: E402
@@ -446,7 +446,7 @@ def plot_abs(res: dict, out_dir: Path | str, *, traces_name: str = "abs_traces.p
     ax.set_ylabel("stopping distance / bound [-]")
     ax.set_ylim(0.9, None)
     ax.legend(fontsize=7, ncol=1, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    fig.tight_layout()
+    widen_for_xticklabels(fig, ax, dpi=120)      # the full run's 17 cases beside the legend
     paths.append(save_figure(fig, out_dir / bars_name, dpi=120))
     return paths
 

@@ -31,7 +31,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.text import Text  # noqa: E402
 
 __all__ = ["FigureLayoutWarning", "collect_figure_problems", "figure_problems", "readable",
-           "save_figure", "CONTROLLER_NAMES"]
+           "save_figure", "widen_for_xticklabels", "CONTROLLER_NAMES"]
 
 
 class FigureLayoutWarning(UserWarning):
@@ -143,6 +143,59 @@ def figure_problems(fig: Any) -> list[str]:
                 problems.append(f"tick labels {ta.get_text()!r} and {tb.get_text()!r} overlap"
                                 + (f" or lie closer than {_MIN_GAP_PX:g} px" if same else ""))
     return problems
+
+
+def _xtick_crowding(fig: Any, ax: Any) -> float:
+    """The largest ratio, over neighbouring bottom x tick labels of ``ax``, of the room they
+    need (half widths plus :data:`_MIN_GAP_PX`) to the distance of their centres (> 1:
+    they touch or overlap); 0 with fewer than two labels."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    bottom = {id(tick.label1) for tick in ax.xaxis.get_major_ticks() + ax.xaxis.get_minor_ticks()}
+    labs = [t for t in _tick_labels(fig) if id(t) in bottom]
+    boxes = sorted((t.get_window_extent(renderer) for t in labs), key=lambda b: b.x0 + b.x1)
+    worst = 0.0
+    for a, b in zip(boxes, boxes[1:]):
+        dist = max((b.x0 + b.x1 - a.x0 - a.x1) / 2.0, 1e-9)
+        worst = max(worst, ((a.width + b.width) / 2.0 + _MIN_GAP_PX + _TOL_PX) / dist)
+    return worst
+
+
+def widen_for_xticklabels(fig: Any, ax: Any, *, max_width_in: float = 40.0, dpi: int = 120) -> float:
+    """Widen ``fig`` (and lay it out again with ``tight_layout``) until the bottom x tick
+    labels of ``ax`` keep the gap :func:`figure_problems` asks for.
+
+    For bar charts with one labelled group per case, whose case count differs between a
+    quick and a full run: a width fixed per case cannot know how much of the figure the
+    legend and the y label take.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure, drawn at ``dpi`` for the check (the dpi :func:`save_figure` will use).
+    ax : matplotlib.axes.Axes
+        The axes whose x tick labels must not touch.
+    max_width_in : float
+        Largest width [in]; beyond it the labels are left as they are (the saved figure's
+        check then reports them).
+    dpi : int
+        Resolution of the check [dots per inch].
+
+    Returns
+    -------
+    float
+        The figure's width [in].
+    """
+    fig.set_dpi(dpi)
+    fig.tight_layout()
+    for _ in range(8):
+        need = _xtick_crowding(fig, ax)
+        width = float(fig.get_figwidth())
+        if need <= 1.0 or width >= max_width_in:
+            break
+        fig.set_figwidth(min(max_width_in, width * max(1.05, need)))
+        fig.tight_layout()
+    return float(fig.get_figwidth())
 
 
 @contextmanager

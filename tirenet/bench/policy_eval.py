@@ -43,7 +43,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from tirenet.bench.abs_eval import V0_KMH, plot_abs, run_abs_eval  # noqa: E402
-from tirenet.bench.figures import readable, save_figure  # noqa: E402
+from tirenet.bench.figures import readable, save_figure, widen_for_xticklabels  # noqa: E402
 from tirenet.control.learned import LearnedABS, OnnxPolicy  # noqa: E402
 from tirenet.errors import InputError  # noqa: E402
 
@@ -313,7 +313,7 @@ def plot_policy_eval(res: dict, out_dir: Path | str) -> list[Path]:
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title(f"ABS-v0, uniform at {'/'.join(f'{v:.0f}' for v in res.get('speeds_kmh', [res['v0_kmh']]))} km/h, "
                  f"jumps at {res['v0_kmh']:.0f} km/h: learned vs rule-based (error bars: std)")
-    fig.tight_layout()
+    widen_for_xticklabels(fig, ax, dpi=120)      # the full run's 17 cases beside the legend
     paths = [save_figure(fig, out_dir / "abs_policy_ratio.png", dpi=120)]
     paths += plot_abs(res, out_dir, traces_name="abs_policy_traces.png", bars_name=None)
     return paths
