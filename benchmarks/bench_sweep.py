@@ -1,7 +1,7 @@
 """Sweep scaling: the same ABS cells serially and on a local Ray instance, in one run.
 
     python benchmarks/bench_sweep.py [--workers 2] [--seeds 4] [--cases dry_asphalt packed_snow ...]
-                                     [--speeds 100 60 ...] [--no-engine-serial]
+                                     [--no-engine-serial]
 
 Times (1) the serial ``tirenet eval abs`` of the cells (``run_abs_eval``), (2) the engine's
 serial runner (``tirenet sweep eval --serial``: the same cells plus the table), and (3) the
@@ -29,7 +29,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=4, help="report seeds per case (1..20, default 4)")
     p.add_argument("--cases", nargs="+", default=["dry_asphalt", "wet_asphalt", "packed_snow", "ice",
                                                  "dry_asphalt->packed_snow"])
-    p.add_argument("--speeds", nargs="+", type=float, default=[100.0], help="entry speeds [km/h] (default 100)")
     p.add_argument("--no-engine-serial", action="store_true",
                    help="skip timing (2), the engine's serial runner (the ratio does not use it)")
     args = p.parse_args(argv)
@@ -45,18 +44,17 @@ def main(argv: list[str] | None = None) -> int:
     jumps = [tuple(c.split("->")) for c in args.cases if "->" in c]
     sweep = parse_eval_sweep({"bench": "abs", "axes": {"case": list(args.cases), "seed": list(seeds),
                                                        "controller": ["bosch", "friction_aware"],
-                                                       "friction_info": ["none", "oracle"],
-                                                       "v0_kmh": list(args.speeds)}})
+                                                       "friction_info": ["none", "oracle"]}})
     n = len(sweep.cells())
     run_abs_eval(surfaces=surfaces[:1] or ["dry_asphalt"], jumps=(), controllers=("bosch",), seeds=seeds[:1],
                  include_locked=False, speeds_kmh=(100.0,))                # warm-up: compile / load kernels
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
-    # the bench's defaults (population plants, car sensors, speed observer) at --speeds, as the
+    # the bench's defaults (population plants, car sensors, speed observer) at 100 km/h, as the
     # sweep's axis defaults
     ref = run_abs_eval(surfaces=surfaces, jumps=jumps, controllers=("bosch", "friction_aware"),
                        friction_info=("none", "oracle"), seeds=seeds, include_locked=False,
-                       speeds_kmh=tuple(args.speeds), env_options={"accel_bias_mps2": 0.0})
+                       speeds_kmh=(100.0,), env_options={"accel_bias_mps2": 0.0})
     t_serial = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as tmp:
         s_local = (None if args.no_engine_serial else
@@ -68,8 +66,7 @@ def main(argv: list[str] | None = None) -> int:
                                  r["seed"])]["ratio"]
                or (r["ratio"] != r["ratio"]) for r in rows)
     load1 = os.getloadavg()[0]
-    print(f"{n} cells (ABS, {len(args.cases)} roads x 3 controller/modes x {len(seeds)} seeds"
-          f" x {len(args.speeds)} speeds), "
+    print(f"{n} cells (ABS, {len(args.cases)} roads x 3 controller/modes x {len(seeds)} seeds), "
           f"{os.cpu_count()} cores, load average {load0:.1f} -> {load1:.1f}")
     print(f"serial tirenet eval abs:          {t_serial:7.2f} s")
     if s_local is not None:

@@ -44,7 +44,7 @@ def _fusion_work() -> None:
     from tirenet.bench.fusion import CycleConfig, run_fusion_bench
     from tirenet.checkpoint import DEFAULT_SURFACE_CNN
 
-    run_fusion_bench(DEFAULT_SURFACE_CNN, CycleConfig(route=("dry_asphalt", "packed_snow"), segment_s=6.0))
+    run_fusion_bench(DEFAULT_SURFACE_CNN, CycleConfig(route=("regular_asphalt", "packed_snow"), segment_s=6.0))
 
 
 WORKLOADS = {"python": _python_work, "abs": _abs_work, "fusion": _fusion_work}
