@@ -62,3 +62,14 @@ def test_widening_stops_at_its_bound_and_the_check_still_reports(tmp_path):
     with collect_figure_problems() as problems:
         save_figure(fig, tmp_path / "crowded.png", dpi=120)
     assert any("overlap" in p for p in problems)
+
+
+def test_sweep_bars_of_the_esc_controllers_pass_the_check(tmp_path):
+    from tirenet.sweep.cells import BENCHES
+    from tirenet.sweep.figures import _plot_metric
+
+    xs = list(BENCHES["esc"].axes["controller"].default())
+    groups = {(x, "none"): {"kind": "number", "median": 1.0, "ci_lo": 0.9, "ci_hi": 1.1, "values": [1.0]} for x in xs}
+    with collect_figure_problems() as problems:
+        _plot_metric("ratio", "controller", groups, xs, ["none"], tmp_path / "sweep_ratio.png")
+    assert problems == []

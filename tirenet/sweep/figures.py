@@ -141,7 +141,7 @@ def _plot_metric(metric: str, x_axis: str | None, groups: dict[tuple[Any, str], 
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from tirenet.bench.figures import readable, save_figure
+    from tirenet.bench.figures import readable, save_figure, widen_for_xticklabels
 
     fig, ax = plt.subplots(figsize=(max(7.0, 1.2 * len(xs) * max(1, len(labels)) ** 0.5 + 4.0), 4.6))
     w = 0.8 / max(len(labels), 1)
@@ -171,7 +171,7 @@ def _plot_metric(metric: str, x_axis: str | None, groups: dict[tuple[Any, str], 
     ax.set_ylabel(f"{metric}" + (" (share of seeds)" if share else ""))
     ax.set_title(f"{metric}: median over seeds, 90 % interval", fontsize=9)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    fig.tight_layout()
+    widen_for_xticklabels(fig, ax, dpi=110)
     return save_figure(fig, path, dpi=110)
 
 
