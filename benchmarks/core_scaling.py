@@ -23,6 +23,8 @@ import os
 import sys
 import time
 
+import numpy as np
+
 
 def _python_work() -> None:
     s = 0
@@ -91,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         ratios = [args.procs * a / b for a, b in zip(alone, pair)]
         print(f"{name:7s} alone {min(alone):6.2f}-{max(alone):6.2f} s, {args.procs} at once "
               f"{min(pair):6.2f}-{max(pair):6.2f} s: throughput x{min(ratios):.2f}-{max(ratios):.2f} "
-              f"(median x{sorted(ratios)[len(ratios) // 2]:.2f})")
+              f"(median x{float(np.median(ratios)):.2f})")
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
     return 0
 
