@@ -404,3 +404,22 @@ def test_two_nodes_on_one_machine_share_the_cells(tmp_path):
         for f in logs:
             f.close()
         shutil.rmtree(temp, ignore_errors=True)
+
+
+def test_cell_batches_keep_a_group_together_and_every_cell_once():
+    from tirenet.sweep.engine import MAX_CELLS_PER_TASK, cell_batches
+
+    sweep = parse_eval_sweep({"bench": "abs", "axes": {"case": ["dry_asphalt", "ice"], "seed": list(range(1000, 1020)),
+                                                       "controller": ["bosch", "friction_aware"]}})
+    todo = [(str(k), c) for k, c in enumerate(sweep.cells())]
+    batches = cell_batches(todo, cpus=2)
+    flat = [c for b in batches for c in b]
+    assert sorted(map(repr, flat)) == sorted(repr(c) for _, c in todo)      # every cell once
+    assert max(map(len, batches)) <= MAX_CELLS_PER_TASK
+    for b in batches:                                                         # one group per batch
+        assert len({tuple(sorted((k, repr(v)) for k, v in c.items() if k != "seed")) for c in b}) == 1
+    n_groups = len(todo) // 20                            # 20 seeds per group
+    per = min(MAX_CELLS_PER_TASK, len(todo) // 16)        # 8 batches per CPU
+    assert [len(b) for b in batches] == ([per] * (20 // per) + ([20 % per] if 20 % per else [])) * n_groups
+    assert [len(b) for b in cell_batches(todo, cpus=2, per_task=16)] == [16, 4] * n_groups
+    assert [len(b) for b in cell_batches(todo[:6], cpus=2)] == [1] * 6     # a tiny matrix: a cell per task

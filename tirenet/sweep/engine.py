@@ -2,8 +2,9 @@
 
 :func:`ray_session` starts Ray on this machine (``num_cpus`` = ``workers``) or joins a
 cluster (``address``); :func:`run_eval_sweep` runs the cells of an
-:class:`~tirenet.sweep.config.EvalSweep` that the table does not hold yet, one Ray task per
-cell (one CPU each), retries a failed cell ``retries`` times (an exception inside the task;
+:class:`~tirenet.sweep.config.EvalSweep` that the table does not hold yet, as Ray tasks of a
+small batch of cells each (one CPU each; :func:`cell_batches`: one group's seeds together,
+up to :data:`MAX_CELLS_PER_TASK`), retries a failed cell ``retries`` times (an exception inside the task;
 Ray's task retries when a worker process or node dies) and then records it with its error,
 so one bad cell never ends the sweep.
 Rows are flushed to the table's journal every ``flush_s`` seconds (and every
@@ -31,7 +32,8 @@ from tirenet.sweep.cells import cell_checkpoint, run_cell
 from tirenet.sweep.config import EvalSweep, cell_id
 from tirenet.sweep.table import SweepTable
 
-__all__ = ["ray_session", "run_eval_sweep", "SweepSummary", "code_version", "cell_row", "attempt_cell"]
+__all__ = ["ray_session", "run_eval_sweep", "SweepSummary", "code_version", "cell_row", "attempt_cell",
+           "attempt_cells", "cell_batches"]
 
 def code_version() -> str:
     """``git describe --always --dirty --tags`` of the source tree, else ``tirenet <version>``."""
@@ -200,6 +202,37 @@ def attempt_cell(bench: str, cell: dict[str, Any], options: dict[str, Any], meta
     return _failed_row(bench, cell, options, meta, err, retries + 1)
 
 
+def attempt_cells(bench: str, cells: list[dict[str, Any]], options: dict[str, Any], meta: dict[str, Any],
+                  retries: int) -> list[dict[str, Any]]:
+    """The rows of ``cells``, one :func:`attempt_cell` each, in order (one Ray task: a batch)."""
+    return [attempt_cell(bench, c, options, meta, retries) for c in cells]
+
+
+MAX_CELLS_PER_TASK = 16
+"""Largest batch of cells per Ray task (ours: 16 ABS stops are about 2 s, short enough for
+the progress bar and the tail, long enough that Ray's per-task cost is small beside it)."""
+
+
+def cell_batches(todo: list[tuple[str, dict[str, Any]]], cpus: int,
+                 per_task: int | None = None) -> list[list[dict[str, Any]]]:
+    """The cells of ``todo`` in batches, one Ray task each.
+
+    Cells that differ only in ``seed`` (one group: the same env and controller) go together,
+    in the order of their first cell, so that a worker reuses the group's env as
+    :func:`run_abs_eval <tirenet.bench.abs_eval.run_abs_eval>` does; a group is split into
+    batches of at most ``per_task`` cells (default: enough batches for 8 per CPU, at most
+    :data:`MAX_CELLS_PER_TASK` cells each). The results do not depend on the batching: each
+    cell's row is computed from its own axis values alone.
+    """
+    if per_task is None:
+        per_task = max(1, min(MAX_CELLS_PER_TASK, len(todo) // (8 * max(cpus, 1))))
+    groups: dict[tuple, list[dict[str, Any]]] = {}
+    for _, cell in todo:
+        key = tuple(sorted((k, repr(v)) for k, v in cell.items() if k != "seed"))
+        groups.setdefault(key, []).append(cell)
+    return [g[i:i + per_task] for g in groups.values() for i in range(0, len(g), per_task)]
+
+
 def _run_serial(sweep: EvalSweep, todo, meta, record) -> None:
     for _, cell in todo:
         record(attempt_cell(sweep.bench, cell, sweep.options, meta, sweep.retries))
@@ -209,17 +242,17 @@ def _run_ray(sweep: EvalSweep, todo, meta, record, address: str | None, workers:
     with ray_session(address, workers) as ray:
         # exceptions are retried inside the task (attempt_cell); Ray retries the task when its
         # worker process or node dies (a crash, out of memory, a lost node)
-        task = ray.remote(num_cpus=1, max_retries=sweep.retries)(attempt_cell)
+        task = ray.remote(num_cpus=1, max_retries=sweep.retries)(attempt_cells)
         cpus = int(ray.cluster_resources().get("CPU", 1))
         window = max(2, 2 * cpus if (address is None or workers is None) else workers)
-        it = iter(todo)
-        inflight: dict[Any, dict[str, Any]] = {}
+        it = iter(cell_batches(todo, cpus))
+        inflight: dict[Any, list[dict[str, Any]]] = {}
 
         def submit() -> None:
             if len(inflight) >= window:
                 return
-            for _, cell in it:
-                inflight[task.remote(sweep.bench, cell, sweep.options, meta, sweep.retries)] = cell
+            for batch in it:
+                inflight[task.remote(sweep.bench, batch, sweep.options, meta, sweep.retries)] = batch
                 if len(inflight) >= window:
                     return
 
@@ -228,13 +261,14 @@ def _run_ray(sweep: EvalSweep, todo, meta, record, address: str | None, workers:
             while inflight:
                 ready, _ = ray.wait(list(inflight), num_returns=1)
                 for ref in ready:
-                    cell = inflight.pop(ref)
+                    batch = inflight.pop(ref)
                     try:
-                        row = ray.get(ref)
+                        rows = ray.get(ref)
                     except ray.exceptions.RayError as exc:   # the worker or node lost, retries spent
-                        row = _failed_row(sweep.bench, cell, sweep.options, meta, _describe(exc),
-                                          sweep.retries + 1)
-                    record(row)
+                        rows = [_failed_row(sweep.bench, cell, sweep.options, meta, _describe(exc),
+                                            sweep.retries + 1) for cell in batch]
+                    for row in rows:
+                        record(row)
                 submit()
         finally:
             for ref in inflight:
