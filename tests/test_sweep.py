@@ -407,19 +407,41 @@ def test_two_nodes_on_one_machine_share_the_cells(tmp_path):
 
 
 def test_cell_batches_keep_a_group_together_and_every_cell_once():
-    from tirenet.sweep.engine import MAX_CELLS_PER_TASK, cell_batches
+    from tirenet.sweep.engine import MAX_CELLS_PER_TASK, MAX_GROUP_PER_TASK, TASKS_PER_CPU, cell_batches
 
+    def key(c):
+        return tuple(sorted((k, repr(v)) for k, v in c.items() if k != "seed"))
+
+    def check(todo, batches, cap):
+        flat = [c for b in batches for c in b]
+        assert sorted(map(repr, flat)) == sorted(repr(c) for _, c in todo)      # every cell once
+        assert max(map(len, batches)) <= cap
+        for b in batches:                                                         # one group per batch
+            assert len({key(c) for c in b}) == 1
+
+    # few groups (4 < 8 per CPU): each group of 20 seeds split evenly, at most 16 a batch
     sweep = parse_eval_sweep({"bench": "abs", "axes": {"case": ["dry_asphalt", "ice"], "seed": list(range(1000, 1020)),
                                                        "controller": ["bosch", "friction_aware"]}})
     todo = [(str(k), c) for k, c in enumerate(sweep.cells())]
     batches = cell_batches(todo, cpus=2)
-    flat = [c for b in batches for c in b]
-    assert sorted(map(repr, flat)) == sorted(repr(c) for _, c in todo)      # every cell once
-    assert max(map(len, batches)) <= MAX_CELLS_PER_TASK
-    for b in batches:                                                         # one group per batch
-        assert len({tuple(sorted((k, repr(v)) for k, v in c.items() if k != "seed")) for c in b}) == 1
-    n_groups = len(todo) // 20                            # 20 seeds per group
-    per = min(MAX_CELLS_PER_TASK, len(todo) // 16)        # 8 batches per CPU
-    assert [len(b) for b in batches] == ([per] * (20 // per) + ([20 % per] if 20 % per else [])) * n_groups
-    assert [len(b) for b in cell_batches(todo, cpus=2, per_task=16)] == [16, 4] * n_groups
+    check(todo, batches, MAX_CELLS_PER_TASK)
+    n_groups = len(todo) // 20
+    assert n_groups < TASKS_PER_CPU * 2
+    per = min(MAX_CELLS_PER_TASK, len(todo) // (TASKS_PER_CPU * 2))
+    k = -(-20 // per)                                                         # batches a group, sizes within one
+    assert [len(b) for b in batches] == [20 // k + (j < 20 % k) for j in range(k)] * n_groups
+    assert [len(b) for b in cell_batches(todo, cpus=2, per_task=16)] == [10, 10] * n_groups   # even, not 16 + 4
     assert [len(b) for b in cell_batches(todo[:6], cpus=2)] == [1] * 6     # a tiny matrix: a cell per task
+
+    # many groups (20 >= 8 per CPU): a group is one task, built once
+    cases = ["dry_asphalt", "wet_asphalt", "gravel", "packed_snow", "ice"]
+    sweep = parse_eval_sweep({"bench": "abs", "axes": {"case": cases, "seed": list(range(1000, 1020)),
+                                                       "controller": ["bosch", "friction_aware"],
+                                                       "v0_kmh": [60.0, 100.0]}})
+    todo = [(str(k), c) for k, c in enumerate(sweep.cells())]
+    batches = cell_batches(todo, cpus=2)
+    check(todo, batches, MAX_GROUP_PER_TASK)
+    n_groups = len(todo) // 20
+    assert n_groups >= TASKS_PER_CPU * 2
+    assert len(batches) == n_groups and {len(b) for b in batches} == {20}
+    assert len({key(b[0]) for b in batches}) == n_groups                     # every group in one batch

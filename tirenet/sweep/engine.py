@@ -209,8 +209,29 @@ def attempt_cells(bench: str, cells: list[dict[str, Any]], options: dict[str, An
 
 
 MAX_CELLS_PER_TASK = 16
-"""Largest batch of cells per Ray task (ours: 16 ABS stops are about 2 s, short enough for
-the progress bar and the tail, long enough that Ray's per-task cost is small beside it)."""
+"""Batch size when a matrix has too few cell groups to keep the CPUs busy one group per task
+(ours: 16 ABS stops are about 2 s, short enough for the progress bar and the tail, long
+enough that Ray's per-task cost is small beside it)."""
+
+MAX_GROUP_PER_TASK = 64
+"""Largest cell group that runs as one Ray task when the matrix has enough groups (beyond it
+the group is split evenly)."""
+
+TASKS_PER_CPU = 8
+"""Tasks per CPU that :func:`cell_batches` aims for: enough for the last ones to even out
+the workers' finishing times."""
+
+
+def _split_evenly(group: list[dict[str, Any]], cap: int) -> list[list[dict[str, Any]]]:
+    """``group`` in ``ceil(len / cap)`` consecutive batches whose sizes differ by one at most."""
+    k = -(-len(group) // max(cap, 1))
+    q, r = divmod(len(group), k)
+    out, i = [], 0
+    for j in range(k):
+        n = q + (1 if j < r else 0)
+        out.append(group[i:i + n])
+        i += n
+    return out
 
 
 def cell_batches(todo: list[tuple[str, dict[str, Any]]], cpus: int,
@@ -219,18 +240,24 @@ def cell_batches(todo: list[tuple[str, dict[str, Any]]], cpus: int,
 
     Cells that differ only in ``seed`` (one group: the same env and controller) go together,
     in the order of their first cell, so that a worker reuses the group's env as
-    :func:`run_abs_eval <tirenet.bench.abs_eval.run_abs_eval>` does; a group is split into
-    batches of at most ``per_task`` cells (default: enough batches for 8 per CPU, at most
-    :data:`MAX_CELLS_PER_TASK` cells each). The results do not depend on the batching: each
-    cell's row is computed from its own axis values alone.
+    :func:`run_abs_eval <tirenet.bench.abs_eval.run_abs_eval>` does. With at least
+    :data:`TASKS_PER_CPU` groups per CPU, a group is one task (up to
+    :data:`MAX_GROUP_PER_TASK` cells): it builds its env once, as the serial bench does (a
+    group split over two workers builds it twice). With fewer groups, or with ``per_task``,
+    a group is split evenly into batches of at most ``per_task`` cells (default: enough for
+    :data:`TASKS_PER_CPU` per CPU, at most :data:`MAX_CELLS_PER_TASK`). The results do not
+    depend on the batching: each cell's row is computed from its own axis values alone.
     """
-    if per_task is None:
-        per_task = max(1, min(MAX_CELLS_PER_TASK, len(todo) // (8 * max(cpus, 1))))
     groups: dict[tuple, list[dict[str, Any]]] = {}
     for _, cell in todo:
         key = tuple(sorted((k, repr(v)) for k, v in cell.items() if k != "seed"))
         groups.setdefault(key, []).append(cell)
-    return [g[i:i + per_task] for g in groups.values() for i in range(0, len(g), per_task)]
+    if per_task is None:
+        if len(groups) >= TASKS_PER_CPU * max(cpus, 1):
+            per_task = MAX_GROUP_PER_TASK
+        else:
+            per_task = max(1, min(MAX_CELLS_PER_TASK, len(todo) // (TASKS_PER_CPU * max(cpus, 1))))
+    return [b for g in groups.values() for b in _split_evenly(g, per_task)]
 
 
 def _run_serial(sweep: EvalSweep, todo, meta, record) -> None:
