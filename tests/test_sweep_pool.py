@@ -234,8 +234,8 @@ def test_from_sweep_errors_are_one_line(tmp_path, capsys):
 
 
 def test_report_on_two_workers_runs_sections_as_ray_tasks(tmp_path):
-    """``--workers 2``: the speed section first in this process, the others as Ray tasks;
-    the numbers of the sweep section are those of the serial report."""
+    """``--workers 2``: the speed section first in this process, the others on this process
+    and a Ray worker; the numbers of the sweep section are those of the serial report."""
     from tirenet import report
 
     table = tmp_path / "t.parquet"
@@ -246,7 +246,7 @@ def test_report_on_two_workers_runs_sections_as_ray_tasks(tmp_path):
     ser = report.reproduce(tmp_path / "s", from_sweep=table, workers=1)
     assert par.ok and ser.ok, (par.failed, ser.failed)
     text = par.path.read_text()
-    assert "--workers 2" in text and "at the same time on 2 Ray workers" in text
+    assert "--workers 2" in text and "at the same time on 2 workers (this process and 1 Ray worker;" in text
     assert "| [speed](#speed) | done |" in text and "| [sweep](#sweep) | done |" in text
     sec = lambda t: t.split('<a id="sweep"></a>')[1].split("_section `sweep`")[0]  # noqa: E731
     assert sec(text) == sec(ser.path.read_text())

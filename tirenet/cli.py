@@ -496,8 +496,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--only", nargs="+", metavar="SECTION", choices=REPORT_SECTIONS,
                    help="run only these sections, of: " + ", ".join(REPORT_SECTIONS))
     r.add_argument("--workers", type=int_at_least(1), default=None, metavar="N",
-                   help="run the report on N workers of the sweep engine (Ray: the sections and their "
-                        "cases as tasks, the speed section first and alone; needs the sweep extra); "
+                   help="run the report on N workers: this process and N-1 Ray workers of the sweep "
+                        "engine, each taking the next section with its cases (the speed section first "
+                        "and alone; needs the sweep extra); "
                         "1: everything serially in this process; identical numbers either way; "
                         "default: the sections in order, the full run's ABS and ESC cases on every core")
     r.add_argument("--from-sweep", default=None, metavar="TABLE",

@@ -15,12 +15,13 @@ and count as a failure. At the end every link of the report is checked
 of tirenet add theirs to :data:`SECTIONS`.
 
 ``workers`` (``tirenet reproduce --workers N``): with N >= 2 the report
-runs on the sweep engine: a local Ray instance with N CPUs, every section but ``speed`` one
-Ray task (longest expected first) whose case loops run in its own worker, in order (nested
-tasks made Ray start a new worker process, which imports and loads every kernel and policy
-again, each time a section waited for its cases; BENCHMARKS.md, "reproduce --workers 2");
-the ``speed`` section, whose
-figures are timings, runs first and alone in this process. The numbers are those of the
+runs on N workers of the sweep engine: this process and a local Ray instance with N - 1
+CPUs, each taking the next section (longest expected first) when it is free, a section's
+case loops in the worker that runs it, in order (nested tasks made Ray start a new worker
+process, which imports and loads every kernel and policy again, each time a section waited
+for its cases; BENCHMARKS.md, "reproduce --workers 2"); this process starts on its first
+section while Ray starts. The ``speed`` section, whose figures are timings, runs first and
+alone in this process. The numbers are those of the
 serial run (``--workers 1``: every section and case in this process, in order); only the
 wall times differ. Without ``workers`` the sections run in order as before (the full run's
 ABS and ESC case loops on every core, through the same engine).
@@ -862,8 +863,9 @@ def _write_index(out: Path, names: list[str], status: dict[str, _Status], quick:
         f"{' --quick' if quick else ''}{f' --workers {workers}' if workers else ''}"
         f"{f' --from-sweep {from_sweep}' if from_sweep else ''}`. Timings are wall-clock times on this machine: "
         "a load average above the CPU count means they shared the cores with other work."
-        + (f" The sections ran at the same time on {workers} Ray workers (the `speed` section first "
-           "and alone), so their wall times overlap and each includes waiting for a CPU."
+        + (f" The sections ran at the same time on {workers} workers (this process and "
+           f"{workers - 1} Ray worker{'s' if workers > 2 else ''}; the `speed` section first and alone), "
+           "so their wall times overlap and each includes waiting for a CPU."
            if workers and workers > 1 else ""),
         "",
         "Each section's figures, JSON results and appendices are in its own folder "
@@ -901,39 +903,77 @@ def _section_task(name: str, fn: Section, out: Path, quick: bool) -> _Status:
 
 def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: bool, workers: int,
                   status: dict[str, _Status], write: Callable[[], Path]) -> None:
-    """The sections as Ray tasks of a local instance with ``workers`` CPUs (``speed`` first,
-    alone, in this process); ``status`` updated and ``write`` called as each one ends."""
+    """The sections on ``workers`` CPUs: this process is one worker, a local Ray instance
+    with ``workers - 1`` CPUs the others (``speed`` first, alone, in this process);
+    ``status`` updated and ``write`` called as each one ends.
+
+    Every worker takes the next section of one queue (longest expected first) when it is
+    free. This process starts on the first section at once, while Ray starts (about 4 s)
+    and its first worker process imports tirenet (about 1 s): the fixed cost of the engine
+    that kept the quick report under 1.8x on 2 CPUs (BENCHMARKS.md, "reproduce --workers
+    2"). The section in this process runs in a thread (daemon: an interrupt stops the
+    report), the Ray side in the main thread; both update ``status`` under one lock.
+    """
+    import threading
+
     from tirenet.parallel import ray_session
 
     if "speed" in names:      # timings: before Ray starts and alone
         status["speed"] = _run_section("speed", fns["speed"], out, quick, 1)
         write()
-    rest = [n for n in names if n != "speed"]
     rank = {n: k for k, n in enumerate(_EXPECTED_ORDER)}
-    rest.sort(key=lambda n: rank.get(n, len(rank)))
-    if not rest:
+    todo = sorted((n for n in names if n != "speed"), key=lambda n: rank.get(n, len(rank)))
+    if not todo:
         return
-    with ray_session(None, workers) as ray:
-        task = ray.remote(num_cpus=1, max_retries=0)(_section_task)
-        refs = {}
-        for n in rest:
-            refs[task.remote(n, fns[n], out, quick)] = n
+    lock = threading.Lock()
+
+    def claim() -> str | None:
+        with lock:
+            if not todo:
+                return None
+            n = todo.pop(0)
             status[n].state = "running"
-        write()
-        pending = list(refs)
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            for ref in ready:
-                n = refs[ref]
-                try:
-                    status[n] = ray.get(ref)
-                except ray.exceptions.RayError as exc:     # the worker died (the section's own
-                    # exceptions are caught inside it, as serially)
-                    first = (str(exc).strip().splitlines() or [""])[0]
-                    status[n] = _Status(state="failed", error=f"{type(exc).__name__}: {first}",
-                                        markdown=f"## Section `{n}`: FAILED\n\nIts Ray worker was lost: "
-                                                 f"`{first}`.\n")
-                write()
+            write()
+            return n
+
+    def finish(n: str, st: _Status) -> None:
+        with lock:
+            status[n] = st
+            write()
+
+    def here() -> None:
+        while (n := claim()) is not None:
+            finish(n, _section_task(n, fns[n], out, quick))
+
+    local = threading.Thread(target=here, name="tirenet-report-section", daemon=True)
+    local.start()
+    if workers > 1:
+        with ray_session(None, workers - 1) as ray:
+            task = ray.remote(num_cpus=1, max_retries=0)(_section_task)
+            refs: dict[Any, str] = {}
+
+            def submit() -> None:
+                n = claim()
+                if n is not None:
+                    refs[task.remote(n, fns[n], out, quick)] = n
+
+            for _ in range(workers - 1):
+                submit()
+            while refs:
+                ready, _ = ray.wait(list(refs), num_returns=1)
+                for ref in ready:
+                    n = refs.pop(ref)
+                    try:
+                        st = ray.get(ref)
+                    except ray.exceptions.RayError as exc:     # the worker died (the section's own
+                        # exceptions are caught inside it, as serially)
+                        first = (str(exc).strip().splitlines() or [""])[0]
+                        st = _Status(state="failed", error=f"{type(exc).__name__}: {first}",
+                                     markdown=f"## Section `{n}`: FAILED\n\nIts Ray worker was lost: "
+                                              f"`{first}`.\n")
+                    finish(n, st)
+                    submit()
+    local.join()
 
 
 def reproduce(out: str | Path = "report", *, quick: bool = False,
