@@ -295,3 +295,20 @@ def test_a_parallel_reports_section_runs_its_cases_in_its_own_worker(tmp_path):
     assert st.state == "done" and seen == [1]
     report._run_section("s", section, tmp_path, True, None)
     assert seen == [1, 7]
+
+
+def test_parallel_report_takes_sections_longest_first():
+    """The order of a parallel report: the expected section times of its mode, longest
+    first (quick and full differ: fusion before esc when quick, after it in full);
+    sections without an expected time go last, in the order given."""
+    from tirenet import report
+
+    names = ["table3", "classifier", "fusion", "abs", "policies", "esc", "cmbs", "observers", "mine"]
+    quick = report._longest_first(names, True)
+    full = report._longest_first(names, False)
+    assert quick[0] == full[0] == "policies" and quick[-1] == full[-1] == "mine"
+    assert quick.index("fusion") < quick.index("esc") and full.index("esc") < full.index("fusion")
+    for mode, order in ((True, quick), (False, full)):
+        t = [report._EXPECTED_S[mode][n] for n in order[:-1]]
+        assert t == sorted(t, reverse=True)
+    assert sorted(quick) == sorted(full) == sorted(names)

@@ -886,10 +886,23 @@ def _write_index(out: Path, names: list[str], status: dict[str, _Status], quick:
     return path
 
 
-_EXPECTED_ORDER = ("policies", "fusion", "esc", "cmbs", "observers", "table3", "abs", "classifier")
-"""Sections longest first (ours: the quick report's serial section wall times at fbfb540 on 2 CPUs,
-policies 110 s, fusion 93, esc 79, cmbs 47, observers 35, table3 32, abs 22, classifier 10),
-the order a parallel report submits them in; sections not listed go last."""
+_EXPECTED_S = {
+    True: {"policies": 75.8, "fusion": 51.6, "esc": 17.6, "classifier": 16.7, "abs": 10.6,
+           "observers": 8.2, "cmbs": 6.8, "table3": 5.9},
+    False: {"policies": 1813.5, "esc": 1067.6, "fusion": 466.9, "abs": 259.9, "classifier": 203.2,
+            "observers": 144.2, "cmbs": 24.2, "table3": 7.8},
+}
+"""Expected wall time [s] of each section, quick (True) and full (False) report: the serial
+runs' section times on this 2-core machine (quick: session 13, ae2f169; full: session 12,
+00bc98c; BENCHMARKS.md, issue 20). A parallel report takes its sections longest first; sections
+not listed go last. Only the order matters (it sets how well the workers' finishing times
+even out), never a number of the report."""
+
+
+def _longest_first(names: list[str], quick: bool) -> list[str]:
+    """``names`` in the order a parallel report takes them (:data:`_EXPECTED_S`)."""
+    t = _EXPECTED_S[bool(quick)]
+    return sorted(names, key=lambda n: -t.get(n, -1.0))
 
 
 def _section_task(name: str, fn: Section, out: Path, quick: bool) -> _Status:
@@ -921,8 +934,7 @@ def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: b
     if "speed" in names:      # timings: before Ray starts and alone
         status["speed"] = _run_section("speed", fns["speed"], out, quick, 1)
         write()
-    rank = {n: k for k, n in enumerate(_EXPECTED_ORDER)}
-    todo = sorted((n for n in names if n != "speed"), key=lambda n: rank.get(n, len(rank)))
+    todo = _longest_first([n for n in names if n != "speed"], quick)
     if not todo:
         return
     lock = threading.Lock()
