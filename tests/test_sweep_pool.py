@@ -234,8 +234,8 @@ def test_from_sweep_errors_are_one_line(tmp_path, capsys):
 
 
 def test_report_on_two_workers_runs_sections_as_ray_tasks(tmp_path):
-    """``--workers 2``: the speed section first in this process, the others as Ray tasks;
-    the numbers of the sweep section are those of the serial report."""
+    """``--workers 2``: the speed section first in this process, the others on this process
+    and a Ray worker; the numbers of the sweep section are those of the serial report."""
     from tirenet import report
 
     table = tmp_path / "t.parquet"
@@ -246,7 +246,7 @@ def test_report_on_two_workers_runs_sections_as_ray_tasks(tmp_path):
     ser = report.reproduce(tmp_path / "s", from_sweep=table, workers=1)
     assert par.ok and ser.ok, (par.failed, ser.failed)
     text = par.path.read_text()
-    assert "--workers 2" in text and "at the same time on 2 Ray workers" in text
+    assert "--workers 2" in text and "at the same time on 2 workers (this process and 1 Ray worker;" in text
     assert "| [speed](#speed) | done |" in text and "| [sweep](#sweep) | done |" in text
     sec = lambda t: t.split('<a id="sweep"></a>')[1].split("_section `sweep`")[0]  # noqa: E731
     assert sec(text) == sec(ser.path.read_text())
@@ -295,3 +295,20 @@ def test_a_parallel_reports_section_runs_its_cases_in_its_own_worker(tmp_path):
     assert st.state == "done" and seen == [1]
     report._run_section("s", section, tmp_path, True, None)
     assert seen == [1, 7]
+
+
+def test_parallel_report_takes_sections_longest_first():
+    """The order of a parallel report: the expected section times of its mode, longest
+    first (quick and full differ: fusion before esc when quick, after it in full);
+    sections without an expected time go last, in the order given."""
+    from tirenet import report
+
+    names = ["table3", "classifier", "fusion", "abs", "policies", "esc", "cmbs", "observers", "mine"]
+    quick = report._longest_first(names, True)
+    full = report._longest_first(names, False)
+    assert quick[0] == full[0] == "policies" and quick[-1] == full[-1] == "mine"
+    assert quick.index("fusion") < quick.index("esc") and full.index("esc") < full.index("fusion")
+    for mode, order in ((True, quick), (False, full)):
+        t = [report._EXPECTED_S[mode][n] for n in order[:-1]]
+        assert t == sorted(t, reverse=True)
+    assert sorted(quick) == sorted(full) == sorted(names)
