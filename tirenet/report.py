@@ -1003,7 +1003,7 @@ def reproduce(out: str | Path = "report", *, quick: bool = False,
         Run only these sections (names in :data:`SECTIONS`).
     workers : int, optional
         None: the sections in order, as before. 1: every section and case in this process.
-        N >= 2: on the sweep engine with N Ray workers (module docstring); same numbers.
+        N >= 2: on N workers, this process and N - 1 of the sweep engine's Ray (module docstring); same numbers.
     from_sweep : path, optional
         A Parquet table of ``tirenet sweep eval``: the report is its section ``sweep`` (one
         figure per metric over the axes), plus the sections of ``only`` if given.
