@@ -445,3 +445,19 @@ def test_cell_batches_keep_a_group_together_and_every_cell_once():
     assert n_groups >= TASKS_PER_CPU * 2
     assert len(batches) == n_groups and {len(b) for b in batches} == {20}
     assert len({key(b[0]) for b in batches}) == n_groups                     # every group in one batch
+    first = []                                                               # groups in the order of their first cell
+    for _, c in todo:
+        if key(c) not in first:
+            first.append(key(c))
+    assert [key(b[0]) for b in batches] == first
+
+    # many groups, each larger than MAX_GROUP_PER_TASK: split evenly under the cap
+    seeds = list(range(1000, 1000 + MAX_GROUP_PER_TASK + 6))
+    sweep = parse_eval_sweep({"bench": "abs", "axes": {"case": cases, "seed": seeds,
+                                                       "controller": ["bosch", "friction_aware"],
+                                                       "v0_kmh": [60.0, 100.0]}})
+    todo = [(str(k), c) for k, c in enumerate(sweep.cells())]
+    batches = cell_batches(todo, cpus=2)
+    check(todo, batches, MAX_GROUP_PER_TASK)
+    n = MAX_GROUP_PER_TASK + 6
+    assert [len(b) for b in batches] == [n - n // 2, n // 2] * (len(todo) // n)

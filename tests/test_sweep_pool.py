@@ -312,3 +312,63 @@ def test_parallel_report_takes_sections_longest_first():
         t = [report._EXPECTED_S[mode][n] for n in order[:-1]]
         assert t == sorted(t, reverse=True)
     assert sorted(quick) == sorted(full) == sorted(names)
+
+
+def _held_sections(flag):
+    """Two report sections (closures: Ray pickles them by value): ``a`` waits until ``b`` has
+    written its process id to ``flag`` (at most 120 s), so ``a`` runs in this process's
+    thread while ``b`` runs on Ray, at the same time."""
+    def a(out, quick):
+        import os
+        import time
+
+        t0 = time.monotonic()
+        while not flag.exists() and time.monotonic() - t0 < 120:
+            time.sleep(0.05)
+        return f"## a\n\npid {os.getpid()}, saw b: {flag.exists()}\n"
+
+    def b(out, quick):
+        import os
+
+        flag.write_text(str(os.getpid()))
+        return f"## b\n\npid {os.getpid()}\n"
+
+    return {"a": a, "b": b}
+
+
+def test_report_on_two_workers_runs_one_section_here_and_one_on_ray(tmp_path, monkeypatch):
+    """``--workers 2``: the first section of the queue in this process's thread, the next on
+    the Ray worker, both at once (``a`` is held until ``b`` has run elsewhere)."""
+    import os
+
+    from tirenet import report
+
+    flag = tmp_path / "b.pid"
+    monkeypatch.setattr(report, "SECTIONS", _held_sections(flag))
+    r = report.reproduce(tmp_path / "r", workers=2, quick=True)
+    assert r.ok, r.failed
+    text = r.path.read_text()
+    assert f"pid {os.getpid()}, saw b: True" in text                 # a: here, after b ran
+    assert int(flag.read_text()) != os.getpid()                      # b: in a Ray worker
+    assert f"## b\n\npid {flag.read_text()}\n" in text
+
+
+def test_report_on_two_workers_a_systemexit_in_the_thread_stops_the_report(tmp_path, monkeypatch):
+    """What is not an ``Exception`` in a section of this process's thread stops the report as
+    it would serially (it is raised, not lost with the thread), and no further section starts."""
+    from tirenet import report
+
+    ran = tmp_path / "ran"
+
+    def a(out, quick):
+        raise SystemExit(3)
+
+    def later(out, quick):
+        ran.write_text("yes")
+        return "## later\n"
+
+    monkeypatch.setattr(report, "SECTIONS", {"a": a, "b": later, "c": later, "d": later, "e": later})
+    with pytest.raises(SystemExit) as info:
+        report.reproduce(tmp_path / "r", workers=2, quick=True)
+    assert info.value.code == 3
+    assert not ran.exists()            # raised before Ray was up: no section after it started

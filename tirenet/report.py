@@ -893,10 +893,12 @@ _EXPECTED_S = {
             "observers": 144.2, "cmbs": 24.2, "table3": 7.8},
 }
 """Expected wall time [s] of each section, quick (True) and full (False) report: the serial
-runs' section times on this 2-core machine (quick: session 13, ae2f169; full: session 12,
-00bc98c; BENCHMARKS.md, issue 20). A parallel report takes its sections longest first; sections
-not listed go last. Only the order matters (it sets how well the workers' finishing times
-even out), never a number of the report."""
+runs' section times on this 2-core machine (quick: ae2f169, full: 00bc98c; BENCHMARKS.md,
+"Session 13: the quick report with this process as one of the workers" and "Session 12: the
+full report on 2 workers, its serial run, and what caps the ratio here"). A parallel report
+takes its sections longest first; sections not listed go last. Only the order matters (it
+sets how well the workers' finishing times even out), never a number of the report. Refresh
+these times when a section's cost changes much (a stale order left a 17 s section last)."""
 
 
 def _longest_first(names: list[str], quick: bool) -> list[str]:
@@ -924,8 +926,11 @@ def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: b
     free. This process starts on the first section at once, while Ray starts (about 4 s)
     and its first worker process imports tirenet (about 1 s): the fixed cost of the engine
     that kept the quick report under 1.8x on 2 CPUs (BENCHMARKS.md, "reproduce --workers
-    2"). The section in this process runs in a thread (daemon: an interrupt stops the
-    report), the Ray side in the main thread; both update ``status`` under one lock.
+    2"). The section in this process runs in a thread, the Ray side in the main thread;
+    both update ``status`` under one lock. A section's exception is its own failure, as
+    serially; what is not an ``Exception`` (``SystemExit``, ``KeyboardInterrupt``) stops the
+    report, from either side, and is raised here; the other side then takes no further
+    section.
     """
     import threading
 
@@ -938,10 +943,12 @@ def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: b
     if not todo:
         return
     lock = threading.Lock()
+    stop = threading.Event()                 # set: no worker takes another section
+    errors: list[BaseException] = []         # what stopped the thread (not an Exception)
 
     def claim() -> str | None:
         with lock:
-            if not todo:
+            if not todo or stop.is_set():
                 return None
             n = todo.pop(0)
             status[n].state = "running"
@@ -954,12 +961,17 @@ def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: b
             write()
 
     def here() -> None:
-        while (n := claim()) is not None:
-            finish(n, _section_task(n, fns[n], out, quick))
+        try:
+            while (n := claim()) is not None:
+                finish(n, _section_task(n, fns[n], out, quick))
+        except BaseException as exc:   # SystemExit, KeyboardInterrupt: a section's own
+            # exceptions are caught inside it (as serially); these stop the report, as serially
+            errors.append(exc)
+            stop.set()
 
     local = threading.Thread(target=here, name="tirenet-report-section", daemon=True)
     local.start()
-    if workers > 1:
+    try:
         with ray_session(None, workers - 1) as ray:
             task = ray.remote(num_cpus=1, max_retries=0)(_section_task)
             refs: dict[Any, str] = {}
@@ -971,8 +983,8 @@ def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: b
 
             for _ in range(workers - 1):
                 submit()
-            while refs:
-                ready, _ = ray.wait(list(refs), num_returns=1)
+            while refs and not errors:
+                ready, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
                 for ref in ready:
                     n = refs.pop(ref)
                     try:
@@ -985,7 +997,13 @@ def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: b
                                               f"`{first}`.\n")
                     finish(n, st)
                     submit()
-    local.join()
+        while local.is_alive() and not errors:
+            local.join(timeout=0.5)
+    finally:
+        stop.set()          # however the Ray side ended (done, an error, an interrupt), the
+        # thread takes no further section (a daemon: the process does not wait for it)
+    if errors:
+        raise errors[0]
 
 
 def reproduce(out: str | Path = "report", *, quick: bool = False,
@@ -1039,7 +1057,7 @@ def reproduce(out: str | Path = "report", *, quick: bool = False,
         return _write_index(out, names, status, quick, t_start, extra, workers, sweep_name)
 
     path = write()
-    if workers is not None and workers > 1 and len(names) > 1:
+    if workers is not None and workers > 1 and len([n for n in names if n != "speed"]) > 1:
         _run_parallel(names, fns, out, quick, workers, status, write)
     else:
         for name in tqdm(names, desc="tirenet reproduce"):
