@@ -314,61 +314,108 @@ def test_parallel_report_takes_sections_longest_first():
     assert sorted(quick) == sorted(full) == sorted(names)
 
 
-def _held_sections(flag):
-    """Two report sections (closures: Ray pickles them by value): ``a`` waits until ``b`` has
-    written its process id to ``flag`` (at most 120 s), so ``a`` runs in this process's
-    thread while ``b`` runs on Ray, at the same time."""
-    def a(out, quick):
-        import os
-        import time
+def _held_sections(folder):
+    """Two report sections (closures: Ray pickles them by value), each writing its process id
+    to ``folder/<name>.pid`` and then waiting (at most 120 s) until the other has written its
+    own: they can only both finish by running at the same time, in two processes."""
+    def make(me, other):
+        def section(out, quick):
+            import os
+            import time
 
-        t0 = time.monotonic()
-        while not flag.exists() and time.monotonic() - t0 < 120:
-            time.sleep(0.05)
-        return f"## a\n\npid {os.getpid()}, saw b: {flag.exists()}\n"
+            (folder / f"{me}.pid").write_text(str(os.getpid()))
+            t0 = time.monotonic()
+            while not (folder / f"{other}.pid").exists() and time.monotonic() - t0 < 120:
+                time.sleep(0.05)
+            return f"## {me}\n\npid {os.getpid()}, saw {other}: {(folder / f'{other}.pid').exists()}\n"
+        return section
 
-    def b(out, quick):
-        import os
-
-        flag.write_text(str(os.getpid()))
-        return f"## b\n\npid {os.getpid()}\n"
-
-    return {"a": a, "b": b}
+    return {"a": make("a", "b"), "b": make("b", "a")}
 
 
 def test_report_on_two_workers_runs_one_section_here_and_one_on_ray(tmp_path, monkeypatch):
-    """``--workers 2``: the first section of the queue in this process's thread, the next on
-    the Ray worker, both at once (``a`` is held until ``b`` has run elsewhere)."""
+    """``--workers 2``: one section in this process's thread and one on the Ray worker, at the
+    same time (each waits until the other has started; which side takes which does not
+    matter: on a Ray instance already up, the Ray side may claim first)."""
     import os
 
     from tirenet import report
 
-    flag = tmp_path / "b.pid"
-    monkeypatch.setattr(report, "SECTIONS", _held_sections(flag))
+    monkeypatch.setattr(report, "SECTIONS", _held_sections(tmp_path))
     r = report.reproduce(tmp_path / "r", workers=2, quick=True)
     assert r.ok, r.failed
     text = r.path.read_text()
-    assert f"pid {os.getpid()}, saw b: True" in text                 # a: here, after b ran
-    assert int(flag.read_text()) != os.getpid()                      # b: in a Ray worker
-    assert f"## b\n\npid {flag.read_text()}\n" in text
+    pids = {n: int((tmp_path / f"{n}.pid").read_text()) for n in "ab"}
+    assert os.getpid() in pids.values()                              # one here
+    assert len(set(pids.values())) == 2                               # two processes
+    assert f"pid {pids['a']}, saw b: True" in text and f"pid {pids['b']}, saw a: True" in text
 
 
 def test_report_on_two_workers_a_systemexit_in_the_thread_stops_the_report(tmp_path, monkeypatch):
-    """What is not an ``Exception`` in a section of this process's thread stops the report as
-    it would serially (it is raised, not lost with the thread), and no further section starts."""
-    from tirenet import report
+    """What escapes a section of this process's thread (here ``SystemExit``) stops the report
+    as it would serially: it is raised, not lost with the thread, and no other section
+    starts on either side."""
+    import contextlib
+    import threading
 
-    ran = tmp_path / "ran"
+    from tirenet import parallel, report
+
+    started, go = threading.Event(), threading.Event()
 
     def a(out, quick):
+        started.set()                 # in this process's thread (the Events are not picklable)
+        go.wait(60)                   # the Ray side is up and waiting for work
         raise SystemExit(3)
 
+    real_session = parallel.ray_session
+
+    @contextlib.contextmanager
+    def session(address=None, workers=None):   # Ray starts once the thread holds a
+        started.wait(60)
+        with real_session(address, workers) as ray:
+            yield ray
+
     def later(out, quick):
-        ran.write_text("yes")
         return "## later\n"
 
+    real = report._collect
+
+    def collect(*args):               # the Ray loop starts: let a raise now
+        go.set()
+        return real(*args)
+
+    monkeypatch.setattr(report, "_collect", collect)
+    monkeypatch.setattr(parallel, "ray_session", session)
     monkeypatch.setattr(report, "SECTIONS", {"a": a, "b": later, "c": later, "d": later, "e": later})
     with pytest.raises(SystemExit) as info:
         report.reproduce(tmp_path / "r", workers=2, quick=True)
     assert info.value.code == 3
-    assert not ran.exists()            # raised before Ray was up: no section after it started
+    text = (tmp_path / "r" / "README.md").read_text()
+    assert "| [a](#a) | running |" in text
+    assert sum(f"| [{n}](#{n}) | not run yet |" in text for n in "bcde") >= 3    # the Ray side took one at most
+
+
+def test_report_on_two_workers_a_failing_ray_start_waits_for_the_threads_section(tmp_path, monkeypatch):
+    """Ray failing to start: the error is raised once the section running in this process's
+    thread has ended and been recorded, and no further section starts."""
+    import contextlib
+    import time
+
+    from tirenet import parallel, report
+
+    def slow(out, quick):
+        time.sleep(1.0)
+        return "## a\n"
+
+    @contextlib.contextmanager
+    def broken(address=None, workers=None):
+        raise RuntimeError("no Ray here")
+        yield
+
+    monkeypatch.setattr(parallel, "ray_session", broken)
+    monkeypatch.setattr(report, "SECTIONS", {"a": slow, "b": slow, "c": slow})
+    with pytest.raises(RuntimeError, match="no Ray here"):
+        report.reproduce(tmp_path / "r", workers=2, quick=True)
+    text = (tmp_path / "r" / "README.md").read_text()
+    assert "| [a](#a) | done |" in text
+    assert "| [b](#b) | not run yet |" in text and "| [c](#c) | not run yet |" in text

@@ -928,9 +928,11 @@ def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: b
     that kept the quick report under 1.8x on 2 CPUs (BENCHMARKS.md, "reproduce --workers
     2"). The section in this process runs in a thread, the Ray side in the main thread;
     both update ``status`` under one lock. A section's exception is its own failure, as
-    serially; what is not an ``Exception`` (``SystemExit``, ``KeyboardInterrupt``) stops the
-    report, from either side, and is raised here; the other side then takes no further
-    section.
+    serially (on Ray, a ``SystemExit`` in a section too: it returns as a lost worker); what
+    escapes the thread (``SystemExit``, ``KeyboardInterrupt``, a failed write) stops the
+    report and is raised here, the Ray side's sections cancelled; an error of the Ray side
+    (its start, a submit) is raised once the thread's section has ended, and no further
+    section starts.
     """
     import threading
 
@@ -964,10 +966,11 @@ def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: b
         try:
             while (n := claim()) is not None:
                 finish(n, _section_task(n, fns[n], out, quick))
-        except BaseException as exc:   # SystemExit, KeyboardInterrupt: a section's own
-            # exceptions are caught inside it (as serially); these stop the report, as serially
-            errors.append(exc)
-            stop.set()
+        except BaseException as exc:   # a section's own exceptions are caught inside it (as
+            # serially); what escapes (SystemExit, KeyboardInterrupt, a failed write) stops the report
+            with lock:
+                errors.append(exc)
+                stop.set()
 
     local = threading.Thread(target=here, name="tirenet-report-section", daemon=True)
     local.start()
@@ -983,27 +986,42 @@ def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: b
 
             for _ in range(workers - 1):
                 submit()
-            while refs and not errors:
-                ready, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
-                for ref in ready:
-                    n = refs.pop(ref)
-                    try:
-                        st = ray.get(ref)
-                    except ray.exceptions.RayError as exc:     # the worker died (the section's own
-                        # exceptions are caught inside it, as serially)
-                        first = (str(exc).strip().splitlines() or [""])[0]
-                        st = _Status(state="failed", error=f"{type(exc).__name__}: {first}",
-                                     markdown=f"## Section `{n}`: FAILED\n\nIts Ray worker was lost: "
-                                              f"`{first}`.\n")
-                    finish(n, st)
-                    submit()
+            try:
+                _collect(ray, refs, errors, finish, submit)
+            finally:
+                for ref in refs:             # stopped early: on a cluster that outlives this
+                    ray.cancel(ref, force=True)   # call, no section of ours keeps running
         while local.is_alive() and not errors:
             local.join(timeout=0.5)
+    except Exception:
+        stop.set()                           # Ray failed here (its start, a submit, a write): the
+        local.join()                         # thread's section ends and is recorded, then the error
+        raise
     finally:
         stop.set()          # however the Ray side ended (done, an error, an interrupt), the
-        # thread takes no further section (a daemon: the process does not wait for it)
+        # thread takes no further section (a daemon: an interrupt does not wait for it)
     if errors:
         raise errors[0]
+
+
+def _collect(ray: Any, refs: dict[Any, str], errors: list[BaseException],
+             finish: Callable[[str, _Status], None], submit: Callable[[], None]) -> None:
+    """The Ray side of :func:`_run_parallel`: each finished section recorded and the next one
+    submitted, until none is left or the thread has stopped the report (``errors``)."""
+    while refs and not errors:
+        ready, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
+        for ref in ready:
+            n = refs.pop(ref)
+            try:
+                st = ray.get(ref)
+            except ray.exceptions.RayError as exc:     # the worker died (the section's own
+                # exceptions are caught inside it, as serially)
+                first = (str(exc).strip().splitlines() or [""])[0]
+                st = _Status(state="failed", error=f"{type(exc).__name__}: {first}",
+                             markdown=f"## Section `{n}`: FAILED\n\nIts Ray worker was lost: "
+                                      f"`{first}`.\n")
+            finish(n, st)
+            submit()
 
 
 def reproduce(out: str | Path = "report", *, quick: bool = False,
