@@ -946,7 +946,7 @@ def _run_parallel(names: list[str], fns: dict[str, Section], out: Path, quick: b
         return
     lock = threading.Lock()
     stop = threading.Event()                 # set: no worker takes another section
-    errors: list[BaseException] = []         # what stopped the thread (not an Exception)
+    errors: list[BaseException] = []         # what escaped the thread (a section's own are caught)
 
     def claim() -> str | None:
         with lock:

@@ -3,10 +3,10 @@
 :func:`ray_session` starts Ray on this machine (``num_cpus`` = ``workers``) or joins a
 cluster (``address``); :func:`run_eval_sweep` runs the cells of an
 :class:`~tirenet.sweep.config.EvalSweep` that the table does not hold yet, as Ray tasks of a
-small batch of cells each (one CPU each; :func:`cell_batches`: one group's seeds together,
-up to :data:`MAX_CELLS_PER_TASK`), retries a failed cell ``retries`` times (an exception inside the task;
-Ray's task retries when a worker process or node dies) and then records it with its error,
-so one bad cell never ends the sweep.
+batch of cells each (one CPU each; :func:`cell_batches`: one group's seeds together, a whole
+group per task when the matrix has enough groups, else even splits), retries a failed cell
+``retries`` times (an exception inside the task; Ray's task retries when a worker process or
+node dies) and then records it with its error, so one bad cell never ends the sweep.
 Rows are flushed to the table's journal every ``flush_s`` seconds (and every
 ``flush_rows`` rows) and merged into the table at the end (:mod:`tirenet.sweep.table`).
 
